@@ -122,8 +122,13 @@ class DurationHistogram:
         # round() first: 99.9 / 100 * 1000 is 999.0000000000001 in binary floating point, and a
         # plain ceil would then pick the rank above the intended one.
         rank = max(1, math.ceil(round(percent / 100.0 * self.count, 6)))
+        if rank >= self.count:
+            return float(self.max_ns)
         cumulative = np.cumsum(np.frombuffer(self._counts, dtype=np.int64))
         bin_index = int(np.searchsorted(cumulative, rank, side="left"))
+        if bin_index == _LAST_BIN:
+            # The last bin is open-ended: its midpoint means nothing, the max bounds it from above.
+            return float(self.max_ns)
         lower_ns, width_ns = _bin_lower_and_width_ns(bin_index)
         value_ns = lower_ns + (width_ns - 1) / 2.0
         return float(min(max(value_ns, self.min_ns), self.max_ns))
