@@ -1,0 +1,238 @@
+"""Fixed-step, fixed-cost, stiff-stable integration: the Rosenbrock-W method ROS34PW2.
+
+Method (Rang & Angermann 2005, ROS34PW2: 4 stages, order 3, L-stable, stiffly accurate), written in
+the transformed variables u_i of Hairer & Wanner (IV.7), step tau, inputs held over the frame::
+
+    W = I - gamma tau J                               J: Jacobian of f at x_n
+    W u_i = gamma tau f(x_n + sum_{j<i} a_ij u_j) + gamma sum_{j<i} c_ij u_j,   i = 1..4
+    x_{n+1} = x_n + sum_i m_i u_i
+
+with gamma = 0.435866521508459 and (a, c, m) = (alpha Gamma^-1, diag(1/gamma) - Gamma^-1,
+b Gamma^-1) computed from the published (alpha, Gamma, b) at import. One Jacobian (by forward
+differences: n + 1 evaluations of f) and one LU of the n x n matrix W per frame, reused by the frame's sub-steps (a
+W-method tolerates a Jacobian that is not exact), then four evaluations and four triangular solves per
+sub-step. The cost per frame is fixed and nothing allocates: all arrays
+live in a workspace made once.
+
+Why this method: the hst pump plenum has a pole at Kpp/Rpl (2e4 1/s at Rpl = 5e9, 1e6 1/s at
+Kpp = 1e15, Rpl = 1e9) and the orifices are steep near zero pressure drop; explicit Euler at 1 kHz
+blows up there, an implicit Newton loop has a variable cost. A linearly implicit method needs no
+iteration; L-stability damps the stiff modes instead of ringing like the trapezoidal rule; stiff
+accuracy keeps the quasi-algebraic pressures (the pump plenum) on their slow manifold; order 3 keeps
+the error of the fast spool and pressure transients after a command step small at a few sub-steps.
+A second-order method (ROS2) needed about four times the sub-steps for the same error here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from hil_plant.models.base import FloatArray, PlantModel
+
+def _transformed_tableau() -> tuple[float, FloatArray, FloatArray, FloatArray]:
+    """(gamma, a, c, m) of ROS34PW2 in Hairer-Wanner transformed form."""
+    gamma = 0.43586652150845900
+    big_gamma = np.array(
+        [
+            [gamma, 0.0, 0.0, 0.0],
+            [-0.87173304301691801, gamma, 0.0, 0.0],
+            [-0.90338057013044082, 0.054180672388095326, gamma, 0.0],
+            [0.24212380706095346, -1.2232505839045147, 0.54526025533510214, gamma],
+        ]
+    )
+    alpha = np.array(
+        [
+            [0.0, 0.0, 0.0, 0.0],
+            [0.87173304301691801, 0.0, 0.0, 0.0],
+            [0.84457060015369423, -0.11299064236484185, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+        ]
+    )
+    weights = np.array(
+        [0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.43586652150845900]
+    )
+    inverse = np.linalg.inv(big_gamma)
+    a = np.tril(alpha @ inverse, -1)
+    c = np.tril(np.diag(1.0 / np.diag(big_gamma)) - inverse, -1)
+    m = weights @ inverse
+    return gamma, np.ascontiguousarray(a), np.ascontiguousarray(c), np.ascontiguousarray(m)
+
+
+GAMMA, TABLEAU_A, TABLEAU_C, TABLEAU_M = _transformed_tableau()
+STAGES = 4
+# forward-difference step relative to max(|x_j|, scale_j): about sqrt(machine epsilon)
+FD_RELATIVE_STEP = 1.0e-7
+
+
+@njit(cache=True, inline="always")
+def lu_factor_inplace(matrix: FloatArray, pivots: Any) -> None:
+    """LU with partial pivoting of a small dense matrix, in place (Doolittle, row swaps)."""
+    n = matrix.shape[0]
+    for col in range(n):
+        best = col
+        best_abs = abs(matrix[col, col])
+        for row in range(col + 1, n):
+            value = abs(matrix[row, col])
+            if value > best_abs:
+                best = row
+                best_abs = value
+        pivots[col] = best
+        if best != col:
+            for k in range(n):
+                tmp = matrix[col, k]
+                matrix[col, k] = matrix[best, k]
+                matrix[best, k] = tmp
+        pivot = matrix[col, col]
+        if pivot == 0.0:
+            continue  # singular column: the solve yields inf/nan and the caller sees a non-finite state
+        for row in range(col + 1, n):
+            factor = matrix[row, col] / pivot
+            matrix[row, col] = factor
+            for k in range(col + 1, n):
+                matrix[row, k] -= factor * matrix[col, k]
+
+
+@njit(cache=True, inline="always")
+def lu_solve_inplace(lu: FloatArray, pivots: Any, rhs: FloatArray) -> None:
+    """Solve LU x = P rhs in place for factors from ``lu_factor_inplace``."""
+    n = lu.shape[0]
+    for i in range(n):
+        j = pivots[i]
+        if j != i:
+            tmp = rhs[i]
+            rhs[i] = rhs[j]
+            rhs[j] = tmp
+    for i in range(n):
+        acc = rhs[i]
+        for k in range(i):
+            acc -= lu[i, k] * rhs[k]
+        rhs[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = rhs[i]
+        for k in range(i + 1, n):
+            acc -= lu[i, k] * rhs[k]
+        rhs[i] = acc / lu[i, i]
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Preallocated arrays of one stepper: W matrix, pivots and the stage vectors."""
+
+    matrix: FloatArray
+    pivots: Any
+    vectors: FloatArray  # rows: f0, f1, x_stage, scales, then one row per stage u_i
+
+    @classmethod
+    def for_model(cls, model: PlantModel) -> Workspace:
+        n = model.n_states
+        vectors = np.zeros((4 + STAGES, n))
+        vectors[3, :] = np.asarray(model.state_scales, dtype=np.float64)
+        return cls(np.zeros((n, n)), np.zeros(n, dtype=np.int64), vectors)
+
+
+def make_frame_stepper(derivative: Any, outputs: Any) -> tuple[Callable[..., bool], Callable[..., int]]:
+    """Compile the frame step and the batch loop of a plant's derivative and output functions.
+
+    Returns ``(step_frame, simulate_frames)``:
+
+    - ``step_frame(x, u, p, frame_s, substeps, matrix, pivots, vectors) -> bool`` advances x in
+      place by one frame; False when the state became non-finite (x is then left as it came out).
+    - ``simulate_frames(x0, inputs, p, frame_s, substeps, matrix, pivots, vectors, states, readings)
+      -> int`` runs len(inputs) frames, writing the state and readings at the start of each frame and
+      after the last one (len(inputs) + 1 rows); returns the number of frames done before a
+      non-finite state (len(inputs) when all went well).
+    """
+
+    @njit(cache=True)
+    def step_frame(
+        x: FloatArray,
+        u: FloatArray,
+        p: FloatArray,
+        frame_s: float,
+        substeps: int,
+        matrix: FloatArray,
+        pivots: Any,
+        vectors: FloatArray,
+    ) -> bool:
+        n = x.shape[0]
+        tau = frame_s / substeps
+        f0 = vectors[0]
+        f1 = vectors[1]
+        x_stage = vectors[2]
+        scales = vectors[3]
+        # Jacobian by forward differences once per frame; W = I - gamma tau J factored in place and
+        # reused by every sub-step (a W-method stays consistent with a Jacobian that is not exact)
+        derivative(x, u, p, f0)
+        for j in range(n):
+            delta = FD_RELATIVE_STEP * max(abs(x[j]), scales[j])
+            saved = x[j]
+            x[j] = saved + delta
+            derivative(x, u, p, f1)
+            x[j] = saved
+            for i in range(n):
+                matrix[i, j] = -GAMMA * tau * (f1[i] - f0[i]) / delta
+            matrix[j, j] += 1.0
+        lu_factor_inplace(matrix, pivots)
+        for step in range(substeps):
+            if step > 0:
+                derivative(x, u, p, f0)
+            for stage in range(STAGES):
+                stage_u = vectors[4 + stage]
+                if stage == 0:
+                    for i in range(n):
+                        f1[i] = f0[i]
+                else:
+                    for i in range(n):
+                        acc = x[i]
+                        for j in range(stage):
+                            acc += TABLEAU_A[stage, j] * vectors[4 + j, i]
+                        x_stage[i] = acc
+                    derivative(x_stage, u, p, f1)
+                for i in range(n):
+                    acc = GAMMA * tau * f1[i]
+                    for j in range(stage):
+                        acc += GAMMA * TABLEAU_C[stage, j] * vectors[4 + j, i]
+                    stage_u[i] = acc
+                lu_solve_inplace(matrix, pivots, stage_u)
+            for i in range(n):
+                acc = x[i]
+                for j in range(STAGES):
+                    acc += TABLEAU_M[j] * vectors[4 + j, i]
+                x[i] = acc
+        for i in range(n):
+            if not math.isfinite(x[i]):
+                return False
+        return True
+
+    @njit(cache=True)
+    def simulate_frames(
+        x0: FloatArray,
+        inputs: FloatArray,
+        p: FloatArray,
+        frame_s: float,
+        substeps: int,
+        matrix: FloatArray,
+        pivots: Any,
+        vectors: FloatArray,
+        states: FloatArray,
+        readings: FloatArray,
+    ) -> int:
+        n_frames = inputs.shape[0]
+        x = x0.copy()
+        for k in range(n_frames):
+            u = inputs[k]
+            states[k, :] = x
+            outputs(x, u, p, readings[k])
+            if not step_frame(x, u, p, frame_s, substeps, matrix, pivots, vectors):
+                return k
+        states[n_frames, :] = x
+        outputs(x, inputs[n_frames - 1], p, readings[n_frames])
+        return n_frames
+
+    return step_frame, simulate_frames

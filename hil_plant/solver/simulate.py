@@ -1,0 +1,180 @@
+"""The solver as the rest of hil_plant uses it: a frame stepper for the real-time loop, and batch
+``simulate()`` for faster-than-real-time runs, both on the same compiled ROS2 step.
+
+Inputs are held constant over each frame (zero-order hold), as the loop holds the last decoded
+command: a batch run and a real-time run of the same inputs give the same trajectory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.optimize
+
+from hil_plant.models.base import FloatArray, ModelParams, PlantModel
+from hil_plant.solver.rosenbrock import Workspace, make_frame_stepper
+
+DEFAULT_FRAME_S = 1.0e-3
+DEFAULT_SUBSTEPS = 4
+
+_compiled: dict[str, tuple[Callable[..., bool], Callable[..., int]]] = {}
+
+
+def compiled_for(model: PlantModel) -> tuple[Callable[..., bool], Callable[..., int]]:
+    """(step_frame, simulate_frames) of a plant, compiled once per process (and cached on disk)."""
+    if model.name not in _compiled:
+        _compiled[model.name] = make_frame_stepper(model.derivative, model.outputs)
+    return _compiled[model.name]
+
+
+class Solver:
+    """Advances one plant state by fixed frames; no allocation per frame."""
+
+    def __init__(
+        self,
+        model: PlantModel,
+        params: ModelParams,
+        frame_s: float = DEFAULT_FRAME_S,
+        substeps: int = DEFAULT_SUBSTEPS,
+    ) -> None:
+        if frame_s <= 0.0 or substeps < 1:
+            raise ValueError("frame_s must be > 0 and substeps >= 1")
+        self.model = model
+        self.frame_s = float(frame_s)
+        self.substeps = int(substeps)
+        self.p = params.to_array()
+        self.params = params
+        self._work = Workspace.for_model(model)
+        self._step, self._simulate = compiled_for(model)
+        self._readings = np.zeros(model.n_outputs)
+
+    def set_params(self, params: ModelParams) -> None:
+        """Change parameters between frames (faults, load changes) without a restart."""
+        self.params = params
+        self.p[:] = params.to_array()
+
+    def step(self, x: FloatArray, u: FloatArray) -> bool:
+        """Advance x by one frame in place; False when the state became non-finite."""
+        w = self._work
+        return bool(self._step(x, u, self.p, self.frame_s, self.substeps, w.matrix, w.pivots, w.vectors))
+
+    def readings(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        """Canonical readings at state x (a view of an internal buffer, overwritten next call)."""
+        self.model.outputs(x, u, self.p, self._readings)
+        return self._readings
+
+    def run(self, x0: FloatArray, inputs: FloatArray) -> tuple[FloatArray, FloatArray, int]:
+        """Batch: (states, readings, frames_done) for inputs of shape (n_frames, n_inputs)."""
+        n_frames = inputs.shape[0]
+        states = np.full((n_frames + 1, self.model.n_states), np.nan)
+        readings = np.full((n_frames + 1, self.model.n_outputs), np.nan)
+        w = self._work
+        done = self._simulate(
+            np.ascontiguousarray(x0, dtype=np.float64),
+            np.ascontiguousarray(inputs, dtype=np.float64),
+            self.p,
+            self.frame_s,
+            self.substeps,
+            w.matrix,
+            w.pivots,
+            w.vectors,
+            states,
+            readings,
+        )
+        return states, readings, int(done)
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A batch run: one row per frame boundary, time first."""
+
+    time_s: FloatArray
+    states: FloatArray
+    readings: FloatArray
+    inputs: FloatArray  # the input held over the frame that starts at each row (last row repeats)
+    model: PlantModel
+    frames_done: int
+
+    def column(self, name: str) -> FloatArray:
+        """A reading, input or state by its canonical name."""
+        if name == "time_s":
+            return self.time_s
+        if name in self.model.output_names:
+            return self.readings[:, self.model.output_names.index(name)]
+        if name in self.model.input_names:
+            return self.inputs[:, self.model.input_names.index(name)]
+        if name in self.model.state_names:
+            return self.states[:, self.model.state_names.index(name)]
+        raise KeyError(name)
+
+    def table(self) -> tuple[list[str], FloatArray]:
+        """(header, rows): time_s, the commands, then the readings; the CSV layout."""
+        header = ["time_s", *self.model.input_names, *self.model.output_names]
+        rows = np.column_stack([self.time_s, self.inputs, self.readings])
+        return header, rows
+
+
+def simulate(
+    model: PlantModel,
+    params: ModelParams,
+    inputs: FloatArray,
+    x0: FloatArray | None = None,
+    frame_s: float = DEFAULT_FRAME_S,
+    substeps: int = DEFAULT_SUBSTEPS,
+) -> SimulationResult:
+    """Run len(inputs) frames from x0 (the steady state at the first input when None)."""
+    inputs = np.atleast_2d(np.asarray(inputs, dtype=np.float64))
+    if x0 is None:
+        x0 = steady_state(model, params, inputs[0], frame_s=frame_s, substeps=substeps)
+    solver = Solver(model, params, frame_s, substeps)
+    states, readings, done = solver.run(x0, inputs)
+    n = inputs.shape[0]
+    time_s = np.arange(n + 1) * frame_s
+    held = np.vstack([inputs, inputs[-1:]])
+    return SimulationResult(time_s, states, readings, held, model, done)
+
+
+def steady_state(
+    model: PlantModel,
+    params: ModelParams,
+    u: FloatArray,
+    settle_s: float = 2.0,
+    frame_s: float = DEFAULT_FRAME_S,
+    substeps: int = DEFAULT_SUBSTEPS,
+) -> FloatArray:
+    """The equilibrium of the free states at constant input u (angle and position held).
+
+    Settles by integration first (robust from any guess: the orifices and the Coulomb term make a
+    Newton solve from far away unreliable), then polishes the free states with a root solve.
+    """
+    u = np.asarray(u, dtype=np.float64)
+    x = model.initial_guess(params, u).astype(np.float64)
+    held = ~np.asarray(model.steady_free, dtype=bool)
+    held_values = x[held].copy()
+    solver = Solver(model, params, frame_s, substeps)
+    for _ in range(int(round(settle_s / frame_s))):
+        if not solver.step(x, u):
+            x = model.initial_guess(params, u).astype(np.float64)
+            break
+        x[held] = held_values
+    free = ~held
+    p = solver.p
+    scales = np.asarray(model.state_scales)[free]
+
+    def residual(z: FloatArray) -> Any:
+        trial = x.copy()
+        trial[free] = z * scales
+        dxdt = model.evaluate_derivative(trial, u, p)
+        # scale each derivative by its state's scale so that pressures and the spool weigh alike
+        return dxdt[free] / scales
+
+    solution = scipy.optimize.root(residual, x[free] / scales, method="hybr", tol=1e-12)
+    if solution.success and np.all(np.isfinite(solution.x)):
+        candidate = x.copy()
+        candidate[free] = solution.x * scales
+        if np.linalg.norm(residual(solution.x)) <= np.linalg.norm(residual(x[free] / scales)):
+            x = candidate
+    return x
