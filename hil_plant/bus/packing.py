@@ -1,0 +1,109 @@
+"""Raw signal values <-> payload bytes of one message, compiled once per message.
+
+cantools packs any layout but costs a few microseconds per call through dicts and generic code.
+For the common case, every signal in Intel (little-endian) byte order, a payload is one
+little-endian integer and each signal a bit field of it::
+
+    word = int.from_bytes(payload, "little")
+    raw  = (word >> start) & (2**length - 1)        # two's complement if the signal is signed
+
+so packing is a handful of shifts. A message with any Motorola (big-endian) signal, or a
+multiplexed one, goes through cantools instead; both packers take and give raw values in the
+order of ``message.signals`` (integers, or floats for IEEE float signals).
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Mapping, Sequence
+from typing import Protocol, cast
+
+from cantools.database.can import Message
+
+
+class Packer(Protocol):
+    """Packs and unpacks the raw values of one message, in the order of ``message.signals``."""
+
+    def pack(self, raw_values: Sequence[int | float]) -> bytearray: ...
+
+    def unpack(self, payload: bytes | bytearray) -> list[int | float]: ...
+
+
+class IntelPacker:
+    """Bit-field packing for messages whose signals are all little-endian and not multiplexed."""
+
+    def __init__(self, message: Message) -> None:
+        self.length = int(message.length)
+        fields = []
+        for signal in message.signals:
+            if (
+                signal.byte_order != "little_endian"
+                or signal.is_multiplexer
+                or signal.multiplexer_ids
+            ):
+                raise ValueError(f"{message.name}.{signal.name} is not a plain Intel signal")
+            if signal.is_float and signal.length not in (32, 64):
+                raise ValueError(f"{message.name}.{signal.name}: float of {signal.length} bits")
+            fields.append(
+                (
+                    int(signal.start),
+                    (1 << signal.length) - 1,
+                    bool(signal.is_signed),
+                    1 << (signal.length - 1),
+                    1 << signal.length,
+                    # struct format of an IEEE float signal, "" for an integer one
+                    ("<f" if signal.length == 32 else "<d") if signal.is_float else "",
+                    ("<I" if signal.length == 32 else "<Q") if signal.is_float else "",
+                )
+            )
+        self._fields = tuple(fields)
+
+    def pack(self, raw_values: Sequence[int | float]) -> bytearray:
+        word = 0
+        for (start, mask, _signed, _half, _full, float_fmt, int_fmt), raw in zip(
+            self._fields, raw_values, strict=True
+        ):
+            if float_fmt:
+                bits = struct.unpack(int_fmt, struct.pack(float_fmt, raw))[0]
+            else:
+                bits = int(raw) & mask  # two's complement of a negative value, within the field
+            word |= bits << start
+        return bytearray(word.to_bytes(self.length, "little"))
+
+    def unpack(self, payload: bytes | bytearray) -> list[int | float]:
+        word = int.from_bytes(payload, "little")
+        raw_values: list[int | float] = []
+        for start, mask, signed, half, full, float_fmt, int_fmt in self._fields:
+            bits = (word >> start) & mask
+            if float_fmt:
+                raw_values.append(struct.unpack(float_fmt, struct.pack(int_fmt, bits))[0])
+            elif signed and bits >= half:
+                raw_values.append(bits - full)
+            else:
+                raw_values.append(bits)
+        return raw_values
+
+
+class CantoolsPacker:
+    """Any layout cantools can encode, through its raw (unscaled) encode and decode."""
+
+    def __init__(self, message: Message) -> None:
+        self._message = message
+        self._names = tuple(signal.name for signal in message.signals)
+
+    def pack(self, raw_values: Sequence[int | float]) -> bytearray:
+        data = dict(zip(self._names, raw_values, strict=True))
+        return bytearray(self._message.encode(data, scaling=False, padding=False, strict=False))
+
+    def unpack(self, payload: bytes | bytearray) -> list[int | float]:
+        decoded = self._message.decode(bytes(payload), decode_choices=False, scaling=False)
+        signal_values = cast(Mapping[str, int | float], decoded)
+        return [signal_values[name] for name in self._names]
+
+
+def compile_packer(message: Message) -> Packer:
+    """The fastest packer that handles ``message``."""
+    try:
+        return IntelPacker(message)
+    except ValueError:
+        return CantoolsPacker(message)
