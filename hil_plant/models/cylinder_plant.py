@@ -132,7 +132,10 @@ class CylinderParams(ModelParams):
             found.append(("A2_m2", f"annulus area {self.A2_m2:g} must be below bore area {self.A1_m2:g}"))
         if self.initial_position_m > self.stroke_m:
             found.append(
-                ("initial_position_m", f"{self.initial_position_m:g} m is beyond the stroke {self.stroke_m:g} m")
+                (
+                    "initial_position_m",
+                    f"{self.initial_position_m:g} m is beyond the stroke {self.stroke_m:g} m",
+                )
             )
         if self.relief_crack_Pa <= self.p_tank_Pa:
             found.append(("relief_crack_Pa", "relief cracking pressure must be above tank pressure"))
@@ -171,7 +174,7 @@ _TAU_D = CylinderParams.index("pid_deriv_tau_s")
 _TT = CylinderParams.index("pid_tracking_s")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _valve_coefficient(p: FloatArray) -> float:
     return p[_QN] / math.sqrt(p[_DPN])
 
@@ -203,9 +206,7 @@ def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: Float
     g_leak = p[_GLEAK]
     leak_a = g_leak * (ps - p1) - g_leak * (p1 - p[_PT])
     leak_b = g_leak * (ps - p2) - g_leak * (p2 - p[_PT])
-    q_from_supply = supply_flow(opening, coefficient, ps, p1, p2, p[_DPLAM]) + g_leak * (
-        2.0 * ps - p1 - p2
-    )
+    q_from_supply = supply_flow(opening, coefficient, ps, p1, p2, p[_DPLAM]) + g_leak * (2.0 * ps - p1 - p2)
     cross_leak = p[_K1] * (p1 - p2)
     vol_1, vol_2 = chamber_volumes(y, p[_V01], p[_V02], p[_A1], p[_A2], p[_STROKE])
     beta = p[_BETA]
@@ -252,7 +253,13 @@ CYLINDER = PlantModel(
     paper="Hancu, Maties, Balan (2005), COMEC 2005, Brasov",
     params_type=CylinderParams,
     state_names=(
-        "spool_frac", "position_m", "velocity_m_s", "p1_Pa", "p2_Pa", "ps_Pa", "pid_integral",
+        "spool_frac",
+        "position_m",
+        "velocity_m_s",
+        "p1_Pa",
+        "p2_Pa",
+        "ps_Pa",
+        "pid_integral",
         "pid_filter_mm",
     ),
     state_scales=(0.1, 0.01, 0.01, 1.0e5, 1.0e5, 1.0e5, 1.0, 1.0),

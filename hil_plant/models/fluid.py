@@ -31,7 +31,7 @@ CAVITATION_FLOOR_RATIO = 1.0e-3
 CAVITATION_FLOW_SCALE_M3_S = 1.0e-7
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def softplus(value: float, width: float) -> float:
     """Smooth max(value, 0) with a transition of the given width (same unit as value)."""
     scaled = value / width
@@ -42,7 +42,7 @@ def softplus(value: float, width: float) -> float:
     return width * math.log1p(math.exp(scaled))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def compliance_factor(p_Pa: float, p_cav_Pa: float, q_net_m3_s: float) -> float:
     """Fraction of the nominal bulk stiffness acting on net inflow q at gauge pressure p."""
     s = softplus(p_Pa, 0.25 * p_cav_Pa)
@@ -52,7 +52,7 @@ def compliance_factor(p_Pa: float, p_cav_Pa: float, q_net_m3_s: float) -> float:
     return by_pressure + (1.0 - by_pressure) * filling
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def pressure_rate(stiffness_N_m5: float, p_Pa: float, p_cav_Pa: float, q_net_m3_s: float) -> float:
     """dp/dt of a compliant volume, Pa/s, for net inflow q (module docstring)."""
     return stiffness_N_m5 * compliance_factor(p_Pa, p_cav_Pa, q_net_m3_s) * q_net_m3_s

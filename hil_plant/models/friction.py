@@ -25,7 +25,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def friction_force(
     speed: float,
     coulomb: float,

@@ -150,7 +150,7 @@ _NL_ON = HstParams.index("load_valve_nonlinear")
 _CRACK = HstParams.index("load_valve_crack_Pa")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _valve_flows(x: FloatArray, p: FloatArray) -> tuple[float, float]:
     opening = x[0]
     if p[_DB_ON] > 0.5:
@@ -211,15 +211,28 @@ HST = PlantModel(
     paper="Dasgupta, Watton, Pan (2006), Mechanism and Machine Theory 41, 262-282",
     params_type=HstParams,
     state_names=(
-        "spool_mA", "spool_rate_mA_s", "Pmi_Pa", "Pmo_Pa", "omega_rad_s", "angle_rad", "Ppp_Pa",
+        "spool_mA",
+        "spool_rate_mA_s",
+        "Pmi_Pa",
+        "Pmo_Pa",
+        "omega_rad_s",
+        "angle_rad",
+        "Ppp_Pa",
     ),
     state_scales=(1.0, 1.0e3, 1.0e6, 1.0e6, 10.0, 1.0, 1.0e6),
     input_names=("valve_current_mA", "load_resistance_Nsm5"),
     input_defaults=(0.0, 5.0e9),
     input_limits=((-1000.0, 1000.0), (1.0e8, 1.0e14)),
     output_names=(
-        "spool_pos_mA", "p_motor_in_bar", "p_motor_out_bar", "p_pump_bar", "speed_rad_s",
-        "angle_rad", "flow_in_lpm", "flow_out_lpm", "torque_load_Nm",
+        "spool_pos_mA",
+        "p_motor_in_bar",
+        "p_motor_out_bar",
+        "p_pump_bar",
+        "speed_rad_s",
+        "angle_rad",
+        "flow_in_lpm",
+        "flow_out_lpm",
+        "torque_load_Nm",
     ),
     derivative=hst_derivative,
     outputs=hst_outputs,

@@ -7,6 +7,7 @@ frame boundary where an input changes, so the implicit solver never steps across
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -34,7 +35,7 @@ def reference_solution(
     changes = [0] + [k for k in range(1, n_frames) if np.any(inputs[k] != inputs[k - 1])] + [n_frames]
     x = np.asarray(x0, dtype=np.float64).copy()
     dxdt = np.empty(model.n_states)
-    for start, stop in zip(changes[:-1], changes[1:], strict=True):
+    for start, stop in itertools.pairwise(changes):
         u = inputs[start].copy()
 
         def rhs(_t: float, state: FloatArray, u: FloatArray = u) -> Any:

@@ -9,9 +9,9 @@ the transformed variables u_i of Hairer & Wanner (IV.7), step tau, inputs held o
 
 with gamma = 0.435866521508459 and (a, c, m) = (alpha Gamma^-1, diag(1/gamma) - Gamma^-1,
 b Gamma^-1) computed from the published (alpha, Gamma, b) at import. One Jacobian (by forward
-differences: n + 1 evaluations of f) and one LU of the n x n matrix W per frame, reused by the frame's sub-steps (a
-W-method tolerates a Jacobian that is not exact), then four evaluations and four triangular solves per
-sub-step. The cost per frame is fixed and nothing allocates: all arrays
+differences: n + 1 evaluations of f) and one LU of the n x n matrix W per frame, reused by the
+frame's sub-steps (a W-method tolerates a Jacobian that is not exact), then four evaluations and
+four triangular solves per sub-step. The cost per frame is fixed and nothing allocates: all arrays
 live in a workspace made once.
 
 Why this method: the hst pump plenum has a pole at Kpp/Rpl (2e4 1/s at Rpl = 5e9, 1e6 1/s at
@@ -25,15 +25,18 @@ A second-order method (ROS2) needed about four times the sub-steps for the same 
 
 from __future__ import annotations
 
+import hashlib
 import math
-from collections.abc import Callable
+import types
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numba import njit
 
 from hil_plant.models.base import FloatArray, PlantModel
+
 
 def _transformed_tableau() -> tuple[float, FloatArray, FloatArray, FloatArray]:
     """(gamma, a, c, m) of ROS34PW2 in Hairer-Wanner transformed form."""
@@ -54,9 +57,7 @@ def _transformed_tableau() -> tuple[float, FloatArray, FloatArray, FloatArray]:
             [0.0, 0.0, 1.0, 0.0],
         ]
     )
-    weights = np.array(
-        [0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.43586652150845900]
-    )
+    weights = np.array([0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.43586652150845900])
     inverse = np.linalg.inv(big_gamma)
     a = np.tril(alpha @ inverse, -1)
     c = np.tril(np.diag(1.0 / np.diag(big_gamma)) - inverse, -1)
@@ -70,7 +71,7 @@ STAGES = 4
 FD_RELATIVE_STEP = 1.0e-7
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def lu_factor_inplace(matrix: FloatArray, pivots: Any) -> None:
     """LU with partial pivoting of a small dense matrix, in place (Doolittle, row swaps)."""
     n = matrix.shape[0]
@@ -98,7 +99,7 @@ def lu_factor_inplace(matrix: FloatArray, pivots: Any) -> None:
                 matrix[row, k] -= factor * matrix[col, k]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def lu_solve_inplace(lu: FloatArray, pivots: Any, rhs: FloatArray) -> None:
     """Solve LU x = P rhs in place for factors from ``lu_factor_inplace``."""
     n = lu.shape[0]
@@ -136,103 +137,136 @@ class Workspace:
         return cls(np.zeros((n, n)), np.zeros(n, dtype=np.int64), vectors)
 
 
-def make_frame_stepper(derivative: Any, outputs: Any) -> tuple[Callable[..., bool], Callable[..., int]]:
-    """Compile the frame step and the batch loop of a plant's derivative and output functions.
+# The frame step and the batch loop are templates: ``specialise()`` compiles one copy per plant with
+# that plant's ``derivative`` and ``outputs`` bound as globals, so numba inlines the model into the
+# step. Each copy has its own name, which carries a hash of the model sources, so numba's on-disk cache
+# serves it across processes and is never stale after a model edit. (Passing the model functions as
+# arguments also works, but numba then cannot cache the result and dispatches slowly on each call.)
+derivative: Any = None
+outputs: Any = None
 
-    Returns ``(step_frame, simulate_frames)``:
 
-    - ``step_frame(x, u, p, frame_s, substeps, matrix, pivots, vectors) -> bool`` advances x in
-      place by one frame; False when the state became non-finite (x is then left as it came out).
-    - ``simulate_frames(x0, inputs, p, frame_s, substeps, matrix, pivots, vectors, states, readings)
-      -> int`` runs len(inputs) frames, writing the state and readings at the start of each frame and
-      after the last one (len(inputs) + 1 rows); returns the number of frames done before a
-      non-finite state (len(inputs) when all went well).
-    """
-
-    @njit(cache=True)
-    def step_frame(
-        x: FloatArray,
-        u: FloatArray,
-        p: FloatArray,
-        frame_s: float,
-        substeps: int,
-        matrix: FloatArray,
-        pivots: Any,
-        vectors: FloatArray,
-    ) -> bool:
-        n = x.shape[0]
-        tau = frame_s / substeps
-        f0 = vectors[0]
-        f1 = vectors[1]
-        x_stage = vectors[2]
-        scales = vectors[3]
-        # Jacobian by forward differences once per frame; W = I - gamma tau J factored in place and
-        # reused by every sub-step (a W-method stays consistent with a Jacobian that is not exact)
-        derivative(x, u, p, f0)
-        for j in range(n):
-            delta = FD_RELATIVE_STEP * max(abs(x[j]), scales[j])
-            saved = x[j]
-            x[j] = saved + delta
-            derivative(x, u, p, f1)
-            x[j] = saved
-            for i in range(n):
-                matrix[i, j] = -GAMMA * tau * (f1[i] - f0[i]) / delta
-            matrix[j, j] += 1.0
-        lu_factor_inplace(matrix, pivots)
-        for step in range(substeps):
-            if step > 0:
-                derivative(x, u, p, f0)
-            for stage in range(STAGES):
-                stage_u = vectors[4 + stage]
-                if stage == 0:
-                    for i in range(n):
-                        f1[i] = f0[i]
-                else:
-                    for i in range(n):
-                        acc = x[i]
-                        for j in range(stage):
-                            acc += TABLEAU_A[stage, j] * vectors[4 + j, i]
-                        x_stage[i] = acc
-                    derivative(x_stage, u, p, f1)
-                for i in range(n):
-                    acc = GAMMA * tau * f1[i]
-                    for j in range(stage):
-                        acc += GAMMA * TABLEAU_C[stage, j] * vectors[4 + j, i]
-                    stage_u[i] = acc
-                lu_solve_inplace(matrix, pivots, stage_u)
-            for i in range(n):
-                acc = x[i]
-                for j in range(STAGES):
-                    acc += TABLEAU_M[j] * vectors[4 + j, i]
-                x[i] = acc
+def step_frame_template(
+    x: FloatArray,
+    u: FloatArray,
+    p: FloatArray,
+    frame_s: float,
+    substeps: int,
+    matrix: FloatArray,
+    pivots: Any,
+    vectors: FloatArray,
+) -> bool:
+    n = x.shape[0]
+    tau = frame_s / substeps
+    f0 = vectors[0]
+    f1 = vectors[1]
+    x_stage = vectors[2]
+    scales = vectors[3]
+    # Jacobian by forward differences once per frame; W = I - gamma tau J factored in place and
+    # reused by every sub-step (a W-method stays consistent with a Jacobian that is not exact)
+    derivative(x, u, p, f0)
+    for j in range(n):
+        delta = FD_RELATIVE_STEP * max(abs(x[j]), scales[j])
+        saved = x[j]
+        x[j] = saved + delta
+        derivative(x, u, p, f1)
+        x[j] = saved
         for i in range(n):
-            if not math.isfinite(x[i]):
-                return False
-        return True
+            matrix[i, j] = -GAMMA * tau * (f1[i] - f0[i]) / delta
+        matrix[j, j] += 1.0
+    lu_factor_inplace(matrix, pivots)
+    for step in range(substeps):
+        if step > 0:
+            derivative(x, u, p, f0)
+        for stage in range(STAGES):
+            stage_u = vectors[4 + stage]
+            if stage == 0:
+                for i in range(n):
+                    f1[i] = f0[i]
+            else:
+                for i in range(n):
+                    acc = x[i]
+                    for j in range(stage):
+                        acc += TABLEAU_A[stage, j] * vectors[4 + j, i]
+                    x_stage[i] = acc
+                derivative(x_stage, u, p, f1)
+            for i in range(n):
+                acc = GAMMA * tau * f1[i]
+                for j in range(stage):
+                    acc += GAMMA * TABLEAU_C[stage, j] * vectors[4 + j, i]
+                stage_u[i] = acc
+            lu_solve_inplace(matrix, pivots, stage_u)
+        for i in range(n):
+            acc = x[i]
+            for j in range(STAGES):
+                acc += TABLEAU_M[j] * vectors[4 + j, i]
+            x[i] = acc
+    for i in range(n):  # noqa: SIM110 - numba compiles this loop, not a generator
+        if not math.isfinite(x[i]):
+            return False
+    return True
 
-    @njit(cache=True)
-    def simulate_frames(
-        x0: FloatArray,
-        inputs: FloatArray,
-        p: FloatArray,
-        frame_s: float,
-        substeps: int,
-        matrix: FloatArray,
-        pivots: Any,
-        vectors: FloatArray,
-        states: FloatArray,
-        readings: FloatArray,
-    ) -> int:
-        n_frames = inputs.shape[0]
-        x = x0.copy()
-        for k in range(n_frames):
-            u = inputs[k]
-            states[k, :] = x
-            outputs(x, u, p, readings[k])
-            if not step_frame(x, u, p, frame_s, substeps, matrix, pivots, vectors):
-                return k
-        states[n_frames, :] = x
-        outputs(x, inputs[n_frames - 1], p, readings[n_frames])
-        return n_frames
 
-    return step_frame, simulate_frames
+def simulate_frames_template(
+    x0: FloatArray,
+    inputs: FloatArray,
+    p: FloatArray,
+    frame_s: float,
+    substeps: int,
+    matrix: FloatArray,
+    pivots: Any,
+    vectors: FloatArray,
+    states: FloatArray,
+    readings: FloatArray,
+) -> int:
+    n_frames = inputs.shape[0]
+    x = x0.copy()
+    for k in range(n_frames):
+        u = inputs[k]
+        states[k, :] = x
+        outputs(x, u, p, readings[k])
+        if not step_frame(x, u, p, frame_s, substeps, matrix, pivots, vectors):
+            return k
+    states[n_frames, :] = x
+    outputs(x, inputs[n_frames - 1], p, readings[n_frames])
+    return n_frames
+
+
+step_frame: Any = None  # bound per plant in the specialised copy of simulate_frames_template
+
+
+@dataclass(frozen=True)
+class CompiledPlant:
+    """The compiled frame step and batch loop of one plant."""
+
+    step_frame: Any
+    simulate_frames: Any
+
+
+def _models_source_hash() -> str:
+    digest = hashlib.sha256()
+    for path in sorted((Path(__file__).resolve().parent.parent / "models").glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def _copy_function(template: Any, name: str, bindings: dict[str, Any]) -> Any:
+    code = template.__code__.replace(co_name=name, co_qualname=name)
+    namespace = dict(template.__globals__)
+    namespace.update(bindings)
+    function = types.FunctionType(code, namespace, name, template.__defaults__)
+    function.__qualname__ = name
+    function.__module__ = template.__module__
+    function.__doc__ = template.__doc__
+    return function
+
+
+def specialise(plant_name: str, plant_derivative: Any, plant_outputs: Any) -> CompiledPlant:
+    """Compile (or load from numba's cache) the frame step and batch loop of one plant."""
+    tag = f"{plant_name}_{_models_source_hash()}"
+    bindings = {"derivative": plant_derivative, "outputs": plant_outputs}
+    step = njit(cache=True)(_copy_function(step_frame_template, f"step_frame__{tag}", bindings))
+    bindings["step_frame"] = step
+    batch = njit(cache=True)(_copy_function(simulate_frames_template, f"simulate_frames__{tag}", bindings))
+    return CompiledPlant(step, batch)

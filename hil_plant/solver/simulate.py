@@ -7,7 +7,6 @@ command: a batch run and a real-time run of the same inputs give the same trajec
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -15,18 +14,29 @@ import numpy as np
 import scipy.optimize
 
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
-from hil_plant.solver.rosenbrock import Workspace, make_frame_stepper
+from hil_plant.solver.rosenbrock import CompiledPlant, Workspace, specialise
 
 DEFAULT_FRAME_S = 1.0e-3
 DEFAULT_SUBSTEPS = 4
 
-_compiled: dict[str, tuple[Callable[..., bool], Callable[..., int]]] = {}
+_compiled: dict[str, tuple[CompiledPlant, Any]] = {}
 
 
-def compiled_for(model: PlantModel) -> tuple[Callable[..., bool], Callable[..., int]]:
-    """(step_frame, simulate_frames) of a plant, compiled once per process (and cached on disk)."""
+def compiled_for(model: PlantModel) -> tuple[CompiledPlant, Any]:
+    """The plant's compiled functions and the entry point of its frame step, once per process.
+
+    The entry point of the one signature the loop uses is called directly: numba's dispatch on the
+    argument types costs more than the step itself.
+    """
     if model.name not in _compiled:
-        _compiled[model.name] = make_frame_stepper(model.derivative, model.outputs)
+        compiled = specialise(model.name, model.derivative, model.outputs)
+        work = Workspace.for_model(model)
+        x = np.asarray(model.state_scales, dtype=np.float64).copy()
+        u = np.asarray(model.input_defaults, dtype=np.float64)
+        p = model.params_type().to_array()
+        compiled.step_frame(x, u, p, 1e-3, 1, work.matrix, work.pivots, work.vectors)
+        entry = compiled.step_frame.overloads[compiled.step_frame.signatures[0]].entry_point
+        _compiled[model.name] = (compiled, entry)
     return _compiled[model.name]
 
 
@@ -48,7 +58,7 @@ class Solver:
         self.p = params.to_array()
         self.params = params
         self._work = Workspace.for_model(model)
-        self._step, self._simulate = compiled_for(model)
+        self._compiled, self._step = compiled_for(model)
         self._readings = np.zeros(model.n_outputs)
 
     def set_params(self, params: ModelParams) -> None:
@@ -72,7 +82,7 @@ class Solver:
         states = np.full((n_frames + 1, self.model.n_states), np.nan)
         readings = np.full((n_frames + 1, self.model.n_outputs), np.nan)
         w = self._work
-        done = self._simulate(
+        done = self._compiled.simulate_frames(
             np.ascontiguousarray(x0, dtype=np.float64),
             np.ascontiguousarray(inputs, dtype=np.float64),
             self.p,
@@ -155,7 +165,7 @@ def steady_state(
     held = ~np.asarray(model.steady_free, dtype=bool)
     held_values = x[held].copy()
     solver = Solver(model, params, frame_s, substeps)
-    for _ in range(int(round(settle_s / frame_s))):
+    for _ in range(round(settle_s / frame_s)):
         if not solver.step(x, u):
             x = model.initial_guess(params, u).astype(np.float64)
             break

@@ -1,0 +1,148 @@
+"""Plant configs: which plant, its parameters, the solver settings and the bus section.
+
+A config file (YAML)::
+
+    plant: hst                      # a name from hil_plant.models.registry.PLANTS
+    params: {J_kgm2: 0.014, ...}    # overrides of the plant's parameter dataclass, SI units in names
+    solver: {frame_s: 0.001, substeps: 2}
+    initial: {valve_current_mA: 3.0, load_resistance_Nsm5: 5.0e9}   # inputs before the first frame
+    bus: {...}                      # the DBC signal map, read by hil_plant.bus (only by `run`)
+
+Every error names the file and the key path: ``error: configs/x.yaml: params.J_kgm2: must be finite``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hil_plant.errors import ConfigError
+from hil_plant.models.base import ModelParams, PlantModel
+from hil_plant.models.registry import PLANTS, get_plant
+from hil_plant.yaml_io import Section, as_number, load_yaml
+
+TOP_LEVEL_KEYS = frozenset({"plant", "description", "params", "solver", "initial", "bus"})
+SOLVER_KEYS = frozenset({"frame_s", "substeps"})
+DEFAULT_SUBSTEPS = {"hst": 2, "cylinder": 4}
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    frame_s: float = 1.0e-3
+    substeps: int = 2
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """A loaded, validated plant config."""
+
+    path: str
+    model: PlantModel
+    params: ModelParams
+    solver: SolverSettings
+    initial_inputs: dict[str, float]
+    bus: dict[str, Any] = field(default_factory=dict)
+    description: str = ""
+
+    def with_params(self, overrides: dict[str, Any], where: str) -> PlantConfig:
+        """A copy with parameters replaced; ``where`` names the source in errors."""
+        return dataclasses.replace(
+            self, params=build_params(self.model, overrides, where, "params", self.params)
+        )
+
+
+def _parse_param_value(current: Any, value: Any, error: Any, key: str) -> Any:
+    if isinstance(current, bool):
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in {"true", "false", "1", "0", "on", "off", "yes", "no"}:
+            return value.lower() in {"true", "1", "on", "yes"}
+        raise error(key, f"must be true or false, got {value!r}")
+    return as_number(value, error, key)
+
+
+def build_params(
+    model: PlantModel,
+    overrides: dict[str, Any],
+    file: str,
+    path: str = "params",
+    base: ModelParams | None = None,
+) -> ModelParams:
+    """The plant's parameters with overrides applied and checked against physical bounds."""
+    section = Section(overrides, file, path)
+    params = base if base is not None else model.params_type()
+    names = set(model.params_type.field_names())
+    section.check_keys(names)
+    changes = {
+        key: _parse_param_value(getattr(params, key), value, section.error, key)
+        for key, value in section.data.items()
+    }
+    params = dataclasses.replace(params, **changes)
+    for name, what in params.problems():
+        raise section.error(name, what)
+    return params
+
+
+def parse_inputs(model: PlantModel, data: Any, file: str, path: str) -> dict[str, float]:
+    """Constant input values by canonical name, checked against the plant's input limits."""
+    section = Section(data, file, path)
+    section.check_keys(set(model.input_names))
+    values: dict[str, float] = {}
+    for name in model.input_names:
+        if name in section.data:
+            low, high = model.input_limits[model.input_names.index(name)]
+            values[name] = section.number(name, low=low, high=high)
+    return values
+
+
+def load_config(path: str | Path) -> PlantConfig:
+    """Read and validate a plant config file."""
+    file = str(path)
+    root = Section(load_yaml(path), file)
+    root.check_keys(TOP_LEVEL_KEYS, required={"plant"})
+    plant_name = root.string("plant", choices=tuple(sorted(PLANTS)))
+    model = get_plant(plant_name)
+    params = build_params(model, root.data.get("params") or {}, file)
+    solver_section = root.section("solver")
+    solver_section.check_keys(SOLVER_KEYS)
+    solver = SolverSettings(
+        frame_s=solver_section.number("frame_s", 1.0e-3, low=1.0e-5, high=0.1),
+        substeps=solver_section.integer("substeps", DEFAULT_SUBSTEPS[plant_name], low=1, high=1000),
+    )
+    initial = parse_inputs(model, root.data.get("initial"), file, "initial")
+    bus = root.data.get("bus") or {}
+    if not isinstance(bus, dict):
+        raise root.error("bus", "must be a mapping")
+    description = root.data.get("description", "")
+    if not isinstance(description, str):
+        raise root.error("description", "must be a string")
+    return PlantConfig(file, model, params, solver, initial, bus, description)
+
+
+def config_dir() -> Path:
+    """The configs/ folder of the source tree (configs ship beside the package)."""
+    return Path(__file__).resolve().parent.parent / "configs"
+
+
+def resolve_config(name_or_path: str) -> Path:
+    """A config path; a bare plant name ('hst', 'cylinder') means its shipped default config."""
+    defaults = {"hst": "hst_dasgupta2006.yaml", "cylinder": "cylinder_festo_tp511.yaml"}
+    if name_or_path in defaults:
+        return config_dir() / defaults[name_or_path]
+    return Path(name_or_path)
+
+
+def default_config_path() -> Path:
+    return resolve_config("hst")
+
+
+def ensure_plant_input(model: PlantModel, name: str, file: str, path: str) -> int:
+    if name not in model.input_names:
+        raise ConfigError(
+            file,
+            f"{path}: {name!r} is not an input of plant {model.name} "
+            f"(inputs: {', '.join(model.input_names)})",
+        )
+    return model.input_names.index(name)

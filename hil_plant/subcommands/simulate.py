@@ -1,0 +1,84 @@
+"""``hil-plant simulate``: a batch run, faster than real time, on the loop's model and solver."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from hil_plant.config import load_config, resolve_config
+from hil_plant.csv_io import write_csv
+from hil_plant.scenario import Scenario, apply_set_options, load_scenario
+from hil_plant.solver import simulate
+
+
+def add_subparser(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "simulate",
+        help="batch run faster than real time, same model and solver as the loop",
+        description="Run a plant config through a scenario and write one CSV row per frame.",
+    )
+    parser.add_argument("config", help="plant config YAML (or 'hst' / 'cylinder' for the shipped one)")
+    parser.add_argument("--scenario", help="scenario YAML: input waveforms, duration, parameter overrides")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="constant input (valve_current_mA=8) or parameter (params.J_kgm2=0.003); repeatable",
+    )
+    parser.add_argument("--duration", type=float, help="simulated seconds (overrides the scenario)")
+    parser.add_argument("--out", required=True, help="CSV to write (time_s, commands, readings)")
+    parser.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from hil_plant.errors import ConfigError
+
+    config = load_config(resolve_config(args.config))
+    model = config.model
+    if args.duration is not None and not (np.isfinite(args.duration) and args.duration > 0):
+        raise ConfigError("--duration", f"must be a positive number of seconds, got {args.duration}")
+    if args.scenario:
+        scenario = load_scenario(args.scenario, model, args.duration)
+        scenario_where = args.scenario
+    else:
+        scenario = Scenario(args.duration if args.duration is not None else 1.0)
+        scenario_where = "scenario"
+    scenario, set_params = apply_set_options(scenario, model, args.set)
+    scenario_params = {k: v for k, v in scenario.params.items() if k not in set_params}
+    if scenario_params:
+        config = config.with_params(scenario_params, scenario_where)
+    if set_params:
+        config = config.with_params(set_params, "--set")
+    inputs = scenario.input_matrix(model, config.solver.frame_s, config.initial_inputs)
+    started = time.perf_counter()
+    result = simulate(
+        model, config.params, inputs, frame_s=config.solver.frame_s, substeps=config.solver.substeps
+    )
+    wall_s = time.perf_counter() - started
+    header, rows = result.table()
+    if result.frames_done < inputs.shape[0]:
+        rows = rows[: result.frames_done + 1]
+    write_csv(args.out, header, rows)
+    summary = {
+        "plant": model.name,
+        "frames": int(result.frames_done),
+        "simulated_s": round(result.frames_done * config.solver.frame_s, 6),
+        "wall_s": round(wall_s, 3),
+        "out": str(args.out),
+    }
+    if result.frames_done < inputs.shape[0]:
+        sys.stderr.write(
+            "error: simulation: state became non-finite at "
+            f"t = {result.frames_done * config.solver.frame_s:.4f} s;"
+            f" rows up to there written to {args.out}\n"
+        )
+        print(json.dumps(summary))
+        return 1
+    print(json.dumps(summary))
+    return 0
