@@ -1,0 +1,107 @@
+"""Open a python-can bus from config or CLI values, with one clear error when it fails.
+
+Config shape (the ``bus`` section of a plant config; CLI ``--interface``/``--channel``/``--bitrate``
+override the first three)::
+
+    bus:
+      interface: socketcan        # a python-can interface: virtual, socketcan, pcan, vector...
+      channel: vcan0
+      bitrate: 500000             # bit/s; ignored by virtual and socketcan (the link sets it)
+      options:                    # passed to can.Bus unchanged, e.g. for pcan or vector
+        receive_own_messages: false
+
+Only the chosen backend is imported (python-can loads backends lazily), so a missing vendor driver
+breaks only the bus that needs it. Every failure to open is re-raised as ``BusError`` naming the
+interface and channel; a malformed config entry is a ``ConfigError`` naming its key path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+
+from hil_plant.errors import BusError, ConfigError
+
+DEFAULT_BITRATE_BIT_S = 500_000
+_CONFIG_KEYS = frozenset(("interface", "channel", "bitrate", "options"))
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """What it takes to open one CAN bus."""
+
+    interface: str
+    channel: str | int | None = None
+    bitrate: int | None = DEFAULT_BITRATE_BIT_S
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_mapping(cls, config: Mapping[str, Any], where: str = "bus") -> BusConfig:
+        """Read a ``bus`` config section; unknown keys and wrong types are ``ConfigError``."""
+        if not isinstance(config, Mapping):
+            raise ConfigError(where, "expected a mapping with interface, channel, bitrate, options")
+        unknown = sorted(str(k) for k in set(config) - _CONFIG_KEYS)
+        if unknown:
+            raise ConfigError(f"{where}.{unknown[0]}", "unknown key")
+        interface = config.get("interface")
+        if not isinstance(interface, str) or not interface:
+            raise ConfigError(f"{where}.interface", "expected a python-can interface name")
+        channel = config.get("channel")
+        if channel is not None and (
+            isinstance(channel, bool) or not isinstance(channel, str | int)
+        ):
+            raise ConfigError(f"{where}.channel", "expected a channel name or number")
+        bitrate = config.get("bitrate", DEFAULT_BITRATE_BIT_S)
+        if bitrate is not None and (
+            isinstance(bitrate, bool) or not isinstance(bitrate, int) or bitrate <= 0
+        ):
+            raise ConfigError(f"{where}.bitrate", "expected a positive integer in bit/s")
+        options = config.get("options") or {}
+        if not isinstance(options, Mapping) or not all(isinstance(k, str) for k in options):
+            raise ConfigError(f"{where}.options", "expected a mapping of keyword arguments")
+        return cls(interface=interface, channel=channel, bitrate=bitrate, options=dict(options))
+
+    def with_overrides(
+        self,
+        interface: str | None = None,
+        channel: str | int | None = None,
+        bitrate: int | None = None,
+    ) -> BusConfig:
+        """This config with the CLI's values where given."""
+        return BusConfig(
+            interface=interface or self.interface,
+            channel=channel if channel is not None else self.channel,
+            bitrate=bitrate if bitrate is not None else self.bitrate,
+            options=self.options,
+        )
+
+
+def open_bus(config: BusConfig) -> can.BusABC:
+    """Open the bus ``config`` describes; ``BusError`` if python-can cannot."""
+    where = f"{config.interface} bus on channel {config.channel!r}"
+    if config.interface not in can.VALID_INTERFACES:
+        known = ", ".join(sorted(can.VALID_INTERFACES))
+        raise BusError(f"unknown interface {config.interface!r} (python-can knows: {known})")
+    kwargs: dict[str, Any] = dict(config.options)
+    if config.bitrate is not None:
+        kwargs.setdefault("bitrate", config.bitrate)
+    try:
+        return can.Bus(interface=config.interface, channel=config.channel, **kwargs)
+    except Exception as err:  # backends raise CanError, OSError, ImportError, TypeError, ValueError
+        what = " ".join(str(err).split()) or type(err).__name__
+        raise BusError(f"cannot open {where}: {what}") from err
+
+
+def open_bus_from_values(
+    interface: str,
+    channel: str | int | None = None,
+    bitrate: int | None = DEFAULT_BITRATE_BIT_S,
+    **options: Any,
+) -> can.BusABC:
+    """``open_bus`` from plain values, e.g. CLI arguments; extra keywords go to ``can.Bus``."""
+    return open_bus(
+        BusConfig(interface=interface, channel=channel, bitrate=bitrate, options=options)
+    )

@@ -1,0 +1,93 @@
+"""hil_plant.bus.open_bus: a python-can bus from config, failures as BusError / ConfigError."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import can
+import pytest
+
+from hil_plant.bus.codec import ControllerCodec, PlantCodec
+from hil_plant.bus.open_bus import BusConfig, open_bus, open_bus_from_values
+from hil_plant.bus.plant_maps import default_signal_map
+from hil_plant.errors import BusError, ConfigError
+
+
+def test_virtual_bus_carries_codec_frames_between_plant_and_controller() -> None:
+    config = BusConfig.from_mapping({"interface": "virtual", "channel": "hil_plant_test_open_bus"})
+    plant_bus = open_bus(config)
+    controller_bus = open_bus(config)
+    try:
+        signal_map = default_signal_map("hst")
+        plant_codec, controller = PlantCodec(signal_map), ControllerCodec(signal_map)
+        for frame in controller.encode_commands({"valve_current_mA": 4.5}):
+            controller_bus.send(frame)
+        received = plant_bus.recv(timeout=0)  # the virtual bus delivers at send: no waiting
+        assert received is not None
+        assert plant_codec.decode(received) == "HstValveCmd"
+        assert plant_codec.commands["valve_current_mA"] == pytest.approx(4.5)
+    finally:
+        plant_bus.shutdown()
+        controller_bus.shutdown()
+
+
+def test_from_mapping_reads_every_key() -> None:
+    config = BusConfig.from_mapping(
+        {
+            "interface": "pcan",
+            "channel": "PCAN_USBBUS1",
+            "bitrate": 250000,
+            "options": {"fd": False},
+        },
+        where="plant.bus",
+    )
+    assert config == BusConfig("pcan", "PCAN_USBBUS1", 250000, {"fd": False})
+    overridden = config.with_overrides(interface="virtual", channel="x")
+    assert (overridden.interface, overridden.channel, overridden.bitrate) == ("virtual", "x", 250000)
+
+
+@pytest.mark.parametrize(
+    ("config", "key_path"),
+    [
+        ({}, "plant.bus.interface"),
+        ({"interface": ""}, "plant.bus.interface"),
+        ({"interface": "virtual", "channel": 1.5}, "plant.bus.channel"),
+        ({"interface": "virtual", "bitrate": "fast"}, "plant.bus.bitrate"),
+        ({"interface": "virtual", "bitrate": -1}, "plant.bus.bitrate"),
+        ({"interface": "virtual", "options": [1]}, "plant.bus.options"),
+        ({"interface": "virtual", "speed": 1}, "plant.bus.speed"),
+    ],
+)
+def test_bad_bus_config_names_the_key(config: dict[str, Any], key_path: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        BusConfig.from_mapping(config, where="plant.bus")
+    assert info.value.where == key_path
+
+
+def test_unknown_interface_is_a_bus_error() -> None:
+    with pytest.raises(BusError, match="unknown interface 'nosuch'"):
+        open_bus_from_values("nosuch", "can0")
+
+
+def test_backend_failure_is_a_bus_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(**kwargs: Any) -> can.BusABC:
+        raise can.CanInitializationError("no such device")
+
+    monkeypatch.setattr(can, "Bus", refuse)
+    with pytest.raises(BusError) as info:
+        open_bus_from_values("socketcan", "vcan9")
+    assert "cannot open socketcan bus on channel 'vcan9'" in str(info.value)
+    assert "no such device" in str(info.value)
+    assert isinstance(info.value.__cause__, can.CanInitializationError)
+
+
+def test_options_and_bitrate_reach_can_bus(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen: dict[str, Any] = {}
+
+    def record(**kwargs: Any) -> str:
+        seen.update(kwargs)
+        return "bus"
+
+    monkeypatch.setattr(can, "Bus", record)
+    assert open_bus_from_values("kvaser", 0, 500000, data_bitrate=None) == "bus"
+    assert seen == {"interface": "kvaser", "channel": 0, "bitrate": 500000, "data_bitrate": None}
