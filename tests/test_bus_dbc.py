@@ -121,9 +121,7 @@ def test_every_mapped_signal_comment_starts_with_its_canonical_name(dbc: Dbc) ->
         ("CylSetpoint.PositionSetpoint", (0.0, 200.0)),
     ],
 )
-def test_ranges_cover_the_plant_envelope(
-    dbc: Dbc, dbc_name: str, must_cover: tuple[float, float]
-) -> None:
+def test_ranges_cover_the_plant_envelope(dbc: Dbc, dbc_name: str, must_cover: tuple[float, float]) -> None:
     message_name, signal_name = dbc_name.split(".")
     signal = dbc.message(message_name).get_signal_by_name(signal_name)
     assert signal.minimum is not None and signal.maximum is not None

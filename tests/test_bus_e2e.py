@@ -48,9 +48,7 @@ def test_protect_then_check_and_every_single_bit_flip_is_caught(
 
 
 @given(st.binary(min_size=8, max_size=8), st.integers(0, 0xFFFF), st.integers(0, 0xFFFF))
-def test_another_data_id_fails_unless_it_hashes_alike(
-    payload: bytes, data_id: int, other_id: int
-) -> None:
+def test_another_data_id_fails_unless_it_hashes_alike(payload: bytes, data_id: int, other_id: int) -> None:
     frame = protect(bytearray(payload), 0, data_id)
     if other_id != data_id and e2e_crc(frame, 0, other_id) != e2e_crc(frame, 0, data_id):
         assert not crc_ok(frame, 0, other_id)

@@ -83,9 +83,7 @@ def test_units_in_the_dbc_agree_with_the_canonical_names(dbc: Dbc, plant: str) -
 
 
 @pytest.mark.parametrize("plant", ["hst", "cylinder"])
-def test_readings_and_commands_live_in_separate_messages_sent_by_the_right_node(
-    dbc: Dbc, plant: str
-) -> None:
+def test_readings_and_commands_live_in_separate_messages_sent_by_the_right_node(dbc: Dbc, plant: str) -> None:
     signal_map = default_signal_map(plant, dbc)
     for name in signal_map.messages("readings"):
         assert dbc.message(name).senders == ["Plant"]
@@ -115,9 +113,7 @@ def _with(config: dict[str, Any], role: str, name: str, value: Any) -> dict[str,
 
 
 def test_missing_signal_names_the_key_path_and_the_dbc_file(dbc: Dbc) -> None:
-    config = _with(
-        default_signal_map_config("hst"), "readings", "speed_rad_s", "HstFeedbackFast.Nope"
-    )
+    config = _with(default_signal_map_config("hst"), "readings", "speed_rad_s", "HstFeedbackFast.Nope")
     with pytest.raises(DbcError) as info:
         SignalMap.from_config(config, dbc, where="plant.bus")
     assert info.value.where == dbc.path
@@ -165,9 +161,7 @@ def test_wrapped_entry_with_a_missing_signal_names_the_signal_key(dbc: Dbc) -> N
         ("HstValveCmd.ValveCurrent", "bus.readings.speed_rad_s", "already mapped"),
     ],
 )
-def test_malformed_entries_are_config_errors(
-    dbc: Dbc, value: Any, key_path: str, what: str
-) -> None:
+def test_malformed_entries_are_config_errors(dbc: Dbc, value: Any, key_path: str, what: str) -> None:
     config = _with(default_signal_map_config("hst"), "readings", "speed_rad_s", value)
     with pytest.raises(ConfigError) as info:
         SignalMap.from_config(config, dbc)
