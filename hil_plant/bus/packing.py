@@ -64,10 +64,10 @@ class IntelPacker:
             self._fields, raw_values, strict=True
         ):
             if float_fmt:
-                bits = struct.unpack(int_fmt, struct.pack(float_fmt, raw))[0]
-            else:
-                bits = int(raw) & mask  # two's complement of a negative value, within the field
-            word |= bits << start
+                word |= struct.unpack(int_fmt, struct.pack(float_fmt, raw))[0] << start
+                continue
+            # The mask turns a negative value into its two's complement within the field.
+            word |= (int(raw) & mask) << start
         return bytearray(word.to_bytes(self.length, "little"))
 
     def unpack(self, payload: bytes | bytearray) -> list[int | float]:
