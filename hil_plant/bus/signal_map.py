@@ -30,7 +30,7 @@ malformed entry raises ``ConfigError("<key path>", "<what>")``.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -335,7 +335,3 @@ def _build(config: Mapping[str, Any], dbc: Dbc, where: str) -> SignalMap:
         where=where,
     )
 
-
-def mapped_dbc_names(signal_map: SignalMap) -> Iterable[str]:
-    """``Message.Signal`` of every mapped signal, in config order."""
-    return (ref.dbc_name for ref in signal_map.signals.values())
