@@ -43,6 +43,7 @@ params:
 solver:
   frame_s: 0.001
   substeps: 4
+  jacobian: per_substep
 
 initial:
   valve_cmd_pct: 0.0

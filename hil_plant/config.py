@@ -4,7 +4,7 @@ A config file (YAML)::
 
     plant: hst                      # a name from hil_plant.models.registry.PLANTS
     params: {J_kgm2: 0.014, ...}    # overrides of the plant's parameter dataclass, SI units in names
-    solver: {frame_s: 0.001, substeps: 2}
+    solver: {frame_s: 0.001, substeps: 4, jacobian: per_substep}
     initial: {valve_current_mA: 3.0, load_resistance_Nsm5: 5.0e9}   # inputs before the first frame
     bus: {...}                      # the DBC signal map, read by hil_plant.bus (only by `run`)
 
@@ -24,14 +24,16 @@ from hil_plant.models.registry import PLANTS, get_plant
 from hil_plant.yaml_io import Section, as_number, load_yaml
 
 TOP_LEVEL_KEYS = frozenset({"plant", "description", "params", "solver", "initial", "bus"})
-SOLVER_KEYS = frozenset({"frame_s", "substeps"})
-DEFAULT_SUBSTEPS = {"hst": 2, "cylinder": 4}
+SOLVER_KEYS = frozenset({"frame_s", "substeps", "jacobian"})
+DEFAULT_SUBSTEPS = {"hst": 4, "cylinder": 4}
 
 
 @dataclass(frozen=True)
 class SolverSettings:
     frame_s: float = 1.0e-3
-    substeps: int = 2
+    substeps: int = 4
+    # "per_substep" (default) re-linearises at every sub-step; "per_frame" once a frame (cheaper)
+    refresh_jacobian: bool = True
 
 
 @dataclass(frozen=True)
@@ -110,6 +112,10 @@ def load_config(path: str | Path) -> PlantConfig:
     solver = SolverSettings(
         frame_s=solver_section.number("frame_s", 1.0e-3, low=1.0e-5, high=0.1),
         substeps=solver_section.integer("substeps", DEFAULT_SUBSTEPS[plant_name], low=1, high=1000),
+        refresh_jacobian=solver_section.string(
+            "jacobian", "per_substep", choices=("per_substep", "per_frame")
+        )
+        == "per_substep",
     )
     initial = parse_inputs(model, root.data.get("initial"), file, "initial")
     bus = root.data.get("bus") or {}

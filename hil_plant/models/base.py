@@ -81,6 +81,9 @@ class PlantModel:
     initial_guess: Callable[[ModelParams, FloatArray], FloatArray]
     # states that steady_state() solves for; the others (angle, position) stay where they start
     steady_free: tuple[bool, ...]
+    # lowest physical value of each state (-inf where none): the solver projects onto it after each
+    # sub-step, so a linearised step across a cavitating volume cannot leave a pressure below vacuum
+    state_lower_bounds: tuple[float, ...] = ()
 
     @property
     def n_states(self) -> int:

@@ -55,6 +55,7 @@ from hil_plant.models.relief import relief_flow
 from hil_plant.models.valve import clip, four_way_flows, supply_flow
 
 PA_PER_BAR = 1.0e5
+VACUUM_GAUGE_PA = 1.0e5  # no gauge pressure below absolute vacuum
 
 
 @dataclass(frozen=True)
@@ -271,4 +272,7 @@ CYLINDER = PlantModel(
     outputs=cylinder_outputs,
     initial_guess=_cylinder_initial_guess,
     steady_free=(True, False, False, True, True, True, False, False),
+    state_lower_bounds=(
+        -math.inf, -math.inf, -math.inf, -VACUUM_GAUGE_PA, -VACUUM_GAUGE_PA, -VACUUM_GAUGE_PA, -math.inf, -math.inf,
+    ),
 )

@@ -59,6 +59,7 @@ from hil_plant.models.relief import loading_valve_flow
 from hil_plant.models.valve import clip, dead_band, four_way_flows
 
 PA_PER_BAR = 1.0e5
+VACUUM_GAUGE_PA = 1.0e5  # no gauge pressure below absolute vacuum
 M3S_TO_LPM = 6.0e4
 
 
@@ -238,4 +239,5 @@ HST = PlantModel(
     outputs=hst_outputs,
     initial_guess=_hst_initial_guess,
     steady_free=(True, True, True, True, True, False, True),
+    state_lower_bounds=(-math.inf, -math.inf, -VACUUM_GAUGE_PA, -VACUUM_GAUGE_PA, -math.inf, -math.inf, -VACUUM_GAUGE_PA),
 )

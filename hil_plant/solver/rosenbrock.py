@@ -9,9 +9,9 @@ the transformed variables u_i of Hairer & Wanner (IV.7), step tau, inputs held o
 
 with gamma = 0.435866521508459 and (a, c, m) = (alpha Gamma^-1, diag(1/gamma) - Gamma^-1,
 b Gamma^-1) computed from the published (alpha, Gamma, b) at import. One Jacobian (by forward
-differences: n + 1 evaluations of f) and one LU of the n x n matrix W per frame, reused by the
-frame's sub-steps (a W-method tolerates a Jacobian that is not exact), then four evaluations and
-four triangular solves per sub-step. The cost per frame is fixed and nothing allocates: all arrays
+differences: n + 1 evaluations of f) and one LU of the n x n matrix W per sub-step (or, with
+``refresh_jacobian`` off, per frame, reused by its sub-steps: a W-method tolerates a Jacobian that is
+not exact), then three more evaluations and four triangular solves per sub-step. The cost per frame is fixed and nothing allocates: all arrays
 live in a workspace made once.
 
 Why this method: the hst pump plenum has a pole at Kpp/Rpl (2e4 1/s at Rpl = 5e9, 1e6 1/s at
@@ -127,13 +127,14 @@ class Workspace:
 
     matrix: FloatArray
     pivots: Any
-    vectors: FloatArray  # rows: f0, f1, x_stage, scales, then one row per stage u_i
+    vectors: FloatArray  # rows: f0, f1, x_stage, scales, lower bounds, then one row per stage u_i
 
     @classmethod
     def for_model(cls, model: PlantModel) -> Workspace:
         n = model.n_states
-        vectors = np.zeros((4 + STAGES, n))
+        vectors = np.zeros((5 + STAGES, n))
         vectors[3, :] = np.asarray(model.state_scales, dtype=np.float64)
+        vectors[4, :] = np.asarray(model.state_lower_bounds or [-np.inf] * n, dtype=np.float64)
         return cls(np.zeros((n, n)), np.zeros(n, dtype=np.int64), vectors)
 
 
@@ -152,6 +153,7 @@ def step_frame_template(
     p: FloatArray,
     frame_s: float,
     substeps: int,
+    refresh_jacobian: bool,
     matrix: FloatArray,
     pivots: Any,
     vectors: FloatArray,
@@ -162,24 +164,28 @@ def step_frame_template(
     f1 = vectors[1]
     x_stage = vectors[2]
     scales = vectors[3]
-    # Jacobian by forward differences once per frame; W = I - gamma tau J factored in place and
-    # reused by every sub-step (a W-method stays consistent with a Jacobian that is not exact)
-    derivative(x, u, p, f0)
-    for j in range(n):
-        delta = FD_RELATIVE_STEP * max(abs(x[j]), scales[j])
-        saved = x[j]
-        x[j] = saved + delta
-        derivative(x, u, p, f1)
-        x[j] = saved
-        for i in range(n):
-            matrix[i, j] = -GAMMA * tau * (f1[i] - f0[i]) / delta
-        matrix[j, j] += 1.0
-    lu_factor_inplace(matrix, pivots)
+    lower = vectors[4]
     for step in range(substeps):
-        if step > 0:
+        if step == 0 or refresh_jacobian:
+            # Jacobian by forward differences; W = I - gamma tau J factored in place. Without a
+            # refresh the frame's first W serves every sub-step: a W-method stays consistent with a
+            # Jacobian that is not exact, but a valve that opens mid-frame (a dead band, a flow
+            # reversal) is then seen late, so the default refreshes it every sub-step.
+            derivative(x, u, p, f0)
+            for j in range(n):
+                delta = FD_RELATIVE_STEP * max(abs(x[j]), scales[j])
+                saved = x[j]
+                x[j] = saved + delta
+                derivative(x, u, p, f1)
+                x[j] = saved
+                for i in range(n):
+                    matrix[i, j] = -GAMMA * tau * (f1[i] - f0[i]) / delta
+                matrix[j, j] += 1.0
+            lu_factor_inplace(matrix, pivots)
+        else:
             derivative(x, u, p, f0)
         for stage in range(STAGES):
-            stage_u = vectors[4 + stage]
+            stage_u = vectors[5 + stage]
             if stage == 0:
                 for i in range(n):
                     f1[i] = f0[i]
@@ -187,20 +193,20 @@ def step_frame_template(
                 for i in range(n):
                     acc = x[i]
                     for j in range(stage):
-                        acc += TABLEAU_A[stage, j] * vectors[4 + j, i]
+                        acc += TABLEAU_A[stage, j] * vectors[5 + j, i]
                     x_stage[i] = acc
                 derivative(x_stage, u, p, f1)
             for i in range(n):
                 acc = GAMMA * tau * f1[i]
                 for j in range(stage):
-                    acc += GAMMA * TABLEAU_C[stage, j] * vectors[4 + j, i]
+                    acc += GAMMA * TABLEAU_C[stage, j] * vectors[5 + j, i]
                 stage_u[i] = acc
             lu_solve_inplace(matrix, pivots, stage_u)
         for i in range(n):
             acc = x[i]
             for j in range(STAGES):
-                acc += TABLEAU_M[j] * vectors[4 + j, i]
-            x[i] = acc
+                acc += TABLEAU_M[j] * vectors[5 + j, i]
+            x[i] = max(acc, lower[i])
     for i in range(n):  # noqa: SIM110 - numba compiles this loop, not a generator
         if not math.isfinite(x[i]):
             return False
@@ -213,6 +219,7 @@ def simulate_frames_template(
     p: FloatArray,
     frame_s: float,
     substeps: int,
+    refresh_jacobian: bool,
     matrix: FloatArray,
     pivots: Any,
     vectors: FloatArray,
@@ -225,7 +232,7 @@ def simulate_frames_template(
         u = inputs[k]
         states[k, :] = x
         outputs(x, u, p, readings[k])
-        if not step_frame(x, u, p, frame_s, substeps, matrix, pivots, vectors):
+        if not step_frame(x, u, p, frame_s, substeps, refresh_jacobian, matrix, pivots, vectors):
             return k
     states[n_frames, :] = x
     outputs(x, inputs[n_frames - 1], p, readings[n_frames])

@@ -34,7 +34,7 @@ def compiled_for(model: PlantModel) -> tuple[CompiledPlant, Any]:
         x = np.asarray(model.state_scales, dtype=np.float64).copy()
         u = np.asarray(model.input_defaults, dtype=np.float64)
         p = model.params_type().to_array()
-        compiled.step_frame(x, u, p, 1e-3, 1, work.matrix, work.pivots, work.vectors)
+        compiled.step_frame(x, u, p, 1e-3, 1, True, work.matrix, work.pivots, work.vectors)
         entry = compiled.step_frame.overloads[compiled.step_frame.signatures[0]].entry_point
         _compiled[model.name] = (compiled, entry)
     return _compiled[model.name]
@@ -49,12 +49,14 @@ class Solver:
         params: ModelParams,
         frame_s: float = DEFAULT_FRAME_S,
         substeps: int = DEFAULT_SUBSTEPS,
+        refresh_jacobian: bool = True,
     ) -> None:
         if frame_s <= 0.0 or substeps < 1:
             raise ValueError("frame_s must be > 0 and substeps >= 1")
         self.model = model
         self.frame_s = float(frame_s)
         self.substeps = int(substeps)
+        self.refresh_jacobian = bool(refresh_jacobian)
         self.p = params.to_array()
         self.params = params
         self._work = Workspace.for_model(model)
@@ -69,7 +71,19 @@ class Solver:
     def step(self, x: FloatArray, u: FloatArray) -> bool:
         """Advance x by one frame in place; False when the state became non-finite."""
         w = self._work
-        return bool(self._step(x, u, self.p, self.frame_s, self.substeps, w.matrix, w.pivots, w.vectors))
+        return bool(
+            self._step(
+                x,
+                u,
+                self.p,
+                self.frame_s,
+                self.substeps,
+                self.refresh_jacobian,
+                w.matrix,
+                w.pivots,
+                w.vectors,
+            )
+        )
 
     def readings(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """Canonical readings at state x (a view of an internal buffer, overwritten next call)."""
@@ -88,6 +102,7 @@ class Solver:
             self.p,
             self.frame_s,
             self.substeps,
+            self.refresh_jacobian,
             w.matrix,
             w.pivots,
             w.vectors,
@@ -134,12 +149,13 @@ def simulate(
     x0: FloatArray | None = None,
     frame_s: float = DEFAULT_FRAME_S,
     substeps: int = DEFAULT_SUBSTEPS,
+    refresh_jacobian: bool = True,
 ) -> SimulationResult:
     """Run len(inputs) frames from x0 (the steady state at the first input when None)."""
     inputs = np.atleast_2d(np.asarray(inputs, dtype=np.float64))
     if x0 is None:
         x0 = steady_state(model, params, inputs[0], frame_s=frame_s, substeps=substeps)
-    solver = Solver(model, params, frame_s, substeps)
+    solver = Solver(model, params, frame_s, substeps, refresh_jacobian)
     states, readings, done = solver.run(x0, inputs)
     n = inputs.shape[0]
     time_s = np.arange(n + 1) * frame_s
