@@ -56,7 +56,9 @@ def _scenarios() -> list[tuple[str, PlantModel, ModelParams, np.ndarray]]:
         u = _cyl_inputs(900, 0.0, mass)
         u[100:500, 0] = 30.0
         u[500:, 0] = -30.0
-        cases.append((f"cylinder +-30 % spool, {mass:g} kg, into the end stop", CYLINDER, CylinderParams(), u))
+        cases.append(
+            (f"cylinder +-30 % spool, {mass:g} kg, into the end stop", CYLINDER, CylinderParams(), u)
+        )
     u = _cyl_inputs(600, 100.0, 10.0)
     cases.append(("cylinder full opening, 10 kg", CYLINDER, CylinderParams(initial_position_m=0.0), u))
     u = _cyl_inputs(600, 0.0, 20.0, setpoint=100.0)
@@ -83,7 +85,9 @@ def _relative_errors(reference: np.ndarray, candidate: np.ndarray) -> np.ndarray
 
 
 @pytest.mark.parametrize(("name", "model", "params", "inputs"), SCENARIOS, ids=[s[0] for s in SCENARIOS])
-def test_within_one_percent_of_radau(name: str, model: PlantModel, params: ModelParams, inputs: np.ndarray) -> None:
+def test_within_one_percent_of_radau(
+    name: str, model: PlantModel, params: ModelParams, inputs: np.ndarray
+) -> None:
     x0 = steady_state(model, params, inputs[0])
     _, reference = reference_solution(model, params, inputs, x0, FRAME_S, rtol=1e-9)
     solver = Solver(model, params, FRAME_S, _default_substeps(model))
@@ -91,7 +95,9 @@ def test_within_one_percent_of_radau(name: str, model: PlantModel, params: Model
     assert done == len(inputs)
     errors = _relative_errors(reference, readings)
     worst = int(np.argmax(errors))
-    assert errors[worst] <= 0.01, f"{name}: {model.output_names[worst]} off by {100 * errors[worst]:.3f} % of range"
+    assert errors[worst] <= 0.01, (
+        f"{name}: {model.output_names[worst]} off by {100 * errors[worst]:.3f} % of range"
+    )
 
 
 def test_convergence_order_is_about_three() -> None:
@@ -105,7 +111,9 @@ def test_convergence_order_is_about_three() -> None:
     errors = []
     for substeps in (2, 4, 8):
         states, _, _ = Solver(HST, params, FRAME_S, substeps).run(x0, inputs)
-        errors.append(float(np.max(np.abs(states - states_ref)[:, [0, 2, 3, 4, 6]] / scales[[0, 2, 3, 4, 6]])))
+        errors.append(
+            float(np.max(np.abs(states - states_ref)[:, [0, 2, 3, 4, 6]] / scales[[0, 2, 3, 4, 6]]))
+        )
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(orders > 2.3), f"observed orders {orders}"
 

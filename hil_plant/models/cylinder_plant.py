@@ -273,6 +273,13 @@ CYLINDER = PlantModel(
     initial_guess=_cylinder_initial_guess,
     steady_free=(True, False, False, True, True, True, False, False),
     state_lower_bounds=(
-        -math.inf, -math.inf, -math.inf, -VACUUM_GAUGE_PA, -VACUUM_GAUGE_PA, -VACUUM_GAUGE_PA, -math.inf, -math.inf,
+        -math.inf,
+        -math.inf,
+        -math.inf,
+        -VACUUM_GAUGE_PA,
+        -VACUUM_GAUGE_PA,
+        -VACUUM_GAUGE_PA,
+        -math.inf,
+        -math.inf,
     ),
 )

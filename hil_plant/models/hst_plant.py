@@ -239,5 +239,13 @@ HST = PlantModel(
     outputs=hst_outputs,
     initial_guess=_hst_initial_guess,
     steady_free=(True, True, True, True, True, False, True),
-    state_lower_bounds=(-math.inf, -math.inf, -VACUUM_GAUGE_PA, -VACUUM_GAUGE_PA, -math.inf, -math.inf, -VACUUM_GAUGE_PA),
+    state_lower_bounds=(
+        -math.inf,
+        -math.inf,
+        -VACUUM_GAUGE_PA,
+        -VACUUM_GAUGE_PA,
+        -math.inf,
+        -math.inf,
+        -VACUUM_GAUGE_PA,
+    ),
 )

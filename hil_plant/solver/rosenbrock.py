@@ -11,8 +11,8 @@ with gamma = 0.435866521508459 and (a, c, m) = (alpha Gamma^-1, diag(1/gamma) - 
 b Gamma^-1) computed from the published (alpha, Gamma, b) at import. One Jacobian (by forward
 differences: n + 1 evaluations of f) and one LU of the n x n matrix W per sub-step (or, with
 ``refresh_jacobian`` off, per frame, reused by its sub-steps: a W-method tolerates a Jacobian that is
-not exact), then three more evaluations and four triangular solves per sub-step. The cost per frame is fixed and nothing allocates: all arrays
-live in a workspace made once.
+not exact), then three more evaluations and four triangular solves per sub-step. The cost per frame
+is fixed and nothing allocates: all arrays live in a workspace made once.
 
 Why this method: the hst pump plenum has a pole at Kpp/Rpl (2e4 1/s at Rpl = 5e9, 1e6 1/s at
 Kpp = 1e15, Rpl = 1e9) and the orifices are steep near zero pressure drop; explicit Euler at 1 kHz
