@@ -84,6 +84,8 @@ class PlantModel:
     # lowest physical value of each state (-inf where none): the solver projects onto it after each
     # sub-step, so a linearised step across a cavitating volume cannot leave a pressure below vacuum
     state_lower_bounds: tuple[float, ...] = ()
+    # for each state j, the derivatives f_i that may depend on it (empty: dense); tests check it
+    jacobian_rows: tuple[tuple[int, ...], ...] = ()
 
     @property
     def n_states(self) -> int:

@@ -272,6 +272,16 @@ CYLINDER = PlantModel(
     outputs=cylinder_outputs,
     initial_guess=_cylinder_initial_guess,
     steady_free=(True, False, False, True, True, True, False, False),
+    jacobian_rows=(
+        (0, 3, 4, 5),  # spool -> spool, both chambers, supply
+        (0, 2, 3, 4, 6, 7),  # position -> PID, end stop force, chamber volumes
+        (1, 2, 3, 4),  # velocity -> position, friction, chambers
+        (2, 3, 4, 5),  # p1 -> force, chambers (K1), supply leakage
+        (2, 3, 4, 5),  # p2
+        (0, 3, 4, 5),  # ps -> orifices, supply; spool row kept for the built-in PID's coupling
+        (0, 6),  # PID integral -> spool command, anti-windup
+        (0, 6, 7),  # PID filter -> spool command, anti-windup, itself
+    ),
     state_lower_bounds=(
         -math.inf,
         -math.inf,

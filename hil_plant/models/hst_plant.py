@@ -239,6 +239,9 @@ HST = PlantModel(
     outputs=hst_outputs,
     initial_guess=_hst_initial_guess,
     steady_free=(True, True, True, True, True, False, True),
+    # spool -> rate, both port pressures; rate -> spool; Pmi, Pmo -> ports, shaft; shaft -> ports,
+    # shaft, angle, plenum; plenum -> shaft, plenum; angle -> nothing
+    jacobian_rows=((1, 2, 3), (0, 1), (2, 3, 4), (2, 3, 4), (2, 3, 4, 5, 6), (), (4, 6)),
     state_lower_bounds=(
         -math.inf,
         -math.inf,

@@ -9,7 +9,8 @@ the transformed variables u_i of Hairer & Wanner (IV.7), step tau, inputs held o
 
 with gamma = 0.435866521508459 and (a, c, m) = (alpha Gamma^-1, diag(1/gamma) - Gamma^-1,
 b Gamma^-1) computed from the published (alpha, Gamma, b) at import. One Jacobian (by forward
-differences: n + 1 evaluations of f) and one LU of the n x n matrix W per sub-step (or, with
+differences over groups of structurally independent columns: one evaluation of f per group, plus
+one) and one LU of the n x n matrix W per sub-step (or, with
 ``refresh_jacobian`` off, per frame, reused by its sub-steps: a W-method tolerates a Jacobian that is
 not exact), then three more evaluations and four triangular solves per sub-step. The cost per frame
 is fixed and nothing allocates: all arrays live in a workspace made once.
@@ -123,19 +124,46 @@ def lu_solve_inplace(lu: FloatArray, pivots: Any, rhs: FloatArray) -> None:
 
 @dataclass(frozen=True)
 class Workspace:
-    """Preallocated arrays of one stepper: W matrix, pivots and the stage vectors."""
+    """Preallocated arrays of one stepper: W matrix, pivots, the sparsity pattern and stage vectors."""
 
     matrix: FloatArray
     pivots: Any
-    vectors: FloatArray  # rows: f0, f1, x_stage, scales, lower bounds, then one row per stage u_i
+    # pattern[i, j] = 1 where f_i may depend on x_j; columns of one group share no row, so one
+    # evaluation of f with all of them perturbed gives all their Jacobian columns
+    pattern: FloatArray
+    column_group: Any
+    vectors: FloatArray  # rows: f0, f1, x_stage, scales, lower bounds, saved x, delta, then stages u_i
 
     @classmethod
     def for_model(cls, model: PlantModel) -> Workspace:
         n = model.n_states
-        vectors = np.zeros((5 + STAGES, n))
+        vectors = np.zeros((7 + STAGES, n))
         vectors[3, :] = np.asarray(model.state_scales, dtype=np.float64)
         vectors[4, :] = np.asarray(model.state_lower_bounds or [-np.inf] * n, dtype=np.float64)
-        return cls(np.zeros((n, n)), np.zeros(n, dtype=np.int64), vectors)
+        pattern = np.ones((n, n))
+        if model.jacobian_rows:
+            pattern[:, :] = 0.0
+            for column, rows in enumerate(model.jacobian_rows):
+                pattern[list(rows), column] = 1.0
+        return cls(np.zeros((n, n)), np.zeros(n, dtype=np.int64), pattern, color_columns(pattern), vectors)
+
+
+def color_columns(pattern: FloatArray) -> Any:
+    """Greedy grouping of Jacobian columns whose non-zero rows do not overlap (Curtis-Powell-Reid)."""
+    n = pattern.shape[1]
+    group = np.full(n, -1, dtype=np.int64)
+    used_rows: list[np.ndarray] = []
+    for column in range(n):
+        rows = pattern[:, column] > 0.0
+        for g, taken in enumerate(used_rows):
+            if not np.any(taken & rows):
+                group[column] = g
+                taken |= rows
+                break
+        else:
+            group[column] = len(used_rows)
+            used_rows.append(rows.copy())
+    return group
 
 
 # The frame step and the batch loop are templates: ``specialise()`` compiles one copy per plant with
@@ -156,6 +184,8 @@ def step_frame_template(
     refresh_jacobian: bool,
     matrix: FloatArray,
     pivots: Any,
+    pattern: FloatArray,
+    column_group: Any,
     vectors: FloatArray,
 ) -> bool:
     n = x.shape[0]
@@ -165,6 +195,8 @@ def step_frame_template(
     x_stage = vectors[2]
     scales = vectors[3]
     lower = vectors[4]
+    saved = vectors[5]
+    delta = vectors[6]
     for step in range(substeps):
         if step == 0 or refresh_jacobian:
             # Jacobian by forward differences; W = I - gamma tau J factored in place. Without a
@@ -172,20 +204,27 @@ def step_frame_template(
             # Jacobian that is not exact, but a valve that opens mid-frame (a dead band, a flow
             # reversal) is then seen late, so the default refreshes it every sub-step.
             derivative(x, u, p, f0)
+            n_groups = 0
             for j in range(n):
-                delta = FD_RELATIVE_STEP * max(abs(x[j]), scales[j])
-                saved = x[j]
-                x[j] = saved + delta
+                n_groups = max(n_groups, column_group[j] + 1)
+            for g in range(n_groups):
+                for j in range(n):
+                    if column_group[j] == g:
+                        saved[j] = x[j]
+                        delta[j] = FD_RELATIVE_STEP * max(abs(x[j]), scales[j])
+                        x[j] = saved[j] + delta[j]
                 derivative(x, u, p, f1)
-                x[j] = saved
-                for i in range(n):
-                    matrix[i, j] = -GAMMA * tau * (f1[i] - f0[i]) / delta
-                matrix[j, j] += 1.0
+                for j in range(n):
+                    if column_group[j] == g:
+                        x[j] = saved[j]
+                        for i in range(n):
+                            matrix[i, j] = -GAMMA * tau * pattern[i, j] * (f1[i] - f0[i]) / delta[j]
+                        matrix[j, j] += 1.0
             lu_factor_inplace(matrix, pivots)
         else:
             derivative(x, u, p, f0)
         for stage in range(STAGES):
-            stage_u = vectors[5 + stage]
+            stage_u = vectors[7 + stage]
             if stage == 0:
                 for i in range(n):
                     f1[i] = f0[i]
@@ -193,19 +232,19 @@ def step_frame_template(
                 for i in range(n):
                     acc = x[i]
                     for j in range(stage):
-                        acc += TABLEAU_A[stage, j] * vectors[5 + j, i]
+                        acc += TABLEAU_A[stage, j] * vectors[7 + j, i]
                     x_stage[i] = acc
                 derivative(x_stage, u, p, f1)
             for i in range(n):
                 acc = GAMMA * tau * f1[i]
                 for j in range(stage):
-                    acc += GAMMA * TABLEAU_C[stage, j] * vectors[5 + j, i]
+                    acc += GAMMA * TABLEAU_C[stage, j] * vectors[7 + j, i]
                 stage_u[i] = acc
             lu_solve_inplace(matrix, pivots, stage_u)
         for i in range(n):
             acc = x[i]
             for j in range(STAGES):
-                acc += TABLEAU_M[j] * vectors[5 + j, i]
+                acc += TABLEAU_M[j] * vectors[7 + j, i]
             x[i] = max(acc, lower[i])
     for i in range(n):  # noqa: SIM110 - numba compiles this loop, not a generator
         if not math.isfinite(x[i]):
@@ -222,6 +261,8 @@ def simulate_frames_template(
     refresh_jacobian: bool,
     matrix: FloatArray,
     pivots: Any,
+    pattern: FloatArray,
+    column_group: Any,
     vectors: FloatArray,
     states: FloatArray,
     readings: FloatArray,
@@ -232,7 +273,9 @@ def simulate_frames_template(
         u = inputs[k]
         states[k, :] = x
         outputs(x, u, p, readings[k])
-        if not step_frame(x, u, p, frame_s, substeps, refresh_jacobian, matrix, pivots, vectors):
+        if not step_frame(
+            x, u, p, frame_s, substeps, refresh_jacobian, matrix, pivots, pattern, column_group, vectors
+        ):
             return k
     states[n_frames, :] = x
     outputs(x, inputs[n_frames - 1], p, readings[n_frames])

@@ -34,7 +34,9 @@ def compiled_for(model: PlantModel) -> tuple[CompiledPlant, Any]:
         x = np.asarray(model.state_scales, dtype=np.float64).copy()
         u = np.asarray(model.input_defaults, dtype=np.float64)
         p = model.params_type().to_array()
-        compiled.step_frame(x, u, p, 1e-3, 1, True, work.matrix, work.pivots, work.vectors)
+        compiled.step_frame(
+            x, u, p, 1e-3, 1, True, work.matrix, work.pivots, work.pattern, work.column_group, work.vectors
+        )
         entry = compiled.step_frame.overloads[compiled.step_frame.signatures[0]].entry_point
         _compiled[model.name] = (compiled, entry)
     return _compiled[model.name]
@@ -81,6 +83,8 @@ class Solver:
                 self.refresh_jacobian,
                 w.matrix,
                 w.pivots,
+                w.pattern,
+                w.column_group,
                 w.vectors,
             )
         )
@@ -105,6 +109,8 @@ class Solver:
             self.refresh_jacobian,
             w.matrix,
             w.pivots,
+            w.pattern,
+            w.column_group,
             w.vectors,
             states,
             readings,
