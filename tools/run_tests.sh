@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Install everything the tests need on a fresh machine, then run ruff, mypy and the whole test suite.
-# This is the README's test command; .ci/run calls it.
+# Install everything the tests need on a fresh machine, then run ruff, mypy and the whole test suite:
+# first on the host (where the vcan-marked tests skip), then the vcan-marked tests on a real kernel
+# vcan0 inside a small VM (tools/vcan_vm.py; natively where vcan0 exists).
+# This is the README's test command; .ci/run calls it. Arguments go to the host pytest run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -9,9 +11,25 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e ".[test]"
+# QEMU, a kernel with vcan, busybox, can-utils and virtme-ng for the vcan VM. In CI a failure here
+# fails the run; elsewhere (no root, no apt) the vcan tests are reported as skipped instead.
+if ! bash tools/install_vm_deps.sh; then
+    if [ "${CI:-}" = "true" ]; then
+        exit 1
+    fi
+    echo "warning: vcan VM dependencies missing; the vcan tests will be skipped" >&2
+fi
 echo "== ruff"
 .venv/bin/ruff check .
 echo "== mypy"
 .venv/bin/mypy
 echo "== pytest"
-.venv/bin/pytest -q "$@"
+status=0
+.venv/bin/pytest -q "$@" || status=$?
+echo "== pytest -m vcan (real SocketCAN vcan0)"
+vcan_status=0
+.venv/bin/python tools/vcan_vm.py || vcan_status=$?
+if [ "$status" -ne 0 ]; then
+    exit "$status"
+fi
+exit "$vcan_status"
