@@ -1,3 +1,4 @@
+#!/usr/bin/env python3
 """Run hil_plant's vcan-marked tests against a real kernel SocketCAN ``vcan0``.
 
 The build and CI machines have no vcan module and no AF_CAN, so the SocketCAN tests (python-can's
@@ -6,7 +7,9 @@ run on the host. This tool boots a small VM with virtme-ng (``vng``): a Debian k
 the vcan module, software emulation (QEMU TCG; a KVM guest hangs at boot on these machines), the
 host's root file system read-only and one writable folder for results. Inside the guest it creates
 ``vcan0`` and runs ``.venv/bin/python -m pytest -m vcan [PYTEST_ARGS]`` in the project root, once
-for all vcan-marked tests, since a boot costs 20-35 s.
+for all vcan-marked tests, since a boot costs 20-35 s. Without extra pytest arguments the host
+first collects which test files hold vcan-marked tests and the guest is given just those: importing
+every test module inside the emulated guest costs more than the tests themselves.
 
 Where ``/sys/class/net/vcan0`` already exists (a developer's Linux machine after
 ``modprobe vcan && ip link add dev vcan0 type vcan && ip link set up vcan0``), it runs the same
@@ -130,9 +133,7 @@ def preselect_vcan_files() -> list[str] | None:
 
 def _version_key(version: str) -> list[tuple[int, int | str]]:
     """Sort key for kernel versions: numeric parts compare as numbers ("6.10" > "6.9")."""
-    return [
-        (0, int(part)) if part.isdigit() else (1, part) for part in re.split(r"[.\-+_]", version)
-    ]
+    return [(0, int(part)) if part.isdigit() else (1, part) for part in re.split(r"[.\-+_]", version)]
 
 
 def has_vcan_module(kernel_version: str) -> bool:
@@ -317,9 +318,7 @@ def boot_and_test(
         t_pytest_start = _read_float(results_dir / "t_pytest_start")
         t_pytest_end = _read_float(results_dir / "t_pytest_end")
         pytest_s = (
-            t_pytest_end - t_pytest_start
-            if t_pytest_start is not None and t_pytest_end is not None
-            else None
+            t_pytest_end - t_pytest_start if t_pytest_start is not None and t_pytest_end is not None else None
         )
         boot_s = wall_s - pytest_s if pytest_s is not None else None
         print(
@@ -389,9 +388,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     parser.add_argument("--memory", default="1G", help="guest memory (default 1G)")
     parser.add_argument("--cpus", type=int, default=2, help="guest vCPUs (default 2)")
-    parser.add_argument(
-        "--kernel", type=Path, default=None, help="kernel image (default: newest with vcan)"
-    )
+    parser.add_argument("--kernel", type=Path, default=None, help="kernel image (default: newest with vcan)")
     parser.add_argument(
         "--force-vm", action="store_true", help="boot the VM even where vcan0 exists natively"
     )
@@ -427,9 +424,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"vcan VM: booting {tools.kernel_image} (software emulation; this takes a while)",
             file=sys.stderr,
         )
-        result = boot_and_test(
-            tools, results_dir, pytest_args, args.timeout, args.memory, args.cpus
-        )
+        result = boot_and_test(tools, results_dir, pytest_args, args.timeout, args.memory, args.cpus)
     except VmTestsTimedOutError as err:
         print(f"error: vcan VM: {err}", file=sys.stderr)
         return EXIT_VM_ERROR
