@@ -50,6 +50,10 @@ def _scenarios() -> list[tuple[str, PlantModel, ModelParams, np.ndarray]]:
     u = _hst_inputs(800, 2.0, 5e9)
     u[:, 0] = np.clip(2.0 + np.arange(800) * 0.01, 2.0, 8.0)
     cases.append(("hst ramp 2->8 mA", HST, HstParams(), u))
+    u = _hst_inputs(1500, 3.0, 5e9)
+    u[250:750, 0] = 8.0
+    u[1250:, 0] = 8.0
+    cases.append(("hst square 3-8 mA, cavitating on the down-step", HST, HstParams(), u))
     u = _hst_inputs(400, 15.0, 1e9)
     cases.append(("hst full stroke, Rpl=1e9", HST, HstParams(), u))
     for mass in (1.0, 10.0, 50.0):

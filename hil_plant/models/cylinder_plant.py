@@ -55,7 +55,7 @@ from hil_plant.models.relief import relief_flow
 from hil_plant.models.valve import clip, four_way_flows, supply_flow
 
 PA_PER_BAR = 1.0e5
-VACUUM_GAUGE_PA = 1.0e5  # no gauge pressure below absolute vacuum
+CAVITATION_FLOOR_PA = 0.5e5  # pressures are projected to >= -0.5 bar gauge: the oil cannot hold more tension
 
 
 @dataclass(frozen=True)
@@ -286,9 +286,9 @@ CYLINDER = PlantModel(
         -math.inf,
         -math.inf,
         -math.inf,
-        -VACUUM_GAUGE_PA,
-        -VACUUM_GAUGE_PA,
-        -VACUUM_GAUGE_PA,
+        -CAVITATION_FLOOR_PA,
+        -CAVITATION_FLOOR_PA,
+        -CAVITATION_FLOOR_PA,
         -math.inf,
         -math.inf,
     ),

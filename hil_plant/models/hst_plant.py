@@ -59,7 +59,7 @@ from hil_plant.models.relief import loading_valve_flow
 from hil_plant.models.valve import clip, dead_band, four_way_flows
 
 PA_PER_BAR = 1.0e5
-VACUUM_GAUGE_PA = 1.0e5  # no gauge pressure below absolute vacuum
+CAVITATION_FLOOR_PA = 0.5e5  # pressures are projected to >= -0.5 bar gauge: the oil cannot hold more tension
 M3S_TO_LPM = 6.0e4
 
 
@@ -245,10 +245,10 @@ HST = PlantModel(
     state_lower_bounds=(
         -math.inf,
         -math.inf,
-        -VACUUM_GAUGE_PA,
-        -VACUUM_GAUGE_PA,
+        -CAVITATION_FLOOR_PA,
+        -CAVITATION_FLOOR_PA,
         -math.inf,
         -math.inf,
-        -VACUUM_GAUGE_PA,
+        -CAVITATION_FLOOR_PA,
     ),
 )
