@@ -41,7 +41,9 @@ def test_declared_jacobian_pattern_covers_every_dependence(model: PlantModel, pa
             xj[j] += 1e-4 * max(abs(x[j]), scales[j])
             changed = model.evaluate_derivative(xj, u, p) != f0
             undeclared = changed & ~declared[:, j]
-            assert not undeclared.any(), f"f{np.flatnonzero(undeclared)} depends on state {model.state_names[j]}"
+            assert not undeclared.any(), (
+                f"f{np.flatnonzero(undeclared)} depends on state {model.state_names[j]}"
+            )
 
 
 def _hst_steady(current_mA: float, rpl: float, params: HstParams | None = None) -> dict[str, float]:
