@@ -3,7 +3,7 @@
 Equations (symbols, SI units)::
 
     dp/dt = K * c(p, q) * q                        [Pa/s]
-    c(p, q) = c_p(p) + (1 - c_p(p)) * (1 + tanh(q / q_ref)) / 2
+    c(p, q) = c_p(p) + (1 - c_p(p)) * (1 + z / sqrt(1 + z^2)) / 2,   z = q / q_ref
     c_p(p)  = (s^2 + (eps p_cav)^2) / (s^2 + p_cav^2),   s = softplus(p) over width p_cav/4
 
     K      bulk stiffness of the volume, N/m^5 (= bulk modulus / volume); Dasgupta (2006) Kpm, Kpp,
@@ -48,7 +48,9 @@ def compliance_factor(p_Pa: float, p_cav_Pa: float, q_net_m3_s: float) -> float:
     s = softplus(p_Pa, 0.25 * p_cav_Pa)
     floor = CAVITATION_FLOOR_RATIO * p_cav_Pa
     by_pressure = (s * s + floor * floor) / (s * s + p_cav_Pa * p_cav_Pa)
-    filling = 0.5 * (1.0 + math.tanh(q_net_m3_s / CAVITATION_FLOW_SCALE_M3_S))
+    # an algebraic sigmoid: smooth like tanh, and cheaper in the solver's innermost loop
+    z = q_net_m3_s / CAVITATION_FLOW_SCALE_M3_S
+    filling = 0.5 * (1.0 + z / math.sqrt(1.0 + z * z))
     return by_pressure + (1.0 - by_pressure) * filling
 
 

@@ -93,8 +93,9 @@ def lu_factor_inplace(matrix: FloatArray, pivots: Any) -> None:
         pivot = matrix[col, col]
         if pivot == 0.0:
             continue  # singular column: the solve yields inf/nan and the caller sees a non-finite state
+        inverse_pivot = 1.0 / pivot
         for row in range(col + 1, n):
-            factor = matrix[row, col] / pivot
+            factor = matrix[row, col] * inverse_pivot
             matrix[row, col] = factor
             for k in range(col + 1, n):
                 matrix[row, k] -= factor * matrix[col, k]
@@ -122,6 +123,30 @@ def lu_solve_inplace(lu: FloatArray, pivots: Any, rhs: FloatArray) -> None:
         rhs[i] = acc / lu[i, i]
 
 
+@njit(cache=True)
+def lu_solve_row(
+    lu: FloatArray, pivots: Any, inverse_diagonal: FloatArray, rows: FloatArray, row: int
+) -> None:
+    """``lu_solve_inplace`` on ``rows[row]`` with the reciprocal of U's diagonal given (no division)."""
+    n = lu.shape[0]
+    for i in range(n):
+        j = pivots[i]
+        if j != i:
+            tmp = rows[row, i]
+            rows[row, i] = rows[row, j]
+            rows[row, j] = tmp
+    for i in range(n):
+        acc = rows[row, i]
+        for k in range(i):
+            acc -= lu[i, k] * rows[row, k]
+        rows[row, i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = rows[row, i]
+        for k in range(i + 1, n):
+            acc -= lu[i, k] * rows[row, k]
+        rows[row, i] = acc * inverse_diagonal[i]
+
+
 @dataclass(frozen=True)
 class Workspace:
     """Preallocated arrays of one stepper: W matrix, pivots, the sparsity pattern and stage vectors."""
@@ -132,12 +157,12 @@ class Workspace:
     # evaluation of f with all of them perturbed gives all their Jacobian columns
     pattern: FloatArray
     column_group: Any
-    vectors: FloatArray  # rows: f0, f1, x_stage, scales, lower bounds, saved x, delta, then stages u_i
+    vectors: FloatArray  # rows: f0, f1, x_stage, scales, lower bounds, saved x, delta, 1/diag(U), stages
 
     @classmethod
     def for_model(cls, model: PlantModel) -> Workspace:
         n = model.n_states
-        vectors = np.zeros((7 + STAGES, n))
+        vectors = np.zeros((8 + STAGES, n))
         vectors[3, :] = np.asarray(model.state_scales, dtype=np.float64)
         vectors[4, :] = np.asarray(model.state_lower_bounds or [-np.inf] * n, dtype=np.float64)
         pattern = np.ones((n, n))
@@ -197,6 +222,7 @@ def step_frame_template(
     lower = vectors[4]
     saved = vectors[5]
     delta = vectors[6]
+    inverse_diagonal = vectors[7]
     for step in range(substeps):
         if step == 0 or refresh_jacobian:
             # Jacobian by forward differences; W = I - gamma tau J factored in place. Without a
@@ -217,14 +243,18 @@ def step_frame_template(
                 for j in range(n):
                     if column_group[j] == g:
                         x[j] = saved[j]
+                        # one division per column: divisions dominate the cost of a small system
+                        column_scale = -GAMMA * tau / delta[j]
                         for i in range(n):
-                            matrix[i, j] = -GAMMA * tau * pattern[i, j] * (f1[i] - f0[i]) / delta[j]
+                            matrix[i, j] = column_scale * pattern[i, j] * (f1[i] - f0[i])
                         matrix[j, j] += 1.0
             lu_factor_inplace(matrix, pivots)
+            for i in range(n):
+                inverse_diagonal[i] = 1.0 / matrix[i, i]
         else:
             derivative(x, u, p, f0)
         for stage in range(STAGES):
-            stage_u = vectors[7 + stage]
+            row = 8 + stage
             if stage == 0:
                 for i in range(n):
                     f1[i] = f0[i]
@@ -232,19 +262,19 @@ def step_frame_template(
                 for i in range(n):
                     acc = x[i]
                     for j in range(stage):
-                        acc += TABLEAU_A[stage, j] * vectors[7 + j, i]
+                        acc += TABLEAU_A[stage, j] * vectors[8 + j, i]
                     x_stage[i] = acc
                 derivative(x_stage, u, p, f1)
             for i in range(n):
                 acc = GAMMA * tau * f1[i]
                 for j in range(stage):
-                    acc += GAMMA * TABLEAU_C[stage, j] * vectors[7 + j, i]
-                stage_u[i] = acc
-            lu_solve_inplace(matrix, pivots, stage_u)
+                    acc += GAMMA * TABLEAU_C[stage, j] * vectors[8 + j, i]
+                vectors[row, i] = acc
+            lu_solve_row(matrix, pivots, inverse_diagonal, vectors, row)
         for i in range(n):
             acc = x[i]
             for j in range(STAGES):
-                acc += TABLEAU_M[j] * vectors[7 + j, i]
+                acc += TABLEAU_M[j] * vectors[8 + j, i]
             x[i] = max(acc, lower[i])
     for i in range(n):  # noqa: SIM110 - numba compiles this loop, not a generator
         if not math.isfinite(x[i]):
