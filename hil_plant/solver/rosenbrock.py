@@ -102,32 +102,14 @@ def lu_factor_inplace(matrix: FloatArray, pivots: Any) -> None:
 
 
 @njit(cache=True)
-def lu_solve_inplace(lu: FloatArray, pivots: Any, rhs: FloatArray) -> None:
-    """Solve LU x = P rhs in place for factors from ``lu_factor_inplace``."""
-    n = lu.shape[0]
-    for i in range(n):
-        j = pivots[i]
-        if j != i:
-            tmp = rhs[i]
-            rhs[i] = rhs[j]
-            rhs[j] = tmp
-    for i in range(n):
-        acc = rhs[i]
-        for k in range(i):
-            acc -= lu[i, k] * rhs[k]
-        rhs[i] = acc
-    for i in range(n - 1, -1, -1):
-        acc = rhs[i]
-        for k in range(i + 1, n):
-            acc -= lu[i, k] * rhs[k]
-        rhs[i] = acc / lu[i, i]
-
-
-@njit(cache=True)
 def lu_solve_row(
     lu: FloatArray, pivots: Any, inverse_diagonal: FloatArray, rows: FloatArray, row: int
 ) -> None:
-    """``lu_solve_inplace`` on ``rows[row]`` with the reciprocal of U's diagonal given (no division)."""
+    """Solve LU z = P rows[row] in place for factors from ``lu_factor_inplace``, given 1/diag(U).
+
+    It indexes the 2-D workspace directly instead of taking a view of the row, and multiplies by the
+    reciprocal diagonal: the solve runs four times per sub-step.
+    """
     n = lu.shape[0]
     for i in range(n):
         j = pivots[i]

@@ -64,6 +64,19 @@ class Solver:
         self._work = Workspace.for_model(model)
         self._compiled, self._step = compiled_for(model)
         self._readings = np.zeros(model.n_outputs)
+        w = self._work
+        # everything after (x, u) in the compiled step's signature; self.p is updated in place
+        self._step_args = (
+            self.p,
+            self.frame_s,
+            self.substeps,
+            self.refresh_jacobian,
+            w.matrix,
+            w.pivots,
+            w.pattern,
+            w.column_group,
+            w.vectors,
+        )
 
     def set_params(self, params: ModelParams) -> None:
         """Change parameters between frames (faults, load changes) without a restart."""
@@ -72,22 +85,7 @@ class Solver:
 
     def step(self, x: FloatArray, u: FloatArray) -> bool:
         """Advance x by one frame in place; False when the state became non-finite."""
-        w = self._work
-        return bool(
-            self._step(
-                x,
-                u,
-                self.p,
-                self.frame_s,
-                self.substeps,
-                self.refresh_jacobian,
-                w.matrix,
-                w.pivots,
-                w.pattern,
-                w.column_group,
-                w.vectors,
-            )
-        )
+        return bool(self._step(x, u, *self._step_args))
 
     def readings(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """Canonical readings at state x (a view of an internal buffer, overwritten next call)."""
@@ -99,19 +97,10 @@ class Solver:
         n_frames = inputs.shape[0]
         states = np.full((n_frames + 1, self.model.n_states), np.nan)
         readings = np.full((n_frames + 1, self.model.n_outputs), np.nan)
-        w = self._work
         done = self._compiled.simulate_frames(
             np.ascontiguousarray(x0, dtype=np.float64),
             np.ascontiguousarray(inputs, dtype=np.float64),
-            self.p,
-            self.frame_s,
-            self.substeps,
-            self.refresh_jacobian,
-            w.matrix,
-            w.pivots,
-            w.pattern,
-            w.column_group,
-            w.vectors,
+            *self._step_args,
             states,
             readings,
         )
