@@ -1,0 +1,1 @@
+"""Reproduction of the source papers' figures and stated numbers (``hil-plant reproduce``)."""
