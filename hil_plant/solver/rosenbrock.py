@@ -15,6 +15,12 @@ one) and one LU of the n x n matrix W per sub-step (or, with
 not exact), then three more evaluations and four triangular solves per sub-step. The cost per frame
 is fixed and nothing allocates: all arrays live in a workspace made once.
 
+A frame whose embedded error estimate (the stages' second-order solution against the third-order
+one) exceeds 5 % of (|x| + scale) in any state is redone once from its start with 8 times the
+sub-steps, and counted. Smooth operation never triggers it; a violent transient from a state far
+from equilibrium (a wide-open valve against a draining port) does, and then costs up to 9 frames'
+worth instead of blowing up the plant.
+
 Why this method: the hst pump plenum has a pole at Kpp/Rpl (2e4 1/s at Rpl = 5e9, 1e6 1/s at
 Kpp = 1e15, Rpl = 1e9) and the orifices are steep near zero pressure drop; explicit Euler at 1 kHz
 blows up there, an implicit Newton loop has a variable cost. A linearly implicit method needs no
@@ -39,8 +45,8 @@ from numba import njit
 from hil_plant.models.base import FloatArray, PlantModel
 
 
-def _transformed_tableau() -> tuple[float, FloatArray, FloatArray, FloatArray]:
-    """(gamma, a, c, m) of ROS34PW2 in Hairer-Wanner transformed form."""
+def _transformed_tableau() -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """(gamma, a, c, m, e) of ROS34PW2 in Hairer-Wanner transformed form; e = m - m_embedded."""
     gamma = 0.43586652150845900
     big_gamma = np.array(
         [
@@ -59,14 +65,28 @@ def _transformed_tableau() -> tuple[float, FloatArray, FloatArray, FloatArray]:
         ]
     )
     weights = np.array([0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.43586652150845900])
+    # the embedded second-order solution (b hat) of the same stages: the difference of the two
+    # estimates the local error of a sub-step
+    embedded = np.array([0.37810903145819369, -0.096042292212423178, 0.5, 0.2179332607542295])
     inverse = np.linalg.inv(big_gamma)
     a = np.tril(alpha @ inverse, -1)
     c = np.tril(np.diag(1.0 / np.diag(big_gamma)) - inverse, -1)
     m = weights @ inverse
-    return gamma, np.ascontiguousarray(a), np.ascontiguousarray(c), np.ascontiguousarray(m)
+    e = (weights - embedded) @ inverse
+    contiguous = np.ascontiguousarray
+    return gamma, contiguous(a), contiguous(c), contiguous(m), contiguous(e)
 
 
-GAMMA, TABLEAU_A, TABLEAU_C, TABLEAU_M = _transformed_tableau()
+GAMMA, TABLEAU_A, TABLEAU_C, TABLEAU_M, TABLEAU_E = _transformed_tableau()
+# A frame whose estimated local error exceeds this fraction of (|x| + scale) in any state is redone
+# from its start with REFINE_FACTOR times the sub-steps: a violent transient (a wide-open valve
+# against a cavitating port) can carry the linearised step far off, and a bounded retry costs less
+# than a plant that blows up. Smooth frames never come near it, so their cost stays fixed.
+REFINE_TOLERANCE = 0.05
+REFINE_FACTOR = 8
+FRAME_START_ROW = 8
+COUNTER_ROW = 9
+STAGE_ROW = 10
 STAGES = 4
 # forward-difference step relative to max(|x_j|, scale_j): about sqrt(machine epsilon)
 FD_RELATIVE_STEP = 1.0e-7
@@ -139,12 +159,19 @@ class Workspace:
     # evaluation of f with all of them perturbed gives all their Jacobian columns
     pattern: FloatArray
     column_group: Any
-    vectors: FloatArray  # rows: f0, f1, x_stage, scales, lower bounds, saved x, delta, 1/diag(U), stages
+    # rows: f0, f1, x_stage, scales, lower bounds, saved x, delta, 1/diag(U), frame start, counters
+    # (column 0: frames refined), then the stages
+    vectors: FloatArray
+
+    @property
+    def refined_frames(self) -> int:
+        """Frames redone with more sub-steps because their error estimate was too large."""
+        return int(self.vectors[COUNTER_ROW, 0])
 
     @classmethod
     def for_model(cls, model: PlantModel) -> Workspace:
         n = model.n_states
-        vectors = np.zeros((8 + STAGES, n))
+        vectors = np.zeros((STAGE_ROW + STAGES, n))
         vectors[3, :] = np.asarray(model.state_scales, dtype=np.float64)
         vectors[4, :] = np.asarray(model.state_lower_bounds or [-np.inf] * n, dtype=np.float64)
         pattern = np.ones((n, n))
@@ -180,9 +207,10 @@ def color_columns(pattern: FloatArray) -> Any:
 # arguments also works, but numba then cannot cache the result and dispatches slowly on each call.)
 derivative: Any = None
 outputs: Any = None
+advance: Any = None
 
 
-def step_frame_template(
+def advance_template(
     x: FloatArray,
     u: FloatArray,
     p: FloatArray,
@@ -194,7 +222,9 @@ def step_frame_template(
     pattern: FloatArray,
     column_group: Any,
     vectors: FloatArray,
-) -> bool:
+) -> float:
+    """Advance x by frame_s in ``substeps`` sub-steps; returns the largest estimated local error of
+    a sub-step as a fraction of (|x| + scale), over all states."""
     n = x.shape[0]
     tau = frame_s / substeps
     f0 = vectors[0]
@@ -205,6 +235,7 @@ def step_frame_template(
     saved = vectors[5]
     delta = vectors[6]
     inverse_diagonal = vectors[7]
+    worst = 0.0
     for step in range(substeps):
         if step == 0 or refresh_jacobian:
             # Jacobian by forward differences; W = I - gamma tau J factored in place. Without a
@@ -236,7 +267,7 @@ def step_frame_template(
         else:
             derivative(x, u, p, f0)
         for stage in range(STAGES):
-            row = 8 + stage
+            row = STAGE_ROW + stage
             if stage == 0:
                 for i in range(n):
                     f1[i] = f0[i]
@@ -244,20 +275,54 @@ def step_frame_template(
                 for i in range(n):
                     acc = x[i]
                     for j in range(stage):
-                        acc += TABLEAU_A[stage, j] * vectors[8 + j, i]
+                        acc += TABLEAU_A[stage, j] * vectors[STAGE_ROW + j, i]
                     x_stage[i] = acc
                 derivative(x_stage, u, p, f1)
             for i in range(n):
                 acc = GAMMA * tau * f1[i]
                 for j in range(stage):
-                    acc += GAMMA * TABLEAU_C[stage, j] * vectors[8 + j, i]
+                    acc += GAMMA * TABLEAU_C[stage, j] * vectors[STAGE_ROW + j, i]
                 vectors[row, i] = acc
             lu_solve_row(matrix, pivots, inverse_diagonal, vectors, row)
         for i in range(n):
             acc = x[i]
+            error = 0.0
             for j in range(STAGES):
-                acc += TABLEAU_M[j] * vectors[8 + j, i]
+                acc += TABLEAU_M[j] * vectors[STAGE_ROW + j, i]
+                error += TABLEAU_E[j] * vectors[STAGE_ROW + j, i]
+            ratio = abs(error) / (abs(x[i]) + scales[i])
+            if not ratio <= worst:  # NaN counts as the worst
+                worst = ratio
             x[i] = max(acc, lower[i])
+    return worst
+
+
+def step_frame_template(
+    x: FloatArray,
+    u: FloatArray,
+    p: FloatArray,
+    frame_s: float,
+    substeps: int,
+    refresh_jacobian: bool,
+    matrix: FloatArray,
+    pivots: Any,
+    pattern: FloatArray,
+    column_group: Any,
+    vectors: FloatArray,
+) -> bool:
+    n = x.shape[0]
+    for i in range(n):
+        vectors[FRAME_START_ROW, i] = x[i]
+    worst = advance(
+        x, u, p, frame_s, substeps, refresh_jacobian, matrix, pivots, pattern, column_group, vectors
+    )
+    if not worst <= REFINE_TOLERANCE:
+        for i in range(n):
+            x[i] = vectors[FRAME_START_ROW, i]
+        vectors[COUNTER_ROW, 0] += 1.0
+        advance(
+            x, u, p, frame_s, substeps * REFINE_FACTOR, True, matrix, pivots, pattern, column_group, vectors
+        )
     for i in range(n):  # noqa: SIM110 - numba compiles this loop, not a generator
         if not math.isfinite(x[i]):
             return False
@@ -328,6 +393,7 @@ def specialise(plant_name: str, plant_derivative: Any, plant_outputs: Any) -> Co
     """Compile (or load from numba's cache) the frame step and batch loop of one plant."""
     tag = f"{plant_name}_{_models_source_hash()}"
     bindings = {"derivative": plant_derivative, "outputs": plant_outputs}
+    bindings["advance"] = njit(cache=True)(_copy_function(advance_template, f"advance__{tag}", bindings))
     step = njit(cache=True)(_copy_function(step_frame_template, f"step_frame__{tag}", bindings))
     bindings["step_frame"] = step
     batch = njit(cache=True)(_copy_function(simulate_frames_template, f"simulate_frames__{tag}", bindings))

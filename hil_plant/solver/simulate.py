@@ -87,6 +87,11 @@ class Solver:
         """Advance x by one frame in place; False when the state became non-finite."""
         return bool(self._step(x, u, *self._step_args))
 
+    @property
+    def refined_frames(self) -> int:
+        """Frames redone with more sub-steps because their local error estimate was too large."""
+        return self._work.refined_frames
+
     def readings(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """Canonical readings at state x (a view of an internal buffer, overwritten next call)."""
         self.model.outputs(x, u, self.p, self._readings)
@@ -117,6 +122,7 @@ class SimulationResult:
     inputs: FloatArray  # the input held over the frame that starts at each row (last row repeats)
     model: PlantModel
     frames_done: int
+    refined_frames: int = 0  # frames the solver redid with more sub-steps (error estimate too large)
 
     def column(self, name: str) -> FloatArray:
         """A reading, input or state by its canonical name."""
@@ -155,7 +161,7 @@ def simulate(
     n = inputs.shape[0]
     time_s = np.arange(n + 1) * frame_s
     held = np.vstack([inputs, inputs[-1:]])
-    return SimulationResult(time_s, states, readings, held, model, done)
+    return SimulationResult(time_s, states, readings, held, model, done, solver.refined_frames)
 
 
 def steady_state(

@@ -70,6 +70,7 @@ def _run(args: argparse.Namespace) -> int:
         "frames": int(result.frames_done),
         "simulated_s": round(result.frames_done * config.solver.frame_s, 6),
         "wall_s": round(wall_s, 3),
+        "refined_frames": result.refined_frames,
         "out": str(args.out),
     }
     if result.frames_done < inputs.shape[0]:
