@@ -156,9 +156,7 @@ def steady_state_study(ctx: HstContext) -> StudyResult:
         leak_exact.append((y[PMI] + y["p_motor_out_bar"]) * 1e5 / PAPER_RLKG_NSM5 * M3S_TO_LPM)
     paper_leak_lpm = PAPER_PSUPL_PA / PAPER_RLKG_NSM5 * M3S_TO_LPM
     worst = max(abs(v / paper_leak_lpm - 1.0) for v in leak_model)
-    leak_agrees = near(
-        max(leak_model, key=lambda v: abs(v - paper_leak_lpm)), paper_leak_lpm, 0.03, 0.15
-    )
+    leak_agrees = near(max(leak_model, key=lambda v: abs(v - paper_leak_lpm)), paper_leak_lpm, 0.03, 0.15)
     points = ", ".join(f"{fmt(c, 2)} mA/{r:.0e}" for c, r in STEADY_POINTS)
     rows.append(
         Row(
@@ -390,6 +388,20 @@ def fig11_study(ctx: HstContext) -> StudyResult:
     delay_agrees: Agreement = (
         "yes" if d_speed == d_pmi == "yes" else "partly" if "yes" in (d_speed, d_pmi) else "no"
     )
+    peaks = [m.peak for m in pmi]
+    supply_bar = ctx.params.Psupl_Pa / 1e5
+    speed_flat = max(speed_os) < OVERSHOOT_DEAD_ZONE_PCT
+    overshoot_note = (
+        "the model's speed does not overshoot at any ratio (its response is overdamped); "
+        if speed_flat
+        else "the speed overshoot does not grow steadily with the ratio; "
+    ) + (
+        f"Pmi peaks at {fmt(min(peaks))}-{fmt(max(peaks))} bar at every ratio, just under the "
+        f"{fmt(supply_bar)} bar supply: the start-up peak is the supply pressure accelerating the shaft, "
+        "not a stiffness effect."
+        if min(peaks) > 0.9 * supply_bar
+        else "the Pmi overshoot does not grow steadily with the ratio."
+    )
     plenum_note = (
         f" Reaching Kpm/Kpp = {ratios[-1]:g} through Kpp instead changes the speed by at most "
         f"{fmt(kpp_effect, 2)} rad/s: the pump plenum (pole Kpp/Rpl = {kpp / RPL_FIG9_NSM5:.0e} 1/s) is "
@@ -403,10 +415,7 @@ def fig11_study(ctx: HstContext) -> StudyResult:
             "overshoot increases",
             f"speed {fmt_pct_list(speed_os)}; Pmi {fmt_pct_list(pmi_os)}",
             os_agrees,
-            ""
-            if os_agrees == "yes"
-            else "the model's speed does not overshoot at any ratio (overdamped) and the Pmi peak at "
-            "the start is set by the supply pressure, not by the stiffness." + plenum_note,
+            "" if os_agrees == "yes" else overshoot_note + plenum_note,
             {"kpp_effect_rad_s": kpp_effect, **{f"pmi_os_{i}": v for i, v in enumerate(pmi_os)}},
         ),
         Row(
@@ -532,8 +541,10 @@ def fig12_study(ctx: HstContext) -> StudyResult:
     runs = [(f"J = {j:g} kg m^2", ctx.plant.variant(J_kgm2=j).run(0.6, inputs)) for j in inertias]
     speed = {j: _metrics(r, SPEED, at_s) for j, (_, r) in zip(inertias, runs, strict=True)}
     pmi = {j: _metrics(r, PMI, at_s) for j, (_, r) in zip(inertias, runs, strict=True)}
-    zeta = {j: hydromechanical_damping(ctx.plant.variant(J_kgm2=j), {CURRENT: current, RPL: RPL_FIG9_NSM5})
-            for j in inertias}
+    zeta = {
+        j: hydromechanical_damping(ctx.plant.variant(J_kgm2=j), {CURRENT: current, RPL: RPL_FIG9_NSM5})
+        for j in inertias
+    }
     figure = FigureSpec(
         "dasgupta_fig12_load_inertia",
         f"{FIG} Fig. 12: effect of the load inertia (0.001 vs 0.003 kg m^2) near 50 rad/s",
@@ -543,15 +554,18 @@ def fig12_study(ctx: HstContext) -> StudyResult:
     )
     lo, hi = speed[0.001], speed[0.003]
     damping_note = (
-        f"Linearised at 50 rad/s the model's slowest hydro-mechanical mode has damping ratio "
-        f"{fmt(zeta[0.003], 2)} at J = 0.003 and {fmt(zeta[0.001], 2)} at J = 0.001 (1 = all modes real): "
-        "the valve's pressure-flow coefficient at kf = 1.04e-8 damps the motor far above critical, and "
-        "that damping grows with J, so more inertia makes the speed response slower, not oscillatory."
+        f"Linearised at 50 rad/s the model's least damped hydro-mechanical mode has damping ratio "
+        f"{fmt(zeta[0.003], 2)} at J = 0.003 and {fmt(zeta[0.001], 2)} at J = 0.001 (1 = all modes real)"
+        + (
+            ": the valve's pressure-flow coefficient (kf = 1.04e-8 per mA) damps the motor's hydraulic "
+            "mode to critical or beyond, and that damping grows with J (as sqrt(J) for a valve-"
+            "controlled motor), so more inertia makes the speed response slower, not oscillatory."
+            if zeta[0.003] >= zeta[0.001]
+            else "."
+        )
     )
     os_agrees = near(hi.overshoot_pct, 40.0, 0.25, 0.5) if hi.overshoot_pct > 0 else "no"
-    smaller: Agreement = (
-        "yes" if lo.overshoot_pct < hi.overshoot_pct - OVERSHOOT_DEAD_ZONE_PCT else "no"
-    )
+    smaller: Agreement = "yes" if lo.overshoot_pct < hi.overshoot_pct - OVERSHOOT_DEAD_ZONE_PCT else "no"
     delay: Agreement = "yes" if lo.delay_time_s > hi.delay_time_s + TIME_DEAD_ZONE_S else "no"
     p_os: Agreement = (
         "yes" if pmi[0.003].overshoot_pct > pmi[0.001].overshoot_pct + OVERSHOOT_DEAD_ZONE_PCT else "no"
@@ -589,7 +603,9 @@ def fig12_study(ctx: HstContext) -> StudyResult:
             "smaller at 0.001",
             f"{lo.overshoot_pct:.1f} % at 0.001 vs {hi.overshoot_pct:.1f} % at 0.003",
             smaller,
-            "" if smaller == "yes" else "the trend is reversed: the lighter shaft is the less damped one "
+            ""
+            if smaller == "yes"
+            else "the trend is reversed: the lighter shaft is the less damped one "
             "in the model (see the damping ratios in the 40 % row)",
             values,
         ),
@@ -600,7 +616,9 @@ def fig12_study(ctx: HstContext) -> StudyResult:
             "td(0.001) > td(0.003)",
             f"{fmt_ms(lo.delay_time_s)} at 0.001 vs {fmt_ms(hi.delay_time_s)} at 0.003",
             delay,
-            "" if delay == "yes" else "the model's lighter shaft accelerates sooner, as Newton's law "
+            ""
+            if delay == "yes"
+            else "the model's lighter shaft accelerates sooner, as Newton's law "
             "would have it; the paper's statement runs the other way",
             values,
         ),
@@ -642,6 +660,12 @@ def fig14_study(ctx: HstContext) -> StudyResult:
         db = ctx.params.dead_band_mA if enabled else 0.0
         cases.append((f"dead band {db:g} mA (step 0 -> {current:.2f} mA)", current, result))
     without, with_db = (_metrics(r, SPEED, at_s) for _, _, r in cases)
+    # how long the spool takes to cross the dead band: all the delay a dead band can add here
+    db_run = cases[1][2]
+    opened = np.nonzero((db_run.time_s >= at_s) & (db_run.column("spool_pos_mA") >= ctx.params.dead_band_mA))[
+        0
+    ]
+    crossing_s = float(db_run.time_s[opened[0]]) - at_s if opened.size else math.nan
     figure = FigureSpec(
         "dasgupta_fig14_valve_dead_band",
         f"{FIG} Fig. 14: effect of the valve dead band (0 vs 1 mA) on the motor speed near 85 rad/s",
@@ -662,10 +686,11 @@ def fig14_study(ctx: HstContext) -> StudyResult:
         "rise": (without.rise_time_s, with_db.rise_time_s),
     }
     spool_lag_note = (
-        f"With the spool at {ctx.params.spool_wn_rad_s / (2 * math.pi):.0f} Hz the spool crosses "
-        "a 1 mA dead band within about a millisecond of a step, so the dead band can add only that much; "
-        "the paper's 20 ms longer start needs a much slower spool or a slowly rising current (its Fig. 6 "
-        "current steps are not ideal)."
+        f"The {ctx.params.spool_wn_rad_s / (2 * math.pi):.0f} Hz spool is past the "
+        f"{fmt(ctx.params.dead_band_mA, 2)} mA dead band within {fmt_ms(crossing_s)} of the step (the "
+        "first frame at or past it), so the dead band can add only that much; the paper's 20 ms longer "
+        "start needs a much slower spool or a slowly rising current (its Fig. 6 current steps are not "
+        "ideal)."
     )
     rows: list[Row] = []
     for key, text in definitions.items():
@@ -693,7 +718,7 @@ def fig14_study(ctx: HstContext) -> StudyResult:
                 f"{fmt_ms(m0)} -> {fmt_ms(m1)}",
                 agrees,
                 "" if agrees == "yes" else note,
-                {"without_s": m0, "with_s": m1},
+                {"without_s": m0, "with_s": m1, "spool_crossing_s": crossing_s},
             )
         )
     os_rises = with_db.overshoot_pct > without.overshoot_pct + OVERSHOOT_DEAD_ZONE_PCT
@@ -741,6 +766,9 @@ def fig15_study(ctx: HstContext) -> StudyResult:
         f"Input (chosen): valve current ramp 0 -> {STEP_CURRENT_MA:g} mA over 0.2-1.2 s, then held; "
         f"Rpl = {RPL_FIG9_NSM5:.0e} N s/m^5.",
     )
+    ramp_zeta = min(
+        hydromechanical_damping(ctx.plant, {CURRENT: c, RPL: RPL_FIG9_NSM5}) for c in (2.0, 5.0, 8.0)
+    )
     # 0.1 rad/s: far above the solver's noise, far below what a plot would call oscillatory
     grows = late > early and late > 0.1
     os_seen = hold.overshoot_pct > 1.0
@@ -756,9 +784,14 @@ def fig15_study(ctx: HstContext) -> StudyResult:
         agrees,
         ""
         if agrees == "yes"
-        else "the model follows the ramp smoothly: its speed response is overdamped at every current "
-        "(see the damping ratios of the Fig. 12 rows)",
-        {"early_rms_rad_s": early, "late_rms_rad_s": late, "hold_overshoot_pct": hold.overshoot_pct},
+        else "the model follows the ramp smoothly: linearised at 2, 5 and 8 mA its least damped "
+        f"hydro-mechanical mode has damping ratio {fmt(ramp_zeta, 2)} (1 = every mode real, none oscillates)",
+        {
+            "early_rms_rad_s": early,
+            "late_rms_rad_s": late,
+            "hold_overshoot_pct": hold.overshoot_pct,
+            "min_zeta": ramp_zeta,
+        },
     )
     return StudyResult(figure, (row,))
 

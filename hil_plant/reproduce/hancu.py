@@ -116,9 +116,7 @@ def fig5_study(plant: Plant) -> StudyResult:
             + f"; 2 % settling {' / '.join(fmt_ms(s) for s in settle)}"
             + f"; first-peak overshoot {' / '.join(fmt_pct(o) for o in overshoot)}",
             agrees,
-            (
-                "" if agrees == "yes" else "the velocity oscillation does not grow with the mass; "
-            )
+            ("" if agrees == "yes" else "the velocity oscillation does not grow with the mass; ")
             + "the first velocity peak is the oil stored under pressure in the supply hose and the "
             "rod-side chamber, released as the spool opens; a light piston follows that surge, so the first "
             "peak shrinks as M grows while the oscillation that follows it grows",
@@ -214,8 +212,15 @@ def fig6_study(plant: Plant) -> StudyResult:
     )
     overshoots_more = heavy.overshoot_pct > light.overshoot_pct + 1.0
     swings_more = residual[-1] > max(2.0 * residual[0], 0.01 * step_mm)
-    worse = [name for name, flag in (("overshoot", overshoots_more), ("settling", settles_later),
-                                     ("residual oscillation", swings_more)) if flag]
+    worse = [
+        name
+        for name, flag in (
+            ("overshoot", overshoots_more),
+            ("settling", settles_later),
+            ("residual oscillation", swings_more),
+        )
+        if flag
+    ]
     agrees: Agreement = "yes" if worse else "no"
     row = Row(
         "hancu.fig6.pid_degrades_with_mass",
