@@ -713,7 +713,9 @@ def fig14_study(ctx: HstContext) -> StudyResult:
             Row(
                 f"dasgupta.fig14.{key}_time",
                 PAPER,
-                f"Fig. 14 / sec. 5.3.5: {text}, dead band 0 -> 1 mA at ~85 rad/s",
+                f"Fig. 14 / sec. 5.3.5: {text}, dead band 0 -> 1 mA at ~85 rad/s (current steps from 0 "
+                f"to {cases[0][1]:.2f} mA without and {cases[1][1]:.2f} mA with the dead band, each "
+                "settling at 85 rad/s)",
                 f"{p0 * 1e3:.0f} -> {p1 * 1e3:.0f} ms",
                 f"{fmt_ms(m0)} -> {fmt_ms(m1)}",
                 agrees,
