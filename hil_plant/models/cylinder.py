@@ -25,7 +25,7 @@ from numba import njit
 from hil_plant.models.fluid import softplus
 
 
-@njit(cache=True)
+@njit(cache=False)
 def chamber_volumes(
     position_m: float, v01_m3: float, v02_m3: float, a1_m2: float, a2_m2: float, stroke_m: float
 ) -> tuple[float, float]:
@@ -33,7 +33,7 @@ def chamber_volumes(
     return v01_m3 + a1_m2 * position_m, v02_m3 + a2_m2 * (stroke_m - position_m)
 
 
-@njit(cache=True)
+@njit(cache=False)
 def end_stop_force(
     position_m: float,
     velocity_m_s: float,

@@ -175,12 +175,12 @@ _TAU_D = CylinderParams.index("pid_deriv_tau_s")
 _TT = CylinderParams.index("pid_tracking_s")
 
 
-@njit(cache=True)
+@njit(cache=False)
 def _valve_coefficient(p: FloatArray) -> float:
     return p[_QN] / math.sqrt(p[_DPN])
 
 
-@njit(cache=True)
+@njit(cache=False)
 def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
     """dx/dt of the cylinder plant into ``dxdt`` (module docstring)."""
     spool, y, v, p1, p2, ps = x[0], x[1], x[2], x[3], x[4], x[5]
@@ -227,7 +227,7 @@ def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: Float
     dxdt[2] = force / u[1]
 
 
-@njit(cache=True)
+@njit(cache=False)
 def cylinder_outputs(x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray) -> None:
     """Canonical readings of the cylinder plant into ``y`` (order of CYLINDER.output_names)."""
     y[0] = 100.0 * x[0]

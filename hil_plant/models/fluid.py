@@ -8,7 +8,7 @@ Equations (symbols, SI units)::
 
     K      bulk stiffness of the volume, N/m^5 (= bulk modulus / volume); Dasgupta (2006) Kpm, Kpp,
            after eq. 3.8: Kstf = beta/V
-    q      net flow into the volume, m^3/s;  q_ref = 1e-7 m^3/s (0.006 l/min), the flow scale of the
+    q      net flow into the volume, m^3/s;  q_ref = 1e-6 m^3/s (0.06 l/min), the flow scale of the
            switch
     p      gauge pressure, Pa;  p_cav the pressure scale where dissolved air comes out of solution
 
@@ -28,10 +28,10 @@ import math
 from numba import njit
 
 CAVITATION_FLOOR_RATIO = 1.0e-3
-CAVITATION_FLOW_SCALE_M3_S = 1.0e-7
+CAVITATION_FLOW_SCALE_M3_S = 1.0e-6
 
 
-@njit(cache=True)
+@njit(cache=False)
 def softplus(value: float, width: float) -> float:
     """Smooth max(value, 0) with a transition of the given width (same unit as value)."""
     scaled = value / width
@@ -42,7 +42,7 @@ def softplus(value: float, width: float) -> float:
     return width * math.log1p(math.exp(scaled))
 
 
-@njit(cache=True)
+@njit(cache=False)
 def compliance_factor(p_Pa: float, p_cav_Pa: float, q_net_m3_s: float) -> float:
     """Fraction of the nominal bulk stiffness acting on net inflow q at gauge pressure p."""
     s = softplus(p_Pa, 0.25 * p_cav_Pa)
@@ -54,7 +54,7 @@ def compliance_factor(p_Pa: float, p_cav_Pa: float, q_net_m3_s: float) -> float:
     return by_pressure + (1.0 - by_pressure) * filling
 
 
-@njit(cache=True)
+@njit(cache=False)
 def pressure_rate(stiffness_N_m5: float, p_Pa: float, p_cav_Pa: float, q_net_m3_s: float) -> float:
     """dp/dt of a compliant volume, Pa/s, for net inflow q (module docstring)."""
     return stiffness_N_m5 * compliance_factor(p_Pa, p_cav_Pa, q_net_m3_s) * q_net_m3_s

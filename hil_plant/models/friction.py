@@ -25,7 +25,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=False)
 def friction_force(
     speed: float,
     coulomb: float,

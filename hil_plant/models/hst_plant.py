@@ -151,7 +151,7 @@ _NL_ON = HstParams.index("load_valve_nonlinear")
 _CRACK = HstParams.index("load_valve_crack_Pa")
 
 
-@njit(cache=True)
+@njit(cache=False)
 def _valve_flows(x: FloatArray, p: FloatArray) -> tuple[float, float]:
     opening = x[0]
     if p[_DB_ON] > 0.5:
@@ -159,7 +159,7 @@ def _valve_flows(x: FloatArray, p: FloatArray) -> tuple[float, float]:
     return four_way_flows(opening, p[_KF], p[_PSUP], p[_PTANK], x[2], x[3], p[_DPLAM])
 
 
-@njit(cache=True)
+@njit(cache=False)
 def hst_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
     """dx/dt of the hst plant into ``dxdt`` (module docstring)."""
     wn = p[_WN]
@@ -185,7 +185,7 @@ def hst_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray
     dxdt[6] = pressure_rate(p[_KPP], p_pump, p[_PCAV], p[_DP] * omega - q_load)
 
 
-@njit(cache=True)
+@njit(cache=False)
 def hst_outputs(x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray) -> None:
     """Canonical readings of the hst plant into ``y`` (order of HST.output_names)."""
     q_in, q_out = _valve_flows(x, p)

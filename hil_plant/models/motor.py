@@ -24,7 +24,7 @@ from __future__ import annotations
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=False)
 def motor_leakages(
     p_in_Pa: float, p_out_Pa: float, r_external_Nsm5: float, r_cross_Nsm5: float
 ) -> tuple[float, float, float]:
@@ -32,7 +32,7 @@ def motor_leakages(
     return p_in_Pa / r_external_Nsm5, p_out_Pa / r_external_Nsm5, (p_in_Pa - p_out_Pa) / r_cross_Nsm5
 
 
-@njit(cache=True)
+@njit(cache=False)
 def displacement_torque(p_high_Pa: float, p_low_Pa: float, displacement_m3_rad: float) -> float:
     """Ideal torque of a hydrostatic unit, N m."""
     return (p_high_Pa - p_low_Pa) * displacement_m3_rad

@@ -23,7 +23,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=False)
 def regularised_sqrt(dp_Pa: float, dp_lam_Pa: float) -> float:
     """sign(dp)*sqrt(|dp|), replaced by a C1 odd cubic for |dp| < dp_lam (see module docstring)."""
     if dp_Pa >= dp_lam_Pa:
@@ -34,7 +34,7 @@ def regularised_sqrt(dp_Pa: float, dp_lam_Pa: float) -> float:
     return dp_Pa / math.sqrt(dp_lam_Pa) * (1.25 - 0.25 * ratio * ratio)
 
 
-@njit(cache=True)
+@njit(cache=False)
 def orifice_flow(coefficient: float, dp_Pa: float, dp_lam_Pa: float) -> float:
     """Flow through an orifice of the given coefficient (m^3/s per sqrt(Pa)), in m^3/s."""
     return coefficient * regularised_sqrt(dp_Pa, dp_lam_Pa)

@@ -27,7 +27,7 @@ from numba import njit
 from hil_plant.models.fluid import softplus
 
 
-@njit(cache=True)
+@njit(cache=False)
 def loading_valve_flow(
     dp_Pa: float, load_resistance_Nsm5: float, nonlinear: bool, p_crack_Pa: float
 ) -> float:
@@ -37,7 +37,7 @@ def loading_valve_flow(
     return dp_Pa / load_resistance_Nsm5
 
 
-@njit(cache=True)
+@njit(cache=False)
 def relief_flow(p_Pa: float, p_crack_Pa: float, override_Pa: float, rated_flow_m3_s: float) -> float:
     """Flow through a direct relief valve, m^3/s; rated_flow passes at p_crack + override."""
     return softplus(p_Pa - p_crack_Pa, 0.1 * override_Pa) * rated_flow_m3_s / override_Pa

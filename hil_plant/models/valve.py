@@ -35,7 +35,7 @@ from numba import njit
 from hil_plant.models.orifice import regularised_sqrt
 
 
-@njit(cache=True)
+@njit(cache=False)
 def dead_band(x: float, width: float) -> float:
     """Spool opening left after a symmetric dead band of the given half-width (unit of x)."""
     if x > width:
@@ -45,7 +45,7 @@ def dead_band(x: float, width: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=False)
 def clip(value: float, low: float, high: float) -> float:
     """Limit value to [low, high]."""
     if value < low:
@@ -55,7 +55,7 @@ def clip(value: float, low: float, high: float) -> float:
     return value
 
 
-@njit(cache=True)
+@njit(cache=False)
 def four_way_flows(
     opening: float,
     coefficient: float,
@@ -77,7 +77,7 @@ def four_way_flows(
     return q_a, q_b
 
 
-@njit(cache=True)
+@njit(cache=False)
 def supply_flow(
     opening: float,
     coefficient: float,

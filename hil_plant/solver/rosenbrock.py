@@ -364,10 +364,12 @@ step_frame: Any = None  # bound per plant in the specialised copy of simulate_fr
 
 @dataclass(frozen=True)
 class CompiledPlant:
-    """The compiled frame step and batch loop of one plant."""
+    """The compiled frame step, batch loop, derivative and outputs of one plant."""
 
     step_frame: Any
     simulate_frames: Any
+    derivative: Any
+    outputs: Any
 
 
 def _models_source_hash() -> str:
@@ -389,12 +391,26 @@ def _copy_function(template: Any, name: str, bindings: dict[str, Any]) -> Any:
     return function
 
 
+def _cached_copy(function: Any, name: str) -> Any:
+    """A numba function cached on disk under ``name``, from a plain or numba-decorated function.
+
+    numba's cache of a function is invalidated only by edits to that function's own file, not to
+    the files of the functions it calls; the model's derivative calls component functions in other
+    modules. The copies here carry a hash of every model source in their name instead, so an edit to
+    any component compiles afresh, and an unchanged model loads from the cache in any process.
+    """
+    python_function = getattr(function, "py_func", function)
+    return njit(cache=True)(_copy_function(python_function, name, {}))
+
+
 def specialise(plant_name: str, plant_derivative: Any, plant_outputs: Any) -> CompiledPlant:
     """Compile (or load from numba's cache) the frame step and batch loop of one plant."""
     tag = f"{plant_name}_{_models_source_hash()}"
-    bindings = {"derivative": plant_derivative, "outputs": plant_outputs}
+    cached_derivative = _cached_copy(plant_derivative, f"derivative__{tag}")
+    cached_outputs = _cached_copy(plant_outputs, f"outputs__{tag}")
+    bindings = {"derivative": cached_derivative, "outputs": cached_outputs}
     bindings["advance"] = njit(cache=True)(_copy_function(advance_template, f"advance__{tag}", bindings))
     step = njit(cache=True)(_copy_function(step_frame_template, f"step_frame__{tag}", bindings))
     bindings["step_frame"] = step
     batch = njit(cache=True)(_copy_function(simulate_frames_template, f"simulate_frames__{tag}", bindings))
-    return CompiledPlant(step, batch)
+    return CompiledPlant(step, batch, cached_derivative, cached_outputs)

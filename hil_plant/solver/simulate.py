@@ -94,7 +94,7 @@ class Solver:
 
     def readings(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """Canonical readings at state x (a view of an internal buffer, overwritten next call)."""
-        self.model.outputs(x, u, self.p, self._readings)
+        self._compiled.outputs(x, u, self.p, self._readings)
         return self._readings
 
     def run(self, x0: FloatArray, inputs: FloatArray) -> tuple[FloatArray, FloatArray, int]:
@@ -189,12 +189,14 @@ def steady_state(
         x[held] = held_values
     free = ~held
     p = solver.p
+    derivative = compiled_for(model)[0].derivative
     scales = np.asarray(model.state_scales)[free]
 
     def residual(z: FloatArray) -> Any:
         trial = x.copy()
         trial[free] = z * scales
-        dxdt = model.evaluate_derivative(trial, u, p)
+        dxdt = np.empty(model.n_states)
+        derivative(trial, u, p, dxdt)
         # scale each derivative by its state's scale so that pressures and the spool weigh alike
         return dxdt[free] / scales
 
