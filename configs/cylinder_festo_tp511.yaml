@@ -42,7 +42,7 @@ params:
 
 solver:
   frame_s: 0.001
-  substeps: 4
+  substeps: 3
   jacobian: per_substep
 
 initial:
@@ -50,3 +50,37 @@ initial:
   load_mass_kg: 1.0
   load_force_N: 0.0
   position_setpoint_mm: 100.0
+
+# CAN side of the plant loop (hil-plant run; hil_plant/runtime/settings.py). The CLI's --interface,
+# --channel, --bitrate and --rx-timeout-cycles override these.
+bus:
+  interface: virtual               # python-can's in-process virtual bus
+  channel: hil_plant               # with another --interface the default is that interface's (vcan0)
+  bitrate: 500000                  # the DBC's Baudrate
+  # CylValveCmd cycles (1 ms) without a valid command before the safe state: 3 ms.
+  rx_timeout_cycles: 3
+  safe_values:
+    valve_cmd_pct: 0.0             # critical centre: both ports closed, the piston holds position
+  # Canonical name -> DBC signal (dbc/hil_plant.dbc); the same as hil_plant.bus.plant_maps' default.
+  signals:
+    commands:
+      valve_cmd_pct: CylValveCmd.SpoolCmd
+      load_mass_kg: CylLoadSetpoint.LoadMass
+      load_force_N: CylLoadSetpoint.LoadForce
+      bench_command: PlantControl.Command
+      fault_id: FaultTrigger.FaultId
+      fault_on: FaultTrigger.FaultOn
+      fault_value: FaultTrigger.FaultValue
+    readings:
+      position_mm: CylFeedbackFast.Position
+      p_a_bar: CylFeedbackFast.PA
+      p_b_bar: CylFeedbackFast.PB
+      velocity_mm_s: CylFeedbackSlow.Velocity
+      spool_pos_pct: CylFeedbackSlow.SpoolPos
+      p_supply_bar: CylFeedbackSlow.PSupply
+      plant_state: PlantStatus.State
+      rx_timeout: PlantStatus.RxTimeout
+      overrun_count: PlantStatus.OverrunCount
+      active_faults: PlantStatus.ActiveFaults
+    setpoints:
+      position_setpoint_mm: CylSetpoint.PositionSetpoint

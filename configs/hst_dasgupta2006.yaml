@@ -43,9 +43,45 @@ params:
 
 solver:
   frame_s: 0.001                   # 1 kHz frame
-  substeps: 4                      # ROS34PW2 sub-steps per frame (tests/test_solver.py checks 1 %)
+  substeps: 3                      # ROS34PW2 sub-steps per frame (tests/test_solver.py checks 1 %)
   jacobian: per_substep            # re-linearise every sub-step: a dead band opening mid-frame stays accurate
 
 initial:
   valve_current_mA: 3.0
   load_resistance_Nsm5: 5.0e9
+
+# CAN side of the plant loop (hil-plant run; hil_plant/runtime/settings.py). The CLI's --interface,
+# --channel, --bitrate and --rx-timeout-cycles override these.
+bus:
+  interface: virtual               # the quick start: python-can's in-process virtual bus
+  channel: hil_plant               # with another --interface the default is that interface's (vcan0)
+  bitrate: 500000                  # the DBC's Baudrate
+  # HstValveCmd cycles (1 ms) without a valid command before the safe state: 3 ms.
+  rx_timeout_cycles: 3
+  safe_values:
+    valve_current_mA: 0.0          # spool centred: no flow, the motor coasts down against the load
+  # Canonical name -> DBC signal (dbc/hil_plant.dbc); the same as hil_plant.bus.plant_maps' default.
+  signals:
+    commands:
+      valve_current_mA: HstValveCmd.ValveCurrent
+      load_resistance_Nsm5: HstLoadSetpoint.LoadResistance
+      bench_command: PlantControl.Command
+      fault_id: FaultTrigger.FaultId
+      fault_on: FaultTrigger.FaultOn
+      fault_value: FaultTrigger.FaultValue
+    readings:
+      speed_rad_s: HstFeedbackFast.Speed
+      p_motor_in_bar: HstFeedbackFast.PMotorIn
+      p_motor_out_bar: HstFeedbackFast.PMotorOut
+      angle_rad: {signal: HstFeedbackSlow.ShaftAngle, wrap_period: 6.283185307179586}
+      spool_pos_mA: HstFeedbackSlow.SpoolPos
+      p_pump_bar: HstFeedbackSlow.PPump
+      flow_in_lpm: HstFlows.FlowIn
+      flow_out_lpm: HstFlows.FlowOut
+      torque_load_Nm: HstFlows.TorqueLoad
+      plant_state: PlantStatus.State
+      rx_timeout: PlantStatus.RxTimeout
+      overrun_count: PlantStatus.OverrunCount
+      active_faults: PlantStatus.ActiveFaults
+    setpoints:
+      speed_setpoint_rad_s: HstSetpoint.SpeedSetpoint

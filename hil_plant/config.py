@@ -4,7 +4,7 @@ A config file (YAML)::
 
     plant: hst                      # a name from hil_plant.models.registry.PLANTS
     params: {J_kgm2: 0.014, ...}    # overrides of the plant's parameter dataclass, SI units in names
-    solver: {frame_s: 0.001, substeps: 4, jacobian: per_substep}
+    solver: {frame_s: 0.001, substeps: 3, jacobian: per_substep}
     initial: {valve_current_mA: 3.0, load_resistance_Nsm5: 5.0e9}   # inputs before the first frame
     bus: {...}                      # the DBC signal map, read by hil_plant.bus (only by `run`)
 
@@ -25,13 +25,13 @@ from hil_plant.yaml_io import Section, as_number, load_yaml
 
 TOP_LEVEL_KEYS = frozenset({"plant", "description", "params", "solver", "initial", "bus"})
 SOLVER_KEYS = frozenset({"frame_s", "substeps", "jacobian"})
-DEFAULT_SUBSTEPS = {"hst": 4, "cylinder": 4}
+DEFAULT_SUBSTEPS = {"hst": 3, "cylinder": 3}
 
 
 @dataclass(frozen=True)
 class SolverSettings:
     frame_s: float = 1.0e-3
-    substeps: int = 4
+    substeps: int = 3
     # "per_substep" (default) re-linearises at every sub-step; "per_frame" once a frame (cheaper)
     refresh_jacobian: bool = True
 
