@@ -16,6 +16,7 @@ Inputs chosen where the paper is silent (each also printed under its figure):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -395,13 +396,25 @@ def fig11_study(ctx: HstContext) -> StudyResult:
         "the model's speed does not overshoot at any ratio (its response is overdamped); "
         if speed_flat
         else "the speed overshoot does not grow steadily with the ratio; "
-    ) + (
-        f"Pmi peaks at {fmt(min(peaks))}-{fmt(max(peaks))} bar at every ratio, just under the "
-        f"{fmt(supply_bar)} bar supply: the start-up peak is the supply pressure accelerating the shaft, "
-        "not a stiffness effect."
-        if min(peaks) > 0.9 * supply_bar
-        else "the Pmi overshoot does not grow steadily with the ratio."
     )
+    if min(peaks) > 0.9 * supply_bar:
+        overshoot_note += (
+            f"Pmi peaks at {fmt(min(peaks), 4)}-{fmt(max(peaks), 4)} bar at every ratio, at the "
+            f"{fmt(supply_bar)} bar supply: the start-up peak is the supply pressure accelerating the "
+            "shaft, not a stiffness effect."
+        )
+        if max(peaks) > supply_bar:
+            # a valve-fed volume cannot rise above its supply: check the frame against a finer one
+            fine = dataclasses.replace(ctx.plant, frame_s=ctx.plant.frame_s / 4.0)
+            _, fine_run = _sweep(ctx, [("", fine)])[0]
+            fine_peak = float(np.max(fine_run.column(PMI)))
+            overshoot_note += (
+                f" Peaks above the supply are the {fmt(ctx.plant.frame_s * 1e3, 2)} ms frame's overshoot "
+                f"while the valve opens: at a quarter of the frame the nominal run peaks at "
+                f"{fmt(fine_peak, 4)} bar."
+            )
+    else:
+        overshoot_note += "the Pmi overshoot does not grow steadily with the ratio."
     plenum_note = (
         f" Reaching Kpm/Kpp = {ratios[-1]:g} through Kpp instead changes the speed by at most "
         f"{fmt(kpp_effect, 2)} rad/s: the pump plenum (pole Kpp/Rpl = {kpp / RPL_FIG9_NSM5:.0e} 1/s) is "
