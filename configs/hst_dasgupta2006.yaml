@@ -43,7 +43,7 @@ params:
 
 solver:
   frame_s: 0.001                   # 1 kHz frame
-  substeps: 3                      # ROS34PW2 sub-steps per frame (tests/test_solver.py checks 1 %)
+  substeps: 2                      # ROS34PW2 sub-steps per frame (tests/test_solver.py checks 1 %)
   jacobian: per_substep            # re-linearise every sub-step: a dead band opening mid-frame stays accurate
 
 initial:

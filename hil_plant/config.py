@@ -25,7 +25,7 @@ from hil_plant.yaml_io import Section, as_number, load_yaml
 
 TOP_LEVEL_KEYS = frozenset({"plant", "description", "params", "solver", "initial", "bus"})
 SOLVER_KEYS = frozenset({"frame_s", "substeps", "jacobian"})
-DEFAULT_SUBSTEPS = {"hst": 3, "cylinder": 3}
+DEFAULT_SUBSTEPS = {"hst": 2, "cylinder": 3}
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,7 @@ def _scenarios() -> list[tuple[str, PlantModel, ModelParams, np.ndarray]]:
     u = _hst_inputs(600, 0.0, 5e9)
     u[100:, 0] = 8.0
     cases.append(("hst dead band 1 mA", HST, HstParams(dead_band_enabled=True), u))
+    cases.append(("hst start from rest 0->8 mA", HST, HstParams(), u.copy()))
     u = _hst_inputs(800, 2.0, 5e9)
     u[:, 0] = np.clip(2.0 + np.arange(800) * 0.01, 2.0, 8.0)
     cases.append(("hst ramp 2->8 mA", HST, HstParams(), u))

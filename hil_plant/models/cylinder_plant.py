@@ -271,7 +271,7 @@ CYLINDER = PlantModel(
     derivative=cylinder_derivative,
     outputs=cylinder_outputs,
     initial_guess=_cylinder_initial_guess,
-    steady_free=(True, False, False, True, True, True, False, False),
+    steady_free=(True, False, True, True, True, True, False, False),
     jacobian_rows=(
         (0, 3, 4, 5),  # spool -> spool, both chambers, supply
         (0, 2, 3, 4, 6, 7),  # position -> PID, end stop force, chamber volumes

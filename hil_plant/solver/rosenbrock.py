@@ -16,7 +16,7 @@ not exact), then three more evaluations and four triangular solves per sub-step.
 is fixed and nothing allocates: all arrays live in a workspace made once.
 
 A frame whose embedded error estimate (the stages' second-order solution against the third-order
-one) exceeds 5 % of (|x| + scale) in any state is redone once from its start with 8 times the
+one) exceeds 1 % of (|x| + scale) in any state is redone once from its start with 8 times the
 sub-steps, and counted. Smooth operation never triggers it; a violent transient from a state far
 from equilibrium (a wide-open valve against a draining port) does, and then costs up to 9 frames'
 worth instead of blowing up the plant.
@@ -82,7 +82,7 @@ GAMMA, TABLEAU_A, TABLEAU_C, TABLEAU_M, TABLEAU_E = _transformed_tableau()
 # from its start with REFINE_FACTOR times the sub-steps: a violent transient (a wide-open valve
 # against a cavitating port) can carry the linearised step far off, and a bounded retry costs less
 # than a plant that blows up. Smooth frames never come near it, so their cost stays fixed.
-REFINE_TOLERANCE = 0.05
+REFINE_TOLERANCE = 0.01
 REFINE_FACTOR = 8
 FRAME_START_ROW = 8
 COUNTER_ROW = 9
