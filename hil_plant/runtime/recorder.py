@@ -1,0 +1,152 @@
+"""What a plant loop run leaves in its log folder (``hil-plant run --log DIR``).
+
+``DIR/frames.log``
+    Every frame the plant received and sent, in the order it handled them, in the candump ``-L``
+    format (python-can's ``CanutilsLogWriter``: ``(1712.000123) vcan0 180#0A1B... T``; ``R``
+    received, ``T`` sent). ``can.LogReader`` reads it back; ``canplayer`` replays it. Timestamps are
+    the loop's clock when it handled the frame: Unix time on the wall clock, seconds since the start
+    in simulated time (so a simulated run gives the same file every time). Every frame is logged
+    under the one channel name given (the bus's: ``vcan0``, ``can0``).
+``DIR/signals.csv``
+    One row per loop frame: ``time_s``, the plant's inputs (commands) as the step applied them, the
+    readings at ``time_s`` (before the step, the layout of ``hil-plant simulate``: replaying the
+    commands through ``simulate`` gives the readings back), then the status columns.
+``DIR/summary.json``
+    The run's summary, the same JSON ``hil-plant run`` prints last.
+
+The loop calls ``frames()`` and ``row()`` after a frame's deadline-critical part, and the files are
+flushed at least every ``flush_interval_s`` of wall time and at ``close()``, so an interrupted run
+loses at most that much. A write error (disk full) stops the recording, is counted, and never
+stops the loop.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+import can
+
+from hil_plant.errors import ConfigError
+
+__all__ = ["FRAMES_LOG", "SIGNALS_CSV", "SUMMARY_JSON", "RunRecorder", "write_json_atomic"]
+
+FRAMES_LOG = "frames.log"
+SIGNALS_CSV = "signals.csv"
+SUMMARY_JSON = "summary.json"
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """Write JSON beside ``path`` and rename it into place: never half a file under the name."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+class RunRecorder:
+    """Frame log, signals CSV and summary of one run in ``folder`` (module docstring)."""
+
+    def __init__(
+        self,
+        folder: str | Path,
+        header: Sequence[str],
+        channel: str = "vcan0",
+        flush_interval_s: float = 0.5,
+    ) -> None:
+        self.folder = Path(folder)
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            # Open for the whole run, closed by close(): a with-block cannot span the loop's frames.
+            self._csv: IO[str] = open(  # noqa: SIM115
+                self.folder / SIGNALS_CSV, "w", encoding="utf-8", newline=""
+            )
+        except OSError as err:
+            raise ConfigError(str(folder), f"cannot write the run's logs: {err.strerror or err}") from err
+        self.header = tuple(header)
+        self._csv.write(",".join(self.header) + "\n")
+        self._row_format = ",".join(["%.10g"] * len(self.header)) + "\n"
+        self.channel = channel
+        self._frames = can.CanutilsLogWriter(self.folder / FRAMES_LOG, channel=channel)
+        self.flush_interval_s = flush_interval_s
+        self._next_flush_s = time.monotonic() + flush_interval_s
+        self.rows = 0
+        self.frames_logged = 0
+        self.errors = 0
+        self.last_error: str | None = None
+        self._open = True
+
+    def _fail(self, err: Exception) -> None:
+        self.errors += 1
+        self.last_error = f"{type(err).__name__}: {err}"
+        self._open = False
+
+    def frames(self, frames: Iterable[can.Message]) -> None:
+        """Log frames (already stamped with the loop's time)."""
+        if not self._open:
+            return
+        writer = self._frames
+        channel = self.channel
+        try:
+            for frame in frames:
+                # One bus, one interface name: frames received on a virtual bus carry its channel
+                # object, frames sent carry none.
+                frame.channel = channel
+                writer.on_message_received(frame)
+                self.frames_logged += 1
+        except (OSError, ValueError) as err:
+            self._fail(err)
+
+    def row(self, values: Sequence[float]) -> None:
+        """One CSV row in header order."""
+        if not self._open:
+            return
+        try:
+            self._csv.write(self._row_format % tuple(values))
+            self.rows += 1
+        except (OSError, ValueError, TypeError) as err:
+            self._fail(err)
+
+    def tick(self) -> None:
+        """Flush when ``flush_interval_s`` of wall time has passed since the last flush."""
+        now_s = time.monotonic()
+        if now_s >= self._next_flush_s:
+            self._next_flush_s = now_s + self.flush_interval_s
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._open:
+            return
+        try:
+            self._csv.flush()
+            self._frames.file.flush()
+        except (OSError, ValueError) as err:
+            self._fail(err)
+
+    def close(self, summary: dict[str, Any] | None = None) -> None:
+        """Flush and close the files and write ``summary.json``; safe to call twice."""
+        self.flush()
+        for close in (self._csv.close, self._frames.stop):
+            try:
+                close()
+            except (OSError, ValueError) as err:
+                self._fail(err)
+        self._open = False
+        if summary is not None:
+            try:
+                write_json_atomic(self.folder / SUMMARY_JSON, summary)
+            except (OSError, TypeError, ValueError) as err:
+                self.errors += 1
+                self.last_error = f"{type(err).__name__}: {err}"
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "folder": str(self.folder),
+            "rows": self.rows,
+            "frames_logged": self.frames_logged,
+            "errors": self.errors,
+            "last_error": self.last_error,
+        }

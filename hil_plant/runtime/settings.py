@@ -1,0 +1,169 @@
+"""The ``bus`` section of a plant config, as the plant loop reads it.
+
+::
+
+    bus:
+      interface: virtual          # python-can interface; `hil-plant run --interface` overrides
+      channel: hil_plant          # optional; default per interface (virtual: hil_plant,
+                                  # socketcan: vcan0); `--channel` overrides
+      bitrate: 500000             # bit/s, for interfaces that set it (not virtual, not socketcan)
+      options: {}                 # extra keyword arguments for can.Bus
+      rx_timeout_cycles: 3        # command cycles without a valid command -> safe state
+      safe_values:                # supervised command -> its safe value (default 0 for each)
+        valve_current_mA: 0.0
+      dbc: null                   # DBC file, relative to the config's folder; default dbc/hil_plant.dbc
+      signals:                    # canonical name -> Message.Signal (hil_plant.bus.signal_map);
+        commands: {...}           # default: the plant's map in hil_plant.bus.plant_maps
+        readings: {...}
+        setpoints: {...}
+
+Supervised commands are the model inputs carried by messages the ``Controller`` node sends (the
+valve command); test-bench messages (load setpoint, run/pause/reset, fault triggers) are not
+supervised: a bench that sends nothing leaves the plant where it is.
+
+Every error names the config file and the key path, e.g.
+``error: configs/x.yaml: bus.rx_timeout_cycles: 0 is outside [1, 1000000]``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hil_plant.bus.dbc import Dbc, load_dbc
+from hil_plant.bus.open_bus import DEFAULT_BITRATE_BIT_S, BusConfig
+from hil_plant.bus.plant_maps import default_signal_map_config
+from hil_plant.bus.signal_map import SignalMap
+from hil_plant.config import PlantConfig
+from hil_plant.errors import ConfigError
+from hil_plant.yaml_io import Section, as_number
+
+__all__ = [
+    "BUS_SECTION_KEYS",
+    "CONTROLLER_NODE",
+    "DEFAULT_CHANNELS",
+    "DEFAULT_RX_TIMEOUT_CYCLES",
+    "LoopSettings",
+    "default_channel",
+]
+
+BUS_SECTION_KEYS = frozenset(
+    {"interface", "channel", "bitrate", "options", "rx_timeout_cycles", "safe_values", "dbc", "signals"}
+)
+DEFAULT_RX_TIMEOUT_CYCLES = 3
+DEFAULT_INTERFACE = "virtual"
+#: Channel used when neither the config (for the chosen interface) nor the CLI names one.
+DEFAULT_CHANNELS: dict[str, str] = {"virtual": "hil_plant", "socketcan": "vcan0"}
+#: The DBC node whose command messages the RX-timeout supervision watches.
+CONTROLLER_NODE = "Controller"
+
+
+def default_channel(interface: str) -> str | None:
+    return DEFAULT_CHANNELS.get(interface)
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """What the plant loop takes from the ``bus`` section (module docstring)."""
+
+    bus: BusConfig
+    signal_map: SignalMap
+    rx_timeout_cycles: int = DEFAULT_RX_TIMEOUT_CYCLES
+    # supervised command (model input) -> value while the command is overdue
+    safe_values: Mapping[str, float] = field(default_factory=dict)
+    # messages the supervision watches (those the controller node sends)
+    supervised_messages: tuple[str, ...] = ()
+
+    @classmethod
+    def from_config(cls, config: PlantConfig) -> LoopSettings:
+        """Read and check ``config.bus``; errors name ``config.path`` and the key path."""
+        file = config.path
+        section = Section(config.bus, file, "bus")
+        section.check_keys(BUS_SECTION_KEYS)
+        data = section.data
+        bus_values: dict[str, Any] = {
+            key: data[key] for key in ("interface", "channel", "bitrate", "options") if key in data
+        }
+        bus_values.setdefault("interface", DEFAULT_INTERFACE)
+        bus_values.setdefault("bitrate", DEFAULT_BITRATE_BIT_S)
+        try:
+            bus = BusConfig.from_mapping(bus_values, where="bus")
+        except ConfigError as err:
+            raise ConfigError(file, f"{err.where}: {err.what}") from None
+        if bus.channel is None and default_channel(bus.interface) is not None:
+            bus = BusConfig(bus.interface, default_channel(bus.interface), bus.bitrate, bus.options)
+        rx_timeout_cycles = section.integer(
+            "rx_timeout_cycles", DEFAULT_RX_TIMEOUT_CYCLES, low=1, high=1_000_000
+        )
+        dbc = _load_section_dbc(section, file)
+        map_config = data.get("signals")
+        if map_config is None:
+            map_config = default_signal_map_config(config.model.name)
+        try:
+            signal_map = SignalMap.from_config(map_config, dbc, where="bus.signals")
+        except ConfigError as err:
+            raise ConfigError(file, f"{err.where}: {err.what}") from None
+        supervised_messages = tuple(
+            name
+            for name in signal_map.messages("commands")
+            if CONTROLLER_NODE in signal_map.dbc.message(name).senders
+        )
+        supervised_inputs = [
+            ref.canonical_name
+            for name in supervised_messages
+            for ref in signal_map.signals_of_message(name)
+            if ref.canonical_name in config.model.input_names
+        ]
+        safe_values = _parse_safe_values(section, file, config, supervised_inputs)
+        return cls(
+            bus=bus,
+            signal_map=signal_map,
+            rx_timeout_cycles=rx_timeout_cycles,
+            safe_values=safe_values,
+            supervised_messages=supervised_messages,
+        )
+
+
+def _load_section_dbc(section: Section, file: str) -> Dbc:
+    raw = section.data.get("dbc")
+    if raw is None:
+        return load_dbc()
+    if not isinstance(raw, str) or not raw:
+        raise section.error("dbc", f"must be a path to a DBC file, got {raw!r}")
+    path = Path(raw)
+    if not path.is_absolute():
+        path = Path(file).resolve().parent / path
+    return load_dbc(path)
+
+
+def _parse_safe_values(
+    section: Section, file: str, config: PlantConfig, supervised_inputs: list[str]
+) -> dict[str, float]:
+    values = dict.fromkeys(supervised_inputs, 0.0)
+    raw = section.section("safe_values")
+    raw.check_keys(set(supervised_inputs))
+    model = config.model
+    for name in supervised_inputs:
+        if name in raw.data:
+            low, high = model.input_limits[model.input_names.index(name)]
+            values[name] = as_number(raw.data[name], raw.error, name, low, high)
+    for name, value in values.items():
+        low, high = model.input_limits[model.input_names.index(name)]
+        if not low <= value <= high:
+            raise ConfigError(file, f"bus.safe_values.{name}: {value:g} is outside [{low:g}, {high:g}]")
+    return values
+
+
+def describe_bus(settings: LoopSettings) -> dict[str, Any]:
+    """JSON-ready description of the bus the loop will open."""
+    bus = settings.bus
+    return {
+        "interface": bus.interface,
+        "channel": bus.channel,
+        "bitrate": bus.bitrate,
+        "rx_timeout_cycles": settings.rx_timeout_cycles,
+        "supervised_messages": list(settings.supervised_messages),
+        "safe_values": dict(settings.safe_values),
+    }

@@ -1,0 +1,72 @@
+"""The live one-line status of a running plant loop, on a terminal.
+
+About four times a second (wall time) the line is rewritten in place (carriage return, erase to the
+end of the line) with what an engineer at the bench looks at: plant time, the frame rate actually
+achieved, lateness p99, overruns, the RX state and the key readings. Nothing is written when the
+stream is not a terminal, so a log file or a pipe to ``jq`` sees only the JSON summary on stdout.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TextIO
+
+__all__ = ["KEY_SIGNALS", "StatusLine"]
+
+#: Per plant: the command and readings the status line shows, with their short label.
+KEY_SIGNALS: dict[str, tuple[tuple[str, str], ...]] = {
+    "hst": (("speed_rad_s", "w"), ("valve_current_mA", "i"), ("p_motor_in_bar", "Pmi")),
+    "cylinder": (("position_mm", "y"), ("valve_cmd_pct", "u"), ("p_a_bar", "pA")),
+}
+
+
+class StatusLine:
+    """Rewrites one line of ``stream`` at most every ``interval_s`` of wall time."""
+
+    def __init__(
+        self,
+        stream: TextIO,
+        interval_s: float = 0.25,
+        enabled: bool | None = None,
+        now_s: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.stream = stream
+        self.interval_s = interval_s
+        if enabled is None:
+            try:
+                enabled = stream.isatty()
+            except (AttributeError, ValueError):
+                enabled = False
+        self.enabled = enabled
+        self._now_s = now_s
+        self._next_s = now_s() + interval_s
+        self._shown = False
+        self.updates = 0
+
+    def tick(self, text: Callable[[], str]) -> None:
+        """Show ``text()`` if the interval has passed; ``text`` is called only then."""
+        if not self.enabled:
+            return
+        now_s = self._now_s()
+        if now_s < self._next_s:
+            return
+        self._next_s = now_s + self.interval_s
+        try:
+            self.stream.write("\r" + text() + "\x1b[K")
+            self.stream.flush()
+        except (OSError, ValueError):
+            self.enabled = False
+            return
+        self._shown = True
+        self.updates += 1
+
+    def close(self) -> None:
+        """End the line so the next output starts on a fresh one."""
+        if self._shown:
+            try:
+                self.stream.write("\n")
+                self.stream.flush()
+            except (OSError, ValueError):
+                pass
+            self._shown = False
