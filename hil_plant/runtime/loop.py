@@ -1,0 +1,752 @@
+"""The plant loop: CAN in, one model frame, CAN out, on a fixed grid of absolute deadlines.
+
+Frame ``k`` starts at its deadline ``start + k * period`` (``FixedRateScheduler``) and runs::
+
+    catch up     after an overrun that skipped s deadlines: s steps with the inputs held so far,
+                 so the model is at plant time k * period again (the frames skipped are not sent)
+    RX           drain the bus without blocking (recv(timeout=0) until None) -> on_rx_frames
+    decode       every frame through PlantCodec (E2E, length, range checks; counted, never raised);
+                 the newest valid value of every command wins; load setpoints go to the load
+                 inputs; PlantControl acts on a change of Command (run / pause / reset);
+                 FaultTrigger -> on_bench_fault
+    supervise    RxTimeoutSupervisor: no valid controller command for rx_timeout_cycles command
+                 cycles -> the supervised commands take their safe values (valve 0), state Safe,
+                 RxTimeout flag; the first valid command again -> Running
+    commands     on_commands(t, commands) -> the inputs of the step; on_params(t) -> parameters
+    step         the solver advances the model one frame; a non-finite state is rolled back to the
+                 last finite one and the loop enters Fault (it says why): readings stop, only the
+                 status goes out, until the test bench resets the plant
+    readings     model outputs + status (plant_state, rx_timeout, overrun_count, active_faults)
+                 -> on_readings; a non-finite reading is never encoded (Fault as well)
+    TX           encode the messages due in this frame by GenMsgCycleTime (TxSchedule; after an
+                 overrun, those due in the skipped frames too) -> on_tx_frames -> bus.send each
+                 (send errors counted)
+    (deadline)   scheduler.frame_done(): the frame's compute time ends here
+    peers        in-process peers (a reference controller on its own virtual Bus) step at t
+    housekeeping frame log, signals CSV and the live status line, in the frame's slack
+
+The step integrates [k, k + 1) * period with the commands decoded in frame k, so the readings sent
+in frame k are the state at (k + 1) * period: a command reaches the readings within one frame's
+compute time, not one frame later. The signals CSV keeps the plant-time layout of ``hil-plant
+simulate`` instead (row k: commands applied from k * period, readings at k * period).
+
+State machine (``PlantStatus.State``): Init until the first valid command, Running, Safe while a
+command is overdue, Paused (model frozen, readings still sent) after a bench Pause until Run, Fault
+after a non-finite state until a bench Reset. Precedence: Fault > Paused > Safe > Running > Init.
+
+Nothing raised in the loop stops it: a hook, a peer, the bus or the log folder that fails is
+counted and reported in the summary. With a ``SimulatedClock`` and in-process peers the loop runs
+in lockstep, never sleeps, and gives the same frame log for the same inputs.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import can
+import numpy as np
+
+from hil_plant.bus.codec import PlantCodec
+from hil_plant.bus.plant_maps import (
+    BENCH_COMMAND_PAUSE,
+    BENCH_COMMAND_RESET,
+    BENCH_COMMAND_RUN,
+    PLANT_STATE_FAULT,
+    PLANT_STATE_INIT,
+    PLANT_STATE_PAUSED,
+    PLANT_STATE_RUNNING,
+    PLANT_STATE_SAFE,
+)
+from hil_plant.bus.schedule import TxSchedule
+from hil_plant.config import PlantConfig
+from hil_plant.models.base import FloatArray, ModelParams, PlantModel
+from hil_plant.runtime.clock import Clock, WallClock
+from hil_plant.runtime.hooks import FrameHooks
+from hil_plant.runtime.recorder import RunRecorder
+from hil_plant.runtime.scheduler import FixedRateScheduler, Frame
+from hil_plant.runtime.settings import LoopSettings, describe_bus
+from hil_plant.runtime.stats import DurationHistogram
+from hil_plant.runtime.status import KEY_SIGNALS, StatusLine
+from hil_plant.runtime.supervision import RxTimeoutSupervisor
+from hil_plant.solver.simulate import Solver, steady_state
+
+__all__ = ["STATE_NAMES", "STATUS_COLUMNS", "Peer", "PlantLoop", "csv_header"]
+
+#: A peer stepped once per frame after the plant's TX, with the frame's time in s.
+Peer = Callable[[float], object]
+
+STATE_NAMES: dict[int, str] = {
+    PLANT_STATE_INIT: "Init",
+    PLANT_STATE_RUNNING: "Running",
+    PLANT_STATE_PAUSED: "Paused",
+    PLANT_STATE_SAFE: "Safe",
+    PLANT_STATE_FAULT: "Fault",
+}
+
+#: Extra columns of the signals CSV after the readings.
+STATUS_COLUMNS: tuple[str, ...] = ("plant_state", "rx_timeout", "active_faults", "overrun_count")
+
+_OVERRUN_COUNT_MAX = 0xFFFF  # PlantStatus.OverrunCount is 16 bits and saturates
+_ACTIVE_FAULTS_MASK = 0xFFFFFF  # PlantStatus.ActiveFaults is 24 bits
+_MAX_STATE_CHANGES = 1000  # kept for the summary; later ones are only counted
+_BUS_ERRORS = (can.CanError, OSError, ValueError, TypeError)
+
+
+class PlantLoop:
+    """The real-time plant loop of one plant config on one CAN bus (module docstring)."""
+
+    def __init__(
+        self,
+        config: PlantConfig,
+        bus: can.BusABC,
+        clock: Clock | None = None,
+        *,
+        settings: LoopSettings | None = None,
+        hooks: FrameHooks | None = None,
+        peers: Sequence[Peer] = (),
+        recorder: RunRecorder | None = None,
+        status_line: StatusLine | None = None,
+        initial_state: FloatArray | None = None,
+    ) -> None:
+        self.config = config
+        self.model = model = config.model
+        self.settings = settings if settings is not None else LoopSettings.from_config(config)
+        self.bus = bus
+        self.clock: Clock = clock if clock is not None else WallClock()
+        self.hooks = hooks if hooks is not None else FrameHooks()
+        self.peers: list[Peer] = list(peers)
+        self.recorder = recorder
+        self.status_line = status_line
+
+        solver_settings = config.solver
+        self.period_ns = round(solver_settings.frame_s * 1e9)
+        self.period_s = self.period_ns / 1e9
+        self.rate_hz = 1e9 / self.period_ns
+        self.scheduler = FixedRateScheduler(self.period_ns, self.clock)
+        self.solver = Solver(
+            model,
+            config.params,
+            solver_settings.frame_s,
+            solver_settings.substeps,
+            solver_settings.refresh_jacobian,
+        )
+        self._applied_params: ModelParams = config.params
+
+        signal_map = self.settings.signal_map
+        self.codec = PlantCodec(signal_map)
+        self.schedule = TxSchedule(self.codec.tx_cycle_times_ms(), self.rate_hz)
+        self._max_period_frames = max(
+            (math.ceil(p) for p in self.schedule.periods_frames.values()), default=1
+        )
+        command_cycles = {
+            name: float(signal_map.dbc.message(name).cycle_time or 0) or None
+            for name in self.settings.supervised_messages
+        }
+        self.supervisor = RxTimeoutSupervisor.for_messages(
+            command_cycles, self.settings.rx_timeout_cycles, self.rate_hz
+        )
+        self._status_messages = tuple(
+            name
+            for name in self.codec.tx_message_names
+            if any(ref.canonical_name == "plant_state" for ref in signal_map.signals_of_message(name))
+        )
+
+        # Per received message: which model inputs it carries, and what else it means.
+        input_index = {name: i for i, name in enumerate(model.input_names)}
+        self._message_inputs: dict[str, tuple[tuple[str, int], ...]] = {}
+        self._bench_control_messages: set[str] = set()
+        self._fault_trigger_messages: set[str] = set()
+        for name in self.codec.rx_message_names:
+            canonical = [ref.canonical_name for ref in signal_map.signals_of_message(name)]
+            self._message_inputs[name] = tuple((c, input_index[c]) for c in canonical if c in input_index)
+            if "bench_command" in canonical:
+                self._bench_control_messages.add(name)
+            if "fault_id" in canonical:
+                self._fault_trigger_messages.add(name)
+        self._input_limits = tuple(model.input_limits)
+        self._safe_inputs = tuple(
+            (input_index[name], name, value) for name, value in self.settings.safe_values.items()
+        )
+
+        # Plant state: the equilibrium of the config's initial inputs unless one is given.
+        self._initial_inputs = model.input_vector(config.initial_inputs)
+        if initial_state is None:
+            initial_state = steady_state(
+                model,
+                config.params,
+                self._initial_inputs,
+                frame_s=solver_settings.frame_s,
+                substeps=solver_settings.substeps,
+            )
+        self._x0 = np.array(initial_state, dtype=np.float64)
+        if self._x0.shape != (model.n_states,) or not np.all(np.isfinite(self._x0)):
+            raise ValueError(f"initial_state must be {model.n_states} finite numbers")
+        self.x = self._x0.copy()
+        self._x_good = self._x0.copy()
+        self._u = self._initial_inputs.copy()
+        # The commands as last received (or initial); the step's inputs are these after the safe
+        # state and the hooks.
+        self._held_inputs: list[float] = [float(v) for v in self._initial_inputs]
+        self._readings_now: list[float] = self.solver.readings(self.x, self._u).tolist()
+
+        # Loop state
+        self.state = PLANT_STATE_INIT
+        self._command_seen = False
+        self._paused = False
+        self.fault_reason: str | None = None
+        self._last_bench_command: int | None = None
+        self._stop = False
+        self._started = False
+        self._next_index = 0
+        self._stamp_origin_s = 0.0
+        self._start_ns = 0
+        self._wall_started_s = 0.0
+        self._last_index = -1
+        self.time_s = 0.0
+
+        # Statistics beyond the scheduler's
+        self.housekeeping = DurationHistogram()
+        self.rx_frames = 0
+        self.rx_errors = 0
+        self.tx_frames = 0
+        self.tx_errors = 0
+        self.tx_dropped_by_hooks = 0
+        self.catch_up_frames = 0
+        self.safe_entries = 0
+        self.fault_entries = 0
+        self.resets = 0
+        self.bench_commands = 0
+        self.bench_faults = 0
+        self.non_finite_commands = 0
+        self.hook_errors: dict[str, int] = {}
+        self.peer_errors = 0
+        self.internal_errors = 0
+        self.last_error: str | None = None
+        self.state_changes: list[dict[str, Any]] = []
+        self.state_changes_total = 0
+        self._last_readings: dict[str, float] = {}
+        self._last_commands: dict[str, float] = dict(zip(model.input_names, self._held_inputs, strict=True))
+        self._status_frames = 0
+        self._status_wall_s = 0.0
+        self._status_text_fn = self.status_text
+        # Frames of the current frame, logged after its deadline-critical part.
+        self._log_rx: list[can.Message] = []
+        self._log_tx: list[can.Message] = []
+
+    # ------------------------------------------------------------------------------ control
+
+    def request_stop(self) -> None:
+        """Stop before the next frame. Safe from a signal handler: it only sets flags."""
+        self._stop = True
+        self.scheduler.request_stop()
+
+    @property
+    def stop_requested(self) -> bool:
+        return self._stop
+
+    @property
+    def state_name(self) -> str:
+        return STATE_NAMES.get(self.state, str(self.state))
+
+    def csv_header(self) -> tuple[str, ...]:
+        """Columns of the signals CSV: time_s, the inputs, the readings, the status."""
+        return csv_header(self.model)
+
+    def start(self, start_ns: int | None = None) -> None:
+        """Anchor the grid (frame 0 at ``start_ns``, default now) and tell the hooks."""
+        if self._started:
+            return
+        self._started = True
+        self._call_hook("on_start", self.hooks.on_start, self.config, self.rate_hz)
+        self.scheduler.start(start_ns)
+        start = self.scheduler.start_ns
+        self._start_ns = start if start is not None else self.clock.now_ns()
+        # The frame log carries Unix time on the wall clock (candump's habit) and plain seconds
+        # since the start on any other clock, so a simulated run's log is reproducible.
+        self._stamp_origin_s = time.time() if isinstance(self.clock, WallClock) else 0.0
+        self._wall_started_s = time.monotonic()
+        self._status_wall_s = self._wall_started_s
+
+    def run(
+        self,
+        duration_s: float | None = None,
+        max_frames: int | None = None,
+        start_ns: int | None = None,
+    ) -> int:
+        """Run frames until ``duration_s`` more of plant time, ``max_frames`` frames or a stop
+        request; the number of frames run. A later call continues on the same grid."""
+        self.start(start_ns)
+        end_index: int | None = None
+        if duration_s is not None:
+            end_index = self._next_index + max(0, round(duration_s / self.period_s))
+        scheduler = self.scheduler
+        frames_run = 0
+        while not self._stop:
+            if end_index is not None and self._next_index >= end_index:
+                break
+            if max_frames is not None and frames_run >= max_frames:
+                break
+            frame = scheduler.wait()
+            if end_index is not None and frame.index >= end_index:
+                # An overrun jumped past the end: the frames up to it were integrated as skipped
+                # frames would have been, nothing is sent.
+                self._catch_up_to(end_index)
+                scheduler.frame_done()
+                break
+            try:
+                self._frame(frame)
+            except Exception as err:  # the loop must outlive any bug in one frame
+                self.internal_errors += 1
+                self.last_error = f"frame {frame.index}: {type(err).__name__}: {err}"
+            scheduler.frame_done()
+            self._after_frame(frame)
+            self._next_index = frame.index + 1
+            frames_run += 1
+        return frames_run
+
+    # ------------------------------------------------------------------------------ one frame
+
+    def _call_hook(self, name: str, hook: Callable[..., Any], *args: Any) -> Any:
+        try:
+            return hook(*args)
+        except Exception as err:  # a fault layer must never stop the plant
+            self.hook_errors[name] = self.hook_errors.get(name, 0) + 1
+            self.last_error = f"hook {name}: {type(err).__name__}: {err}"
+            return None
+
+    def _stamp(self) -> float:
+        return self._stamp_origin_s + (self.clock.now_ns() - self._start_ns) * 1e-9
+
+    def _catch_up_to(self, index: int) -> None:
+        """Integrate with the held inputs up to plant time ``index * period``."""
+        missing = index - self._next_index
+        if missing <= 0 or self.state == PLANT_STATE_FAULT or self._paused:
+            self._next_index = max(self._next_index, index)
+            return
+        self._step_frames(missing, self._next_index * self.period_s)
+        self.catch_up_frames += missing
+        self._next_index = index
+        if self.state != PLANT_STATE_FAULT:
+            self._readings_now = self.solver.readings(self.x, self._u).tolist()
+
+    def _step_frames(self, count: int, t_s: float) -> bool:
+        """``count`` solver frames with the current inputs; Fault (rolled back) if non-finite."""
+        x = self.x
+        np.copyto(self._x_good, x)
+        step = self.solver.step
+        for done in range(count):
+            if not step(x, self._u):
+                np.copyto(x, self._x_good)
+                self._enter_fault(
+                    t_s,
+                    f"the model state became non-finite in the step from t = "
+                    f"{t_s + done * self.period_s:.6f} s",
+                )
+                return False
+            if count > 1:
+                np.copyto(self._x_good, x)
+        return True
+
+    def _frame(self, frame: Frame) -> None:
+        index = frame.index
+        t_s = index * self.period_s
+        self.time_s = t_s
+        hooks = self.hooks
+        recorder = self.recorder
+
+        if frame.skipped_frames:
+            self._catch_up_to(index)
+
+        # RX: everything waiting, never blocking.
+        bus = self.bus
+        received: list[can.Message] = []
+        while True:
+            try:
+                message = bus.recv(timeout=0.0)
+            except _BUS_ERRORS as err:
+                self.rx_errors += 1
+                self.last_error = f"bus recv: {type(err).__name__}: {err}"
+                break
+            if message is None:
+                break
+            received.append(message)
+        if received:
+            self.rx_frames += len(received)
+            if recorder is not None:
+                stamp = self._stamp()
+                for message in received:
+                    message.timestamp = stamp
+                self._log_rx = received
+        frames = self._call_hook("on_rx_frames", hooks.on_rx_frames, t_s, received)
+        if frames is None:
+            frames = received
+
+        # Decode: the newest valid value of each command wins.
+        codec = self.codec
+        values = codec.received
+        held = self._held_inputs
+        for message in frames:
+            name = codec.decode(message)
+            if name is None:
+                continue
+            for canonical, position in self._message_inputs[name]:
+                held[position] = values[canonical]
+            if self.supervisor.supervises(name):
+                self.supervisor.valid(name, index)
+                self._command_seen = True
+            if name in self._bench_control_messages:
+                self._bench_control(int(values["bench_command"]), index, t_s)
+            if name in self._fault_trigger_messages:
+                self.bench_faults += 1
+                self._call_hook(
+                    "on_bench_fault",
+                    hooks.on_bench_fault,
+                    t_s,
+                    int(values["fault_id"]),
+                    bool(values["fault_on"]),
+                    float(values["fault_value"]),
+                )
+
+        # Supervision and the state this frame reports.
+        timed_out = self.supervisor.check(index)
+        self._update_state(timed_out, t_s)
+
+        # Commands of the step.
+        commands = dict(zip(self.model.input_names, held, strict=True))
+        if timed_out:
+            for _, name, safe_value in self._safe_inputs:
+                commands[name] = safe_value
+        hooked = self._call_hook("on_commands", hooks.on_commands, t_s, commands)
+        if isinstance(hooked, dict):
+            commands = hooked
+        u = self._u
+        for position, (name, (low, high)) in enumerate(
+            zip(self.model.input_names, self._input_limits, strict=True)
+        ):
+            value = commands.get(name)
+            if value is None:
+                continue
+            value = float(value)
+            if not math.isfinite(value):
+                self.non_finite_commands += 1
+                continue
+            u[position] = low if value < low else high if value > high else value
+        params = self._call_hook("on_params", hooks.on_params, t_s)
+        if params is not None and params is not self._applied_params:
+            self.solver.set_params(params)
+            self._applied_params = params
+
+        readings_before = self._readings_now
+        if recorder is not None:
+            recorder.row(
+                (
+                    t_s,
+                    *u.tolist(),
+                    *readings_before,
+                    self.state,
+                    int(timed_out),
+                    self._active_fault_bits(),
+                    self._overrun_count(),
+                )
+            )
+
+        # Step.
+        stepping = self.state != PLANT_STATE_FAULT and not self._paused
+        if stepping and self._step_frames(1, t_s):
+            self._readings_now = self.solver.readings(self.x, u).tolist()
+
+        # Readings, then TX.
+        readings = dict(zip(self.model.output_names, self._readings_now, strict=True))
+        readings["plant_state"] = self.state
+        readings["rx_timeout"] = int(timed_out)
+        readings["overrun_count"] = self._overrun_count()
+        readings["active_faults"] = self._active_fault_bits()
+        hooked = self._call_hook("on_readings", hooks.on_readings, t_s, readings)
+        if isinstance(hooked, dict):
+            readings = hooked
+        if self.state != PLANT_STATE_FAULT:
+            for name, value in readings.items():
+                if not math.isfinite(value):
+                    self._enter_fault(t_s, f"reading {name} became non-finite ({value!r})")
+                    readings["plant_state"] = self.state
+                    break
+        self._last_commands = commands
+        self._last_readings = readings
+
+        due = self._due_messages(index, frame.skipped_frames)
+        if self.state == PLANT_STATE_FAULT:
+            due = tuple(name for name in due if name in self._status_messages)
+            if due:
+                # Only the status goes out: every value it carries is a finite integer.
+                readings = {
+                    "plant_state": self.state,
+                    "rx_timeout": readings.get("rx_timeout", 0),
+                    "overrun_count": self._overrun_count(),
+                    "active_faults": self._active_fault_bits(),
+                }
+        if not due:
+            self._call_hook("on_tx_frames", hooks.on_tx_frames, t_s, [])
+            return
+        stamp = self._stamp() if recorder is not None else t_s
+        encoded = codec.encode(readings, due, stamp)
+        to_send = self._call_hook("on_tx_frames", hooks.on_tx_frames, t_s, encoded)
+        if to_send is None:
+            to_send = encoded
+        sent: list[can.Message] = []
+        for message in to_send:
+            try:
+                bus.send(message, timeout=0.0)
+            except _BUS_ERRORS as err:
+                self.tx_errors += 1
+                self.last_error = f"bus send: {type(err).__name__}: {err}"
+                continue
+            sent.append(message)
+        self.tx_frames += len(sent)
+        if recorder is not None:
+            self._log_tx = sent
+
+    def _due_messages(self, index: int, skipped: int) -> tuple[str, ...]:
+        schedule = self.schedule
+        if not skipped:
+            return schedule.due(index)
+        # Messages due in the skipped frames go out now, once each: a slow message (status every
+        # 20 ms) must not vanish because its frame was skipped.
+        first = index - min(skipped, self._max_period_frames)
+        names: list[str] = []
+        for k in range(first, index + 1):
+            for name in schedule.due(k):
+                if name not in names:
+                    names.append(name)
+        return tuple(names)
+
+    def _after_frame(self, frame: Frame) -> None:
+        """Everything after the deadline-critical part: peers, logs, status line."""
+        clock = self.clock
+        began_ns = clock.now_ns()
+        t_s = frame.index * self.period_s
+        for peer in self.peers:
+            try:
+                peer(t_s)
+            except Exception as err:  # a broken peer is counted, the plant keeps running
+                self.peer_errors += 1
+                self.last_error = f"peer: {type(err).__name__}: {err}"
+        recorder = self.recorder
+        if recorder is not None:
+            self._flush_frame_log(recorder)
+            recorder.tick()
+        if self.status_line is not None:
+            self._status_frames += 1
+            self.status_line.tick(self._status_text_fn)
+        self.housekeeping.record_ns(clock.now_ns() - began_ns)
+
+    def _flush_frame_log(self, recorder: RunRecorder) -> None:
+        if self._log_rx:
+            recorder.frames(self._log_rx)
+            self._log_rx = []
+        if self._log_tx:
+            recorder.frames(self._log_tx)
+            self._log_tx = []
+
+    # ------------------------------------------------------------------------------ state
+
+    def _overrun_count(self) -> int:
+        return min(self.scheduler.stats.overruns, _OVERRUN_COUNT_MAX)
+
+    def _active_fault_bits(self) -> int:
+        bits = self._call_hook("active_fault_bits", self.hooks.active_fault_bits)
+        if not isinstance(bits, int):
+            return 0
+        return bits & _ACTIVE_FAULTS_MASK
+
+    def _set_state(self, state: int, t_s: float, reason: str | None = None) -> None:
+        if state == self.state:
+            return
+        self.state = state
+        if state == PLANT_STATE_SAFE:
+            self.safe_entries += 1
+        self.state_changes_total += 1
+        if len(self.state_changes) < _MAX_STATE_CHANGES:
+            change: dict[str, Any] = {"t_s": round(t_s, 9), "state": STATE_NAMES[state]}
+            if reason is not None:
+                change["reason"] = reason
+            self.state_changes.append(change)
+
+    def _update_state(self, timed_out: bool, t_s: float) -> None:
+        if self.state == PLANT_STATE_FAULT:
+            return
+        if self._paused:
+            self._set_state(PLANT_STATE_PAUSED, t_s)
+        elif timed_out:
+            self._set_state(PLANT_STATE_SAFE, t_s, "rx timeout")
+        elif self._command_seen:
+            self._set_state(PLANT_STATE_RUNNING, t_s)
+        else:
+            self._set_state(PLANT_STATE_INIT, t_s)
+
+    def _enter_fault(self, t_s: float, reason: str) -> None:
+        if self.state == PLANT_STATE_FAULT:
+            return
+        self.fault_entries += 1
+        self.fault_reason = f"t = {t_s:.6f} s: {reason}"
+        self._set_state(PLANT_STATE_FAULT, t_s, reason)
+
+    def _bench_control(self, command: int, index: int, t_s: float) -> None:
+        """PlantControl: act on a change of Command only (the bench repeats it cyclically)."""
+        if command == self._last_bench_command:
+            return
+        self._last_bench_command = command
+        self.bench_commands += 1
+        if command == BENCH_COMMAND_PAUSE:
+            self._paused = True
+        elif command == BENCH_COMMAND_RUN:
+            self._paused = False
+        elif command == BENCH_COMMAND_RESET:
+            self._reset(index, t_s)
+
+    def _reset(self, index: int, t_s: float) -> None:
+        """Back to the config's initial state, inputs and parameters; Fault and pause cleared."""
+        self.resets += 1
+        np.copyto(self.x, self._x0)
+        self._held_inputs[:] = [float(v) for v in self._initial_inputs]
+        np.copyto(self._u, self._initial_inputs)
+        if self._applied_params is not self.config.params:
+            self.solver.set_params(self.config.params)
+            self._applied_params = self.config.params
+        self._readings_now = self.solver.readings(self.x, self._u).tolist()
+        self.supervisor.reset(index)
+        # The command frames decoded after the reset in this drain still count: only older
+        # sequences are forgotten.
+        self.codec.reset_sequences()
+        self._command_seen = False
+        self._paused = False
+        self.fault_reason = None
+        self.state = PLANT_STATE_INIT
+        self.state_changes_total += 1
+        if len(self.state_changes) < _MAX_STATE_CHANGES:
+            self.state_changes.append({"t_s": round(t_s, 9), "state": "Init", "reason": "bench reset"})
+        self._call_hook("on_reset", self.hooks.on_reset, t_s)
+
+    # ------------------------------------------------------------------------------ reporting
+
+    @property
+    def readings(self) -> dict[str, float]:
+        """The readings of the last frame, as encoded (status included)."""
+        return dict(self._last_readings)
+
+    @property
+    def commands(self) -> dict[str, float]:
+        """The inputs the last step applied."""
+        return dict(zip(self.model.input_names, self._u.tolist(), strict=True))
+
+    def status_text(self) -> str:
+        """The live status line (``StatusLine``)."""
+        now_s = time.monotonic()
+        elapsed_s = now_s - self._status_wall_s
+        rate_hz = self._status_frames / elapsed_s if elapsed_s > 0 else 0.0
+        self._status_wall_s = now_s
+        self._status_frames = 0
+        stats = self.scheduler.stats
+        rx = "RX TIMEOUT" if self.supervisor.timed_out else ("RX ok" if self._command_seen else "RX none")
+        values = {**self._last_commands, **self._last_readings}
+        keys = KEY_SIGNALS.get(self.model.name, ())
+        shown = " ".join(f"{label} {float(values[name]):.2f}" for name, label in keys if name in values)
+        return (
+            f"t {self.time_s:8.2f} s | {rate_hz:6.0f} Hz | late p99 "
+            f"{stats.lateness.percentile_us(99):6.1f} us | overruns {stats.overruns} | {rx} | "
+            f"{self.state_name} | {shown}"
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """Everything the run measured, JSON-ready."""
+        stats = self.scheduler.stats
+        supervisor = self.supervisor
+        summary: dict[str, Any] = {
+            "plant": self.model.name,
+            "config": self.config.path,
+            "rate_hz": self.rate_hz,
+            "frames": stats.frames,
+            "plant_time_s": round(self._next_index * self.period_s, 9),
+            "wall_s": round(time.monotonic() - self._wall_started_s, 3) if self._started else 0.0,
+            "state": self.state_name,
+            "fault_reason": self.fault_reason,
+            "timing": {
+                "lateness_us": stats.lateness.as_dict(),
+                "compute_us": stats.compute.as_dict(),
+                "housekeeping_us": self.housekeeping.as_dict(),
+                "overruns": stats.overruns,
+                "skipped_frames": stats.skipped_frames,
+                "catch_up_frames": self.catch_up_frames,
+            },
+            "bus": {
+                **describe_bus(self.settings),
+                "rx_frames": self.rx_frames,
+                "rx_errors": self.rx_errors,
+                "tx_frames": self.tx_frames,
+                "tx_errors": self.tx_errors,
+                "codec": self.codec.counters.as_dict(),
+            },
+            "supervision": {
+                "timeout_frames": dict(supervisor.limits_frames),
+                "rx_timeouts": supervisor.timeouts,
+                "recoveries": supervisor.recoveries,
+                "rx_timeout_now": supervisor.timed_out,
+                "safe_entries": self.safe_entries,
+            },
+            "bench": {
+                "commands": self.bench_commands,
+                "resets": self.resets,
+                "fault_triggers": self.bench_faults,
+            },
+            "state_changes": list(self.state_changes),
+            "state_changes_total": self.state_changes_total,
+            "problems": {
+                "hook_errors": dict(self.hook_errors),
+                "peer_errors": self.peer_errors,
+                "internal_errors": self.internal_errors,
+                "non_finite_commands": self.non_finite_commands,
+                "fault_entries": self.fault_entries,
+                "last_error": self.last_error,
+            },
+            "final": {
+                "commands": self.commands,
+                "readings": {k: _json_number(v) for k, v in self._last_readings.items()},
+            },
+        }
+        events = self._call_hook("events", self.hooks.events)
+        summary["fault_events"] = events if isinstance(events, list) else []
+        peer_summaries = [
+            peer_summary() for peer in self.peers if callable(peer_summary := getattr(peer, "summary", None))
+        ]
+        if peer_summaries:
+            summary["peers"] = peer_summaries
+        if self.recorder is not None:
+            summary["log"] = self.recorder.as_dict()
+        return summary
+
+    def close(self) -> dict[str, Any]:
+        """End the run: close the live line and the logs (summary.json included); the summary."""
+        if self.status_line is not None:
+            self.status_line.close()
+        summary = self.summary()
+        if self.recorder is not None:
+            recorder = self.recorder
+            self._flush_frame_log(recorder)
+            recorder.close(summary)
+            summary["log"] = recorder.as_dict()
+        return summary
+
+
+def _json_number(value: float) -> float | int | None:
+    """JSON has no NaN or infinity: those become null; integers (status values) stay integers."""
+    if isinstance(value, int):
+        return value
+    number = float(value)
+    return number if math.isfinite(number) else None
+
+
+def csv_header(model: PlantModel) -> tuple[str, ...]:
+    """Columns of a run's signals CSV: time_s, the inputs, the readings, the status columns."""
+    return ("time_s", *model.input_names, *model.output_names, *STATUS_COLUMNS)
