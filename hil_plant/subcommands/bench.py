@@ -1,0 +1,108 @@
+"""``hil-plant bench KIND``: benchmark figures, printed as JSON on the last line.
+
+Each kind is a row of ``BENCHMARKS``: the module and the function ``run(args) -> dict`` that
+measures it, imported only when that kind runs (a kind whose module is not in this build says so
+and exits 2), so ``hil-plant --help`` never pays for numpy or numba. Every kind takes
+``--duration S`` and ``--realtime``; a kind with options of its own names a function here that adds
+them (``arguments``), so that building the parser imports nothing heavy.
+
+====== ================================ ==============================================================
+kind   module                           measures
+====== ================================ ==============================================================
+loop   hil_plant.runtime.loop_bench     the plant loop against an empty deadline loop, 1 and 2 kHz
+solver hil_plant.bench_solver           the solver's cost per frame and accuracy
+gap    hil_plant.bench_gap              the blind sim-to-real gap benchmark
+====== ================================ ==============================================================
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from hil_plant.errors import ConfigError
+
+
+def _loop_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--rates", default="1000,2000", help="loop rates in Hz, comma-separated (default: 1000,2000)"
+    )
+    parser.add_argument(
+        "--spin-us",
+        type=float,
+        default=0.0,
+        help="busy-wait the last microseconds before each deadline, in both loops (default 0)",
+    )
+
+
+@dataclass(frozen=True)
+class Benchmark:
+    """One kind of ``hil-plant bench``: where its measuring function lives."""
+
+    module: str
+    function: str
+    help: str
+    arguments: Callable[[argparse.ArgumentParser], None] | None = None
+
+
+BENCHMARKS: dict[str, Benchmark] = {
+    "loop": Benchmark(
+        "hil_plant.runtime.loop_bench",
+        "run_loop_bench",
+        "plant loop (hst, virtual bus, reference controller) vs an empty deadline loop at 1 and 2 kHz",
+        _loop_arguments,
+    ),
+    "solver": Benchmark("hil_plant.bench_solver", "run_solver_bench", "solver cost per frame and accuracy"),
+    "gap": Benchmark("hil_plant.bench_gap", "run_gap_bench", "blind sim-to-real gap benchmark"),
+}
+
+
+def _module_present(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except ModuleNotFoundError:
+        return False
+
+
+def add_subparser(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "bench",
+        help="benchmark figures as JSON on the last line",
+        description="Run one benchmark; the last line printed is its JSON result.",
+    )
+    kinds = parser.add_subparsers(dest="bench_kind", metavar="KIND", parser_class=type(parser))
+    kinds.required = True
+    for kind, benchmark in BENCHMARKS.items():
+        kind_parser = kinds.add_parser(kind, help=benchmark.help, description=benchmark.help)
+        kind_parser.add_argument("--duration", type=float, help="seconds per measurement (kind's default)")
+        kind_parser.add_argument(
+            "--realtime", action="store_true", help="SCHED_FIFO, mlockall, gc off, 1 ns timer slack"
+        )
+        if benchmark.arguments is not None:
+            benchmark.arguments(kind_parser)
+        kind_parser.set_defaults(func=run_benchmark)
+
+
+def run_benchmark(args: argparse.Namespace) -> int:
+    kind: str = args.bench_kind
+    benchmark = BENCHMARKS[kind]
+    if args.duration is not None and not args.duration > 0:
+        raise ConfigError("--duration", f"must be > 0 seconds, got {args.duration:g}")
+    if not _module_present(benchmark.module):
+        raise ConfigError(f"bench {kind}", f"needs {benchmark.module}, which this build does not have yet")
+    module = importlib.import_module(benchmark.module)
+    function: Callable[[argparse.Namespace], dict[str, Any]] | None = getattr(
+        module, benchmark.function, None
+    )
+    if function is None:
+        raise ConfigError(f"bench {kind}", f"{benchmark.module} has no {benchmark.function}()")
+    result = function(args)
+    sys.stdout.write(json.dumps(result) + "\n")
+    sys.stdout.flush()
+    return 0
