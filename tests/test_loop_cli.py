@@ -177,3 +177,56 @@ def test_bus_that_cannot_be_opened_exits_3(capsys: pytest.CaptureFixture[str]) -
     status = main(["run", "--interface", "socketcan", "--channel", "nosuchcan9", "--duration", "0.1"])
     assert status == 3
     assert capsys.readouterr().err.startswith("error: bus:")
+
+
+def test_sigint_stops_a_wall_clock_run_cleanly_with_logs_flushed(tmp_path: Path) -> None:
+    """A real process on the wall clock: SIGINT ends it with status 0, the summary printed last and
+    every log complete (polls for readiness and exit; never waits a fixed time)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    log = tmp_path / "run"
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hil_plant.cli",
+            "run",
+            "--duration",
+            "0",
+            "--channel",
+            channel(),
+            "--log",
+            str(log),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120.0
+        csv_path = log / "signals.csv"
+        while not (csv_path.exists() and csv_path.read_text().count("\n") > 100):
+            assert process.poll() is None, process.stderr.read() if process.stderr else ""
+            assert time.monotonic() < deadline, "the run did not start logging"
+            time.sleep(0.05)  # polling interval
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=60.0)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 0, err
+    summary = last_json(out)
+    run = summary["run"]
+    assert isinstance(run, dict) and run["stopped_early"] is True
+    rows = (log / "signals.csv").read_text().splitlines()
+    assert len(rows) - 1 == summary["frames"]
+    assert json.loads((log / "summary.json").read_text())["frames"] == summary["frames"]
+    with can.LogReader(log / "frames.log") as reader:
+        frames = sum(1 for _ in reader)
+    bus = summary["bus"]
+    assert isinstance(bus, dict)
+    assert frames == bus["rx_frames"] + bus["tx_frames"]

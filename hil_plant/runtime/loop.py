@@ -235,6 +235,7 @@ class PlantLoop:
         # Frames of the current frame, logged after its deadline-critical part.
         self._log_rx: list[can.Message] = []
         self._log_tx: list[can.Message] = []
+        self._log_row: tuple[float, ...] | None = None
 
     # ------------------------------------------------------------------------------ control
 
@@ -439,18 +440,16 @@ class PlantLoop:
             self.solver.set_params(params)
             self._applied_params = params
 
-        readings_before = self._readings_now
         if recorder is not None:
-            recorder.row(
-                (
-                    t_s,
-                    *u.tolist(),
-                    *readings_before,
-                    self.state,
-                    int(timed_out),
-                    self._active_fault_bits(),
-                    self._overrun_count(),
-                )
+            # Formatted and written after the deadline-critical part (housekeeping).
+            self._log_row = (
+                t_s,
+                *u.tolist(),
+                *self._readings_now,
+                self.state,
+                int(timed_out),
+                self._active_fault_bits(),
+                self._overrun_count(),
             )
 
         # Step.
@@ -543,6 +542,9 @@ class PlantLoop:
         self.housekeeping.record_ns(clock.now_ns() - began_ns)
 
     def _flush_frame_log(self, recorder: RunRecorder) -> None:
+        if self._log_row is not None:
+            recorder.row(self._log_row)
+            self._log_row = None
         if self._log_rx:
             recorder.frames(self._log_rx)
             self._log_rx = []

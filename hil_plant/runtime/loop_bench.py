@@ -8,7 +8,9 @@ Measured in one process, one after the other, at 1 kHz and again at 2 kHz:
    wall clock, at its 1 ms command cycle, half a plant period out of phase so that the two threads
    do not contend for the interpreter at the same instant).
 
-Per rate it reports lateness p50/p99/max of both loops and the ratio of their p99s (timing on a
+First it times the core of a frame (one solver step and one encoded frame) back to back and after
+a sleep of one period, which shows how much slower this machine runs the same work when it wakes
+up cold. Per rate it reports lateness p50/p99/max of both loops and the ratio of their p99s (timing on a
 shared VM is only meaningful as such a ratio), the plant's compute time per frame (wake-up to the
 last frame sent) p50/p99, overruns, and frames lost each way: frames one side sent that the other
 neither received nor still had queued when the run ended. Targets: compute p99 <= 100 us at 1 kHz,
@@ -132,6 +134,46 @@ def plant_loop_bench(rate_hz: float, duration_s: float, spin_ns: int = 0) -> dic
         controller_bus.shutdown()
 
 
+def frame_work_probe(period_s: float, samples: int = 2000) -> dict[str, float]:
+    """The core of a plant frame (one solver step, one feedback frame encoded), timed back to back
+    and after sleeping one period: what waking up from a sleep alone costs this machine's caches.
+
+    On a VM whose idle vCPU is descheduled the second figure is several times the first, and the
+    plant loop's compute time is measured in that condition.
+    """
+    import numpy as np
+
+    from hil_plant.bus.codec import PlantCodec
+    from hil_plant.bus.plant_maps import default_signal_map
+    from hil_plant.config import load_config, resolve_config
+    from hil_plant.solver.simulate import Solver, steady_state
+
+    config = load_config(resolve_config("hst"))
+    model = config.model
+    u = model.input_vector(config.initial_inputs)
+    x = steady_state(model, config.params, u)
+    solver = Solver(model, config.params, config.solver.frame_s, config.solver.substeps)
+    codec = PlantCodec(default_signal_map("hst"))
+    names = model.output_names
+
+    def work() -> None:
+        solver.step(x, u)
+        codec.encode(dict(zip(names, solver.readings(x, u).tolist(), strict=True)), ("HstFeedbackFast",))
+
+    result: dict[str, float] = {}
+    for label, sleep_s in (("back_to_back", 0.0), ("after_sleep", period_s)):
+        durations = np.empty(samples)
+        for sample in range(samples):
+            if sleep_s:
+                time.sleep(sleep_s)
+            began = time.perf_counter_ns()
+            work()
+            durations[sample] = time.perf_counter_ns() - began
+        result[f"{label}_p50_us"] = round(float(np.percentile(durations, 50)) / 1e3, 3)
+        result[f"{label}_p99_us"] = round(float(np.percentile(durations, 99)) / 1e3, 3)
+    return result
+
+
 def run_loop_bench(args: argparse.Namespace) -> dict[str, Any]:
     """Both loops at every rate (module docstring); the JSON-ready result."""
     from hil_plant.errors import ConfigError
@@ -158,6 +200,11 @@ def run_loop_bench(args: argparse.Namespace) -> dict[str, Any]:
         sys.stderr.write(realtime.summary() + "\n")
     results: list[dict[str, Any]] = []
     try:
+        probe = frame_work_probe(1.0 / rates[0])
+        sys.stderr.write(
+            f"frame work (step + encode): back to back p50 {probe['back_to_back_p50_us']:.1f} us, "
+            f"after a {1e3 / rates[0]:g} ms sleep p50 {probe['after_sleep_p50_us']:.1f} us\n"
+        )
         for rate_hz in rates:
             empty = empty_loop_lateness(rate_hz, duration_s, WallClock(spin_ns)).as_dict()
             plant = plant_loop_bench(rate_hz, duration_s, spin_ns)
@@ -205,5 +252,6 @@ def run_loop_bench(args: argparse.Namespace) -> dict[str, Any]:
             "platform": platform.platform(),
         },
         "realtime": realtime.as_dict() if realtime is not None else None,
+        "frame_work_us": probe,
         "rates": results,
     }
