@@ -37,7 +37,10 @@ class _ArgumentParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _ArgumentParser(prog="hil-plant", description=__doc__.splitlines()[0] if __doc__ else "")
+    parser = _ArgumentParser(
+        prog="hil-plant",
+        description="Real-time hardware-in-the-loop plant emulator for hydraulic servo drives, over CAN.",
+    )
     parser.add_argument("--version", action="version", version=f"hil-plant {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_ArgumentParser)
