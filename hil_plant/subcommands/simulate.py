@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from hil_plant.config import load_config, resolve_config
+from hil_plant.config import PlantConfig, load_config, resolve_config
 from hil_plant.csv_io import write_csv
 from hil_plant.scenario import Scenario, apply_set_options, load_scenario
 from hil_plant.solver import simulate
@@ -33,6 +33,12 @@ def add_subparser(subparsers: Any) -> None:
     )
     parser.add_argument("--duration", type=float, help="simulated seconds (overrides the scenario)")
     parser.add_argument("--out", required=True, help="CSV to write (time_s, commands, readings)")
+    parser.add_argument(
+        "--faults",
+        metavar="F",
+        help="fault script: run frame by frame with its sensor, actuator and plant faults "
+        "(bus faults and bench triggers do not apply without a bus)",
+    )
     parser.set_defaults(func=_run)
 
 
@@ -56,6 +62,8 @@ def _run(args: argparse.Namespace) -> int:
     if set_params:
         config = config.with_params(set_params, "--set")
     inputs = scenario.input_matrix(model, config.solver.frame_s, config.initial_inputs)
+    if args.faults:
+        return _run_with_faults(args, config, inputs)
     started = time.perf_counter()
     result = simulate(
         model, config.params, inputs, frame_s=config.solver.frame_s, substeps=config.solver.substeps
@@ -77,6 +85,46 @@ def _run(args: argparse.Namespace) -> int:
         sys.stderr.write(
             "error: simulation: state became non-finite at "
             f"t = {result.frames_done * config.solver.frame_s:.4f} s;"
+            f" rows up to there written to {args.out}\n"
+        )
+        print(json.dumps(summary))
+        return 1
+    print(json.dumps(summary))
+    return 0
+
+
+def _run_with_faults(args: argparse.Namespace, config: PlantConfig, inputs: np.ndarray) -> int:
+    """``--faults F``: the scenario frame by frame with the script's hooks (hil_plant.faults.batch)."""
+    from hil_plant.faults import load_fault_script
+    from hil_plant.faults.batch import simulate_with_faults
+
+    injector = load_fault_script(args.faults, config)
+    for entry, reason in injector.script.not_applicable_without_bus():
+        sys.stderr.write(f"warning: {args.faults}: {entry.label}: not applicable in simulate: {reason}\n")
+    started = time.perf_counter()
+    result = simulate_with_faults(config, inputs, injector)
+    wall_s = time.perf_counter() - started
+    write_csv(args.out, result.header, result.rows)
+    frame_s = config.solver.frame_s
+    summary: dict[str, Any] = {
+        "plant": config.model.name,
+        "frames": int(result.frames_done),
+        "simulated_s": round(result.frames_done * frame_s, 6),
+        "wall_s": round(wall_s, 3),
+        "refined_frames": result.refined_frames,
+        "out": str(args.out),
+        "faults": {
+            "script": str(args.faults),
+            "not_applicable": result.not_applicable,
+            "errors": injector.errors,
+            "non_finite_commands": result.non_finite_commands,
+            "events": injector.events(),
+        },
+    }
+    if not result.complete:
+        sys.stderr.write(
+            "error: simulation: state became non-finite at "
+            f"t = {result.frames_done * frame_s:.4f} s;"
             f" rows up to there written to {args.out}\n"
         )
         print(json.dumps(summary))

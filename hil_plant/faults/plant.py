@@ -1,0 +1,229 @@
+"""Plant faults: the hydraulics change while the loop runs (``on_params``, no restart).
+
+Each kind changes one model parameter; the injector composes every active entry on top of the
+config's parameters, in script order, and hands the loop a new parameter set only when a value
+changed (during a ramp, every frame; otherwise once). ``ramp_s`` moves the parameter linearly from
+its value before the fault to the faulted value.
+
+============  ===================================  =======================================================
+kind          targets                              parameters
+============  ===================================  =======================================================
+leakage       Ripl_Nsm5, Rlkg_Nsm5 (hst);          leakage_factor (>= 1: the leakage flow at a given
+              K1_m3_s_Pa, valve_null_leak_m3_s_Pa  pressure times that) or added_conductance_m3_s_Pa; the
+              (cylinder)                           ramp is linear in conductance (1 / R), so in flow
+supply_drop   Psupl_Pa (hst); pump_flow_m3_s,      factor | offset | value (parameter's unit)
+              relief_crack_Pa (cylinder)
+air_in_oil    Kpm_Nm5, Kpp_Nm5 (hst);              factor | offset | value: the effective bulk modulus
+              bulk_modulus_Pa (cylinder)           drops with entrained air (factor < 1)
+friction      Tst_Nm, Rl_Nms_rad (hst); coulomb_N, factor | offset | value
+              viscous_Ns_m (cylinder)
+load_change   J_kgm2 (hst); the command            factor | offset | value; on load_mass_kg it acts on the
+              load_mass_kg (cylinder)              commanded mass (the bench's LoadMass), before the step
+relief_drift  relief_crack_Pa (cylinder),          rate_Pa_s (signed), [max_change_Pa]: the setting walks
+              load_valve_crack_Pa (hst)            away at that rate while the fault is active
+param         any numeric parameter                factor | offset | value
+============  ===================================  =======================================================
+
+A faulted value outside the parameter's physical bounds, or one that breaks a relation (supply
+above boost pressure), is refused at load with the entry and key; at run time (two faults combined,
+a drift without ``max_change_Pa``) the injector keeps the last sound set and counts the problem.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+from hil_plant.faults.base import (
+    HOOK_COMMANDS,
+    HOOK_PARAMS,
+    BuildContext,
+    EntrySection,
+    FaultFrame,
+    FaultKind,
+    Param,
+    Target,
+    current_value,
+    interpolate,
+)
+from hil_plant.models.base import ModelParams
+
+__all__ = ["AirInOil", "Friction", "Leakage", "LoadChange", "ParamChange", "ReliefDrift", "SupplyDrop"]
+
+_CHANGE_PARAMS: dict[str, Param] = {
+    "factor": Param(low=0.0, low_inclusive=False, high=1.0e6, help="multiplies the parameter"),
+    "offset": Param(help="added, in the parameter's unit"),
+    "value": Param(help="the faulted value, in the parameter's unit"),
+}
+
+
+class PlantKind(FaultKind):
+    """A fault on one model parameter, applied in ``on_params``."""
+
+    FAMILY = "plant"
+    RAMPABLE = True
+    #: parameters the kind may change (None: any numeric parameter)
+    TARGETS: ClassVar[tuple[str, ...] | None] = None
+
+    def __init__(
+        self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
+    ) -> None:
+        super().__init__(target, values, entry, ctx)
+        self.name = target.name
+        self.hooks = frozenset({HOOK_COMMANDS if target.role == "command" else HOOK_PARAMS})
+        self._bounds = ctx.model.params_type.BOUNDS.get(self.name, (-math.inf, math.inf))
+
+    @classmethod
+    def resolve_target(cls, text: str, ctx: BuildContext) -> Target:
+        return ctx.param(text, cls.TARGETS)
+
+    def faulted(self, nominal: float, frame: FaultFrame) -> float:
+        """The parameter at full magnitude, from its value without this fault."""
+        return nominal
+
+    def modified(self, nominal: float, frame: FaultFrame) -> float:
+        return interpolate(nominal, self.faulted(nominal, frame), frame.level)
+
+    def apply_params(self, values: dict[str, Any], base: ModelParams, frame: FaultFrame) -> None:
+        values[self.name] = self.modified(current_value(values, base, self.name), frame)
+        self.affected += 1
+
+
+class ParamChange(PlantKind):
+    """Set, scale or offset a parameter (the generic plant kind and the base of the named ones)."""
+
+    NAME = "param"
+    SUMMARY = "any numeric model parameter changed at run time"
+    PARAMS: ClassVar[dict[str, Param]] = _CHANGE_PARAMS
+    ONE_OF: ClassVar[tuple[str, ...]] = ("factor", "offset", "value")
+
+    def __init__(
+        self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
+    ) -> None:
+        super().__init__(target, values, entry, ctx)
+        self.mode = next(key for key in self.ONE_OF if key in values)
+        self.bench_param = self.mode
+
+    def faulted(self, nominal: float, frame: FaultFrame) -> float:
+        if self.mode == "factor":
+            return nominal * self.values["factor"]
+        if self.mode == "offset":
+            return nominal + self.values["offset"]
+        return self.values["value"]
+
+
+class SupplyDrop(ParamChange):
+    NAME = "supply_drop"
+    SUMMARY = "supply pressure drop (hst), weak pump or relief set low (cylinder)"
+    TARGETS = ("Psupl_Pa", "pump_flow_m3_s", "relief_crack_Pa")
+
+
+class AirInOil(ParamChange):
+    NAME = "air_in_oil"
+    SUMMARY = "effective bulk modulus drop from entrained air"
+    TARGETS = ("Kpm_Nm5", "Kpp_Nm5", "bulk_modulus_Pa")
+
+
+class Friction(ParamChange):
+    NAME = "friction"
+    SUMMARY = "friction increase (Coulomb / stiction or viscous)"
+    TARGETS = ("Tst_Nm", "Rl_Nms_rad", "coulomb_N", "viscous_Ns_m")
+
+
+class LoadChange(ParamChange):
+    """Load inertia (a parameter) or the commanded load mass (an input) changed."""
+
+    NAME = "load_change"
+    SUMMARY = "load inertia or mass change"
+    TARGETS = ("J_kgm2",)
+    COMMAND_TARGETS: ClassVar[tuple[str, ...]] = ("load_mass_kg",)
+
+    @classmethod
+    def resolve_target(cls, text: str, ctx: BuildContext) -> Target:
+        commands = [name for name in cls.COMMAND_TARGETS if name in ctx.command_names()]
+        if text in commands:
+            return ctx.command(text)
+        try:
+            return ctx.param(text, cls.TARGETS)
+        except ValueError as err:
+            if commands:
+                raise ValueError(f"{err}; or the command {', '.join(commands)}") from None
+            raise
+
+    def apply_commands(self, commands: dict[str, float], frame: FaultFrame) -> None:
+        value = commands.get(self.name)
+        if value is None:
+            return
+        commands[self.name] = self.modified(float(value), frame)
+        self.affected += 1
+
+
+class Leakage(PlantKind):
+    """More leakage: a resistance falls or a conductance rises, ramped linearly in conductance."""
+
+    NAME = "leakage"
+    SUMMARY = "internal or external leakage increase"
+    TARGETS = ("Ripl_Nsm5", "Rlkg_Nsm5", "K1_m3_s_Pa", "valve_null_leak_m3_s_Pa")
+    PARAMS: ClassVar[dict[str, Param]] = {
+        "leakage_factor": Param(low=1.0, high=1.0e6, help="leakage flow times this"),
+        "added_conductance_m3_s_Pa": Param(low=0.0, high=1.0, help="leakage conductance added"),
+    }
+    ONE_OF: ClassVar[tuple[str, ...]] = ("leakage_factor", "added_conductance_m3_s_Pa")
+
+    def __init__(
+        self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
+    ) -> None:
+        super().__init__(target, values, entry, ctx)
+        # Resistances (N s/m^5) carry the leakage as 1 / R; conductances (m^3/(s Pa)) directly.
+        self.is_resistance = self.name.endswith("_Nsm5")
+        self.mode = next(key for key in self.ONE_OF if key in values)
+        self.bench_param = self.mode
+        nominal = float(getattr(ctx.base_params, self.name))
+        if self.mode == "leakage_factor" and not self.is_resistance and nominal == 0.0:
+            raise entry.error(
+                "leakage_factor",
+                f"{self.name} is 0 in this config: a factor adds no leakage (give added_conductance_m3_s_Pa)",
+            )
+
+    def modified(self, nominal: float, frame: FaultFrame) -> float:
+        conductance = 1.0 / nominal if self.is_resistance else nominal
+        if self.mode == "leakage_factor":
+            faulted = conductance * self.values["leakage_factor"]
+        else:
+            faulted = conductance + self.values["added_conductance_m3_s_Pa"]
+        conductance = interpolate(conductance, faulted, frame.level)
+        return 1.0 / conductance if self.is_resistance else conductance
+
+
+class ReliefDrift(PlantKind):
+    """A relief valve setting that walks away (spring fatigue, temperature)."""
+
+    NAME = "relief_drift"
+    SUMMARY = "relief valve setting drifting at a rate"
+    TARGETS = ("relief_crack_Pa", "load_valve_crack_Pa")
+    PARAMS: ClassVar[dict[str, Param]] = {
+        "rate_Pa_s": Param(required=True, low=-1.0e9, high=1.0e9, help="signed, Pa per second"),
+        "max_change_Pa": Param(low=0.0, low_inclusive=False, help="largest change from the setting"),
+    }
+    RAMPABLE = False
+    BENCH_PARAM = "rate_Pa_s"
+
+    def modified(self, nominal: float, frame: FaultFrame) -> float:
+        change = self.values["rate_Pa_s"] * frame.elapsed_s
+        limit = self.values.get("max_change_Pa")
+        if limit is not None:
+            change = max(-limit, min(limit, change))
+        low, high = self._bounds
+        # Without a limit the walk stops at the parameter's physical bound, never beyond it.
+        return max(low, min(high, nominal + change))
+
+    def full_params(self, base: ModelParams) -> dict[str, Any] | None:
+        limit = self.values.get("max_change_Pa")
+        rate = self.values["rate_Pa_s"]
+        if limit is None or rate == 0.0:
+            return None  # bounded at run time by the parameter's physical range
+        frame = FaultFrame(t_s=limit / abs(rate), started_s=0.0)
+        values: dict[str, Any] = {}
+        self.apply_params(values, base, frame)
+        self.affected = 0
+        return values
