@@ -25,13 +25,24 @@ from hil_plant.solver.simulate import steady_state
 FRAME_S = 1.0e-3
 
 
-@cache
 def plant_config(name: str = "hst") -> PlantConfig:
+    """The shipped config of ``name``, one object per plant for the whole session."""
+    return _config(name)
+
+
+@cache
+def _config(name: str) -> PlantConfig:
+    # Cached by the name alone (a cache on plant_config would key plant_config() and
+    # plant_config("hst") apart, and parameter sets are compared by identity).
     return load_config(resolve_config(name))
 
 
-@cache
 def initial_state(name: str = "hst") -> FloatArray:
+    return _initial_state(name)
+
+
+@cache
+def _initial_state(name: str) -> FloatArray:
     config = plant_config(name)
     return steady_state(config.model, config.params, config.model.input_vector(config.initial_inputs))
 
