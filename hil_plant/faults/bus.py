@@ -158,7 +158,7 @@ class BusKind(FaultKind):
         return message
 
     def describe(self) -> dict[str, Any]:
-        return {**self.values, "frame_id": f"0x{self.frame_id:X}", "direction": self.direction}
+        return {**super().describe(), "frame_id": f"0x{self.frame_id:X}", "direction": self.direction}
 
     # -------------------------------------------------------------------------- E2E fields
 
