@@ -1,0 +1,32 @@
+# Plant mts_press: an MTS uniaxial servo-hydraulic press under closed-loop displacement control pushing
+# an MR damper (data/mts_mr_damper, measured 2022-06-29; hil_plant.models.press_plant).
+# The nominal model: the press's closed loop from commanded to measured displacement, and the damper as
+# a linear viscous load F = c v + k x + f0 with v from the model's own displacement state. CALIBRATED on
+# the 0 A run (the damper nearly passive): the loop on the displacement alone (1.01 % NRMSE there), then
+# c, k, f0 on the force with the loop held (8.5 % NRMSE: even at 0 A the damper is not quite viscous).
+# Reproduce: hil_plant.gap.calibrate.calibrate_press("data/mts_mr_damper/chirp_0A.csv.gz").
+plant: mts_press
+description: MTS press in displacement control pushing an MR damper (linear viscous load, 0 A calibration)
+
+params:
+  loop_gain_1_s: 39.6877           # closed-loop bandwidth K: about 6.3 Hz from command to displacement
+  loop_lag_s: 0.00371821           # valve and actuator lag tau (the data's ~4 ms beyond a first-order lag)
+  command_gain: 1.00212            # displacement per commanded displacement at low frequency
+  position_offset_mm: -0.0617742   # zero of the recorded displacement against the command's
+  damping_Ns_m: 4551.41            # c: 4.55 N per mm/s at 0 A
+  stiffness_N_m: 16940.5           # k: the damper's accumulator spring, 17 N/mm
+  preload_N: -245.626              # f0: accumulator preload and load-cell zero
+  # Not identifiable from the 0 A run: how strongly an extra load force slows the loop (the diagnosis
+  # fits it with the load friction). CHOSEN 1e6 N s/m: 1 kN of extra force costs 1 mm/s.
+  velocity_stiffness_Ns_m: 1.0e6
+  # Effects of the gap library, all off (null values):
+  gap_load_yield_N: 0.0
+  gap_seal_coulomb_N: 0.0
+  gap_lag_ratio: 1.0
+
+solver:
+  frame_s: 0.001                   # the data's 1 kHz
+  substeps: 1                      # a linear 3-state loop: one ROS34PW2 step per millisecond is exact enough
+
+initial:
+  position_cmd_mm: 0.0

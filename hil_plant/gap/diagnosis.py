@@ -1,0 +1,569 @@
+"""The sim-to-real gap diagnosis: localise -> screen -> fit -> rank, on recorded runs.
+
+Stages (each a module of ``hil_plant.gap``)::
+
+    split      held-out data: the last run when there are several, else the later
+               ``held_out_fraction`` of the only run (the fit never sees it)
+    nominal    the config's model on every run: the gap before any change
+    windows    fit windows: stretches of the fit data where the nominal gap is largest, plus stretches
+               spread evenly over it, up to ``fit_budget_s`` seconds of data (a fit then simulates
+               seconds, not minutes)
+    re-fit     the nominal drift parameters alone (``GapPlant.nominal``): the gap they close is drift,
+               not a missing effect
+    localise   where the re-fitted model's gap lives: by signal, regime, time and frequency
+    screen     every effect of the library scored by linearised sensitivity (``screen``)
+    fit        the ``top_k`` most promising effects fitted with the nominal parameters free, then
+               pairs of the best ones (two effects present together)
+    rank       every fit scored on the held-out data; verdict (``rank``)
+
+All gaps are NRMSE (``metrics``). The held-out figures are what the ranking and the verdict use.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hil_plant.gap.data import MeasuredRun
+from hil_plant.gap.effects import FitParam, PlantEffect, output_effect
+from hil_plant.gap.evaluate import Evaluator, Segment, Window
+from hil_plant.gap.fit import FitResult, fit
+from hil_plant.gap.localise import SignalLocation, localise
+from hil_plant.gap.metrics import combined_gap, noise_floor, nrmse
+from hil_plant.gap.plants import GapPlant
+from hil_plant.gap.progress import Progress
+from hil_plant.gap.rank import (
+    Entry,
+    HeldOut,
+    finish,
+    held_out_score,
+    indistinguishable,
+    ranking_order,
+    verdict,
+)
+from hil_plant.gap.regimes import BoolArray, tag_regimes
+from hil_plant.gap.screen import Candidate, screen
+from hil_plant.models.base import FloatArray, ModelParams
+
+
+@dataclass(frozen=True)
+class Options:
+    """Knobs of the diagnosis; the defaults are what ``hil-plant diagnose`` uses."""
+
+    held_out_fraction: float = 0.4
+    fit_budget_s: float = 10.0
+    screen_budget_s: float = 6.0
+    window_s: float = 2.0
+    top_k: int = 4
+    pair_from: int = 3
+    max_nfev: int = 15
+    explained_share: float = 0.5  # of the excess held-out gap, for "explained"
+    no_gap_excess: float = 0.005  # NRMSE above the noise floor below which there is no gap
+    pair_margin_pct: float = 10.0  # a pair must close this many more points than its best single
+    signals: tuple[str, ...] | None = None  # compare only these readings (None: all present)
+    exclude_signals: tuple[str, ...] = ()  # withhold these readings (a channel the rig lacks)
+    effects: tuple[str, ...] | None = None  # screen only these effects (None: the whole library)
+    quiet: bool = False
+
+
+@dataclass
+class Diagnosis:
+    """Everything the report and diagnosis.json show."""
+
+    plant: str
+    config: str
+    runs: list[str]
+    signals: list[str]
+    held_out: str
+    gap_before: dict[str, float]
+    gap_before_all: dict[str, float]
+    nominal_refit: dict[str, float]
+    gap_nominal_refit: dict[str, float]
+    floors: dict[str, float]
+    locations: list[SignalLocation]
+    where: list[dict[str, Any]]
+    screen: list[Candidate]
+    ranking: list[Entry]
+    verdict: str
+    indistinguishable: list[list[str]]
+    nominal_held_out: HeldOut
+    timings: dict[str, float]
+    traces: dict[str, Any]
+    regime_time: dict[str, float]
+    not_applicable: dict[str, str]
+    notes: list[str] = field(default_factory=list)
+    frames_simulated: int = 0
+
+    def to_json(self) -> dict[str, Any]:
+        def num(x: float) -> float | None:
+            return round(float(x), 6) if math.isfinite(x) else None
+
+        return {
+            "plant": self.plant,
+            "config": self.config,
+            "runs": self.runs,
+            "signals": self.signals,
+            "held_out": self.held_out,
+            "gap_before": {s: num(v) for s, v in self.gap_before.items()},
+            "gap_before_all_data": {s: num(v) for s, v in self.gap_before_all.items()},
+            "nominal_refit": {k: num(v) for k, v in self.nominal_refit.items()},
+            "gap_nominal_refit": {s: num(v) for s, v in self.gap_nominal_refit.items()},
+            "noise_floor": {s: num(v) for s, v in self.floors.items()},
+            "where": [
+                {
+                    "signal": w["signal"],
+                    "regime": w["regime"],
+                    "t_start_s": num(w["t_start_s"]),
+                    "t_end_s": num(w["t_end_s"]),
+                    "share_of_gap": num(w["share_of_gap"]),
+                    "share_of_total": num(w["share_of_total"]),
+                    "run": w["run"],
+                }
+                for w in self.where
+            ],
+            "by_regime": {
+                loc.signal: {
+                    r.regime: {
+                        "time_fraction": num(r.time_fraction),
+                        "share_of_gap": num(r.share_of_gap),
+                        "nrmse": num(r.nrmse),
+                    }
+                    for r in loc.regimes
+                }
+                for loc in self.locations
+            },
+            "spectrum": {
+                loc.signal: {
+                    "peaks_hz": [num(f) for f in loc.spectrum.peaks_hz],
+                    "band_share": {k: num(v) for k, v in loc.spectrum.band_share.items()},
+                    "coherence_with_inputs": {k: num(v) for k, v in loc.spectrum.coherence.items()},
+                }
+                for loc in self.locations
+                if loc.spectrum is not None
+            },
+            "screen": [
+                {
+                    "effect": c.effect_id,
+                    "explained": num(c.explained),
+                    "start": {k: num(v) for k, v in c.start.items()},
+                }
+                for c in self.screen
+            ],
+            "ranking": [
+                {
+                    "effect": e.name,
+                    "effects": list(e.effects),
+                    "params": {k: num(v) for k, v in e.params.items()},
+                    "params_ci": {k: [num(lo), num(hi)] for k, (lo, hi) in e.ci.items() if k in e.params},
+                    "nominal_params": {k: num(v) for k, v in e.nominal.items()},
+                    "gap_after": {s: num(v) for s, v in e.held_out.per_signal.items()},
+                    "gap_after_by_regime": {
+                        s: {r: num(v) for r, v in by.items()} for s, by in e.held_out.by_regime.items()
+                    },
+                    "shrink_pct": num(e.shrink_pct),
+                    "closed_excess_pct": num(e.closed_excess_pct),
+                    "shrink_by_signal_pct": {
+                        s: num(100.0 * (self.gap_nominal_refit[s] - v) / self.gap_nominal_refit[s])
+                        if self.gap_nominal_refit.get(s, 0.0) > 0
+                        else None
+                        for s, v in e.held_out.per_signal.items()
+                    },
+                    "held_out": True,
+                    "within_tolerance": e.within_tolerance,
+                    "qualifies": e.qualifies,
+                    "notes": e.notes,
+                }
+                for e in self.ranking
+            ],
+            "verdict": self.verdict,
+            "indistinguishable": self.indistinguishable,
+            "not_applicable": self.not_applicable,
+            "timings_s": {k: round(v, 3) for k, v in self.timings.items()},
+            "frames_simulated": self.frames_simulated,
+            "notes": self.notes,
+        }
+
+
+def compared_signals(plant: GapPlant, runs: Sequence[MeasuredRun], options: Options) -> list[str]:
+    """Readings present in every run, minus integrating ones and withheld ones."""
+    names = [s for s in plant.model.output_names if all(s in run.readings for run in runs)]
+    names = [s for s in names if s not in plant.not_compared and s not in options.exclude_signals]
+    if options.signals is not None:
+        names = [s for s in names if s in options.signals]
+    return names
+
+
+def split(runs: Sequence[MeasuredRun], fraction: float) -> tuple[list[Segment], list[Segment], str]:
+    """(fit segments, held-out segments, description)."""
+    if len(runs) >= 2:
+        fit_segments = [Segment(r, 0, run.n) for r, run in enumerate(runs[:-1])]
+        last = len(runs) - 1
+        return fit_segments, [Segment(last, 0, runs[last].n)], f"run {runs[last].path} (not used in any fit)"
+    n = runs[0].n
+    cut = round((1.0 - fraction) * n)
+    t_cut = float(runs[0].time_s[cut])
+    return (
+        [Segment(0, 0, cut)],
+        [Segment(0, cut, n)],
+        f"the later {100 * fraction:g} % of {runs[0].path} (t >= {t_cut:.3f} s, not used in any fit)",
+    )
+
+
+def choose_windows(
+    runs: Sequence[MeasuredRun],
+    segments: Sequence[Segment],
+    energy: Sequence[FloatArray],
+    budget_s: float,
+    window_s: float,
+    warmup_s: float,
+) -> list[Window]:
+    """Fit windows (module docstring): half by nominal gap energy, half spread evenly."""
+    dt = runs[segments[0].run].dt_s
+    total_s = sum(g.stop - g.start for g in segments) * dt
+    warm = round(warmup_s / dt)
+    if total_s <= 1.2 * budget_s:
+        return [Window(g.run, g.start, g.stop, max(0, g.start - warm)) for g in segments]
+    length = max(round(window_s / dt), 10)
+    chunks: list[tuple[int, int, int, float]] = []
+    for g in segments:
+        for a in range(g.start, g.stop - length // 2, length):
+            b = min(a + length, g.stop)
+            chunks.append((g.run, a, b, float(np.sum(energy[g.run][a:b]))))
+    n_pick = max(1, min(len(chunks), math.floor(budget_s / window_s)))
+    by_energy = sorted(range(len(chunks)), key=lambda i: -chunks[i][3])[: (n_pick + 1) // 2]
+    rest = [i for i in range(len(chunks)) if i not in by_energy]
+    n_spread = n_pick - len(by_energy)
+    spread = (
+        [rest[round(k * (len(rest) - 1) / max(n_spread - 1, 1))] for k in range(n_spread)] if rest else []
+    )
+    picked = sorted(set(by_energy) | set(spread))
+    windows: list[Window] = []
+    for i in picked:
+        run, a, b, _ = chunks[i]
+        if windows and windows[-1].run == run and windows[-1].stop == a:
+            last = windows[-1]
+            windows[-1] = Window(run, last.start, b, last.warm)
+        else:
+            windows.append(Window(run, a, b, max(0, a - warm)))
+    return windows
+
+
+def _effects(plant: GapPlant, evaluator: Evaluator, options: Options) -> list[PlantEffect]:
+    found = list(plant.effects.values())
+    dt = evaluator.runs[0].dt_s
+    spans = {s: float(np.mean([sp[s] for sp in evaluator.spans])) for s in evaluator.signals}
+    for effect_id in ("sensor_delay", "sensor_bias_gain"):
+        found.append(output_effect(effect_id, evaluator.signals, spans, dt))
+    if options.effects is not None:
+        found = [e for e in found if e.effect_id in options.effects]
+    return found
+
+
+def _nominal_values(params: Sequence[FitParam]) -> dict[str, float]:
+    return {p.name: p.null for p in params}
+
+
+def diagnose(
+    plant: GapPlant,
+    params: ModelParams,
+    runs: Sequence[MeasuredRun],
+    options: Options | None = None,
+    config_path: str = "",
+) -> Diagnosis:
+    """Run the whole diagnosis (module docstring) on recorded runs."""
+    options = options or Options()
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(stage: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[stage] = timings.get(stage, 0.0) + now - clock
+        clock = now
+
+    signals = compared_signals(plant, runs, options)
+    if not signals:
+        from hil_plant.errors import DataError
+
+        raise DataError(runs[0].path, "no reading left to compare after the withheld channels")
+    fit_segments, held_segments, held_text = split(runs, options.held_out_fraction)
+    evaluator = Evaluator(plant, params, runs, signals)
+    nominal_params = plant.nominal_params(evaluator.params)
+    regimes = [tag_regimes(run, plant.regimes) for run in runs]
+
+    # the config's model as it stands
+    with Progress("nominal", len(runs), options.quiet) as bar:
+        nominal_readings = []
+        for r in range(len(runs)):
+            nominal_readings.append(evaluator.run_readings(r, {}))
+            bar.advance()
+    gap_before = _segment_gaps(runs, nominal_readings, held_segments, signals)
+    gap_before_all = _segment_gaps(
+        runs, nominal_readings, [Segment(r, 0, run.n) for r, run in enumerate(runs)], signals
+    )
+    lap("nominal")
+
+    energy = []
+    for run, readings in zip(runs, nominal_readings, strict=True):
+        e = np.zeros(run.n)
+        for s in signals:
+            d = (run.readings[s] - readings[s]) / (float(np.ptp(run.readings[s])) or 1.0)
+            e += np.where(np.isfinite(d), d * d, 0.0)
+        energy.append(e)
+    windows = choose_windows(
+        runs, fit_segments, energy, options.fit_budget_s, options.window_s, plant.warmup_s
+    )
+    screen_windows = choose_windows(
+        runs, fit_segments, energy, options.screen_budget_s, options.window_s, plant.warmup_s
+    )
+    for s in signals:
+        fit_measured = np.concatenate([runs[w.run].readings[s][w.start : w.stop] for w in windows])
+        fit_model = np.concatenate([nominal_readings[w.run][s][w.start : w.stop] for w in windows])
+        window_gap = nrmse(fit_measured, fit_model) if np.all(np.isfinite(fit_model)) else 1.0
+        evaluator.gap_scale[s] = max(window_gap, 2.0 * noise_floor(fit_measured), 1e-4)
+
+    # drift of the known parameters first
+    with Progress("nominal re-fit", 1, options.quiet) as bar:
+        refit = fit(evaluator, windows, nominal_params, max_nfev=options.max_nfev)
+        bar.advance()
+    nominal_values = {**_nominal_values(nominal_params), **refit.values}
+    evaluator.set_reference(nominal_values)
+    lap("nominal re-fit")
+
+    floors = {}
+    for s in signals:
+        measured = np.concatenate([runs[g.run].readings[s][g.start : g.stop] for g in held_segments])
+        floors[s] = noise_floor(measured)
+    held_nominal = held_out_score(evaluator, held_segments, nominal_values, floors, regimes)
+    refit_readings = [evaluator.run_readings(r, nominal_values) for r in range(len(runs))]
+    locations = localise(runs, refit_readings, regimes, signals, plant.model.input_names)
+    # a stretch's weight in the whole gap: its share of its signal's squared gap times that signal's
+    # share of the squared gap over all signals (a large share of a tiny gap is not where it lives)
+    all_energy = {s: held_nominal.per_signal[s] ** 2 for s in signals}
+    total_energy = sum(all_energy.values()) or 1.0
+    stretches = []
+    for loc in locations:
+        for item in loc.stretches:
+            stretches.append(
+                {**item, "share_of_total": item["share_of_gap"] * all_energy[loc.signal] / total_energy}
+            )
+    where = sorted(stretches, key=lambda item: -item["share_of_total"])[:12]
+    lap("localise")
+
+    effects = _effects(plant, evaluator, options)
+    with Progress("screen", len(effects), options.quiet) as bar:
+        candidates = screen(evaluator, screen_windows, nominal_params, nominal_values, effects, bar.advance)
+    lap("screen")
+
+    by_id = {e.effect_id: e for e in effects}
+    entries: list[Entry] = []
+    gap_present = not all(
+        math.sqrt(max(v * v - floors[s] ** 2, 0.0)) <= options.no_gap_excess
+        for s, v in held_nominal.per_signal.items()
+    )
+    if gap_present:
+        chosen = [c for c in candidates if c.explained > 0.02][: options.top_k]
+        with Progress("fit", len(chosen), options.quiet) as bar:
+            for candidate in chosen:
+                effect = by_id[candidate.effect_id]
+                entries.append(
+                    _fit_entry(
+                        evaluator,
+                        windows,
+                        [effect],
+                        nominal_params,
+                        {**nominal_values, **candidate.start},
+                        held_segments,
+                        floors,
+                        regimes,
+                        options,
+                    )
+                )
+                bar.advance()
+        lap("fit")
+        for entry in entries:
+            finish(entry, held_nominal, options.explained_share, by_id[entry.effects[0]].params)
+        singles = sorted((e for e in entries if e.closed_excess_pct > 0.0), key=lambda e: e.held_out.gap)
+        pairs = list(itertools.combinations(singles[: options.pair_from], 2))
+        with Progress("pairs", len(pairs), options.quiet) as bar:
+            for a, b in pairs:
+                # from the better single as fitted, the other effect at half its single magnitude:
+                # two effects that each explained the same part of the gap must not start doubled
+                half = {
+                    p.name: p.null + 0.5 * (b.params[p.name] - p.null) if p.magnitude else b.params[p.name]
+                    for p in by_id[b.effects[0]].params
+                    if p.name in b.params
+                }
+                start = {**nominal_values, **a.nominal, **half, **a.params}
+                pair = _fit_entry(
+                    evaluator,
+                    windows,
+                    [by_id[a.effects[0]], by_id[b.effects[0]]],
+                    nominal_params,
+                    start,
+                    held_segments,
+                    floors,
+                    regimes,
+                    options,
+                )
+                both = by_id[a.effects[0]].params + by_id[b.effects[0]].params
+                finish(pair, held_nominal, options.explained_share, both)
+                # parsimony: a pair must beat its better single clearly, and need both members
+                best_single = max(a.closed_excess_pct, b.closed_excess_pct)
+                members_on = all(not _within(pair.params, by_id[m].params) for m in pair.effects)
+                if pair.closed_excess_pct < best_single + options.pair_margin_pct or not members_on:
+                    pair.qualifies = False
+                    pair.notes.append("not clearly better than its better single effect")
+                entries.append(pair)
+                bar.advance()
+        lap("pairs")
+
+    ranking = ranking_order(entries)
+    result_verdict = verdict(ranking, held_nominal, floors, options.no_gap_excess)
+    twins = indistinguishable(ranking, held_nominal) if result_verdict != "no_gap" else []
+    traces = _traces(evaluator, runs, held_segments, nominal_readings, nominal_values, ranking, regimes)
+    lap("rank")
+    n_total = sum(run.n for run in runs)
+    regime_time = {
+        regime: sum(int(np.count_nonzero(tags[regime])) for tags in regimes) / n_total
+        for regime in regimes[0]
+    }
+    notes = [note for run in runs for note in run.notes]
+    return Diagnosis(
+        plant=plant.name,
+        config=config_path,
+        runs=[run.path for run in runs],
+        signals=signals,
+        held_out=held_text,
+        gap_before=gap_before,
+        gap_before_all=gap_before_all,
+        nominal_refit=refit.values,
+        gap_nominal_refit=held_nominal.per_signal,
+        floors=floors,
+        locations=locations,
+        where=where,
+        screen=candidates,
+        ranking=ranking,
+        verdict=result_verdict,
+        indistinguishable=twins,
+        nominal_held_out=held_nominal,
+        timings=timings,
+        traces=traces,
+        regime_time=regime_time,
+        not_applicable=dict(plant.not_applicable),
+        notes=notes,
+        frames_simulated=evaluator.simulations,
+    )
+
+
+def _within(values: dict[str, float], params: Sequence[FitParam]) -> bool:
+    magnitudes = [p for p in params if p.magnitude]
+    return all(abs(values.get(p.name, p.null) - p.null) <= p.tolerance for p in magnitudes)
+
+
+def _segment_gaps(
+    runs: Sequence[MeasuredRun],
+    readings: Sequence[dict[str, FloatArray]],
+    segments: Sequence[Segment],
+    signals: Sequence[str],
+) -> dict[str, float]:
+    gaps = {}
+    for s in signals:
+        measured = np.concatenate([runs[g.run].readings[s][g.start : g.stop] for g in segments])
+        model = np.concatenate([readings[g.run][s][g.start : g.stop] for g in segments])
+        gaps[s] = nrmse(measured, model) if np.all(np.isfinite(model)) else math.inf
+    return gaps
+
+
+def _fit_entry(
+    evaluator: Evaluator,
+    windows: Sequence[Window],
+    effects: Sequence[PlantEffect],
+    nominal_params: Sequence[FitParam],
+    start: dict[str, float],
+    held_segments: Sequence[Segment],
+    floors: dict[str, float],
+    regimes: Sequence[dict[str, BoolArray]],
+    options: Options,
+) -> Entry:
+    params = [p for e in effects for p in e.params]
+    seen: set[str] = set()
+    unique = []
+    for p in [*params, *nominal_params]:
+        if p.name not in seen:
+            unique.append(p)
+            seen.add(p.name)
+    fixed: dict[str, float] = {}
+    for e in effects:
+        fixed.update(e.fixed)
+    result: FitResult = fit(evaluator, windows, unique, start=start, fixed=fixed, max_nfev=options.max_nfev)
+    if os.environ.get("HIL_PLANT_GAP_DEBUG"):
+        print(
+            "fit",
+            [e.effect_id for e in effects],
+            result.start_cost,
+            result.cost,
+            result.nfev,
+            result.message,
+            {k: round(float(v), 6) for k, v in result.values.items()},
+            file=sys.stderr,
+        )
+    values = result.all_values
+    held = held_out_score(evaluator, held_segments, values, floors, regimes)
+    effect_names = {p.name for p in params}
+    return Entry(
+        effects=tuple(e.effect_id for e in effects),
+        params={k: v for k, v in values.items() if k in effect_names},
+        ci={k: v for k, v in result.ci.items()},
+        nominal={k: v for k, v in values.items() if k not in effect_names},
+        held_out=held,
+        fit_cost=result.cost,
+        fit_start_cost=result.start_cost,
+    )
+
+
+def _traces(
+    evaluator: Evaluator,
+    runs: Sequence[MeasuredRun],
+    held_segments: Sequence[Segment],
+    nominal_readings: Sequence[dict[str, FloatArray]],
+    nominal_values: dict[str, float],
+    ranking: Sequence[Entry],
+    regimes: Sequence[dict[str, BoolArray]],
+) -> dict[str, Any]:
+    """Held-out traces for the report: measured, nominal, re-fitted, corrected by the best entry."""
+    segment = held_segments[0]
+    r, a, b = segment.run, segment.start, segment.stop
+    refit = evaluator.run_readings(r, nominal_values)
+    best = evaluator.run_readings(r, {**ranking[0].nominal, **ranking[0].params}) if ranking else None
+    traces: dict[str, Any] = {
+        "time_s": runs[r].time_s[a:b],
+        "signals": {},
+        "best": ranking[0].name if ranking else "",
+    }
+    for s in evaluator.signals:
+        traces["signals"][s] = {
+            "measured": runs[r].readings[s][a:b],
+            "nominal": nominal_readings[r][s][a:b],
+            "refit": refit[s][a:b],
+            "corrected": best[s][a:b] if best is not None else None,
+        }
+    traces["regimes"] = {k: v[a:b] for k, v in regimes[r].items()}
+    return traces
+
+
+def replace_options(options: Options, **changes: Any) -> Options:
+    return dataclasses.replace(options, **changes)
+
+
+def combined(values: dict[str, float]) -> float:
+    return combined_gap(values)

@@ -1,0 +1,262 @@
+"""Simulating the augmented plant on recorded runs, for any values of its fitted parameters.
+
+The diagnosis asks one question thousands of times: "with these parameter values, what would the
+readings have been?". :class:`Evaluator` answers it on one compiled plant (the augmented model of
+``hil_plant.gap.plants``), changing only the flat parameter array, in two forms:
+
+- a whole run from its steady state (the held-out evaluation, the localisation);
+- fit windows: short stretches of a run, each started from the state the reference trajectory had a
+  warm-up time before the window (``GapPlant.warmup_s``), so a fit simulates seconds, not minutes.
+  The warm-up lets the states settle to the new parameters before the comparison starts.
+
+Output effects (``sensor_delay``, ``sensor_bias_gain``) are applied to the simulated readings after
+the simulation; their parameters are named ``delay:<signal>`` (s), ``gain:<signal>`` (1) and
+``bias:<signal>`` (the signal's unit). A simulation is cached by the plant parameter values, so a
+fit that moves only output parameters simulates nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import OrderedDict
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from hil_plant.gap.data import MeasuredRun
+from hil_plant.gap.metrics import signal_range
+from hil_plant.gap.plants import GapPlant
+from hil_plant.models.base import FloatArray, ModelParams
+from hil_plant.models.effects import calibrated, delayed
+from hil_plant.solver.simulate import Solver, steady_state
+
+OUTPUT_KINDS = ("delay", "gain", "bias")
+
+
+@dataclass(frozen=True)
+class Window:
+    """Samples start:stop of run ``run`` are compared; the simulation starts at ``warm``."""
+
+    run: int
+    start: int
+    stop: int
+    warm: int
+
+    @property
+    def n(self) -> int:
+        return self.stop - self.start
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Samples start:stop of a run, for metrics (the held-out part, a regime's stretch)."""
+
+    run: int
+    start: int
+    stop: int
+
+
+def split_output_values(values: Mapping[str, float]) -> tuple[dict[str, float], dict[str, float]]:
+    """(plant parameters, output-effect parameters) of a set of values."""
+    plant = {k: v for k, v in values.items() if ":" not in k}
+    output = {k: v for k, v in values.items() if ":" in k}
+    return plant, output
+
+
+def apply_output_effects(
+    readings: dict[str, FloatArray], output_values: Mapping[str, float], dt_s: float
+) -> dict[str, FloatArray]:
+    """Readings seen through the sensors' delay, gain and offset."""
+    if not output_values:
+        return readings
+    seen = {}
+    for signal, series in readings.items():
+        delay = output_values.get(f"delay:{signal}", 0.0)
+        gain = output_values.get(f"gain:{signal}", 1.0)
+        bias = output_values.get(f"bias:{signal}", 0.0)
+        value = delayed(series, delay, dt_s) if delay > 0.0 else series
+        seen[signal] = calibrated(value, gain, bias) if (gain != 1.0 or bias != 0.0) else value
+    return seen
+
+
+class Evaluator:
+    """Simulates the augmented plant of ``plant`` on ``runs`` (module docstring)."""
+
+    def __init__(
+        self,
+        plant: GapPlant,
+        params: ModelParams,
+        runs: Sequence[MeasuredRun],
+        signals: Sequence[str],
+        substeps: int | None = None,
+    ) -> None:
+        self.plant = plant
+        self.model = plant.model
+        self.params = plant.make_params(params)
+        self.base = self.params.to_array()
+        self.field_names = self.params.field_names()
+        self.field_index = {name: i for i, name in enumerate(self.field_names)}
+        self.runs = list(runs)
+        self.signals = list(signals)
+        self.output_index = [self.model.output_names.index(s) for s in self.signals]
+        self.substeps = substeps or plant.substeps
+        self._solvers: dict[float, Solver] = {}
+        self.inputs = [self._input_matrix(run) for run in self.runs]
+        self.spans = [{s: signal_range(run.readings[s]) for s in self.signals} for run in self.runs]
+        self.reference_states: list[FloatArray | None] = [None] * len(self.runs)
+        self._cache: OrderedDict[tuple[float, ...], list[FloatArray]] = OrderedDict()
+        self.simulations = 0  # simulated frames, for the cost figures
+        # each signal's residual is divided by its gap scale: a fit then reduces every signal's gap
+        # in proportion, and a signal with a small gap is not sacrificed to one with a large gap
+        self.gap_scale = {s: 1.0 for s in self.signals}
+
+    def _input_matrix(self, run: MeasuredRun) -> FloatArray:
+        columns = []
+        for name in self.model.input_names:
+            if name in run.inputs:
+                columns.append(run.inputs[name])
+            elif name == "ref_angle_rad":
+                columns.append(run.readings.get("angle_rad", np.zeros(run.n)))
+            elif name == "ref_speed_rad_s":
+                columns.append(run.readings.get("speed_rad_s", np.zeros(run.n)))
+            elif name == "ref_time_s":
+                columns.append(run.time_s - run.time_s[0])
+            else:
+                columns.append(np.full(run.n, self.model.input_defaults[self.model.input_names.index(name)]))
+        return np.ascontiguousarray(np.column_stack(columns), dtype=np.float64)
+
+    def _solver(self, dt_s: float) -> Solver:
+        key = round(dt_s, 12)
+        if key not in self._solvers:
+            self._solvers[key] = Solver(self.model, self.params, dt_s, self.substeps, refresh_jacobian=False)
+        return self._solvers[key]
+
+    # parameters -------------------------------------------------------------------------------
+
+    def param_array(self, values: Mapping[str, float], base: FloatArray | None = None) -> FloatArray:
+        """The flat parameter array with ``values`` (plant parameters only) set."""
+        p = (self.base if base is None else base).copy()
+        for name, value in values.items():
+            if ":" in name:
+                continue
+            p[self.field_index[name]] = value
+        return p
+
+    def params_of(self, p: FloatArray) -> ModelParams:
+        """A parameter dataclass from a flat array (bool fields from 0/1)."""
+        current = dataclasses.asdict(self.params)
+        changes = {}
+        for name, value in zip(self.field_names, p, strict=True):
+            changes[name] = bool(value > 0.5) if isinstance(current[name], bool) else float(value)
+        return dataclasses.replace(self.params, **changes)
+
+    def set_reference(self, values: Mapping[str, float]) -> None:
+        """Simulate every run at ``values``: the states fit windows start from."""
+        p = self.param_array(values)
+        for r in range(len(self.runs)):
+            states, _ = self.simulate_run(r, p)
+            self.reference_states[r] = states
+
+    # simulation -------------------------------------------------------------------------------
+
+    def initial_state(self, r: int, p: FloatArray, sample: int = 0) -> FloatArray:
+        """The steady state at the inputs of a sample (a run is taken to start at rest)."""
+        params = self.params_of(p)
+        u0 = self.inputs[r][sample]
+        run = self.runs[r]
+        return steady_state(self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps)
+
+    def simulate_run(self, r: int, p: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(states, readings) of a whole run from its steady state; rows = samples."""
+        run = self.runs[r]
+        x0 = self.initial_state(r, p)
+        solver = self._solver(run.dt_s)
+        solver.p[:] = p
+        states, readings, done = solver.run(x0, self.inputs[r])
+        self.simulations += run.n
+        states, readings = states[: run.n], readings[: run.n]
+        if done < run.n:
+            # a diverged candidate: its readings are nan from there and its error is infinite
+            readings[done:] = np.nan
+        return states, readings
+
+    def run_readings(self, r: int, values: Mapping[str, float]) -> dict[str, FloatArray]:
+        """The compared readings of a whole run at ``values`` (output effects applied)."""
+        plant_values, output_values = split_output_values(values)
+        _, readings = self.simulate_run(r, self.param_array(plant_values))
+        series = {s: readings[:, j] for s, j in zip(self.signals, self.output_index, strict=True)}
+        return apply_output_effects(series, output_values, self.runs[r].dt_s)
+
+    def window_readings(
+        self, windows: Sequence[Window], values: Mapping[str, float]
+    ) -> list[dict[str, FloatArray]]:
+        """For each window, the compared readings over start:stop (output effects applied)."""
+        plant_values, output_values = split_output_values(values)
+        p = self.param_array(plant_values)
+        raw = self._window_raw(windows, p)
+        found = []
+        for window, readings in zip(windows, raw, strict=True):
+            series = {s: readings[:, j] for s, j in zip(self.signals, self.output_index, strict=True)}
+            seen = apply_output_effects(series, output_values, self.runs[window.run].dt_s)
+            offset = window.start - window.warm
+            found.append({s: v[offset:] for s, v in seen.items()})
+        return found
+
+    def _window_raw(self, windows: Sequence[Window], p: FloatArray) -> list[FloatArray]:
+        key = (*tuple(p.tolist()), *(w.warm for w in windows), *(w.stop for w in windows))
+        cached = self._cache.get(key)
+        if cached is not None:
+            self._cache.move_to_end(key)
+            return cached
+        raw = []
+        for window in windows:
+            run = self.runs[window.run]
+            solver = self._solver(run.dt_s)
+            solver.p[:] = p
+            reference = self.reference_states[window.run]
+            if window.warm == 0 or reference is None:
+                x0 = self.initial_state(window.run, p, window.warm)
+            else:
+                x0 = reference[window.warm].copy()
+                self.plant.prepare_state(x0, p)
+            inputs = self.inputs[window.run][window.warm : window.stop]
+            _, readings, done = solver.run(x0, inputs)
+            self.simulations += inputs.shape[0]
+            readings = readings[: inputs.shape[0]]
+            if done < inputs.shape[0]:
+                readings[done:] = np.nan
+            raw.append(readings)  # rows: samples warm..stop-1
+        self._cache[key] = raw
+        if len(self._cache) > 64:
+            self._cache.popitem(last=False)
+        return raw
+
+    # residuals --------------------------------------------------------------------------------
+
+    def window_weights(self, windows: Sequence[Window]) -> dict[str, float]:
+        """1 / (g * span * sqrt(N)) per signal: squared residuals sum to the sum of (NRMSE / g)^2,
+        g the signal's gap scale (1 unless set: then the cost is relative to the nominal gap)."""
+        total = sum(w.n for w in windows)
+        weights = {}
+        for s in self.signals:
+            span = float(np.mean([self.spans[w.run][s] for w in windows]))
+            weights[s] = 1.0 / (self.gap_scale[s] * span * math.sqrt(max(total, 1)))
+        return weights
+
+    def residual_vector(
+        self, windows: Sequence[Window], values: Mapping[str, float], weights: Mapping[str, float]
+    ) -> FloatArray:
+        """Weighted measured - model over the windows, signals stacked; non-finite -> large."""
+        model = self.window_readings(windows, values)
+        parts = []
+        for window, readings in zip(windows, model, strict=True):
+            run = self.runs[window.run]
+            for s in self.signals:
+                parts.append((run.readings[s][window.start : window.stop] - readings[s]) * weights[s])
+        vector = np.concatenate(parts)
+        bad = ~np.isfinite(vector)
+        if np.any(bad):
+            vector[bad] = 10.0  # a diverged simulation: far worse than any real candidate
+        return vector

@@ -1,0 +1,150 @@
+"""Where the gap lives: per signal, per operating regime, in time and in frequency.
+
+For the residual e = y_meas - y_model of each signal (after the nominal re-fit, so that drift of
+known parameters is not counted):
+
+- by regime: the share of the signal's squared residual that falls in each regime's samples, the
+  regime's share of time, and their ratio (enrichment: 1 = the gap is spread evenly, 3 = it is three
+  times denser there);
+- in time: the contiguous stretches of each regime, ranked by their share of the squared residual
+  (the ``where`` list of the diagnosis);
+- in frequency: the residual's power spectrum (Welch, 1 s segments), its strongest lines, its
+  power by decade band, and its coherence with each input: a residual coherent with an input is a
+  missing linear dynamic of that input; a line that no input explains (ripple, noise of a drive) is
+  not.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.signal import coherence, find_peaks, welch
+
+from hil_plant.gap.data import MeasuredRun
+from hil_plant.gap.regimes import REGIMES, BoolArray, intervals
+from hil_plant.models.base import FloatArray
+
+BANDS_HZ: tuple[tuple[float, float], ...] = ((0.0, 1.0), (1.0, 10.0), (10.0, 100.0), (100.0, math.inf))
+
+
+@dataclass
+class RegimeShare:
+    regime: str
+    time_fraction: float
+    share_of_gap: float
+    nrmse: float
+
+    @property
+    def enrichment(self) -> float:
+        return self.share_of_gap / self.time_fraction if self.time_fraction > 0 else 0.0
+
+
+@dataclass
+class Spectrum:
+    frequency_hz: FloatArray
+    power: FloatArray
+    peaks_hz: list[float]
+    band_share: dict[str, float]
+    coherence: dict[str, float]  # input -> residual-power-weighted coherence
+
+
+@dataclass
+class SignalLocation:
+    signal: str
+    regimes: list[RegimeShare]
+    spectrum: Spectrum | None
+    stretches: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _band_name(low: float, high: float) -> str:
+    return f"{low:g}-{high:g} Hz" if math.isfinite(high) else f">{low:g} Hz"
+
+
+def residual_spectrum(residual: FloatArray, inputs: dict[str, FloatArray], dt_s: float) -> Spectrum | None:
+    """Welch spectrum, lines, band shares and input coherence of one residual (module docstring)."""
+    n = residual.size
+    fs = 1.0 / dt_s
+    segment = min(n, max(64, round(fs)))
+    if n < 64:
+        return None
+    centred = residual - residual.mean()
+    freq, power = welch(centred, fs=fs, nperseg=segment)
+    total = float(np.sum(power)) or 1.0
+    band_share = {}
+    for low, high in BANDS_HZ:
+        mask = (freq >= low) & (freq < high)
+        band_share[_band_name(low, high)] = float(np.sum(power[mask]) / total)
+    peaks, _ = find_peaks(power, prominence=0.05 * float(np.max(power)) if power.size else 0.0)
+    ranked = sorted(peaks, key=lambda k: -power[k])[:3]
+    coh: dict[str, float] = {}
+    for name, values in inputs.items():
+        if float(np.ptp(values)) <= 0.0:
+            continue
+        f_c, c_xy = coherence(values - values.mean(), centred, fs=fs, nperseg=segment)
+        p_interp = np.interp(f_c, freq, power)
+        weight = float(np.sum(p_interp)) or 1.0
+        coh[name] = float(np.sum(c_xy * p_interp) / weight)
+    return Spectrum(freq, power, [float(freq[k]) for k in ranked], band_share, coh)
+
+
+def localise(
+    runs: Sequence[MeasuredRun],
+    model: Sequence[dict[str, FloatArray]],
+    regimes: Sequence[dict[str, BoolArray]],
+    signals: Sequence[str],
+    input_names: Sequence[str],
+    max_stretches: int = 12,
+) -> list[SignalLocation]:
+    """Localise each signal's residual (module docstring) over all runs together."""
+    found = []
+    for signal in signals:
+        energy_total = 0.0
+        per_run_residual = []
+        for run, readings in zip(runs, model, strict=True):
+            span = float(np.ptp(run.readings[signal])) or 1.0
+            e = (run.readings[signal] - readings[signal]) / span
+            e = np.where(np.isfinite(e), e, 0.0)
+            per_run_residual.append(e)
+            energy_total += float(np.sum(e * e))
+        energy_total = energy_total or 1.0
+        n_total = sum(run.n for run in runs)
+        shares = []
+        for regime in REGIMES:
+            energy = 0.0
+            count = 0
+            for e, tags in zip(per_run_residual, regimes, strict=True):
+                mask = tags[regime]
+                energy += float(np.sum(e[mask] ** 2))
+                count += int(np.count_nonzero(mask))
+            nrmse = math.sqrt(energy / count) if count else math.nan
+            shares.append(RegimeShare(regime, count / n_total, energy / energy_total, nrmse))
+        stretches: list[dict[str, Any]] = []
+        for r, (run, e, tags) in enumerate(zip(runs, per_run_residual, regimes, strict=True)):
+            for regime in REGIMES:
+                for a, b in intervals(tags[regime]):
+                    if b - a < 3:
+                        continue
+                    share = float(np.sum(e[a:b] ** 2)) / energy_total
+                    stretches.append(
+                        {
+                            "signal": signal,
+                            "regime": regime,
+                            "run": r,
+                            "t_start_s": float(run.time_s[a]),
+                            "t_end_s": float(run.time_s[b - 1]),
+                            "share_of_gap": share,
+                        }
+                    )
+        stretches.sort(key=lambda item: -float(item["share_of_gap"]))
+        longest = max(range(len(runs)), key=lambda r: runs[r].n)
+        spectrum = residual_spectrum(
+            per_run_residual[longest],
+            {name: runs[longest].inputs[name] for name in input_names if name in runs[longest].inputs},
+            runs[longest].dt_s,
+        )
+        found.append(SignalLocation(signal, shares, spectrum, stretches[:max_stretches]))
+    return found

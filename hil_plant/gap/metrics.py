@@ -1,0 +1,74 @@
+"""Gap metrics: NRMSE, the measurement noise floor, and the combined gap over several signals.
+
+Definitions (per signal s, over the samples k of a segment)::
+
+    NRMSE_s  = sqrt(mean_k (y_meas - y_model)^2) / (max_k y_meas - min_k y_meas)
+    floor_s  = sigma_noise / (max y_meas - min y_meas)
+    sigma_noise = std(second difference of y_meas) / sqrt(6)
+    gap      = sqrt(mean_s NRMSE_s^2)                         the combined gap used for ranking
+    excess_s = sqrt(max(NRMSE_s^2 - floor_s^2, 0))           the part of the gap above the noise
+
+The range normalisation is the one the real-data checks of the MTS press use (23.9 % for a viscous
+force model on the later 40 % of the 1 A run). The noise estimate assumes white measurement noise on
+a signal that is smooth at the sampling rate: the second difference of a smooth signal is tiny, that
+of white noise has variance 6 sigma^2. Quantisation adds its q^2/12 automatically.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from hil_plant.models.base import FloatArray
+
+
+def signal_range(measured: FloatArray) -> float:
+    """max - min of a measured signal; a constant signal gets 1 so it cannot divide by zero."""
+    span = float(np.max(measured) - np.min(measured)) if measured.size else 0.0
+    return span if span > 0.0 else 1.0
+
+
+def nrmse(measured: FloatArray, model: FloatArray, span: float | None = None) -> float:
+    """RMS error over the measured range (see module docstring); nan for an empty segment."""
+    if measured.size == 0:
+        return math.nan
+    scale = signal_range(measured) if span is None else span
+    return float(np.sqrt(np.mean((measured - model) ** 2)) / scale)
+
+
+def noise_sigma(measured: FloatArray) -> float:
+    """White-noise standard deviation estimated from the second difference (module docstring)."""
+    if measured.size < 5:
+        return 0.0
+    second = np.diff(measured, 2)
+    # median absolute deviation: a few steps or spikes in the signal must not inflate the estimate
+    mad = float(np.median(np.abs(second - np.median(second))))
+    return 1.4826 * mad / math.sqrt(6.0)
+
+
+def noise_floor(measured: FloatArray, span: float | None = None) -> float:
+    """The NRMSE that noise alone leaves between a perfect model and the measurement."""
+    scale = signal_range(measured) if span is None else span
+    return noise_sigma(measured) / scale
+
+
+def combined_gap(per_signal: Mapping[str, float]) -> float:
+    """sqrt of the mean squared NRMSE over the signals (the ranking's single number)."""
+    values = [v for v in per_signal.values() if math.isfinite(v)]
+    if not values:
+        return math.nan
+    return math.sqrt(sum(v * v for v in values) / len(values))
+
+
+def excess(gap: float, floor: float) -> float:
+    """The part of a gap above the noise floor."""
+    return math.sqrt(max(gap * gap - floor * floor, 0.0))
+
+
+def shrink_pct(before: float, after: float) -> float:
+    """Share of a gap closed, in percent (negative when the change made it worse)."""
+    if not math.isfinite(before) or before <= 0.0:
+        return 0.0
+    return 100.0 * (before - after) / before

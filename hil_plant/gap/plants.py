@@ -1,0 +1,309 @@
+"""The plants the gap diagnosis knows: the augmented model, nominal drift parameters, effects, regimes.
+
+For every plant the diagnosis needs (a table, like python-can's backends, imported lazily):
+
+- the augmented model that carries the effects as parameters (``hil_plant.models.hst_gap_plant``,
+  ``hil_plant.models.press_plant``), and how to build its parameters from the plant config's;
+- the nominal parameters that drift in service and are re-fitted before any effect is blamed
+  (valve flow gain, friction levels): a gap those explain is not a missing effect;
+- the effects it carries (``hil_plant.gap.effects``), each with its parameters' null values, probe
+  magnitudes for the screen and bounds;
+- how to tag operating regimes from the measured signals (which signal is the speed, which inputs
+  are commands whose steps start transients, where the plant saturates).
+
+Numbers here are physical scales of the plant class, not tuned to any test case: probes are "clearly
+visible" magnitudes (a dead band of 0.3 / 1 / 2.5 mA for a 15 mA valve), tolerances are what an
+ordinary datasheet spread gives (leakage within +-25 %, stiffness within +-15 %).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from hil_plant.gap.effects import FitParam, PlantEffect
+from hil_plant.models.base import FloatArray, ModelParams, PlantModel
+
+
+@dataclass(frozen=True)
+class RegimeSpec:
+    """How to tag the operating regimes of a plant from its measured signals."""
+
+    speed_signal: str | None  # a measured speed; None: differentiate position_signal
+    position_signal: str | None
+    command_inputs: tuple[str, ...]  # inputs whose steps start a transient
+    settle_s: float  # how long a transient lasts after a step
+    # (signal or input, low, high): the plant is saturated where the value leaves [low, high]
+    saturation: tuple[tuple[str, float, float], ...] = ()
+    low_speed_fraction: float = 0.1  # |speed| below this fraction of its 98th percentile is low
+
+
+@dataclass(frozen=True)
+class NominalParam:
+    """A nominal parameter re-fitted for drift: bounds relative to the config's value (log scale),
+    or absolute bounds for a parameter whose nominal value may be zero (linear scale)."""
+
+    name: str
+    unit: str
+    rel_low: float = 1.0  # value may go down to value * rel_low
+    rel_high: float = 1.0
+    abs_low: float | None = None
+    abs_high: float | None = None
+
+
+@dataclass(frozen=True)
+class GapPlant:
+    """What the diagnosis needs of one plant (module docstring)."""
+
+    name: str
+    model: PlantModel
+    make_params: Callable[[ModelParams], ModelParams]
+    required_inputs: tuple[str, ...]
+    nominal: tuple[NominalParam, ...]
+    effects: dict[str, PlantEffect]
+    regimes: RegimeSpec
+    prepare_state: Callable[[FloatArray, FloatArray], None]
+    substeps: int = 2
+    warmup_s: float = 0.4  # a fit window starts this long before its first compared sample
+    # readings never compared: an integral of speed (angle) drifts with any speed error
+    not_compared: tuple[str, ...] = ()
+    # effects of the library this plant cannot carry, with the reason (the report lists them)
+    not_applicable: dict[str, str] = dataclasses.field(default_factory=dict)
+
+    def nominal_params(self, params: ModelParams) -> tuple[FitParam, ...]:
+        """The nominal drift parameters as fit parameters around the config's values."""
+        found = []
+        for item in self.nominal:
+            value = float(getattr(params, item.name))
+            if item.abs_low is not None and item.abs_high is not None:
+                found.append(
+                    FitParam(item.name, item.unit, value, item.abs_low, item.abs_high, magnitude=False)
+                )
+                continue
+            low, high = sorted((value * item.rel_low, value * item.rel_high))
+            found.append(FitParam(item.name, item.unit, value, low, high, log=value > 0.0, magnitude=False))
+        return tuple(found)
+
+
+def _augment(params_type: type[ModelParams]) -> Callable[[ModelParams], ModelParams]:
+    def make(params: ModelParams) -> ModelParams:
+        if isinstance(params, params_type):
+            return params
+        return params_type(**dataclasses.asdict(params))
+
+    return make
+
+
+def _hst() -> GapPlant:
+    from hil_plant.models.hst_gap_plant import HST_GAP, HstGapParams, prepare_state
+
+    effects = {
+        "valve_dead_band": PlantEffect(
+            "valve_dead_band",
+            (FitParam("gap_dead_band_mA", "mA", 0.0, 0.0, 10.0, probes=(0.3, 1.0, 2.5), tolerance=0.05),),
+        ),
+        "friction_stiction": PlantEffect(
+            "friction_stiction",
+            (
+                FitParam("gap_stiction_excess_Nm", "N m", 0.0, 0.0, 30.0, probes=(1.0, 4.0), tolerance=0.2),
+                FitParam(
+                    "gap_stribeck_speed_rad_s", "rad/s", 1.0, 0.05, 30.0, start=3.0, log=True, magnitude=False
+                ),
+            ),
+        ),
+        "load_valve_nonlinear": PlantEffect(
+            "load_valve_nonlinear",
+            (FitParam("gap_load_crack_Pa", "Pa", 0.0, 0.0, 5.0e6, probes=(2e5, 6e5, 15e5), tolerance=2.0e4),),
+        ),
+        "piston_ripple": PlantEffect(
+            "piston_ripple",
+            (
+                FitParam("gap_ripple_cos", "1", 0.0, -0.2, 0.2, probes=(0.01,), tolerance=0.002),
+                FitParam("gap_ripple_sin", "1", 0.0, -0.2, 0.2, probes=(0.01,), tolerance=0.002),
+            ),
+            screen="linear",
+        ),
+        "bulk_modulus": PlantEffect(
+            "bulk_modulus",
+            (
+                FitParam("gap_air_fraction", "1", 0.0, 0.0, 0.05, probes=(3e-4, 3e-3), tolerance=2e-5),
+                FitParam("gap_stiffness_ratio", "1", 1.0, 0.02, 3.0, probes=(0.3,), log=True, tolerance=0.15),
+            ),
+        ),
+        "line_dynamics": PlantEffect(
+            "line_dynamics",
+            (
+                FitParam(
+                    "gap_line_inertance_kg_m4",
+                    "kg/m^4",
+                    0.0,
+                    1.0e6,
+                    1.0e10,
+                    probes=(3e7, 3e8),
+                    log=True,
+                    tolerance=2.0e6,
+                ),
+            ),
+        ),
+        "valve_dynamics": PlantEffect(
+            "valve_dynamics",
+            (
+                FitParam(
+                    "gap_spool_wn_ratio", "1", 1.0, 0.05, 5.0, probes=(0.4, 2.5), log=True, tolerance=0.15
+                ),
+                FitParam(
+                    "gap_spool_zeta_ratio", "1", 1.0, 0.1, 10.0, probes=(0.3, 2.5), log=True, tolerance=0.15
+                ),
+            ),
+        ),
+        "supply_pressure_droop": PlantEffect(
+            "supply_pressure_droop",
+            (
+                FitParam(
+                    "gap_supply_droop_Pa_s_m3", "Pa s/m^3", 0.0, 0.0, 5e11, probes=(1e10, 4e10), tolerance=1e9
+                ),
+            ),
+        ),
+        "leakage_change": PlantEffect(
+            "leakage_change",
+            (
+                FitParam(
+                    "gap_cross_leak_factor", "1", 1.0, 0.05, 100.0, probes=(4.0,), log=True, tolerance=0.3
+                ),
+                FitParam(
+                    "gap_external_leak_factor", "1", 1.0, 0.05, 100.0, probes=(4.0,), log=True, tolerance=0.3
+                ),
+            ),
+        ),
+        "drive_current_noise": PlantEffect(
+            "drive_current_noise",
+            (
+                FitParam("gap_current_sin_mA", "mA", 0.0, -5.0, 5.0, probes=(0.2,), tolerance=0.02),
+                FitParam("gap_current_cos_mA", "mA", 0.0, -5.0, 5.0, probes=(0.2,), tolerance=0.02),
+                FitParam("gap_current_freq_Hz", "Hz", 0.0, 0.5, 450.0, start=50.0, magnitude=False),
+            ),
+            screen="linear",
+        ),
+        "load_friction": PlantEffect(
+            "load_friction",
+            (
+                FitParam("gap_load_yield_Nm", "N m", 0.0, 0.0, 30.0, probes=(0.7, 2.5), tolerance=0.1),
+                FitParam(
+                    "gap_load_yield_angle_rad", "rad", 0.05, 1e-3, 3.0, start=0.05, log=True, magnitude=False
+                ),
+            ),
+        ),
+    }
+    return GapPlant(
+        name="hst",
+        model=HST_GAP,
+        make_params=_augment(HstGapParams),
+        required_inputs=("valve_current_mA",),
+        nominal=(
+            NominalParam("kf_m3_s_per_mA_sqrtPa", "m^3/s/(mA sqrt(Pa))", 0.7, 1.4),
+            NominalParam("Dm_m3_rad", "m^3/rad", 0.9, 1.1),
+            NominalParam("Rl_Nms_rad", "N m s/rad", 0.5, 2.0),
+            NominalParam("Tst_Nm", "N m", 0.5, 2.0),
+        ),
+        effects=effects,
+        regimes=RegimeSpec(
+            speed_signal="speed_rad_s",
+            position_signal=None,
+            command_inputs=("valve_current_mA", "load_resistance_Nsm5"),
+            settle_s=0.25,
+            saturation=(("valve_current_mA", -14.9, 14.9), ("p_motor_in_bar", 1.0, 97.0)),
+        ),
+        prepare_state=prepare_state,
+        substeps=2,
+        not_compared=("angle_rad",),
+    )
+
+
+def _press() -> GapPlant:
+    from hil_plant.models.press_plant import MTS_PRESS, PressParams, prepare_state
+
+    coupling = FitParam(
+        "velocity_stiffness_Ns_m", "N s/m", 1.0e6, 1.0e3, 1.0e10, start=1.0e7, log=True, magnitude=False
+    )
+    effects = {
+        "load_friction": PlantEffect(
+            "load_friction",
+            (
+                FitParam("gap_load_yield_N", "N", 0.0, 0.0, 1.0e5, probes=(300.0, 1000.0), tolerance=20.0),
+                FitParam(
+                    "gap_load_yield_travel_m", "m", 2e-4, 1e-6, 5e-3, start=2e-4, log=True, magnitude=False
+                ),
+                # the Bouc-Wen shape: n sets how sharply the force yields, beta how stiffly it unloads
+                FitParam("gap_load_shape_n", "1", 2.0, 0.5, 5.0, start=2.0, log=True, magnitude=False),
+                FitParam("gap_load_beta", "1", 0.5, 0.01, 1.0, start=0.5, magnitude=False),
+                coupling,
+            ),
+        ),
+        "friction_stiction": PlantEffect(
+            "friction_stiction",
+            (
+                FitParam("gap_seal_coulomb_N", "N", 0.0, 0.0, 1.0e5, probes=(300.0, 1000.0), tolerance=20.0),
+                FitParam("gap_seal_breakaway_excess_N", "N", 0.0, 0.0, 1.0e5, start=100.0, magnitude=False),
+                FitParam(
+                    "gap_seal_stribeck_m_s", "m/s", 5e-3, 1e-5, 0.5, start=5e-3, log=True, magnitude=False
+                ),
+                coupling,
+            ),
+        ),
+        "valve_dynamics": PlantEffect(
+            "valve_dynamics",
+            (FitParam("gap_lag_ratio", "1", 1.0, 0.05, 20.0, probes=(0.5, 2.0), log=True, tolerance=0.1),),
+        ),
+    }
+    return GapPlant(
+        name="mts_press",
+        model=MTS_PRESS,
+        make_params=_augment(PressParams),
+        required_inputs=("position_cmd_mm",),
+        nominal=(
+            NominalParam("loop_gain_1_s", "1/s", 0.7, 1.4),
+            NominalParam("loop_lag_s", "s", 0.5, 2.0),
+            NominalParam("position_offset_mm", "mm", abs_low=-1.0, abs_high=1.0),
+            NominalParam("damping_Ns_m", "N s/m", 0.05, 20.0),
+            # the damper's gas spring and preload drift little with the coil current; its
+            # viscous coefficient may change many times over (it is what the coil current sets)
+            NominalParam("stiffness_N_m", "N/m", 0.5, 2.0),
+            NominalParam("preload_N", "N", abs_low=-1.0e3, abs_high=1.0e3),
+        ),
+        effects=effects,
+        regimes=RegimeSpec(
+            speed_signal=None,
+            position_signal="position_mm",
+            command_inputs=("position_cmd_mm",),
+            settle_s=0.1,
+        ),
+        prepare_state=prepare_state,
+        substeps=1,
+        warmup_s=0.3,
+        not_applicable={
+            "valve_dead_band": "the press's controller and valve are not modelled apart",
+            "load_valve_nonlinear": "the press has no loading valve",
+            "piston_ripple": "no hydrostatic unit",
+            "bulk_modulus": "the closed loop hides the oil column; its stiffness is in the loop lag",
+            "line_dynamics": "the closed loop hides the lines; their lag is in the loop lag",
+            "supply_pressure_droop": "no supply model in the closed-loop actuator",
+            "leakage_change": "no leakage path in the closed-loop actuator",
+            "drive_current_noise": "the valve drive is inside the MTS controller",
+        },
+    )
+
+
+GAP_PLANTS: dict[str, Callable[[], GapPlant]] = {"hst": _hst, "mts_press": _press}
+_cache: dict[str, GapPlant] = {}
+
+
+def gap_plant(name: str) -> GapPlant:
+    """The gap description of a plant; KeyError names the plants the diagnosis knows."""
+    if name not in GAP_PLANTS:
+        raise KeyError(
+            f"the gap diagnosis does not know plant {name!r}; known: {', '.join(sorted(GAP_PLANTS))}"
+        )
+    if name not in _cache:
+        _cache[name] = GAP_PLANTS[name]()
+    return _cache[name]

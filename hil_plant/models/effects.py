@@ -1,0 +1,181 @@
+"""Switchable unmodelled effects: the physical forms of the sim-to-real gap library.
+
+Each function below is the equation of one effect, written for the augmented plants
+(``hil_plant.models.hst_gap_plant``, ``hil_plant.models.press_plant``) that add the effects to the
+nominal models of the papers. The gap diagnosis (``hil_plant.gap``) fits their parameters. Every
+effect has a null value of its parameters at which the nominal model is recovered exactly. The
+effect ids are those of ``hil_plant.gap.effects.EFFECTS``.
+
+``valve_dead_band`` (Dasgupta 2006 sec. 5.3.5)::
+
+    x_eff = sign(x) max(|x| - x_db, 0)          spool opening after a lap of half-width x_db
+                                                (``hil_plant.models.valve.dead_band``)
+
+``friction_stiction`` (Coulomb/stiction/Stribeck at low speed; Dasgupta 2006 Tst, "would be expected
+at much lower motor speed")::
+
+    T_s(w) = (T_break - T_c) exp(-(w / w_str)^2) tanh(w / w_reg)       added to Coulomb + viscous
+
+    T_break breakaway torque or force above the Coulomb level T_c; w_str Stribeck speed
+
+``load_friction`` (yield, Coulomb or hysteretic friction of the driven load; Bouc-Wen form)::
+
+    F = F_y z,   z' = (v / x_y) (1 - |z|^n (beta sign(v z) + 1 - beta))
+
+    F_y yield force (N) or torque (N m); x_y yield displacement (m) or angle (rad): how far the load
+    moves before it slides; n shape (1: Dahl, 2: the MR damper's usual choice); beta in (0, 1]
+    the unloading stiffness. |z| <= 1, so F is bounded by F_y; for x_y -> 0 it becomes Coulomb
+    friction F_y sign(v).
+
+``piston_ripple`` (multi-piston flow and torque ripple; Dasgupta 2006 "dynamics of the
+multi-piston machine")::
+
+    D(theta) = D (1 + a cos(k theta) + b sin(k theta)),   k = 2 N for an odd number N of pistons
+
+    the displacement that sets both the flow D(theta) w and the torque D(theta) dp; the relative
+    amplitude sqrt(a^2 + b^2) is of order 1/(N^2) for a swash-plate unit (about 1-2 % for N = 9)
+
+``bulk_modulus`` (air in oil, hose compliance; Dasgupta 2006 sec. 5.3.2)::
+
+    K_eff(p) = r K / (1 + beta_oil x_air p_atm / p_abs^2),   p_abs = p + p_atm
+
+    isothermal free air of volume fraction x_air (at atmospheric pressure) in oil of bulk modulus
+    beta_oil; r the stiffness ratio of flexible hoses (r < 1). At low pressure the air dominates.
+
+``line_dynamics`` (fluid inertia in the lines; Dasgupta 2006 "fluid inertia is neglected")::
+
+    q_line' = (p_up - p_down - R_line q_line) / L,   L = rho l / A   (kg/m^4)
+
+    each port volume is split in two halves joined by the line: the valve side and the motor side
+
+``valve_dynamics`` (spool bandwidth, the valve's natural frequency and damping differ from the
+datasheet class)::
+
+    wn_eff = r_wn wn,   zeta_eff = r_zeta zeta       (second-order spool, Dasgupta eq. 3.3)
+
+``supply_pressure_droop`` (a pressure-compensated supply that sags with the flow drawn)::
+
+    p_S,eff = p_S - k_d q_S,  q_S = K x g(p_S,eff - p_port)     solved for q_S by Newton's method
+
+``leakage_change`` (worn motor clearances)::
+
+    Q_cross = f_cross (Pmi - Pmo) / Ripl,   Q_ext = f_ext p / Rlkg       f = 1 nominal
+
+``drive_current_noise`` (fluctuation of the drive current over its set value; Dasgupta 2006 sec. 5.2,
+Fig. 6: amplifier or mains ripple)::
+
+    i_eff = i + a sin(2 pi f t) + b cos(2 pi f t)
+
+``sensor_delay`` and ``sensor_bias_gain`` act on the readings, not the plant::
+
+    y_meas(t) = y(t - tau_s)                         transport delay of signal s
+    y_meas = g_s y + b_s                             calibration gain and offset of signal s
+
+Symbols are in SI units unless the name says otherwise (spool in mA for the hst plant).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hil_plant.models.base import FloatArray
+from hil_plant.models.orifice import regularised_sqrt
+
+P_ATM_PA = 1.0e5
+
+
+@njit(cache=True)
+def stribeck_excess(speed: float, breakaway_excess: float, v_stribeck: float, v_reg: float) -> float:
+    """Friction above the Coulomb level near zero speed (``friction_stiction``)."""
+    if breakaway_excess <= 0.0 or v_stribeck <= 0.0:
+        return 0.0
+    ratio = speed / v_stribeck
+    return breakaway_excess * math.exp(-ratio * ratio) * math.tanh(speed / v_reg)
+
+
+@njit(cache=True)
+def bouc_wen_rate(z: float, speed: float, yield_travel: float, shape_n: float, beta: float) -> float:
+    """dz/dt of the normalised Bouc-Wen hysteresis (``load_friction``); z stays in [-1, 1]."""
+    if yield_travel <= 0.0:
+        return 0.0
+    sign_vz = 1.0 if speed * z >= 0.0 else -1.0
+    magnitude = abs(z) ** shape_n
+    return speed / yield_travel * (1.0 - magnitude * (beta * sign_vz + 1.0 - beta))
+
+
+@njit(cache=True)
+def displacement_ripple(angle_rad: float, order: float, cos_amp: float, sin_amp: float) -> float:
+    """Relative displacement 1 + a cos(k theta) + b sin(k theta) (``piston_ripple``)."""
+    phase = order * angle_rad
+    return 1.0 + cos_amp * math.cos(phase) + sin_amp * math.sin(phase)
+
+
+@njit(cache=True)
+def air_stiffness_factor(p_gauge_Pa: float, air_fraction: float, beta_oil_Pa: float) -> float:
+    """K_eff / K of oil with entrained free air at gauge pressure p (``bulk_modulus``)."""
+    if air_fraction <= 0.0:
+        return 1.0
+    # below 0.2 bar absolute the lumped air law is meaningless; the cavitation floor rules there
+    p_abs = max(p_gauge_Pa + P_ATM_PA, 0.2e5)
+    return 1.0 / (1.0 + beta_oil_Pa * air_fraction * P_ATM_PA / (p_abs * p_abs))
+
+
+@njit(cache=True)
+def line_flow_rate(
+    p_up_Pa: float, p_down_Pa: float, q_m3_s: float, inertance_kg_m4: float, resistance_Nsm5: float
+) -> float:
+    """dq/dt of the flow in a line of inertance L and laminar resistance R (``line_dynamics``)."""
+    return (p_up_Pa - p_down_Pa - resistance_Nsm5 * q_m3_s) / inertance_kg_m4
+
+
+@njit(cache=True)
+def drooped_supply_pressure(
+    gain: float, p_nominal_Pa: float, p_port_Pa: float, droop_Pa_s_m3: float, dp_lam_Pa: float
+) -> float:
+    """p_S,eff = p_S - k_d q with q = gain g(p_S,eff - p_port) (``supply_pressure_droop``).
+
+    h(q) = q - gain g(p_S - k_d q - p_port) is increasing and convex in q, so Newton's method from
+    the undrooped flow (where h >= 0) converges monotonically from above.
+    """
+    if droop_Pa_s_m3 <= 0.0 or gain <= 0.0:
+        return p_nominal_Pa
+    q = gain * regularised_sqrt(p_nominal_Pa - p_port_Pa, dp_lam_Pa)
+    for _ in range(6):
+        dp = p_nominal_Pa - droop_Pa_s_m3 * q - p_port_Pa
+        if abs(dp) >= dp_lam_Pa:
+            slope = 0.5 / math.sqrt(abs(dp))
+        else:
+            ratio = dp / dp_lam_Pa
+            slope = (1.25 - 0.75 * ratio * ratio) / math.sqrt(dp_lam_Pa)
+        h = q - gain * regularised_sqrt(dp, dp_lam_Pa)
+        q -= h / (1.0 + gain * droop_Pa_s_m3 * slope)
+    return p_nominal_Pa - droop_Pa_s_m3 * q
+
+
+@njit(cache=True)
+def current_ripple(time_s: float, sin_amp: float, cos_amp: float, frequency_hz: float) -> float:
+    """Periodic fluctuation added to a drive signal (``drive_current_noise``)."""
+    if frequency_hz <= 0.0:
+        return 0.0
+    phase = 2.0 * math.pi * frequency_hz * time_s
+    return sin_amp * math.sin(phase) + cos_amp * math.cos(phase)
+
+
+def delayed(signal: FloatArray, delay_s: float, dt_s: float) -> FloatArray:
+    """The signal seen through a transport delay (``sensor_delay``), linear interpolation.
+
+    The first samples, for which the delayed value lies before the record, repeat the first value.
+    """
+    if delay_s <= 0.0:
+        return signal
+    shift = delay_s / dt_s
+    index = np.arange(signal.size, dtype=np.float64) - shift
+    return np.interp(index, np.arange(signal.size, dtype=np.float64), signal)
+
+
+def calibrated(signal: FloatArray, gain: float, bias: float) -> FloatArray:
+    """The signal seen through a transducer of the given gain and offset (``sensor_bias_gain``)."""
+    return gain * signal + bias

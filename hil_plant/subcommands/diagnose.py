@@ -1,0 +1,100 @@
+"""``hil-plant diagnose``: where a model disagrees with recorded runs, which unmodelled effect causes
+it, and how far the gap shrinks once that effect is added (``hil_plant.gap``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any
+
+
+def add_subparser(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "diagnose",
+        help="sim-to-real gap diagnosis of recorded runs against a plant config",
+        description=(
+            "Compare recorded runs (CSV: time_s, the commands logged, the readings) with the plant "
+            "model, localise the gap by signal and regime, screen and fit the library of unmodelled "
+            "effects, and rank them on held-out data (the last run, or the later 40 %% of one run)."
+        ),
+    )
+    parser.add_argument("config", help="plant config YAML ('hst' for the shipped one)")
+    parser.add_argument(
+        "--measured", action="append", required=True, metavar="FILE.csv", help="recorded run; repeatable"
+    )
+    parser.add_argument("--report", metavar="DIR", help="write report.md, report.html, diagnosis.json here")
+    parser.add_argument(
+        "--withhold",
+        action="append",
+        default=[],
+        metavar="SIGNAL",
+        help="leave a logged reading out of the comparison (what a rig without that sensor would see)",
+    )
+    parser.add_argument(
+        "--held-out-fraction", type=float, default=0.4, help="share of a single run held out (default 0.4)"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from hil_plant.errors import ConfigError
+    from hil_plant.gap.config import load_diagnosis_config
+    from hil_plant.gap.data import read_measured
+    from hil_plant.gap.diagnosis import Options, diagnose
+    from hil_plant.gap.plants import gap_plant
+
+    if not 0.05 <= args.held_out_fraction <= 0.8:
+        raise ConfigError("--held-out-fraction", f"must be within 0.05..0.8, got {args.held_out_fraction}")
+    config = load_diagnosis_config(args.config)
+    try:
+        plant = gap_plant(config.plant)
+    except KeyError as err:
+        raise ConfigError(config.path, str(err.args[0])) from None
+    model = config.model
+    runs = [
+        read_measured(
+            path, model.input_names, config.initial_inputs, plant.required_inputs, model.output_names
+        )
+        for path in args.measured
+    ]
+    started = time.perf_counter()
+    options = Options(
+        held_out_fraction=args.held_out_fraction, exclude_signals=tuple(args.withhold), quiet=args.quiet
+    )
+    diagnosis = diagnose(plant, config.params, runs, options, config.path)
+    wall_s = time.perf_counter() - started
+    if args.report:
+        from hil_plant.gap.report import write_report
+
+        write_report(diagnosis, args.report)
+    data = diagnosis.to_json()
+    best = data["ranking"][0] if data["ranking"] else None
+    for line in _summary(data):
+        sys.stdout.write(line + "\n")
+    summary = {
+        "verdict": data["verdict"],
+        "effect": best["effect"] if best else None,
+        "gap_before": data["gap_before"],
+        "gap_after": best["gap_after"] if best else None,
+        "shrink_pct": best["shrink_pct"] if best else None,
+        "wall_s": round(wall_s, 2),
+        "report": args.report,
+    }
+    print(json.dumps(summary))
+    return 0
+
+
+def _summary(data: dict[str, Any]) -> list[str]:
+    lines = [f"verdict: {data['verdict']}"]
+    for s, v in data["gap_before"].items():
+        refit = data["gap_nominal_refit"].get(s)
+        lines.append(f"  {s}: gap {100 * (v or 0):.2f} %, after nominal re-fit {100 * (refit or 0):.2f} %")
+    for i, entry in enumerate(data["ranking"][:3], 1):
+        gaps = ", ".join(f"{s} {100 * (v or 0):.2f} %" for s, v in entry["gap_after"].items())
+        lines.append(f"  {i}. {entry['effect']}: {gaps} (shrink {entry['shrink_pct']:.1f} %)")
+    if data["indistinguishable"]:
+        lines.append("  indistinguishable: " + "; ".join(" / ".join(p) for p in data["indistinguishable"]))
+    return lines

@@ -1,0 +1,169 @@
+"""Recorded runs for the gap diagnosis: bad input ends with an error naming the file and the column."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hil_plant.cli import main
+from hil_plant.errors import DataError
+from hil_plant.gap.data import MeasuredRun, convert_mts_raw, read_measured, unit_mismatch
+from hil_plant.models.hst_plant import HST
+
+ROOT = Path(__file__).resolve().parent.parent
+READINGS = HST.output_names
+INPUTS = HST.input_names
+DEFAULTS = {"load_resistance_Nsm5": 5.0e9}
+
+
+def _write(path: Path, header: list[str], rows: np.ndarray) -> Path:
+    with open(path, "w", encoding="utf-8") as handle:
+        handle.write(",".join(header) + "\n")
+        for row in rows:
+            handle.write(",".join("" if np.isnan(v) else f"{v:.6g}" for v in row) + "\n")
+    return path
+
+
+def _good_rows(n: int = 200) -> np.ndarray:
+    t = np.arange(n) * 1e-3
+    return np.column_stack([t, np.full(n, 5.0), np.full(n, 5e9), 50 + np.sin(t), 60 + np.cos(t)])
+
+
+HEADER = ["time_s", "valve_current_mA", "load_resistance_Nsm5", "p_motor_in_bar", "speed_rad_s"]
+
+
+def _read(path: Path) -> MeasuredRun:
+    return read_measured(path, INPUTS, DEFAULTS, ("valve_current_mA",), READINGS)
+
+
+def test_a_good_run_loads_on_a_uniform_grid(tmp_path: Path) -> None:
+    run = _read(_write(tmp_path / "ok.csv", HEADER, _good_rows()))
+    assert run.n == 200
+    assert run.dt_s == pytest.approx(1e-3)
+    assert set(run.readings) == {"p_motor_in_bar", "speed_rad_s"}
+
+
+def test_missing_command_column_names_file_and_column(tmp_path: Path) -> None:
+    path = _write(tmp_path / "no_cmd.csv", [HEADER[0], *HEADER[2:]], _good_rows()[:, [0, 2, 3, 4]])
+    with pytest.raises(DataError) as info:
+        _read(path)
+    assert info.value.where == str(path)
+    assert "'valve_current_mA' missing" in info.value.what
+
+
+def test_missing_time_column(tmp_path: Path) -> None:
+    path = _write(tmp_path / "no_time.csv", HEADER[1:], _good_rows()[:, 1:])
+    with pytest.raises(DataError, match="'time_s' missing"):
+        _read(path)
+
+
+def test_no_reading_to_compare(tmp_path: Path) -> None:
+    path = _write(tmp_path / "no_read.csv", HEADER[:3], _good_rows()[:, :3])
+    with pytest.raises(DataError, match="no reading to compare"):
+        _read(path)
+
+
+@pytest.mark.parametrize(
+    ("column", "canonical"),
+    [("speed_rpm", "speed_rad_s"), ("p_motor_in_psi", "p_motor_in_bar"), ("time_ms", "time_s")],
+)
+def test_wrong_unit_in_a_name_is_an_error(tmp_path: Path, column: str, canonical: str) -> None:
+    header = list(HEADER)
+    header[header.index(canonical)] = column
+    path = _write(tmp_path / "units.csv", header, _good_rows())
+    with pytest.raises(DataError) as info:
+        _read(path)
+    assert info.value.where == str(path)
+    assert repr(column) in info.value.what and repr(canonical) in info.value.what
+
+
+def test_extra_columns_that_are_not_units_are_allowed() -> None:
+    assert unit_mismatch("speed_rad_s_filtered", ["speed_rad_s"]) is None
+    assert unit_mismatch("position_cmd_mm", ["position_mm"]) is None
+    assert unit_mismatch("force_kN", ["force_N"]) == "force_N"
+
+
+def test_non_monotonic_time_names_the_row(tmp_path: Path) -> None:
+    rows = _good_rows()
+    rows[50, 0] = rows[48, 0]
+    path = _write(tmp_path / "time.csv", HEADER, rows)
+    with pytest.raises(DataError) as info:
+        _read(path)
+    assert "'time_s'" in info.value.what and "row 52" in info.value.what
+
+
+def test_nan_run_names_the_column_and_first_row(tmp_path: Path) -> None:
+    rows = _good_rows()
+    rows[100:120, 4] = np.nan
+    path = _write(tmp_path / "nan.csv", HEADER, rows)
+    with pytest.raises(DataError) as info:
+        _read(path)
+    assert "'speed_rad_s'" in info.value.what and "20 NaN" in info.value.what and "row 102" in info.value.what
+
+
+def test_text_in_a_cell(tmp_path: Path) -> None:
+    path = _write(tmp_path / "text.csv", HEADER, _good_rows())
+    lines = path.read_text().splitlines()
+    lines[10] = lines[10].replace(lines[10].split(",")[3], "n/a?")
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataError, match="'p_motor_in_bar': row 11"):
+        _read(path)
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="file not found"):
+        _read(tmp_path / "absent.csv")
+
+
+def test_irregular_sampling_is_resampled(tmp_path: Path) -> None:
+    rows = _good_rows()
+    rows[:, 0] = np.cumsum(np.where(np.arange(200) % 2, 0.5e-3, 1.5e-3))
+    run = _read(_write(tmp_path / "jitter.csv", HEADER, rows))
+    assert np.allclose(np.diff(run.time_s), run.dt_s)
+    assert any("resampled" in note for note in run.notes)
+
+
+def test_cli_bad_input_is_one_line_error_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(
+        tmp_path / "bad.csv", ["time_s", "valve_current_mA", "speed_rpm"], _good_rows()[:, [0, 1, 4]]
+    )
+    status = main(["diagnose", "hst", "--measured", str(path), "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.startswith(f"error: {path}: column 'speed_rpm'")
+    assert "Traceback" not in err
+
+
+def test_mts_converter_scales_the_channels(tmp_path: Path) -> None:
+    raw = tmp_path / "raw.txt"
+    raw.write_text(
+        "Header Size:  7\nVersion:  2\nSampling Interval:  0.001\nSampling Rate:  1000\n"
+        "Sample Count:  3\nDevice Serial Number:  0\n"
+        "Sample Number, Date/Time, CHANNEL0, CHANNEL1, CHANNEL2, Events\n"
+        "1, 06/29/2022 04:08:40.903 PM, -0.0200, -0.0157, -0.0159, DAQ Start\n"
+        "2, 06/29/2022 04:08:40.904 PM, -0.0227, -0.0179, -0.0166\n"
+        "3, 06/29/2022 04:08:40.905 PM, -0.0218, -0.0163, -0.0164\n"
+    )
+    out = tmp_path / "run.csv"
+    assert convert_mts_raw(raw, out) == 3
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert out.read_text().splitlines()[0] == "time_s,position_cmd_mm,position_mm,force_N"
+    assert data[0, 1] == pytest.approx(-0.159)
+    assert data[0, 2] == pytest.approx(-0.200)
+    assert data[0, 3] == pytest.approx(-0.0157 * 9806.65, abs=0.01)
+    assert data[2, 0] == pytest.approx(0.002)
+
+
+def test_shipped_real_data_matches_its_readme() -> None:
+    run = read_measured(
+        ROOT / "data/mts_mr_damper/chirp_1A.csv.gz",
+        ("position_cmd_mm",),
+        {},
+        ("position_cmd_mm",),
+        ("position_mm", "force_N"),
+    )
+    assert run.n == 59100
+    assert run.readings["force_N"].min() == pytest.approx(-2072.1, abs=1.0)
+    assert run.readings["force_N"].max() == pytest.approx(1677.9, abs=1.0)

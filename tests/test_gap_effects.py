@@ -1,0 +1,215 @@
+"""The effect library's forward models: null values give the nominal plant exactly, each effect at a
+physical magnitude changes the readings the way its physics says, and the compiled models' declared
+Jacobian sparsity covers their real dependencies."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hil_plant.gap.effects import EFFECT_IDS
+from hil_plant.gap.plants import gap_plant
+from hil_plant.models.base import ModelParams, PlantModel
+from hil_plant.models.effects import (
+    air_stiffness_factor,
+    bouc_wen_rate,
+    current_ripple,
+    delayed,
+    displacement_ripple,
+    stribeck_excess,
+)
+from hil_plant.models.hst_gap_plant import HST_GAP, HstGapParams
+from hil_plant.models.hst_plant import HST, HstParams
+from hil_plant.models.press_plant import MTS_PRESS, PressParams
+from hil_plant.solver.simulate import Solver, steady_state
+
+DT = 1.0e-3
+
+
+def _run(model: PlantModel, params: ModelParams, inputs: np.ndarray) -> np.ndarray:
+    x0 = steady_state(model, params, inputs[0])
+    _, readings, done = Solver(model, params, DT, 2).run(x0, inputs)
+    assert done == inputs.shape[0]
+    return readings[:-1]
+
+
+def _hst_inputs(current: np.ndarray, rpl: float = 5e9) -> np.ndarray:
+    n = current.size
+    u = np.zeros((n, 5))
+    u[:, 0] = current
+    u[:, 1] = rpl
+    u[:, 4] = np.arange(n) * DT
+    return u
+
+
+STEP = np.concatenate([np.full(300, 3.0), np.full(900, 8.0)])
+SPEED = HST.output_names.index("speed_rad_s")
+PMI = HST.output_names.index("p_motor_in_bar")
+PPUMP = HST.output_names.index("p_pump_bar")
+
+
+@pytest.fixture(scope="module")
+def nominal_hst() -> np.ndarray:
+    return _run(HST_GAP, HstGapParams(), _hst_inputs(STEP))
+
+
+def test_every_library_id_is_documented() -> None:
+    from hil_plant.gap.effects import DESCRIPTIONS
+
+    assert set(DESCRIPTIONS) == set(EFFECT_IDS)
+    assert len(EFFECT_IDS) == 13
+
+
+def test_null_effects_give_the_nominal_hst_exactly(nominal_hst: np.ndarray) -> None:
+    reference = _run(HST, HstParams(), _hst_inputs(STEP)[:, :2])
+    np.testing.assert_allclose(nominal_hst, reference, rtol=0, atol=1e-9)
+
+
+def _with(**changes: float) -> np.ndarray:
+    params = dataclasses.replace(HstGapParams(), **changes)  # type: ignore[arg-type]
+    return _run(HST_GAP, params, _hst_inputs(STEP))
+
+
+def test_dead_band_slows_and_lowers_the_speed(nominal_hst: np.ndarray) -> None:
+    out = _with(gap_dead_band_mA=1.0)
+    # the open area lost to the lap: speed at 8 mA drops by about 1/8 of the nominal
+    assert out[-1, SPEED] < 0.92 * nominal_hst[-1, SPEED]
+    assert out[-1, SPEED] > 0.80 * nominal_hst[-1, SPEED]
+
+
+def test_stiction_acts_only_at_low_speed(nominal_hst: np.ndarray) -> None:
+    high = _with(gap_stiction_excess_Nm=3.0, gap_stribeck_speed_rad_s=2.0)
+    assert abs(high[-1, SPEED] - nominal_hst[-1, SPEED]) < 0.01
+    slow_inputs = _hst_inputs(np.full(1000, 0.4))
+    base = _run(HST_GAP, HstGapParams(), slow_inputs)
+    sticky = _run(HST_GAP, dataclasses.replace(HstGapParams(), gap_stiction_excess_Nm=3.0), slow_inputs)
+    assert abs(sticky[-1, SPEED]) < abs(base[-1, SPEED])
+
+
+def test_cracking_loading_valve_holds_the_pump_pressure_up(nominal_hst: np.ndarray) -> None:
+    out = _with(gap_load_crack_Pa=6e5)
+    assert out[-1, PPUMP] == pytest.approx(nominal_hst[-1, PPUMP] + 6.0, abs=1.0)
+
+
+def test_piston_ripple_is_a_line_at_the_piston_order() -> None:
+    n = 2000
+    out = _run(
+        HST_GAP, dataclasses.replace(HstGapParams(), gap_ripple_cos=0.02), _hst_inputs(np.full(n, 5.0))
+    )
+    speed = out[500:, SPEED]
+    pressure = out[500:, PMI] - out[500:, PMI].mean()
+    spectrum = np.abs(np.fft.rfft(pressure))
+    freq = np.fft.rfftfreq(pressure.size, DT)
+    expected = 18.0 * speed.mean() / (2 * np.pi)  # 9 pistons: 18 periods per revolution
+    assert abs(freq[np.argmax(spectrum[1:]) + 1] - expected) < 2.0
+
+
+def test_air_in_oil_softens_the_pressure_rise(nominal_hst: np.ndarray) -> None:
+    out = _with(gap_air_fraction=3e-3)
+    rise = slice(300, 330)
+    assert np.max(np.abs(np.diff(out[rise, PMI]))) < np.max(np.abs(np.diff(nominal_hst[rise, PMI])))
+    assert out[-1, SPEED] == pytest.approx(nominal_hst[-1, SPEED], rel=0.01)
+    assert air_stiffness_factor(100e5, 1e-3, 1.5e9) == pytest.approx(1 / (1 + 1.5e9 * 1e-3 * 1e5 / 101e5**2))
+    assert air_stiffness_factor(100e5, 0.0, 1.5e9) == 1.0
+
+
+def test_line_inertia_rings_after_a_step(nominal_hst: np.ndarray) -> None:
+    out = _with(gap_line_inertance_kg_m4=3e8)
+
+    def swings(p: np.ndarray) -> int:
+        slope = np.diff(p)
+        return int(np.count_nonzero(np.diff(np.sign(slope[np.abs(slope) > 0.2])) != 0))
+
+    # the oil column in the line oscillates against the port volumes after the valve step
+    assert swings(out[300:360, PMI]) >= swings(nominal_hst[300:360, PMI]) + 2
+
+
+def test_slower_valve_delays_the_spool() -> None:
+    base = _with()
+    slow = _with(gap_spool_wn_ratio=0.3)
+    spool = HST.output_names.index("spool_pos_mA")
+    assert slow[305, spool] < base[305, spool]
+    assert slow[-1, spool] == pytest.approx(base[-1, spool], abs=1e-3)
+
+
+def test_supply_droop_and_leakage_cost_speed(nominal_hst: np.ndarray) -> None:
+    assert _with(gap_supply_droop_Pa_s_m3=4e10)[-1, SPEED] < 0.97 * nominal_hst[-1, SPEED]
+    assert _with(gap_cross_leak_factor=5.0)[-1, SPEED] < 0.98 * nominal_hst[-1, SPEED]
+
+
+def test_drive_current_ripple_is_a_line_at_its_frequency() -> None:
+    n = 2000
+    params = dataclasses.replace(HstGapParams(), gap_current_sin_mA=0.3, gap_current_freq_Hz=50.0)
+    out = _run(HST_GAP, params, _hst_inputs(np.full(n, 5.0)))
+    spool = out[500:, 0] - out[500:, 0].mean()
+    freq = np.fft.rfftfreq(spool.size, DT)
+    assert freq[np.argmax(np.abs(np.fft.rfft(spool)))] == pytest.approx(50.0, abs=1.0)
+    assert current_ripple(0.005, 1.0, 0.0, 50.0) == pytest.approx(1.0)
+
+
+def test_load_friction_takes_its_yield_torque(nominal_hst: np.ndarray) -> None:
+    out = _with(gap_load_yield_Nm=2.0)
+    # steady sliding: z = 1, the yield torque adds to the Coulomb torque and slows the shaft
+    assert out[-1, SPEED] < nominal_hst[-1, SPEED] - 0.5
+
+
+def test_bouc_wen_stays_bounded_and_reduces_to_coulomb() -> None:
+    z = 0.0
+    for _ in range(20000):
+        z += 1e-4 * bouc_wen_rate(z, 0.01, 1e-4, 2.0, 0.5)
+    assert z == pytest.approx(1.0, abs=1e-3)
+    assert bouc_wen_rate(0.5, -0.01, 1e-4, 2.0, 0.5) < 0.0
+    assert bouc_wen_rate(0.3, 1.0, 0.0, 1.0, 0.5) == 0.0
+
+
+def test_stribeck_and_ripple_forms() -> None:
+    assert stribeck_excess(0.0, 2.0, 1.0, 0.05) == 0.0
+    assert stribeck_excess(0.2, 2.0, 1.0, 0.05) == pytest.approx(2.0 * np.exp(-0.04) * np.tanh(4.0))
+    assert stribeck_excess(10.0, 2.0, 1.0, 0.05) < 1e-30
+    assert displacement_ripple(0.0, 18.0, 0.02, 0.0) == pytest.approx(1.02)
+
+
+def test_sensor_delay_shifts_by_samples() -> None:
+    signal = np.arange(10.0)
+    np.testing.assert_allclose(delayed(signal, 2e-3, 1e-3)[2:], signal[:-2])
+    np.testing.assert_allclose(delayed(signal, 0.5e-3, 1e-3)[1:], signal[1:] - 0.5)
+
+
+def test_press_load_friction_is_a_hysteresis_loop() -> None:
+    n = 2000
+    t = np.arange(n) * DT
+    u = (np.sin(2 * np.pi * 2.0 * t))[:, None]
+    params = dataclasses.replace(PressParams(), gap_load_yield_N=800.0, gap_load_yield_travel_m=1e-4)
+    out = _run(MTS_PRESS, params, u)
+    base = _run(MTS_PRESS, PressParams(), u)
+    extra = out[1000:, 1] - base[1000:, 1]
+    assert np.max(extra) == pytest.approx(800.0, rel=0.05)
+    assert np.min(extra) == pytest.approx(-800.0, rel=0.05)
+    # the friction slows the loop only through the velocity stiffness: the displacement moves little
+    assert np.max(np.abs(out[:, 0] - base[:, 0])) < 0.02
+
+
+@pytest.mark.parametrize("model", [HST_GAP, MTS_PRESS], ids=lambda m: m.name)
+def test_declared_jacobian_sparsity_covers_the_dependencies(model: PlantModel) -> None:
+    plant = gap_plant("hst" if model is HST_GAP else "mts_press")
+    changes: dict[str, float] = {}
+    for effect in plant.effects.values():
+        for param in effect.params:
+            changes[param.name] = param.probes[-1] if param.probes else param.initial()
+    if model is HST_GAP:
+        changes.update(gap_line_inertance_kg_m4=1e8, gap_ripple_angle_ref=1.0, gap_supply_droop_Pa_s_m3=1e10)
+    p = dataclasses.replace(model.params_type(), **changes).to_array()
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        x = np.asarray(model.state_scales) * rng.uniform(0.2, 1.0, model.n_states)
+        u = np.asarray(model.input_defaults, dtype=float) + rng.uniform(1.0, 5.0, model.n_inputs)
+        f0 = model.evaluate_derivative(x, u, p)
+        for j, rows in enumerate(model.jacobian_rows):
+            trial = x.copy()
+            trial[j] += 1e-6 * max(abs(x[j]), model.state_scales[j])
+            changed = np.flatnonzero(
+                np.abs(model.evaluate_derivative(trial, u, p) - f0) > 1e-12 * (1 + np.abs(f0))
+            )
+            assert set(changed.tolist()) <= set(rows), f"state {model.state_names[j]} -> {changed}"
