@@ -114,11 +114,14 @@ class PidController:
         self._derivative = 0.0
         self._last_measurement = None
 
-    def update(self, setpoint: float, measurement: float, integrate: bool = True) -> float:
+    def update(
+        self, setpoint: float, measurement: float, integrate: bool = True, dt_s: float | None = None
+    ) -> float:
         """One sample: the saturated output. ``integrate=False`` holds the integral (tracking mode,
-        e.g. while the plant does not apply the command)."""
+        e.g. while the plant does not apply the command). ``dt_s`` overrides the sample time for
+        this sample only: the caller knows that its fixed-rate schedule skipped samples."""
         gains = self.gains
-        dt = self.sample_s
+        dt = self.sample_s if dt_s is None else dt_s
         error = setpoint - measurement
         last = self._last_measurement
         raw_rate = 0.0 if last is None else (measurement - last) / dt
@@ -186,6 +189,9 @@ _NOT_APPLYING = frozenset((PLANT_STATE_PAUSED, PLANT_STATE_SAFE, PLANT_STATE_FAU
 class ReferenceController:
     """One reference controller node on ``bus``, speaking only the DBC (module docstring)."""
 
+    #: Longest interval one PID sample integrates over, in command cycles.
+    MAX_CYCLES_PER_SAMPLE = 20
+
     def __init__(
         self,
         plant: str,
@@ -232,6 +238,7 @@ class ReferenceController:
         self.receive_errors = 0
         self.cycles = 0
         self._next_due_s: float | None = None
+        self._last_control_s: float | None = None
         self._measurement_messages = frozenset(
             ref.message_name
             for ref in self.codec.signal_map.signals.values()
@@ -276,8 +283,10 @@ class ReferenceController:
         self.frames_received += count
         return count
 
-    def control(self, timestamp_s: float = 0.0) -> float:
-        """One control cycle on the newest readings: compute and send the command; the command."""
+    def control(self, timestamp_s: float = 0.0, dt_s: float | None = None) -> float:
+        """One control cycle on the newest readings: compute and send the command; the command.
+
+        ``dt_s`` is the time since the last cycle when it was not one cycle (skipped cycles)."""
         self.cycles += 1
         if self.measurement is None:
             # Nothing measured yet: command the valve's safe value and keep the PID fresh.
@@ -285,7 +294,7 @@ class ReferenceController:
             command = 0.0
         else:
             applying = self.plant_state not in _NOT_APPLYING
-            command = self.pid.update(self.setpoint, self.measurement, integrate=applying)
+            command = self.pid.update(self.setpoint, self.measurement, integrate=applying, dt_s=dt_s)
         self.command = command
         frame = self.codec.encode_message(
             self.command_message, {self.spec.command_name: command}, timestamp=timestamp_s
@@ -301,16 +310,24 @@ class ReferenceController:
     def step(self, t_s: float) -> None:
         """Peer entry point: read the bus; run one control cycle if one is due at ``t_s``.
 
-        Cycles are due on the grid ``t0 + n * cycle_s`` from the first call; after a stall the
-        grid re-aligns to ``t_s`` instead of bursting catch-up commands.
+        Cycles are due on the grid ``t0 + n * cycle_s`` from the first call; after a stall (or
+        when stepped by a slower loop) the grid re-aligns to ``t_s`` instead of bursting catch-up
+        commands, and the PID integrates over the time that really passed, up to
+        ``MAX_CYCLES_PER_SAMPLE`` cycles (a long stall must not dump its error into the integral
+        at once).
         """
         self.poll()
         due = self._next_due_s
-        # Half a nanosecond of slack: a plant loop at 2 kHz reaches 0.001 s as 2 * 0.0005 exactly
-        # or one rounding below it.
+        # A nanosecond of slack: a plant loop at 2 kHz reaches 0.001 s as 2 * 0.0005 exactly or
+        # one rounding below it.
         if due is not None and t_s + 1e-9 < due:
             return
-        self.control(t_s)
+        last = self._last_control_s
+        dt_s = None
+        if last is not None and t_s - last > 1.5 * self.cycle_s:
+            dt_s = min(t_s - last, self.MAX_CYCLES_PER_SAMPLE * self.cycle_s)
+        self.control(t_s, dt_s)
+        self._last_control_s = t_s
         if due is None or t_s - due >= self.cycle_s:
             self._next_due_s = t_s + self.cycle_s
         else:

@@ -118,7 +118,7 @@ def write_config(tmp_path: Path, bus_yaml: str) -> Path:
         (["run", "--interface", "nosuch"], "--interface"),
         (["run", "--rx-timeout-cycles", "0"], "--rx-timeout-cycles"),
         (["run", "--bitrate", "-5"], "--bitrate"),
-        (["run", "--faults", "faults.yaml"], "fault scripts need hil_plant.faults"),
+        (["run", "--rate-hz", "5"], "--rate-hz"),
         (["run", "--interface", "socketcan", "--simulated-time"], "--simulated-time"),
         (["run", "--simulated-time", "--duration", "0"], "--simulated-time"),
         (["run", "--no-controller", "--setpoint", "3"], "--setpoint"),
@@ -140,6 +140,38 @@ def test_bad_arguments_exit_2_with_error(
     assert err.startswith("error:")
     assert message in err
     assert "Traceback" not in err
+
+
+def test_faults_option_without_a_loader_says_what_it_needs(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import hil_plant.faults as faults
+
+    monkeypatch.delattr(faults, "load_fault_script", raising=False)
+    assert main(["run", "--faults", "faults.yaml", "--simulated-time", "--channel", channel()]) == 2
+    assert "fault scripts need hil_plant.faults" in capsys.readouterr().err
+
+
+def test_fault_script_reaches_the_loop_hooks(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import hil_plant.faults as faults
+
+    if not hasattr(faults, "load_fault_script"):
+        pytest.skip("hil_plant.faults has no load_fault_script in this build")
+    missing = tmp_path / "missing.yaml"
+    assert main(["run", "--faults", str(missing), "--simulated-time", "--channel", channel()]) == 2
+    assert str(missing) in capsys.readouterr().err
+    script = tmp_path / "silent.yaml"
+    script.write_text(
+        "faults:\n  - {id: cut, kind: silent, target: HstValveCmd, at_s: 0.5, duration_s: 0.2}\n"
+    )
+    args = ["run", "--faults", str(script), "--simulated-time", "--duration", "1.5", "--channel", channel()]
+    assert main(args) == 0
+    summary = last_json(capsys.readouterr().out)
+    supervision = summary["supervision"]
+    assert isinstance(supervision, dict)
+    assert supervision["rx_timeouts"] == 1 and supervision["recoveries"] == 1
+    events = summary["fault_events"]
+    assert isinstance(events, list) and [event["event"] for event in events] == ["start", "end"]
 
 
 def test_bench_kind_not_in_this_build_says_so(capsys: pytest.CaptureFixture[str]) -> None:

@@ -113,3 +113,20 @@ def test_closed_loop_rides_through_repeated_overruns() -> None:
         assert rig.bench_readings["overrun_count"] == summary["timing"]["overruns"] == len(stalls)
     assert summary["plant_time_s"] == pytest.approx(1.5)
     assert summary["timing"]["catch_up_frames"] == summary["timing"]["skipped_frames"] == 2 * len(stalls)
+
+
+def test_a_stall_longer_than_the_catch_up_limit_loses_plant_time_and_says_so() -> None:
+    config, x0 = hst()
+    with VirtualRig(config, controller=False, settings=never_timing_out(config), initial_state=x0) as rig:
+        assert rig.loop.max_catch_up_frames == 100  # 0.1 s at 1 kHz
+        rig.loop.hooks = Stall(rig.clock, {10: 250 * PERIOD_NS})
+        rig.run(0.5)
+        summary = rig.summary()
+        timing = summary["timing"]
+        # Frame 10 ends at 260 ms: 249 deadlines skipped, 100 of them integrated, 149 lost.
+        assert timing["skipped_frames"] == 249
+        assert timing["catch_up_frames"] == 100
+        assert timing["lost_frames"] == 149
+        assert summary["frame_time_s"] == pytest.approx(0.5)
+        assert summary["plant_time_s"] == pytest.approx(0.5 - 0.149)
+        np.testing.assert_array_equal(rig.loop.x, reference_state(config, x0, 500 - 149))

@@ -154,6 +154,19 @@ def test_node_runs_at_its_cycle_when_stepped_faster(bus_pair: tuple[can.BusABC, 
     assert controller.frames_sent == 20
 
 
+def test_node_stepped_slower_integrates_the_time_that_passed(bus_pair: tuple[can.BusABC, can.BusABC]) -> None:
+    controller_bus, plant_bus = bus_pair
+    signal_map = default_signal_map("hst")
+    plant_side = FrameCodec(signal_map, tx_messages=["HstFeedbackFast"], rx_messages=[])
+    controller = ReferenceController("hst", controller_bus, setpoint=50.0)
+    plant_bus.send(plant_side.encode_message("HstFeedbackFast", {"speed_rad_s": 40.0}))
+    controller.step(0.0)
+    controller.step(0.010)  # a 100 Hz loop: ten cycles passed
+    assert controller.pid.integral == pytest.approx(4.0 * 10.0 * (0.001 + 0.010))
+    controller.step(1.0)  # a stall of a second integrates at most 20 cycles
+    assert controller.pid.integral == pytest.approx(4.0 * 10.0 * (0.011 + 0.020))
+
+
 def test_node_controls_on_readings_and_takes_the_bench_setpoint(
     bus_pair: tuple[can.BusABC, can.BusABC],
 ) -> None:

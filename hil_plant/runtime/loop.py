@@ -3,7 +3,12 @@
 Frame ``k`` starts at its deadline ``start + k * period`` (``FixedRateScheduler``) and runs::
 
     catch up     after an overrun that skipped s deadlines: s steps with the inputs held so far,
-                 so the model is at plant time k * period again (the frames skipped are not sent)
+                 so the model is at plant time k * period again (the frames skipped are not sent).
+                 At most max_catch_up_s (0.1 s) is integrated at once: a machine too slow to run
+                 the model in real time would otherwise spiral into ever longer frames (each
+                 catch-up longer than the time it makes up) and fall silent on the bus for
+                 seconds. Beyond that the plant time is lost, counted (lost_frames) and reported:
+                 the plant then runs slower than wall time instead of not at all.
     RX           drain the bus without blocking (recv(timeout=0) until None) -> on_rx_frames
     decode       every frame through PlantCodec (E2E, length, range checks; counted, never raised);
                  the newest valid value of every command wins; load setpoints go to the load
@@ -93,6 +98,8 @@ _OVERRUN_COUNT_MAX = 0xFFFF  # PlantStatus.OverrunCount is 16 bits and saturates
 _ACTIVE_FAULTS_MASK = 0xFFFFFF  # PlantStatus.ActiveFaults is 24 bits
 _MAX_STATE_CHANGES = 1000  # kept for the summary; later ones are only counted
 _BUS_ERRORS = (can.CanError, OSError, ValueError, TypeError)
+#: Longest stall whose skipped frames one frame integrates (module docstring, "catch up").
+DEFAULT_MAX_CATCH_UP_S = 0.1
 
 
 class PlantLoop:
@@ -110,6 +117,7 @@ class PlantLoop:
         recorder: RunRecorder | None = None,
         status_line: StatusLine | None = None,
         initial_state: FloatArray | None = None,
+        max_catch_up_s: float = DEFAULT_MAX_CATCH_UP_S,
     ) -> None:
         self.config = config
         self.model = model = config.model
@@ -126,6 +134,10 @@ class PlantLoop:
         self.period_s = self.period_ns / 1e9
         self.rate_hz = 1e9 / self.period_ns
         self.scheduler = FixedRateScheduler(self.period_ns, self.clock)
+        if not max_catch_up_s >= 0:
+            raise ValueError(f"max_catch_up_s must be >= 0, got {max_catch_up_s!r}")
+        # Skipped frames integrated in one frame at most; beyond, plant time is lost (counted).
+        self.max_catch_up_frames = round(max_catch_up_s / self.period_s)
         self.solver = Solver(
             model,
             config.params,
@@ -215,6 +227,7 @@ class PlantLoop:
         self.tx_errors = 0
         self.tx_dropped_by_hooks = 0
         self.catch_up_frames = 0
+        self.lost_frames = 0
         self.safe_entries = 0
         self.fault_entries = 0
         self.resets = 0
@@ -322,12 +335,16 @@ class PlantLoop:
         return self._stamp_origin_s + (self.clock.now_ns() - self._start_ns) * 1e-9
 
     def _catch_up_to(self, index: int) -> None:
-        """Integrate with the held inputs up to plant time ``index * period``."""
+        """Integrate with the held inputs up to plant time ``index * period`` (at most
+        ``max_catch_up_frames`` of it; the rest is lost plant time, counted)."""
         missing = index - self._next_index
         if missing <= 0 or self.state == PLANT_STATE_FAULT or self._paused:
             self._next_index = max(self._next_index, index)
             return
-        self._step_frames(missing, self._next_index * self.period_s)
+        if missing > self.max_catch_up_frames:
+            self.lost_frames += missing - self.max_catch_up_frames
+            missing = self.max_catch_up_frames
+        self._step_frames(missing, (index - missing) * self.period_s)
         self.catch_up_frames += missing
         self._next_index = index
         if self.state != PLANT_STATE_FAULT:
@@ -670,7 +687,8 @@ class PlantLoop:
             "config": self.config.path,
             "rate_hz": self.rate_hz,
             "frames": stats.frames,
-            "plant_time_s": round(self._next_index * self.period_s, 9),
+            "plant_time_s": round((self._next_index - self.lost_frames) * self.period_s, 9),
+            "frame_time_s": round(self._next_index * self.period_s, 9),
             "wall_s": round(time.monotonic() - self._wall_started_s, 3) if self._started else 0.0,
             "state": self.state_name,
             "fault_reason": self.fault_reason,
@@ -681,6 +699,8 @@ class PlantLoop:
                 "overruns": stats.overruns,
                 "skipped_frames": stats.skipped_frames,
                 "catch_up_frames": self.catch_up_frames,
+                "lost_frames": self.lost_frames,
+                "max_catch_up_frames": self.max_catch_up_frames,
             },
             "bus": {
                 **describe_bus(self.settings),

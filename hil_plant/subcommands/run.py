@@ -93,6 +93,11 @@ def add_subparser(subparsers: Any) -> None:
         help="lockstep simulated clock: as fast as the CPU allows (virtual bus only)",
     )
     parser.add_argument(
+        "--rate-hz",
+        type=float,
+        help="loop rate in Hz, overriding the config's solver.frame_s (default: the config's, 1000)",
+    )
+    parser.add_argument(
         "--rx-timeout-cycles",
         type=int,
         help="command cycles without a valid command before the safe state (default: config, 3)",
@@ -109,6 +114,8 @@ def _check_args(args: argparse.Namespace) -> None:
         raise ConfigError("--rx-timeout-cycles", f"must be >= 1, got {args.rx_timeout_cycles}")
     if args.setpoint is not None and not math.isfinite(args.setpoint):
         raise ConfigError("--setpoint", f"must be finite, got {args.setpoint}")
+    if args.rate_hz is not None and not (math.isfinite(args.rate_hz) and 10.0 <= args.rate_hz <= 20_000.0):
+        raise ConfigError("--rate-hz", f"must be within 10..20000 Hz, got {args.rate_hz}")
     if args.channel is not None and not args.channel.strip():
         raise ConfigError("--channel", "must not be empty")
 
@@ -141,6 +148,11 @@ def run_command(args: argparse.Namespace) -> int:
 
     _check_args(args)
     config = load_config(resolve_config(args.config))
+    if args.rate_hz is not None:
+        # The solver integrates the model over the new frame with the config's sub-steps.
+        config = dataclasses.replace(
+            config, solver=dataclasses.replace(config.solver, frame_s=1.0 / args.rate_hz)
+        )
     settings = LoopSettings.from_config(config)
     interface = args.interface or settings.bus.interface
     if interface not in can.VALID_INTERFACES:
