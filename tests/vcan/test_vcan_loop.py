@@ -1,0 +1,357 @@
+"""The plant loop on a real kernel SocketCAN ``vcan0``, against independent processes.
+
+The plant (``python -m hil_plant.cli run --interface socketcan --channel vcan0``) and the
+reference controller (``tools/reference_controller.py``) run as separate processes, and can-utils'
+``candump``/``cansend`` are the independent peers. What is shown:
+
+- the closed loop reaches its speed setpoint (the plant's signals CSV and summary);
+- ``candump -L vcan0`` captures the traffic and every captured frame decodes with the DBC through
+  cantools, with a correct E2E CRC;
+- killing the controller drives the plant to its safe state, seen in the PlantStatus frames on the
+  bus and in the plant's summary;
+- a valve command hand-built for ``cansend`` (CRC from ``hil_plant.bus.e2e``) is applied.
+
+These run inside an emulated VM where Python is several times slower: they check function, never
+timing. The plant runs at 100 Hz (``--rate-hz``): under QEMU's software emulation one model step
+costs about as much as a 1 kHz frame lasts. Its RX timeout is widened (``--rx-timeout-cycles``)
+because the guest's scheduling stalls would otherwise trip the 3 ms default now and then. Nothing
+waits a fixed time: every wait polls a file or a process with a generous time-out.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any, cast
+
+import can
+import pytest
+
+from hil_plant.bus.dbc import e2e_data_id, load_dbc
+from hil_plant.bus.e2e import e2e_crc
+
+pytestmark = pytest.mark.vcan
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+CHANNEL = "vcan0"
+# Generous bounds for a software-emulated guest: the plant's first start compiles its model.
+READY_TIMEOUT_S = 600.0
+SETTLE_TIMEOUT_S = 240.0
+EVENT_TIMEOUT_S = 120.0
+EXIT_TIMEOUT_S = 120.0
+POLL_S = 0.25
+SPEED_SETPOINT_RAD_S = 50.0
+PLANT_RATE_HZ = 100
+# Consecutive rows of the plant's CSV (one per frame it ran: 1 s at 100 Hz) within 1 rad/s.
+SETTLED_ROWS = 100
+HST_FEEDBACK_FAST = 0x180
+PLANT_STATUS = 0x1A0
+PLANT_STATE_RUNNING = 1
+PLANT_STATE_SAFE = 3
+
+
+def require_tool(name: str) -> str:
+    path = shutil.which(name)
+    if path is None:
+        pytest.skip(f"{name} not found: install can-utils (tools/install_vm_deps.sh)")
+    return path
+
+
+def wait_for(
+    what: str, condition: Callable[[], bool], timeout_s: float, *processes: subprocess.Popen[Any]
+) -> None:
+    """Poll ``condition`` until it holds; fail after ``timeout_s`` or when a process died."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        for process in processes:
+            if process.poll() is not None:
+                pytest.fail(f"{what}: {process.args!r} exited with {process.returncode}")
+        if time.monotonic() > deadline:
+            pytest.fail(f"{what}: not within {timeout_s:.0f} s")
+        time.sleep(POLL_S)  # a polling interval, not a wait for time to pass
+
+
+@dataclass
+class Process:
+    """A child process with its output in files."""
+
+    popen: subprocess.Popen[bytes]
+    stdout_path: Path
+    stderr_path: Path
+    handles: tuple[IO[bytes], IO[bytes]]
+
+    def stop(self, sig: int = signal.SIGTERM) -> int:
+        if self.popen.poll() is None:
+            self.popen.send_signal(sig)
+        try:
+            code = self.popen.wait(timeout=EXIT_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            code = self.popen.wait(timeout=EXIT_TIMEOUT_S)
+        for handle in self.handles:
+            handle.close()
+        return code
+
+    def last_json(self) -> dict[str, Any]:
+        lines = self.stdout_path.read_text().strip().splitlines()
+        assert lines, f"no output from {self.popen.args!r}; stderr: {self.stderr_path.read_text()[-2000:]}"
+        result: dict[str, Any] = json.loads(lines[-1])
+        return result
+
+
+def start(command: list[str], folder: Path, name: str, env: dict[str, str]) -> Process:
+    folder.mkdir(parents=True, exist_ok=True)
+    stdout_path = folder / f"{name}.out"
+    stderr_path = folder / f"{name}.err"
+    out = open(stdout_path, "wb")  # noqa: SIM115 (closed by Process.stop)
+    err = open(stderr_path, "wb")  # noqa: SIM115
+    popen = subprocess.Popen(command, cwd=REPO_ROOT, stdout=out, stderr=err, env=env)
+    return Process(popen, stdout_path, stderr_path, (out, err))
+
+
+def child_env(cache_dir: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    # The project tree is read-only in the guest: numba keeps its compiled model here instead, so
+    # only the first plant start of the session compiles.
+    env["NUMBA_CACHE_DIR"] = str(cache_dir)
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    return env
+
+
+def plant_command(log_dir: Path, *extra: str) -> list[str]:
+    # 100 Hz: one model step costs about a millisecond under QEMU's software emulation, so the
+    # guest cannot run the 1 kHz default in real time; at 100 Hz it can, and the function is the
+    # same (the command still comes every 1 ms, the newest one wins).
+    return [
+        sys.executable, "-m", "hil_plant.cli", "run", "hst",
+        "--interface", "socketcan", "--channel", CHANNEL, "--rate-hz", str(PLANT_RATE_HZ),
+        "--no-controller", "--duration", "0", "--log", str(log_dir), *extra,
+    ]  # fmt: skip
+
+
+def controller_command() -> list[str]:
+    return [
+        sys.executable, str(REPO_ROOT / "tools" / "reference_controller.py"),
+        "--plant", "hst", "--interface", "socketcan", "--channel", CHANNEL,
+        "--setpoint", str(SPEED_SETPOINT_RAD_S),
+    ]  # fmt: skip
+
+
+def read_tail(path: Path, max_bytes: int) -> str:
+    """The complete lines among the last ``max_bytes`` of a file that is still being written."""
+    try:
+        with open(path, "rb") as handle:
+            handle.seek(0, os.SEEK_END)
+            size = handle.tell()
+            handle.seek(max(0, size - max_bytes))
+            data = handle.read().decode("utf-8", errors="replace")
+    except FileNotFoundError:
+        return ""
+    if size > max_bytes:
+        data = data[data.find("\n") + 1 :]  # the first line is cut
+    return data[: data.rfind("\n") + 1]  # and so may be the last (a partial flush)
+
+
+def csv_rows(path: Path, max_bytes: int = 200_000) -> list[dict[str, float]]:
+    """The last complete rows of a signals CSV that is still being written."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            header = handle.readline()
+    except FileNotFoundError:
+        return []
+    if not header.endswith("\n"):
+        return []
+    body = read_tail(path, max_bytes)
+    if body.startswith(header):
+        body = body[len(header) :]
+    rows = csv.DictReader(io.StringIO(header + body))
+    return [{key: float(value) for key, value in row.items()} for row in rows]
+
+
+def candump_frames(path: Path, max_bytes: int | None = None) -> list[can.Message]:
+    """Frames of a ``candump -L`` file (its last ``max_bytes`` only, when given)."""
+    text = read_tail(path, max_bytes if max_bytes is not None else 1 << 40)
+    complete = path.with_name(path.stem + ".complete.log")
+    complete.write_text(text)
+    with can.LogReader(complete) as reader:
+        return list(reader)
+
+
+def decode(frame: can.Message) -> dict[str, Any]:
+    decoded = load_dbc().database.decode_message(
+        frame.arbitration_id, bytes(frame.data), decode_choices=False
+    )
+    return cast(dict[str, Any], decoded)
+
+
+def report_processes(processes: dict[str, Process | None], signals_csv: Path) -> None:
+    """Print the tail of each process's output and the last signal rows to stderr."""
+    for name, process in processes.items():
+        if process is None:
+            continue
+        for path in (process.stdout_path, process.stderr_path):
+            try:
+                text = path.read_text(errors="replace")
+            except OSError:
+                continue
+            sys.stderr.write(f"--- {name} {path.name} (last 3000 characters)\n{text[-3000:]}\n")
+    keys = ("time_s", "valve_current_mA", "speed_rad_s", "plant_state", "rx_timeout", "overrun_count")
+    for row in csv_rows(signals_csv)[-10:]:
+        sys.stderr.write(" ".join(f"{key}={row.get(key)}" for key in keys) + "\n")
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("numba_cache")
+
+
+@dataclass
+class ClosedLoopRun:
+    plant_summary: dict[str, Any]
+    settled_rows: list[dict[str, float]]
+    frames: list[can.Message]
+    safe_status: dict[str, Any]
+
+
+@pytest.fixture(scope="module")
+def closed_loop(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> Iterator[ClosedLoopRun]:
+    """Plant and controller processes on vcan0, candump beside them; then the controller dies."""
+    candump = require_tool("candump")
+    folder = tmp_path_factory.mktemp("closed_loop")
+    env = child_env(cache_dir)
+    candump_log = folder / "candump.log"
+    dump = start([candump, "-L", CHANNEL], folder, "candump", env)
+    dump_out = dump.stdout_path
+    plant = start(plant_command(folder / "plant", "--rx-timeout-cycles", "300"), folder, "plant", env)
+    controller: Process | None = None
+    try:
+        signals_csv = folder / "plant" / "signals.csv"
+        wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant.popen)
+        controller = start(controller_command(), folder, "controller", env)
+
+        def settled() -> bool:
+            rows = csv_rows(signals_csv)[-SETTLED_ROWS:]
+            return len(rows) == SETTLED_ROWS and all(
+                abs(row["speed_rad_s"] - SPEED_SETPOINT_RAD_S) < 1.0
+                and row["plant_state"] == PLANT_STATE_RUNNING
+                for row in rows
+            )
+
+        wait_for("closed loop settled", settled, SETTLE_TIMEOUT_S, plant.popen, controller.popen)
+        settled_rows = csv_rows(signals_csv)[-SETTLED_ROWS:]
+        # The controller dies without a word: no more valve commands.
+        controller.stop(signal.SIGKILL)
+        safe_status: dict[str, Any] = {}
+
+        def plant_says_safe() -> bool:
+            for frame in reversed(candump_frames(dump_out, max_bytes=20_000)):
+                if frame.arbitration_id == PLANT_STATUS:
+                    status = decode(frame)
+                    if status["State"] == PLANT_STATE_SAFE:
+                        safe_status.update(status)
+                        return True
+                    return False
+            return False
+
+        wait_for("PlantStatus says Safe", plant_says_safe, EVENT_TIMEOUT_S, plant.popen)
+        assert plant.stop() == 0, plant.stderr_path.read_text()[-2000:]
+        plant_summary = plant.last_json()
+    finally:
+        if controller is not None:
+            controller.stop(signal.SIGKILL)
+        plant.stop()
+        dump.stop()
+        # Shown by pytest when the scenario fails: what each process said, and where the plant was.
+        report_processes({"plant": plant, "controller": controller}, folder / "plant" / "signals.csv")
+    shutil.copy(dump_out, candump_log)
+    yield ClosedLoopRun(
+        plant_summary=plant_summary,
+        settled_rows=settled_rows,
+        frames=candump_frames(candump_log),
+        safe_status=safe_status,
+    )
+
+
+def test_closed_loop_over_vcan_reaches_the_speed_setpoint(closed_loop: ClosedLoopRun) -> None:
+    rows = closed_loop.settled_rows
+    speeds = [row["speed_rad_s"] for row in rows]
+    assert min(speeds) > SPEED_SETPOINT_RAD_S - 1.0
+    assert max(speeds) < SPEED_SETPOINT_RAD_S + 1.0
+    # The plant applied what the controller sent: a valve current near the 4.2 mA of 50 rad/s.
+    assert 3.5 < rows[-1]["valve_current_mA"] < 5.0
+    summary = closed_loop.plant_summary
+    codec = summary["bus"]["codec"]
+    assert codec["accepted"] > 100
+    assert summary["bus"]["interface"] == "socketcan"
+    assert summary["run"]["stopped_early"] is True  # SIGTERM, cleanly, with logs flushed
+
+
+def test_candump_capture_decodes_with_the_dbc(closed_loop: ClosedLoopRun) -> None:
+    frames = closed_loop.frames
+    assert len(frames) > 500
+    dbc = load_dbc()
+    ids = {frame.arbitration_id for frame in frames}
+    # Both directions: the controller's valve command and the plant's feedback and status.
+    assert {0x100, HST_FEEDBACK_FAST, 0x190, 0x191, PLANT_STATUS} <= ids
+    for frame in frames:
+        message = dbc.database.get_message_by_frame_id(frame.arbitration_id)
+        decoded = dbc.database.decode_message(frame.arbitration_id, bytes(frame.data))
+        assert set(decoded) == {signal.name for signal in message.signals}
+        assert frame.data[0] == e2e_crc(bytes(frame.data), 0, e2e_data_id(message)), message.name
+
+
+def test_killing_the_controller_drives_the_plant_to_its_safe_state(closed_loop: ClosedLoopRun) -> None:
+    status = closed_loop.safe_status
+    assert status["State"] == PLANT_STATE_SAFE
+    assert status["RxTimeout"] == 1
+    summary = closed_loop.plant_summary
+    assert summary["state"] == "Safe"
+    assert summary["supervision"]["rx_timeouts"] >= 1
+    assert summary["supervision"]["rx_timeout_now"] is True
+    assert summary["final"]["commands"]["valve_current_mA"] == 0.0
+
+
+def valve_command_payload(current_mA: float, counter: int) -> bytes:
+    """HstValveCmd by hand: byte 0 CRC, bits 8..11 alive counter, bits 16..31 current (0.001 mA)."""
+    message = load_dbc().message("HstValveCmd")
+    payload = bytearray(8)
+    payload[1] = counter & 0x0F
+    payload[2:4] = round(current_mA / 0.001).to_bytes(2, "little", signed=True)
+    payload[0] = e2e_crc(payload, 0, e2e_data_id(message))
+    return bytes(payload)
+
+
+def test_valve_command_from_cansend_is_applied(tmp_path: Path, cache_dir: Path) -> None:
+    cansend = require_tool("cansend")
+    env = child_env(cache_dir)
+    # A timeout far beyond the test: the one command must hold.
+    plant = start(plant_command(tmp_path / "plant", "--rx-timeout-cycles", "1000000"), tmp_path, "plant", env)
+    try:
+        signals_csv = tmp_path / "plant" / "signals.csv"
+        wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant.popen)
+        payload = valve_command_payload(8.0, counter=0)
+        subprocess.run([cansend, CHANNEL, f"100#{payload.hex().upper()}"], check=True, timeout=EXIT_TIMEOUT_S)
+
+        def applied_and_accelerating() -> bool:
+            rows = [row for row in csv_rows(signals_csv) if row["valve_current_mA"] == 8.0]
+            return len(rows) > 20 and rows[-1]["speed_rad_s"] > 60.0
+
+        wait_for("8 mA applied", applied_and_accelerating, EVENT_TIMEOUT_S, plant.popen)
+        assert plant.stop() == 0
+        summary = plant.last_json()
+    finally:
+        plant.stop()
+        report_processes({"plant": plant}, tmp_path / "plant" / "signals.csv")
+    assert summary["bus"]["codec"]["accepted"] == 1
+    assert summary["final"]["commands"]["valve_current_mA"] == 8.0
+    assert summary["state"] == "Running"
