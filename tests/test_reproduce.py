@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hil_plant.acceptance.metrics import step_metrics
 from hil_plant.cli import main
 from hil_plant.config import resolve_config
 from hil_plant.reproduce import dasgupta, hancu
@@ -26,7 +27,6 @@ from hil_plant.reproduce.judge import fmt, in_range, near, trend_agreement
 from hil_plant.reproduce.papers import run_studies, studies
 from hil_plant.reproduce.report import Reproduction, chosen_config_values, reproduce
 from hil_plant.reproduce.results import JSON_FIELDS, Row
-from hil_plant.reproduce.step_metrics import step_metrics
 
 # ------------------------------------------------------------------------------------------------
 # shared runs

@@ -23,11 +23,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hil_plant.acceptance.metrics import StepMetrics, step_metrics
 from hil_plant.models.hst_plant import HstParams
 from hil_plant.reproduce.judge import fmt, fmt_list, fmt_ms, fmt_pct_list, in_range, near, trend_agreement
 from hil_plant.reproduce.results import Agreement, FigureSpec, Panel, Row, StudyResult, Trace
 from hil_plant.reproduce.runs import Plant, step_wave
-from hil_plant.reproduce.step_metrics import StepMetrics, step_metrics
 from hil_plant.solver import SimulationResult
 
 PAPER = "Dasgupta 2006"

@@ -17,11 +17,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from hil_plant.acceptance.metrics import step_metrics
 from hil_plant.models.cylinder_plant import CylinderParams
 from hil_plant.reproduce.judge import fmt, fmt_list, fmt_ms, fmt_pct, near
 from hil_plant.reproduce.results import Agreement, FigureSpec, Panel, Row, StudyResult, Trace
 from hil_plant.reproduce.runs import Plant, step_wave, window
-from hil_plant.reproduce.step_metrics import step_metrics
 from hil_plant.solver import SimulationResult
 
 PAPER = "Hancu 2005"

@@ -3,7 +3,8 @@
 The report's header is read from the sources, not restated: the parameter choices from the plant
 model docstrings ("Choices where the paper is silent") and the ``CHOSEN`` comments of the shipped
 configs, the inputs chosen for each figure from the study modules' docstrings, and the metric and
-judging definitions from ``step_metrics`` and ``judge``. A choice changed there changes the report.
+judging definitions from ``hil_plant.acceptance.metrics`` and ``judge``. A choice changed there
+changes the report.
 """
 
 from __future__ import annotations
@@ -18,9 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
+from hil_plant.acceptance import metrics as step_metrics
 from hil_plant.config import resolve_config
 from hil_plant.models import cylinder_plant, hst_plant
-from hil_plant.reproduce import dasgupta, hancu, judge, runs, step_metrics
+from hil_plant.reproduce import dasgupta, hancu, judge, runs
 from hil_plant.reproduce.figures import save_figure
 from hil_plant.reproduce.papers import StudyOutcome, all_rows, run_studies
 from hil_plant.reproduce.results import AGREEMENTS, Row
