@@ -8,6 +8,8 @@ out within 1 %.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -34,7 +36,7 @@ def second_order(t: np.ndarray | float, zeta: float, wn: float) -> np.ndarray:
     return 1.0 - np.exp(-zeta * wn * t) / math.sqrt(1.0 - zeta**2) * np.sin(wd * t + phi)
 
 
-def last_band_exit(fn, band: float, t_end: float) -> float:
+def last_band_exit(fn: Callable[[Any], np.ndarray], band: float, t_end: float) -> float:
     """The last instant |fn(t) - 1| = band, found on a fine grid and refined by brentq."""
     grid = np.linspace(0.0, t_end, 200_001)
     outside = np.nonzero(np.abs(fn(grid) - 1.0) > band)[0]

@@ -1,0 +1,51 @@
+# Acceptance plan: fault handling of a speed controller on the hst plant. Each step injects a fault
+# through a fault script (hil_plant.faults; inline or a file of configs/faults/, its at_s counted
+# from the step's start) and judges how the closed loop rides it out and recovers.
+#
+#   hil-plant accept configs/acceptance/hst_faults.yaml --controller reference --report out/faults
+#
+# 1. The valve command falls silent for 0.2 s (a broken connector, a stalled task). The plant's RX
+#    supervision must reach its safe state (valve 0 mA, State Safe) within three 1 ms command
+#    cycles; the controller, which still runs and sees PlantStatus State Safe, must hold its integral
+#    so that the speed comes back from its coast-down without a surge when the frames return.
+#    Reference: Safe after 3 ms; the speed coasts to about 30 rad/s and is back within 2 % of
+#    50 rad/s 0.15 s after the link returns, overshoot below 2 % of the recovery. A controller that
+#    integrates on while Safe (testing_controllers.IgnoresSafeStateController) comes back with a
+#    wound-up integral: overshoot above 40 %, recovery over 0.4 s.
+# 2. The supply pressure sags to 40 % for 1 s (configs/faults/hst_supply_drop.yaml). A PI needs
+#    about twice the current and its integral overshoots by about 13 rad/s when the pressure
+#    returns: limits allow that, and require recovery within 0.5 s of the supply's return.
+name: hst_faults
+description: command link loss (safe state) and supply pressure drop under speed control
+config: hst
+signal: speed_rad_s
+initial:
+  setpoint: 50.0
+  load_resistance_Nsm5: 7.5e9
+settle_s: 1.0
+criteria:
+  pressure_limit_bar: {max: 110.0, signals: [p_motor_in_bar, p_pump_bar]}
+steps:
+  - name: valve command silent for 0.2 s
+    duration_s: 1.3
+    faults:
+      description: HstValveCmd lost on its way to the plant
+      faults:
+        - id: command_silent
+          kind: silent
+          target: HstValveCmd
+          at_s: 0.1
+          duration_s: 0.2
+    criteria:
+      time_to_safe_state_s: {max: 0.01, states: [Safe]}
+      overshoot_pct: 40.0
+      settling_time_s: {max: 0.4, band_pct: 5}
+      recovery_time_s: {max: 0.45, band_pct: 2}
+      steady_state_error: {max: 0.3, window_s: 0.2}
+  - name: supply pressure down to 40 % for 1 s
+    duration_s: 2.8
+    faults: ../faults/hst_supply_drop.yaml
+    criteria:
+      recovery_time_s: {max: 0.5, band_pct: 2}
+      max_deviation: 25.0
+      steady_state_error: {max: 0.3, window_s: 0.2}
