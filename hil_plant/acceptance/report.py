@@ -1,0 +1,545 @@
+"""What ``hil-plant accept --report DIR`` writes: verdicts for CI, for a person, and for a program.
+
+``DIR/junit.xml``
+    One ``testsuite`` per plan, one ``testcase`` per criterion (``classname`` the plan and step,
+    ``name`` the criterion and its limit), a ``failure`` for each criterion missed, in the Apache
+    Ant JUnit format that Jenkins, GitLab and GitHub's test reporters read
+    (``tests/files/junit_ant.xsd`` is the schema the tests hold it to).
+``DIR/report.md``, ``DIR/report.html``
+    The verdict, a table of every criterion (limit, value, pass/fail, why), and per step a plot of
+    setpoint, response, pressures and valve command with the criterion bands drawn: the settling
+    or recovery band, the overshoot limit, the time limits as vertical lines, the pressure limits.
+    The plots are PNGs in ``DIR/plots/``, referenced from both reports.
+``DIR/results.json``
+    Everything above as data, with the fault events and the loop's summary.
+``DIR/trace.csv``
+    The recording, one row per plant frame (``hil_plant.acceptance.session.Trace``).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import re
+import socket
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from hil_plant.acceptance.runner import CriterionResult, PlanResult, StepResult
+    from hil_plant.acceptance.session import Trace
+
+__all__ = [
+    "JUNIT_XML",
+    "REPORT_HTML",
+    "REPORT_MD",
+    "RESULTS_JSON",
+    "TRACE_CSV",
+    "Band",
+    "junit_document",
+    "plot_window",
+    "write_plan_report",
+]
+
+JUNIT_XML = "junit.xml"
+REPORT_MD = "report.md"
+REPORT_HTML = "report.html"
+RESULTS_JSON = "results.json"
+TRACE_CSV = "trace.csv"
+PLOTS_DIR = "plots"
+STATE_NAMES = {0: "Init", 1: "Running", 2: "Paused", 3: "Safe", 4: "Fault"}
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_").lower() or "step"
+
+
+def _fmt(value: float, unit: str = "") -> str:
+    if not math.isfinite(value):
+        return "undefined"
+    text = f"{value:.4g}"
+    return f"{text} {unit}".strip()
+
+
+def _json_safe(value: Any) -> Any:
+    """JSON has no NaN: non-finite numbers become null, recursively."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, np.generic):
+        return _json_safe(value.item())
+    return value
+
+
+# ------------------------------------------------------------------------------------------------
+# JUnit
+
+
+@dataclass
+class JunitCase:
+    classname: str
+    name: str
+    time_s: float
+    failure: str | None = None
+    message: str = ""
+
+
+@dataclass
+class JunitSuite:
+    name: str
+    package: str
+    timestamp: str
+    time_s: float
+    cases: list[JunitCase] = field(default_factory=list)
+    properties: dict[str, str] = field(default_factory=dict)
+    system_out: str = ""
+
+
+def junit_document(suites: Sequence[JunitSuite]) -> str:
+    """The Ant JUnit XML of ``suites`` (``testsuites`` root; the attributes the Ant schema asks)."""
+    root = ET.Element("testsuites")
+    hostname = socket.gethostname() or "localhost"
+    for index, suite in enumerate(suites):
+        failures = sum(1 for c in suite.cases if c.failure is not None)
+        element = ET.SubElement(
+            root,
+            "testsuite",
+            {
+                "package": suite.package,
+                "id": str(index),
+                "name": suite.name,
+                "timestamp": suite.timestamp,
+                "hostname": hostname,
+                "tests": str(len(suite.cases)),
+                "failures": str(failures),
+                "errors": "0",
+                "time": f"{max(suite.time_s, 0.0):.3f}",
+            },
+        )
+        properties = ET.SubElement(element, "properties")
+        for key, value in suite.properties.items():
+            ET.SubElement(properties, "property", {"name": key, "value": value})
+        for case in suite.cases:
+            testcase = ET.SubElement(
+                element,
+                "testcase",
+                {"name": case.name, "classname": case.classname, "time": f"{max(case.time_s, 0.0):.3f}"},
+            )
+            if case.failure is not None:
+                failure = ET.SubElement(
+                    testcase, "failure", {"message": case.message, "type": "CriterionFailed"}
+                )
+                failure.text = case.failure
+        ET.SubElement(element, "system-out").text = suite.system_out
+        ET.SubElement(element, "system-err").text = ""
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def plan_suite(result: PlanResult) -> JunitSuite:
+    plan = result.plan
+    suite = JunitSuite(
+        name=plan.name,
+        package="hil_plant.acceptance",
+        timestamp=result.started_at,
+        time_s=result.wall_s,
+        properties={
+            "plan": plan.path,
+            "plant": plan.plant,
+            "config": plan.config.path,
+            "signal": plan.signal,
+            "controller": str(result.mode.get("controller")),
+            "simulated_time": str(result.mode.get("simulated_time")).lower(),
+            "interface": str(result.mode.get("interface")),
+            "channel": str(result.mode.get("channel")),
+        },
+    )
+    for criterion in result.all_criteria:
+        step = (
+            "plan"
+            if criterion.step_index is None
+            else f"steps_{criterion.step_index:02d}_{_slug(criterion.step_name)}"
+        )
+        name = f"{criterion.name} {criterion.limit_text}"
+        case = JunitCase(f"{plan.name}.{step}", name, criterion.duration_s)
+        value = _fmt(criterion.value, criterion.unit)
+        if not criterion.passed:
+            case.message = f"{criterion.name} = {value}, limit {criterion.limit_text}"
+            case.failure = f"{criterion.path}: {case.message}" + (
+                f"\n{criterion.detail}" if criterion.detail else ""
+            )
+        suite.cases.append(case)
+    suite.system_out = "\n".join(
+        f"{c.path}: {c.name} = {_fmt(c.value, c.unit)} ({'pass' if c.passed else 'FAIL'})"
+        for c in result.all_criteria
+    )
+    return suite
+
+
+# ------------------------------------------------------------------------------------------------
+# plots
+
+
+@dataclass(frozen=True)
+class Band:
+    """Something a criterion draws: ``kind`` band (low..high from t0 to t1), hline (at low), vline
+    (at t0), on ``axis`` response or pressure."""
+
+    kind: str
+    label: str
+    t0: float = 0.0
+    t1: float = 0.0
+    low: float = 0.0
+    high: float = 0.0
+    axis: str = "response"
+    colour: str = ""
+
+
+def plot_window(
+    trace: Trace,
+    signal: str,
+    path: Path,
+    title: str,
+    start_s: float,
+    end_s: float,
+    bands: Sequence[Band] = (),
+    command: str | None = None,
+) -> Path:
+    """Setpoint and response, pressures, command and plant state over ``[start_s, end_s]``."""
+    from matplotlib.figure import Figure
+
+    keep = (trace.time_s >= start_s - 1e-9) & (trace.time_s <= end_s + 1e-9)
+    t = trace.time_s[keep]
+    figure = Figure(figsize=(9.0, 6.4), dpi=90)
+    response_ax, pressure_ax, command_ax = figure.subplots(3, 1, sharex=True, height_ratios=[3, 2, 1.4])
+    response_ax.plot(t, trace["setpoint"][keep], color="0.35", lw=1.2, ls="--", label="setpoint (sent)")
+    response_ax.plot(t, trace[signal][keep], color="C0", lw=1.5, label=signal)
+    pressures = [n for n in trace.columns if n.endswith("_bar")]
+    for k, name in enumerate(pressures):
+        pressure_ax.plot(t, trace[name][keep], lw=1.0, color=f"C{k + 1}", label=name)
+    colours = {"response": "C2", "pressure": "C3"}
+    for band in bands:
+        ax = response_ax if band.axis == "response" else pressure_ax
+        colour = band.colour or colours.get(band.axis, "C2")
+        if band.kind == "band":
+            ax.fill_between(
+                [band.t0, band.t1], band.low, band.high, color=colour, alpha=0.15, lw=0, label=band.label
+            )
+        elif band.kind == "hline":
+            ax.hlines(band.low, band.t0, band.t1, colors=colour, linestyles=":", lw=1.2, label=band.label)
+        elif band.kind == "vline":
+            ax.axvline(band.t0, color=colour, ls=":", lw=1.2, label=band.label)
+    if command is not None and command in trace:
+        command_ax.plot(trace.frame_time_s[keep], trace[command][keep], color="C5", lw=1.0, label=command)
+    state_ax = command_ax.twinx()
+    state_ax.step(trace.frame_time_s[keep], trace["plant_state"][keep], where="post", color="0.5", lw=0.8)
+    state_ax.set_yticks(list(STATE_NAMES), list(STATE_NAMES.values()), fontsize=7)
+    state_ax.set_ylim(-0.5, 4.5)
+    response_ax.set_title(title, fontsize=10)
+    response_ax.set_ylabel(signal)
+    pressure_ax.set_ylabel("pressure (bar)")
+    command_ax.set_ylabel(command or "", fontsize=8)
+    command_ax.set_xlabel("plant time (s)")
+    for ax in (response_ax, pressure_ax, command_ax):
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="best")
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    return path
+
+
+def step_bands(step: StepResult, result: PlanResult) -> list[Band]:
+    """The bands and limit lines the step's criteria stand for, in plant time."""
+    trace = result.trace
+    bands: list[Band] = []
+    segments = step.edges or (
+        [(step.event_s, step.end_s, float(np.interp(step.event_s, trace.time_s, trace["setpoint"])))]
+        if step.event_s is not None
+        else []
+    )
+    y = trace[result.plan.signal]
+    for criterion in step.spec.criteria:
+        name = criterion.name
+        for k, (t0, t1, target) in enumerate(
+            segments if name in ("settling_time_s", "overshoot_pct", "rise_time_s") else []
+        ):
+            size = abs(target - float(np.interp(t0, trace.time_s, y)))
+            label = None if k else name
+            if name == "settling_time_s":
+                half = criterion.band_pct / 100.0 * size
+                bands.append(Band("band", label or "", t0, t1, target - half, target + half))
+                bands.append(
+                    Band(
+                        "vline",
+                        f"settling limit {criterion.limit:g} s" if not k else "",
+                        t0 + criterion.limit,
+                    )
+                )
+            elif name == "overshoot_pct":
+                direction = 1.0 if target >= float(np.interp(t0, trace.time_s, y)) else -1.0
+                level = target + direction * criterion.limit / 100.0 * size
+                bands.append(
+                    Band("hline", f"overshoot limit {criterion.limit:g} %" if not k else "", t0, t1, level)
+                )
+            elif name == "rise_time_s":
+                bands.append(
+                    Band("vline", f"rise limit {criterion.limit:g} s" if not k else "", t0 + criterion.limit)
+                )
+        if name == "recovery_time_s" and step.event_s is not None:
+            r = float(np.interp(step.end_s, trace.time_s, trace["setpoint"]))
+            half = criterion.band if criterion.band is not None else criterion.band_pct / 100.0 * abs(r)
+            bands.append(Band("band", "recovery band", step.event_s, step.end_s, r - half, r + half))
+            bands.append(
+                Band("vline", f"recovery limit {criterion.limit:g} s", step.event_s + criterion.limit)
+            )
+        if name == "time_to_safe_state_s" and step.fault_start_s is not None:
+            bands.append(Band("vline", "fault start", step.fault_start_s, axis="pressure"))
+        if name in ("peak_pressure_bar", "pressure_limit_bar"):
+            bands.append(
+                Band(
+                    "hline",
+                    f"{name} {criterion.limit:g}",
+                    step.start_s,
+                    step.end_s,
+                    criterion.limit,
+                    axis="pressure",
+                )
+            )
+    for criterion in result.plan.criteria:
+        if criterion.name == "pressure_limit_bar":
+            on = f" ({', '.join(criterion.signals)})" if criterion.signals else ""
+            label = f"limit {criterion.limit:g} bar{on}"
+            bands.append(Band("hline", label, step.start_s, step.end_s, criterion.limit, axis="pressure"))
+    if step.fault_start_s is not None and step.fault_end_s is not None:
+        low, high = float(np.nanmin(y)), float(np.nanmax(y))
+        bands.append(
+            Band("band", "fault active", step.fault_start_s, step.fault_end_s, low, high, colour="0.6")
+        )
+    return bands
+
+
+# ------------------------------------------------------------------------------------------------
+# Markdown and HTML
+
+
+def _criterion_row(c: CriterionResult) -> tuple[str, str, str, str, str, str]:
+    where = "plan" if c.step_index is None else f"{c.step_index + 1}. {c.step_name}"
+    return (where, c.name, c.limit_text, _fmt(c.value, c.unit), "pass" if c.passed else "FAIL", c.detail)
+
+
+def _md_cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | None) -> str:
+    plan = result.plan
+    verdict = "PASS" if result.passed else "FAIL"
+    failed = len(result.failures)
+    total = len(result.all_criteria)
+    mode = result.mode
+    lines = [
+        f"# Acceptance: {plan.name} - {verdict}",
+        "",
+        plan.description,
+        "",
+        f"- plan: `{plan.path}`; plant `{plan.plant}` (`{plan.config.path}`); "
+        f"controlled signal `{plan.signal}`",
+        f"- controller: {mode.get('controller')}; "
+        + (
+            "simulated time"
+            if mode.get("simulated_time")
+            else f"real time on {mode.get('interface')} {mode.get('channel')}"
+        ),
+        f"- started {result.started_at}, {result.wall_s:.1f} s wall, {plan.duration_s:g} s plant time",
+        f"- **{total - failed} of {total} criteria passed**" + (f", {failed} failed" if failed else ""),
+        "",
+        "## Verdicts",
+        "",
+        "| step | criterion | limit | value | verdict | note |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += ["| " + " | ".join(_md_cell(x) for x in _criterion_row(c)) + " |" for c in result.all_criteria]
+    if overview:
+        lines += ["", "## The whole run", "", f"![whole run]({overview})"]
+    lines += ["", "## Steps", ""]
+    for step in result.steps:
+        lines += [
+            f"### {step.spec.index + 1}. {step.spec.name} - {'pass' if step.passed else 'FAIL'}",
+            "",
+            f"{step.spec.describe_actions()}; t = {step.start_s:.3f} .. {step.end_s:.3f} s",
+            "",
+        ]
+        if step.spec.index in plots:
+            lines += [f"![{step.spec.name}]({plots[step.spec.index]})", ""]
+    if result.fault_events:
+        lines += [
+            "## Fault events",
+            "",
+            "| t (s) | step | event | id | kind | target | reason |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for e in result.fault_events:
+            cells = [
+                f"{float(e.get('t_s', 0.0)):.3f}",
+                *(str(e.get(k, "")) for k in ("step", "event", "id", "kind", "target", "reason")),
+            ]
+            lines.append("| " + " | ".join(_md_cell(c) for c in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+_CSS = """
+body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 70em; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; vertical-align: top; }
+th { background: #f0f0f0; }
+tr.fail td { background: #fde8e8; }
+tr.pass td.verdict { color: #176b2c; font-weight: bold; }
+tr.fail td.verdict { color: #a11; font-weight: bold; }
+.badge { display: inline-block; padding: 0.1em 0.6em; border-radius: 0.3em; color: #fff; }
+.badge.pass { background: #2a8a43; } .badge.fail { background: #b3261e; }
+img { max-width: 100%; border: 1px solid #ddd; }
+"""
+
+
+def html_page(title: str, body: list[str]) -> str:
+    return (
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        f"<title>{html.escape(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n"
+        + "\n".join(body)
+        + "\n</body>\n</html>\n"
+    )
+
+
+def html_table(headers: Sequence[str], rows: Sequence[Sequence[str]], classes: Sequence[str] = ()) -> str:
+    out = ["<table>", "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in headers) + "</tr>"]
+    for k, row in enumerate(rows):
+        css = f' class="{classes[k]}"' if k < len(classes) and classes[k] else ""
+        cells = "".join(
+            f'<td class="verdict">{html.escape(c)}</td>'
+            if headers[j] == "verdict"
+            else f"<td>{html.escape(c)}</td>"
+            for j, c in enumerate(row)
+        )
+        out.append(f"<tr{css}>{cells}</tr>")
+    out.append("</table>")
+    return "\n".join(out)
+
+
+def render_html(result: PlanResult, plots: dict[int, str], overview: str | None) -> str:
+    plan = result.plan
+    verdict = "pass" if result.passed else "fail"
+    failed = len(result.failures)
+    total = len(result.all_criteria)
+    mode = result.mode
+    where = (
+        "simulated time"
+        if mode.get("simulated_time")
+        else f"real time on {mode.get('interface')} {mode.get('channel')}"
+    )
+    body = [
+        f"<h1>Acceptance: {html.escape(plan.name)} "
+        f'<span class="badge {verdict}">{verdict.upper()}</span></h1>',
+        f"<p>{html.escape(plan.description)}</p>",
+        "<ul>",
+        f"<li>plan <code>{html.escape(plan.path)}</code>, plant <code>{html.escape(plan.plant)}</code>, "
+        f"signal <code>{html.escape(plan.signal)}</code></li>",
+        f"<li>controller {html.escape(str(mode.get('controller')))}, {html.escape(where)}</li>",
+        f"<li>started {html.escape(result.started_at)}, {result.wall_s:.1f} s wall, "
+        f"{plan.duration_s:g} s plant time</li>",
+        f"<li><strong>{total - failed} of {total} criteria passed</strong></li>",
+        "</ul>",
+        "<h2>Verdicts</h2>",
+        html_table(
+            ("step", "criterion", "limit", "value", "verdict", "note"),
+            [_criterion_row(c) for c in result.all_criteria],
+            ["pass" if c.passed else "fail" for c in result.all_criteria],
+        ),
+    ]
+    if overview:
+        body += ["<h2>The whole run</h2>", f'<img src="{html.escape(overview)}" alt="whole run">']
+    body.append("<h2>Steps</h2>")
+    for step in result.steps:
+        state = "pass" if step.passed else "fail"
+        body.append(
+            f"<h3>{step.spec.index + 1}. {html.escape(step.spec.name)} "
+            f'<span class="badge {state}">{state}</span></h3>'
+        )
+        body.append(
+            f"<p>{html.escape(step.spec.describe_actions())}; "
+            f"t = {step.start_s:.3f} .. {step.end_s:.3f} s</p>"
+        )
+        if step.spec.index in plots:
+            body.append(
+                f'<img src="{html.escape(plots[step.spec.index])}" alt="{html.escape(step.spec.name)}">'
+            )
+    if result.fault_events:
+        body.append("<h2>Fault events</h2>")
+        rows = [
+            [
+                f"{float(e.get('t_s', 0.0)):.3f}",
+                *(str(e.get(k, "")) for k in ("step", "event", "id", "kind", "target", "reason")),
+            ]
+            for e in result.fault_events
+        ]
+        body.append(html_table(("t (s)", "step", "event", "id", "kind", "target", "reason"), rows))
+    return html_page(f"Acceptance: {plan.name}", body)
+
+
+# ------------------------------------------------------------------------------------------------
+# all of it
+
+
+def write_plan_report(result: PlanResult, out_dir: str | Path, plots: bool = True) -> dict[str, Path]:
+    """Write every file of the module docstring into ``out_dir``; their paths by name."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    plan = result.plan
+    command = plan.config.model.input_names[0]
+    step_plots: dict[int, str] = {}
+    overview: str | None = None
+    written: dict[str, Path] = {}
+    if plots:
+        for step in result.steps:
+            name = f"{PLOTS_DIR}/step_{step.spec.index + 1:02d}_{_slug(step.spec.name)}.png"
+            lead = min(0.1, step.end_s - step.start_s)
+            plot_window(
+                result.trace, plan.signal, out / name,
+                f"{step.spec.index + 1}. {step.spec.name} ({'pass' if step.passed else 'FAIL'})",
+                step.start_s - lead, step.end_s, step_bands(step, result), command,
+            )  # fmt: skip
+            step_plots[step.spec.index] = name
+        overview = f"{PLOTS_DIR}/overview.png"
+        end = result.steps[-1].end_s if result.steps else float(result.trace.time_s[-1])
+        plot_window(
+            result.trace, plan.signal, out / overview, f"{plan.name}: the whole run", 0.0, end, (), command
+        )
+    written[JUNIT_XML] = out / JUNIT_XML
+    written[JUNIT_XML].write_text(junit_document([plan_suite(result)]), encoding="utf-8")
+    written[REPORT_MD] = out / REPORT_MD
+    written[REPORT_MD].write_text(render_markdown(result, step_plots, overview), encoding="utf-8")
+    written[REPORT_HTML] = out / REPORT_HTML
+    written[REPORT_HTML].write_text(render_html(result, step_plots, overview), encoding="utf-8")
+    data = result.as_dict()
+    data["files"] = {
+        "junit": JUNIT_XML,
+        "markdown": REPORT_MD,
+        "html": REPORT_HTML,
+        "trace": TRACE_CSV,
+        "plots": [step_plots[k] for k in sorted(step_plots)] + ([overview] if overview else []),
+    }
+    written[RESULTS_JSON] = out / RESULTS_JSON
+    written[RESULTS_JSON].write_text(json.dumps(_json_safe(data), indent=2) + "\n", encoding="utf-8")
+    written[TRACE_CSV] = out / TRACE_CSV
+    result.trace.write_csv(written[TRACE_CSV])
+    return written
