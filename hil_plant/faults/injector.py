@@ -200,6 +200,8 @@ class FaultInjector(FrameHooks):
 
     def _begin(self, t_s: float) -> None:
         """Move the schedule to frame time ``t_s`` once per frame (whichever hook comes first)."""
+        if t_s == self._t_s and self._index >= 0:
+            return  # the frame's later hooks: the common case, kept cheap
         index = round(t_s / self.period_s)
         if index <= self._index:
             return
