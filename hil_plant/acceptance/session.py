@@ -137,14 +137,15 @@ def controller_peer(controller: Any) -> Peer:
 
 @dataclass(frozen=True)
 class SetpointProgram:
-    """A setpoint over a step's time ``t`` (s from the step's start); ``edges`` are the instants
+    """A setpoint over a step's time ``t`` (s from the step's start); ``edge_s`` gives the instants
     where it jumps, sent at once."""
 
     def value(self, t_s: float, start: float) -> float:
         raise NotImplementedError
 
-    def edges(self, duration_s: float) -> list[float]:
-        return []
+    def edge_s(self, index: int) -> float | None:
+        """The ``index``-th instant the setpoint jumps (s from the start), None: no more."""
+        return None
 
     def describe(self) -> str:
         raise NotImplementedError
@@ -157,8 +158,8 @@ class Step(SetpointProgram):
     def value(self, t_s: float, start: float) -> float:
         return self.target
 
-    def edges(self, duration_s: float) -> list[float]:
-        return [0.0]
+    def edge_s(self, index: int) -> float | None:
+        return 0.0 if index == 0 else None
 
     def describe(self) -> str:
         return f"step to {self.target:g}"
@@ -193,10 +194,8 @@ class Square(SetpointProgram):
         first_high = self.first == "high"
         return self.high if (half % 2 == 0) == first_high else self.low
 
-    def edges(self, duration_s: float) -> list[float]:
-        half = 0.5 * self.period_s
-        count = math.floor(duration_s / half - 1e-9) + 1
-        return [k * half for k in range(count)]
+    def edge_s(self, index: int) -> float | None:
+        return index * 0.5 * self.period_s
 
     def describe(self) -> str:
         return f"square {self.low:g}/{self.high:g}, period {self.period_s:g} s"
@@ -229,7 +228,9 @@ class Bench:
         self.program_start_s = 0.0
         self.program_from = 0.0
         self.program_duration_s = math.inf
-        self._pending_edges: list[float] = []
+        # The program's next jump in plant time (a square wave has no end: taken one at a time).
+        self._edge_index = 0
+        self._next_edge_s: float | None = None
         self._next_setpoint_s = 0.0
         self.setpoint_value: float | None = None
         self.setpoint_log: list[tuple[float, float]] = []  # (send time, value)
@@ -252,8 +253,10 @@ class Bench:
         self.program = program
         self.program_start_s = at_s
         self.program_from = self.setpoint_value if self.setpoint_value is not None else 0.0
-        edges = program.edges(duration_s if math.isfinite(duration_s) else 1e9)
-        self._pending_edges = [at_s + e for e in edges]
+        self.program_duration_s = duration_s
+        self._edge_index = 0
+        first = program.edge_s(0)
+        self._next_edge_s = None if first is None else at_s + first
         self._next_setpoint_s = at_s
 
     def set_load(self, values: Mapping[str, float], at_s: float) -> None:
@@ -277,11 +280,18 @@ class Bench:
     def __call__(self, t_s: float) -> None:
         program = self.program
         if program is not None:
-            edge_due = bool(self._pending_edges) and self._pending_edges[0] <= t_s + _EPS_S
-            while self._pending_edges and self._pending_edges[0] <= t_s + _EPS_S:
-                self._pending_edges.pop(0)
+            edge_due = False
+            while self._next_edge_s is not None and self._next_edge_s <= t_s + _EPS_S:
+                edge_due = True
+                self._edge_index += 1
+                following = program.edge_s(self._edge_index)
+                # After its duration a program holds its last value: no more jumps.
+                if following is not None and following >= self.program_duration_s - _EPS_S:
+                    following = None
+                self._next_edge_s = None if following is None else self.program_start_s + following
             if edge_due or t_s + _EPS_S >= self._next_setpoint_s:
-                value = program.value(t_s - self.program_start_s, self.program_from)
+                elapsed_s = min(t_s - self.program_start_s, self.program_duration_s - 1e-6)
+                value = program.value(elapsed_s, self.program_from)
                 if self._send(self.setpoint_message, {self.setpoint_name: value}, t_s):
                     self.setpoint_value = value
                     self.setpoint_log.append((t_s, value))
@@ -751,7 +761,7 @@ class HilSession:
         return metrics
 
     def _log_metrics(self, kind: str, signal: str, at_s: float, metrics: Any) -> None:
-        values = {k: v for k, v in dataclasses.asdict(metrics).items() if isinstance(v, float)}
+        values = {k: float(v) for k, v in dataclasses.asdict(metrics).items() if isinstance(v, int | float)}
         self.metrics_log.append({"kind": kind, "signal": signal, "at_s": round(at_s, 9), "values": values})
 
     def summary(self) -> dict[str, Any]:
