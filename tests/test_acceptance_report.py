@@ -209,3 +209,17 @@ def test_progress_bar_on_a_terminal_and_in_a_log() -> None:
     text = tty.getvalue()
     assert text.count("\r") == 2 and text.endswith("\n") and "\n" not in text[:-1]
     assert math.isclose(bar.min_interval_s, 0.1)
+
+
+def test_log_keeps_the_plant_loops_frames_and_signals(tmp_path: Path) -> None:
+    plan = tmp_path / "small.yaml"
+    plan.write_text(yaml.safe_dump(SMALL_PLAN))
+    log = tmp_path / "log"
+    assert main(["accept", str(plan), "--controller", "reference", "--quiet", "--log", str(log)]) == 0
+    frames = (log / "frames.log").read_text().splitlines()
+    # the controller's valve commands (0x100) and the bench's load setpoints (0x210) in the log
+    assert any(" 100#" in line for line in frames) and any(" 210#" in line for line in frames)
+    summary = json.loads((log / "summary.json").read_text())
+    assert summary["plant"] == "hst" and summary["state"] == "Running"
+    with open(log / "signals.csv", newline="") as handle:
+        assert sum(1 for _ in handle) > 1000

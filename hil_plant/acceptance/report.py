@@ -380,6 +380,8 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
             f"{step.spec.describe_actions()}; t = {step.start_s:.3f} .. {step.end_s:.3f} s",
             "",
         ]
+        if step.spec.description:
+            lines += [step.spec.description, ""]
         if step.spec.index in plots:
             lines += [f"![{step.spec.name}]({plots[step.spec.index]})", ""]
     if result.fault_events:
@@ -479,6 +481,8 @@ def render_html(result: PlanResult, plots: dict[int, str], overview: str | None)
             f"<p>{html.escape(step.spec.describe_actions())}; "
             f"t = {step.start_s:.3f} .. {step.end_s:.3f} s</p>"
         )
+        if step.spec.description:
+            body.append(f"<p>{html.escape(step.spec.description)}</p>")
         if step.spec.index in plots:
             body.append(
                 f'<img src="{html.escape(plots[step.spec.index])}" alt="{html.escape(step.spec.name)}">'

@@ -281,7 +281,7 @@ def _verdict(
     return _result(criterion, step, unit, value, value <= criterion.limit + 1e-12, detail)
 
 
-def _pressure_names(criterion: CriterionSpec, trace: Trace, plan: Plan) -> tuple[str, ...]:
+def _pressure_names(criterion: CriterionSpec, plan: Plan) -> tuple[str, ...]:
     if criterion.signals:
         return criterion.signals
     return tuple(n for n in plan.config.model.output_names if n.endswith("_bar"))
@@ -359,7 +359,7 @@ def judge(criterion: CriterionSpec, step: StepResult, plan: Plan, trace: Trace, 
         at = float(time_s[window][k] - step.start_s)
         return _verdict(criterion, step, unit, float(deviation[k]), f"at {at:.3f} s into the step")
     if name in ("peak_pressure_bar", "pressure_limit_bar"):
-        names = _pressure_names(criterion, trace, plan)
+        names = _pressure_names(criterion, plan)
         peaks = {n: float(np.max(trace[n][in_step])) for n in names}
         worst_name = max(peaks, key=lambda n: peaks[n])
         peak = peaks[worst_name]
