@@ -1,0 +1,2 @@
+# Broken on purpose: a YAML list instead of a mapping
+- plant: hst

@@ -1,0 +1,3 @@
+# Broken on purpose: faults given as a mapping
+faults:
+  f1: {kind: stuck}
