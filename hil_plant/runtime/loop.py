@@ -283,6 +283,8 @@ class PlantLoop:
         self._stamp_origin_s = time.time() if isinstance(self.clock, WallClock) else 0.0
         self._wall_started_s = time.monotonic()
         self._status_wall_s = self._wall_started_s
+        if self.status_line is not None:
+            self.status_line.restart()
 
     def run(
         self,

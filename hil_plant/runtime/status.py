@@ -44,6 +44,10 @@ class StatusLine:
         self._shown = False
         self.updates = 0
 
+    def restart(self) -> None:
+        """Count the first interval from now (the loop's start, not the line's construction)."""
+        self._next_s = self._now_s() + self.interval_s
+
     def tick(self, text: Callable[[], str]) -> None:
         """Show ``text()`` if the interval has passed; ``text`` is called only then."""
         if not self.enabled:

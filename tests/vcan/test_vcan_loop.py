@@ -127,9 +127,10 @@ def start(command: list[str], folder: Path, name: str, env: dict[str, str]) -> P
 
 def child_env(cache_dir: Path) -> dict[str, str]:
     env = dict(os.environ)
-    # The project tree is read-only in the guest: numba keeps its compiled model here instead, so
-    # only the first plant start of the session compiles.
-    env["NUMBA_CACHE_DIR"] = str(cache_dir)
+    # The project tree is read-only in the guest: numba keeps its compiled model in a writable
+    # folder, so that at most the first plant start of the session compiles. A cache the VM runner
+    # already provides (warmed on the host) wins.
+    env.setdefault("NUMBA_CACHE_DIR", str(cache_dir))
     env["PYTHONDONTWRITEBYTECODE"] = "1"
     return env
 
