@@ -104,7 +104,12 @@ def soak(
         "plant_time_s": plant_time_s,
         "wall_s": round(wall_s, 3),
         "drift_s": round(plant_time_s - wall_s, 6) if not simulated_time else None,
-        "frames_vs_plant_time_ok": abs(summary["frames"] * loop.period_s - summary["frame_time_s"]) < 1e-6,
+        # Every grid frame is either run or skipped by an overrun; lost plant time is counted apart.
+        "frames_vs_plant_time_ok": abs(
+            (summary["frames"] + timing["skipped_frames"]) * loop.period_s - summary["frame_time_s"]
+        )
+        < 1e-6
+        and abs(summary["frame_time_s"] - timing["lost_frames"] * loop.period_s - plant_time_s) < 1e-6,
         "rss_warm_MB": round(rss_warm / 1e6, 3),
         "rss_end_MB": round(rss_end / 1e6, 3),
         "rss_growth_MB": round((rss_end - rss_warm) / 1e6, 3),
