@@ -90,10 +90,9 @@ class CriterionDef:
 
     unit: str
     options: frozenset[str] = frozenset()
-    #: "any"; "response": a setpoint step, square wave, load change or fault; "disturbance": a load
-    #: change or fault; "fault": a fault script; "plan": plan-wide only makes sense
+    #: "any" (also plan-wide); "response": a setpoint step, square wave, load change or fault;
+    #: "disturbance": a load change or fault; "fault": a fault script
     needs: str = "any"
-    plan_wide: bool = False
     help: str = ""
 
 
@@ -106,16 +105,14 @@ CRITERIA: dict[str, CriterionDef] = {
     "ise": CriterionDef("signal^2*s", help="integral of e^2"),
     "max_deviation": CriterionDef("signal", frozenset({"after_s"}), help="largest |e|"),
     "peak_pressure_bar": CriterionDef("bar", frozenset({"signals"}), help="peak pressure"),
-    "pressure_limit_bar": CriterionDef(
-        "bar", frozenset({"signals"}), plan_wide=True, help="no pressure over"
-    ),
+    "pressure_limit_bar": CriterionDef("bar", frozenset({"signals"}), help="no pressure over the limit"),
     "recovery_time_s": CriterionDef(
         "s", frozenset({"band_pct", "band"}), needs="disturbance", help="recovery time"
     ),
     "time_to_safe_state_s": CriterionDef(
         "s", frozenset({"states"}), needs="fault", help="time to safe state"
     ),
-    "no_rx_timeout": CriterionDef("frames", plan_wide=True, help="frames with the RX-timeout flag"),
+    "no_rx_timeout": CriterionDef("frames", help="frames with the RX-timeout flag"),
 }
 
 

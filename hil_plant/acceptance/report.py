@@ -342,6 +342,19 @@ def _md_cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
+def loop_line(summary: dict[str, Any]) -> str:
+    """How the plant loop itself did: a real-time verdict means little if the loop missed deadlines."""
+    timing = summary.get("timing", {})
+    supervision = summary.get("supervision", {})
+    codec = summary.get("bus", {}).get("codec", {})
+    return (
+        f"plant loop: {summary.get('frames', 0)} frames at {summary.get('rate_hz', 0):g} Hz, "
+        f"{timing.get('overruns', 0)} overruns ({timing.get('skipped_frames', 0)} frames skipped), "
+        f"{supervision.get('rx_timeouts', 0)} RX timeouts, {codec.get('rejected', 0)} frames rejected, "
+        f"final state {summary.get('state', '?')}"
+    )
+
+
 def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | None) -> str:
     plan = result.plan
     verdict = "PASS" if result.passed else "FAIL"
@@ -362,6 +375,7 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
             else f"real time on {mode.get('interface')} {mode.get('channel')}"
         ),
         f"- started {result.started_at}, {result.wall_s:.1f} s wall, {plan.duration_s:g} s plant time",
+        f"- {loop_line(result.summary)}",
         f"- **{total - failed} of {total} criteria passed**" + (f", {failed} failed" if failed else ""),
         "",
         "## Verdicts",
@@ -459,6 +473,7 @@ def render_html(result: PlanResult, plots: dict[int, str], overview: str | None)
         f"<li>controller {html.escape(str(mode.get('controller')))}, {html.escape(where)}</li>",
         f"<li>started {html.escape(result.started_at)}, {result.wall_s:.1f} s wall, "
         f"{plan.duration_s:g} s plant time</li>",
+        f"<li>{html.escape(loop_line(result.summary))}</li>",
         f"<li><strong>{total - failed} of {total} criteria passed</strong></li>",
         "</ul>",
         "<h2>Verdicts</h2>",
