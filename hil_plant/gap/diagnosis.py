@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import multiprocessing
 import os
 import sys
 import time
@@ -60,19 +61,21 @@ class Options:
     """Knobs of the diagnosis; the defaults are what ``hil-plant diagnose`` uses."""
 
     held_out_fraction: float = 0.4
-    fit_budget_s: float = 10.0
-    screen_budget_s: float = 6.0
+    fit_budget_s: float | None = None  # seconds of fit windows (None: the plant's)
+    screen_budget_s: float | None = None
     window_s: float = 2.0
-    top_k: int = 4
+    top_k: int = 3
     pair_from: int = 3
-    max_nfev: int = 15
+    pair_when_below_pct: float = 85.0  # pairs are fitted only when no single closes this much
+    max_nfev: int = 12
     explained_share: float = 0.5  # of the excess held-out gap, for "explained"
-    no_gap_excess: float = 0.005  # NRMSE above the noise floor below which there is no gap
+    no_gap_excess: float = 0.008  # NRMSE above the noise floor below which there is no gap
     pair_margin_pct: float = 10.0  # a pair must close this many more points than its best single
     signals: tuple[str, ...] | None = None  # compare only these readings (None: all present)
     exclude_signals: tuple[str, ...] = ()  # withhold these readings (a channel the rig lacks)
     effects: tuple[str, ...] | None = None  # screen only these effects (None: the whole library)
     quiet: bool = False
+    workers: int = 2  # processes for the independent fits (1 inside a benchmark worker)
 
 
 @dataclass
@@ -302,10 +305,8 @@ def diagnose(
 
     # the config's model as it stands
     with Progress("nominal", len(runs), options.quiet) as bar:
-        nominal_readings = []
-        for r in range(len(runs)):
-            nominal_readings.append(evaluator.run_readings(r, {}))
-            bar.advance()
+        nominal_readings = evaluator.set_reference({})
+        bar.advance(len(runs))
     gap_before = _segment_gaps(runs, nominal_readings, held_segments, signals)
     gap_before_all = _segment_gaps(
         runs, nominal_readings, [Segment(r, 0, run.n) for r, run in enumerate(runs)], signals
@@ -319,11 +320,11 @@ def diagnose(
             d = (run.readings[s] - readings[s]) / (float(np.ptp(run.readings[s])) or 1.0)
             e += np.where(np.isfinite(d), d * d, 0.0)
         energy.append(e)
-    windows = choose_windows(
-        runs, fit_segments, energy, options.fit_budget_s, options.window_s, plant.warmup_s
-    )
+    fit_budget = options.fit_budget_s if options.fit_budget_s is not None else plant.fit_budget_s
+    screen_budget = options.screen_budget_s if options.screen_budget_s is not None else plant.screen_budget_s
+    windows = choose_windows(runs, fit_segments, energy, fit_budget, options.window_s, plant.warmup_s)
     screen_windows = choose_windows(
-        runs, fit_segments, energy, options.screen_budget_s, options.window_s, plant.warmup_s
+        runs, fit_segments, energy, screen_budget, options.window_s, plant.warmup_s
     )
     for s in signals:
         fit_measured = np.concatenate([runs[w.run].readings[s][w.start : w.stop] for w in windows])
@@ -336,7 +337,7 @@ def diagnose(
         refit = fit(evaluator, windows, nominal_params, max_nfev=options.max_nfev)
         bar.advance()
     nominal_values = {**_nominal_values(nominal_params), **refit.values}
-    evaluator.set_reference(nominal_values)
+    refit_readings = evaluator.set_reference(nominal_values)
     lap("nominal re-fit")
 
     floors = {}
@@ -344,7 +345,6 @@ def diagnose(
         measured = np.concatenate([runs[g.run].readings[s][g.start : g.stop] for g in held_segments])
         floors[s] = noise_floor(measured)
     held_nominal = held_out_score(evaluator, held_segments, nominal_values, floors, regimes)
-    refit_readings = [evaluator.run_readings(r, nominal_values) for r in range(len(runs))]
     locations = localise(runs, refit_readings, regimes, signals, plant.model.input_names)
     # a stretch's weight in the whole gap: its share of its signal's squared gap times that signal's
     # share of the squared gap over all signals (a large share of a tiny gap is not where it lives)
@@ -372,59 +372,61 @@ def diagnose(
     )
     if gap_present:
         chosen = [c for c in candidates if c.explained > 0.02][: options.top_k]
-        with Progress("fit", len(chosen), options.quiet) as bar:
-            for candidate in chosen:
-                effect = by_id[candidate.effect_id]
-                entries.append(
-                    _fit_entry(
-                        evaluator,
-                        windows,
-                        [effect],
-                        nominal_params,
-                        {**nominal_values, **candidate.start},
-                        held_segments,
-                        floors,
-                        regimes,
-                        options,
-                    )
+        jobs = [([by_id[c.effect_id]], {**nominal_values, **c.start}) for c in chosen]
+        with Progress("fit", len(jobs), options.quiet) as bar:
+            entries.extend(
+                _fit_all(
+                    evaluator,
+                    windows,
+                    nominal_params,
+                    held_segments,
+                    floors,
+                    regimes,
+                    options,
+                    jobs,
+                    bar.advance,
                 )
-                bar.advance()
+            )
         lap("fit")
         for entry in entries:
             finish(entry, held_nominal, options.explained_share, by_id[entry.effects[0]].params)
         singles = sorted((e for e in entries if e.closed_excess_pct > 0.0), key=lambda e: e.held_out.gap)
         pairs = list(itertools.combinations(singles[: options.pair_from], 2))
-        with Progress("pairs", len(pairs), options.quiet) as bar:
-            for a, b in pairs:
-                # from the better single as fitted, the other effect at half its single magnitude:
-                # two effects that each explained the same part of the gap must not start doubled
-                half = {
-                    p.name: p.null + 0.5 * (b.params[p.name] - p.null) if p.magnitude else b.params[p.name]
-                    for p in by_id[b.effects[0]].params
-                    if p.name in b.params
-                }
-                start = {**nominal_values, **a.nominal, **half, **a.params}
-                pair = _fit_entry(
-                    evaluator,
-                    windows,
-                    [by_id[a.effects[0]], by_id[b.effects[0]]],
-                    nominal_params,
-                    start,
-                    held_segments,
-                    floors,
-                    regimes,
-                    options,
-                )
-                both = by_id[a.effects[0]].params + by_id[b.effects[0]].params
-                finish(pair, held_nominal, options.explained_share, both)
-                # parsimony: a pair must beat its better single clearly, and need both members
-                best_single = max(a.closed_excess_pct, b.closed_excess_pct)
-                members_on = all(not _within(pair.params, by_id[m].params) for m in pair.effects)
-                if pair.closed_excess_pct < best_single + options.pair_margin_pct or not members_on:
-                    pair.qualifies = False
-                    pair.notes.append("not clearly better than its better single effect")
-                entries.append(pair)
-                bar.advance()
+        if singles and singles[0].qualifies and singles[0].closed_excess_pct >= options.pair_when_below_pct:
+            pairs = []  # one effect explains the gap: a second one has nothing left to explain
+        pair_jobs = []
+        for a, b in pairs:
+            # from the better single as fitted, the other effect at half its single magnitude:
+            # two effects that each explained the same part of the gap must not start doubled
+            half = {
+                p.name: p.null + 0.5 * (b.params[p.name] - p.null) if p.magnitude else b.params[p.name]
+                for p in by_id[b.effects[0]].params
+                if p.name in b.params
+            }
+            start = {**nominal_values, **a.nominal, **half, **a.params}
+            pair_jobs.append(([by_id[a.effects[0]], by_id[b.effects[0]]], start))
+        with Progress("pairs", len(pair_jobs), options.quiet) as bar:
+            fitted_pairs = _fit_all(
+                evaluator,
+                windows,
+                nominal_params,
+                held_segments,
+                floors,
+                regimes,
+                options,
+                pair_jobs,
+                bar.advance,
+            )
+        for (a, b), pair in zip(pairs, fitted_pairs, strict=True):
+            both = by_id[a.effects[0]].params + by_id[b.effects[0]].params
+            finish(pair, held_nominal, options.explained_share, both)
+            # parsimony: a pair must beat its better single clearly, and need both members
+            best_single = max(a.closed_excess_pct, b.closed_excess_pct)
+            members_on = all(not _within(pair.params, by_id[m].params) for m in pair.effects)
+            if pair.closed_excess_pct < best_single + options.pair_margin_pct or not members_on:
+                pair.qualifies = False
+                pair.notes.append("not clearly better than its better single effect")
+            entries.append(pair)
         lap("pairs")
 
     ranking = ranking_order(entries)
@@ -463,6 +465,68 @@ def diagnose(
         notes=notes,
         frames_simulated=evaluator.simulations,
     )
+
+
+_JOB_CONTEXT: dict[str, Any] = {}
+
+
+def _fit_job(index: int) -> Entry:
+    context = _JOB_CONTEXT
+    effects, start = context["jobs"][index]
+    return _fit_entry(
+        context["evaluator"],
+        context["windows"],
+        effects,
+        context["nominal"],
+        start,
+        context["held"],
+        context["floors"],
+        context["regimes"],
+        context["options"],
+    )
+
+
+def _fit_all(
+    evaluator: Evaluator,
+    windows: Sequence[Window],
+    nominal_params: Sequence[FitParam],
+    held_segments: Sequence[Segment],
+    floors: dict[str, float],
+    regimes: Sequence[dict[str, BoolArray]],
+    options: Options,
+    jobs: Sequence[tuple[list[PlantEffect], dict[str, float]]],
+    advance: Any,
+) -> list[Entry]:
+    """Fit each job (effects, start); in ``options.workers`` forked processes when there are several.
+
+    The fits are independent: a forked worker inherits the compiled plant and the evaluator's
+    reference trajectories, so nothing is pickled but the job's index and its result.
+    """
+    _JOB_CONTEXT.update(
+        evaluator=evaluator,
+        windows=windows,
+        nominal=nominal_params,
+        held=held_segments,
+        floors=floors,
+        regimes=regimes,
+        options=options,
+        jobs=list(jobs),
+    )
+    results: list[Entry] = []
+    try:
+        workers = min(options.workers, len(jobs))
+        if workers > 1 and not multiprocessing.current_process().daemon:
+            with multiprocessing.get_context("fork").Pool(workers) as pool:
+                for entry in pool.imap(_fit_job, range(len(jobs))):
+                    results.append(entry)
+                    advance()
+        else:
+            for index in range(len(jobs)):
+                results.append(_fit_job(index))
+                advance()
+    finally:
+        _JOB_CONTEXT.clear()
+    return results
 
 
 def _within(values: dict[str, float], params: Sequence[FitParam]) -> bool:

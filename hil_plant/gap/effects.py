@@ -98,8 +98,9 @@ def output_effect(
     """The parameters of a readings effect for the compared signals.
 
     ``sensor_delay``: a delay per signal, 0..50 ms; below a quarter of a sample it is no delay.
-    ``sensor_bias_gain``: a gain per signal (tolerance 0.5 %, a transducer's usual accuracy) and an
-    offset in the signal's unit (tolerance 0.2 % of its measured range).
+    ``sensor_bias_gain``: a gain per signal and an offset in the signal's unit, each with a
+    tolerance of 1 % (of the gain; of the signal's measured range): a transducer's usual accuracy,
+    within which a calibration error is ordinary spread, not a missing effect.
     """
     from hil_plant.gap.data import canonical_signal
 
@@ -113,7 +114,7 @@ def output_effect(
         found: list[FitParam] = []
         for s in signals:
             span = spans[s]
-            found.append(FitParam(f"gain:{s}", "1", 1.0, 0.5, 2.0, probes=(1.01,), tolerance=0.005))
+            found.append(FitParam(f"gain:{s}", "1", 1.0, 0.5, 2.0, probes=(1.01,), tolerance=0.01))
             found.append(
                 FitParam(
                     f"bias:{s}",
@@ -122,7 +123,7 @@ def output_effect(
                     -span,
                     span,
                     probes=(0.01 * span,),
-                    tolerance=0.002 * span,
+                    tolerance=0.01 * span,
                 )
             )
         return PlantEffect(effect_id, tuple(found), screen="linear")

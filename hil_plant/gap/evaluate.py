@@ -152,12 +152,19 @@ class Evaluator:
             changes[name] = bool(value > 0.5) if isinstance(current[name], bool) else float(value)
         return dataclasses.replace(self.params, **changes)
 
-    def set_reference(self, values: Mapping[str, float]) -> None:
-        """Simulate every run at ``values``: the states fit windows start from."""
-        p = self.param_array(values)
+    def set_reference(self, values: Mapping[str, float]) -> list[dict[str, FloatArray]]:
+        """Simulate every run at ``values``: the states fit windows start from; returns the runs'
+        compared readings there (output effects applied)."""
+        plant_values, output_values = split_output_values(values)
+        p = self.param_array(plant_values)
+        found = []
         for r in range(len(self.runs)):
-            states, _ = self.simulate_run(r, p)
+            states, readings = self.simulate_run(r, p)
             self.reference_states[r] = states
+            series = {s: readings[:, j] for s, j in zip(self.signals, self.output_index, strict=True)}
+            found.append(apply_output_effects(series, output_values, self.runs[r].dt_s))
+        self._cache.clear()
+        return found
 
     # simulation -------------------------------------------------------------------------------
 
@@ -216,18 +223,24 @@ class Evaluator:
             solver = self._solver(run.dt_s)
             solver.p[:] = p
             reference = self.reference_states[window.run]
-            if window.warm == 0 or reference is None:
+            inputs = self.inputs[window.run][window.warm : window.stop]
+            preroll = 0
+            if reference is None:
                 x0 = self.initial_state(window.run, p, window.warm)
             else:
                 x0 = reference[window.warm].copy()
                 self.plant.prepare_state(x0, p)
-            inputs = self.inputs[window.run][window.warm : window.stop]
+                if window.warm == 0:
+                    # a window at the start of a run: settle at its first inputs from the reference
+                    # state (the run started at rest), cheaper than a steady-state solve per call
+                    preroll = max(1, round(self.plant.warmup_s / run.dt_s))
+                    inputs = np.vstack([np.repeat(inputs[:1], preroll, axis=0), inputs])
             _, readings, done = solver.run(x0, inputs)
             self.simulations += inputs.shape[0]
             readings = readings[: inputs.shape[0]]
             if done < inputs.shape[0]:
                 readings[done:] = np.nan
-            raw.append(readings)  # rows: samples warm..stop-1
+            raw.append(readings[preroll:])  # rows: samples warm..stop-1
         self._cache[key] = raw
         if len(self._cache) > 64:
             self._cache.popitem(last=False)

@@ -30,8 +30,8 @@ from hil_plant.gap.effects import FitParam
 from hil_plant.gap.evaluate import Evaluator, Window
 from hil_plant.models.base import FloatArray
 
-# weight of the prior residual per unit of u: a move of one typical magnitude costs 1e-4 of cost,
-# against costs of order 0.1..1 (sum of relative squared gaps), so the data decides wherever it can
+# weight of the prior residual per unit of u, relative to the root of the start cost: a move of one
+# typical magnitude costs 1e-4 of the start cost, so the data decides wherever it can
 PRIOR_WEIGHT = 0.01
 
 
@@ -156,10 +156,12 @@ def fit(
     # a weak prior towards the null values (nominal: the config's) settles directions the data
     # cannot see, e.g. a force transducer's gain against the damper's own viscous coefficient
     prior_at = coords.to_u_prior()
+    prior_scale = [PRIOR_WEIGHT]
 
     def residual(u: FloatArray) -> FloatArray:
         data = evaluator.residual_vector(windows, {**fixed, **coords.to_values(u)}, weights)
-        return np.concatenate([data, PRIOR_WEIGHT * np.where(np.isfinite(prior_at), u - prior_at, 0.0)])
+        prior = prior_scale[0] * np.where(np.isfinite(prior_at), u - prior_at, 0.0)
+        return np.concatenate([data, prior])
 
     u0 = np.zeros(len(params))
     low, high = coords.bounds()
@@ -170,6 +172,8 @@ def fit(
     u0 = np.clip(u0, low + margin, high - margin)
     r0 = residual(u0)[: -len(params)] if params else residual(u0)
     start_cost = float(r0 @ r0)
+    # the prior is relative to the gap: a move of one typical magnitude costs 1e-4 of the start cost
+    prior_scale[0] = PRIOR_WEIGHT * math.sqrt(max(start_cost, 1e-300))
     if not params:
         return FitResult({}, {}, start_cost, start_cost, 1, True, "nothing to fit", fixed)
     solution = scipy.optimize.least_squares(

@@ -64,8 +64,10 @@ class GapPlant:
     effects: dict[str, PlantEffect]
     regimes: RegimeSpec
     prepare_state: Callable[[FloatArray, FloatArray], None]
-    substeps: int = 2
+    substeps: int = 1  # sub-steps of the fits (the config's count is for real time, not needed here)
     warmup_s: float = 0.4  # a fit window starts this long before its first compared sample
+    fit_budget_s: float = 5.0  # seconds of fit windows (the cost of a fit scales with it)
+    screen_budget_s: float = 3.0
     # readings never compared: an integral of speed (angle) drifts with any speed error
     not_compared: tuple[str, ...] = ()
     # effects of the library this plant cannot carry, with the reason (the report lists them)
@@ -205,6 +207,9 @@ def _hst() -> GapPlant:
             NominalParam("Dm_m3_rad", "m^3/rad", 0.9, 1.1),
             NominalParam("Rl_Nms_rad", "N m s/rad", 0.5, 2.0),
             NominalParam("Tst_Nm", "N m", 0.5, 2.0),
+            # the supply regulator's setting and the load's inertia are known to a few percent
+            NominalParam("Psupl_Pa", "Pa", 0.9, 1.1),
+            NominalParam("J_kgm2", "kg m^2", 0.8, 1.25),
         ),
         effects=effects,
         regimes=RegimeSpec(
@@ -215,7 +220,6 @@ def _hst() -> GapPlant:
             saturation=(("valve_current_mA", -14.9, 14.9), ("p_motor_in_bar", 1.0, 97.0)),
         ),
         prepare_state=prepare_state,
-        substeps=2,
         not_compared=("angle_rad",),
     )
 
@@ -279,8 +283,9 @@ def _press() -> GapPlant:
             settle_s=0.1,
         ),
         prepare_state=prepare_state,
-        substeps=1,
         warmup_s=0.3,
+        fit_budget_s=10.0,
+        screen_budget_s=6.0,
         not_applicable={
             "valve_dead_band": "the press's controller and valve are not modelled apart",
             "load_valve_nonlinear": "the press has no loading valve",

@@ -361,17 +361,21 @@ HST_GAP = PlantModel(
     outputs=hst_gap_outputs,
     initial_guess=_initial_guess,
     steady_free=(True, True, True, True, True, False, True, True, False, True, True, True, True),
-    # column j -> the derivatives that may depend on x_j (tests check it by finite differences)
+    # column j -> the derivatives that may depend on x_j (tests check it by finite differences,
+    # except the two phase states, see below)
     jacobian_rows=(
         (1, 2, 3, 9, 11),  # spool -> its rate, valve flows into the ports or the valve-side volumes
         (0, 1),
         (2, 3, 4, 9, 10, 11),  # Pmi -> ports, shaft, line a; supply droop couples the valve side
         (2, 3, 4, 9, 11, 12),
         (2, 3, 4, 5, 6, 7),  # speed -> ports, shaft, angle, pump, hysteresis
-        (2, 3, 4),  # angle -> ripple of flow and torque
+        # angle and time only phase the ripples, a non-stiff forcing: left out of the Jacobian on
+        # purpose (a W-method stays consistent with an inexact Jacobian), which saves two
+        # derivative evaluations per frame
+        (),
         (4, 6),
         (4, 7),
-        (1, 2, 3, 4),  # time -> the drive current ripple, the ripple's phase reference
+        (),
         (2, 3, 9, 10, 11),  # valve-side pressure a -> valve flows (droop), line a
         (2, 9, 10),
         (2, 3, 9, 11, 12),

@@ -1,0 +1,96 @@
+"""``hil-plant bench gap``: the blind benchmark of the sim-to-real gap diagnosis.
+
+Cases come from the truth simulator (``hil_plant.gap.truth``: other formulations of every effect,
+explicit RK4 at 5 us, perturbed nominal parameters, noisy quantised transducers); the diagnosis sees
+only their logs. Prints one line per case and a summary table, and returns the figures that
+``hil-plant bench`` prints as JSON on the last line: top-1 and top-3 accuracy on single-effect cases
+above the detectability threshold, the false-alarm rate on clean rigs, the pairs found, the median
+parameter recovery error and the median gap closure relative to the oracle.
+
+Options (``hil-plant bench gap`` passes ``--duration``; the others are read when present, and
+``python -m hil_plant.bench_gap`` takes them all)::
+
+    --duration S   length of each case's fit run (default 16 s; the held-out run is 0.6 of it)
+    --cases N      run every k-th default case so that about N are run (default: all 57)
+    --seed K       seed of the case set (default 0)
+    --workers W    cases run at once (default 2)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Any
+
+from hil_plant.gap.benchmark import CaseResult, default_cases, run_cases, summarise
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The benchmark's own options (for ``hil-plant bench``'s table, and ``python -m``)."""
+    parser.add_argument("--cases", type=int, help="run about this many of the default cases, spread evenly")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the case set")
+    parser.add_argument("--workers", type=int, default=2, help="cases run at once")
+
+
+def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the blind benchmark (module docstring) and return its figures."""
+    fit_s = float(getattr(args, "duration", None) or 16.0)
+    held_s = 0.6 * fit_s
+    cases = default_cases(int(getattr(args, "seed", 0) or 0))
+    wanted = getattr(args, "cases", None)
+    if wanted:
+        step = max(1, len(cases) // int(wanted))
+        cases = cases[::step][: int(wanted)]
+    workers = int(getattr(args, "workers", 2) or 2)
+    started = time.perf_counter()
+    sys.stdout.write(f"gap benchmark: {len(cases)} cases, fit run {fit_s:g} s, held-out run {held_s:g} s\n")
+
+    def show(result: CaseResult) -> None:
+        flag = {True: "hit", False: "miss", None: "-"}[result.top1 if result.hidden else result.false_alarm]
+        if not result.hidden:
+            flag = "false alarm" if result.false_alarm else "clean"
+        first = result.ranking[0] if result.ranking else "-"
+        sys.stdout.write(
+            f"  {result.case:<44} {result.verdict:<11} size {100 * result.effect_size:6.2f} %  "
+            f"first {first:<36} {flag:<11} {result.wall_s:5.0f} s {result.error}\n"
+        )
+        sys.stdout.flush()
+
+    results = run_cases(cases, fit_s, held_s, workers, show)
+    summary = summarise(results)
+    summary["fit_run_s"] = fit_s
+    summary["held_out_run_s"] = held_s
+    summary["wall_s"] = round(time.perf_counter() - started, 1)
+    sys.stdout.write(
+        "top-1 {t1} (strict {t1s}), top-3 {t3} on {n} single-effect cases above {thr:g} % NRMSE; "
+        "false alarms {fa} of {nc} clean; pairs found {pf}; parameter error median {pe}; "
+        "gap closure vs oracle median {gc}\n".format(
+            t1=summary["top1_above_threshold"],
+            t1s=summary["top1_strict_above_threshold"],
+            t3=summary["top3_above_threshold"],
+            n=summary["single_above_threshold"],
+            thr=100 * summary["detectable_nrmse"],
+            fa=summary["false_alarm_rate"],
+            nc=summary["clean_cases"],
+            pf=summary["pair_found"],
+            pe=summary["param_error_median"],
+            gc=summary["gap_closure_vs_oracle_median"],
+        )
+    )
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    import json
+
+    parser = argparse.ArgumentParser(prog="python -m hil_plant.bench_gap", description=__doc__)
+    parser.add_argument("--duration", type=float, help="fit run length, s (default 16)")
+    add_arguments(parser)
+    result = run_gap_bench(parser.parse_args(argv))
+    sys.stdout.write(json.dumps(result, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,439 @@
+"""The blind benchmark of the gap diagnosis: cases from the truth simulator, diagnosed from their logs
+alone, scored against what was hidden.
+
+A case is a rig (``hil_plant.gap.truth``) whose nominal parameters are perturbed by up to +-3 %
+(flow gain, displacements, friction, inertia, stiffnesses, leakages, supply, spool), with 0, 1 or 2
+hidden effects at a level from 0.25 (barely detectable) to 1 (strong) of each effect's strong
+magnitude (``STRONG``), recorded twice through noisy, quantised transducers: a fit run (current
+steps between random levels, load-resistance steps) and a held-out run with another excitation (a
+current sweep, a ramp through zero, other load steps). The diagnosis sees the two logs and the hst
+config, nothing else.
+
+Scores:
+
+- top-1: the first-ranked qualifying entry is the hidden effect (single-effect cases; strict: that
+  effect alone; lenient: the entry contains it);
+- top-3: the hidden effect is among the first three entries;
+- false alarms: cases with no hidden effect whose verdict is ``explained``;
+- pairs: two-effect cases whose first entry is exactly the hidden pair;
+- parameter error: |fitted - true| / true of the parameter the library and the truth share
+  (``RECOVERY``), where their formulations have one;
+- gap closure against the oracle: (gap_nominal - gap_diagnosis) / (gap_nominal - gap_oracle) on the
+  held-out run, the oracle being the truth's own effect with its true parameters on the true rig,
+  noise-free (what a perfect model of the hidden effect would close).
+
+Detectability: a case's effect size is the held-out NRMSE (max over signals) between the rig with
+and without its hidden effects, noise-free; cases at or above ``DETECTABLE`` count as above the
+threshold.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import multiprocessing
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hil_plant.gap.data import MeasuredRun
+from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
+from hil_plant.gap.effects import EFFECT_IDS
+from hil_plant.gap.metrics import combined_gap, nrmse
+from hil_plant.gap.plants import gap_plant
+from hil_plant.gap.truth import (
+    TABLE_STEP_S,
+    SensorModel,
+    TruthParams,
+    log_signals,
+    readings_of,
+    simulate_truth,
+)
+from hil_plant.models.base import FloatArray
+from hil_plant.models.hst_plant import HstParams
+
+DETECTABLE = 0.01
+LOGGED = ("p_motor_in_bar", "p_motor_out_bar", "p_pump_bar", "speed_rad_s", "angle_rad", "flow_in_lpm")
+PERTURBED = ("kf", "Dm", "Rl", "Tst", "J", "Kpm", "Kpp", "Ripl", "Rlkg", "Psup", "wn", "zeta")
+
+
+def _kinematic_fundamental() -> float:
+    """Amplitude of the 18-per-revolution line of the 9-piston kinematic ripple (relative)."""
+    from hil_plant.gap.truth import _kinematic_ripple
+
+    theta = np.linspace(0.0, 2.0 * math.pi, 4096, endpoint=False)
+    values = np.array([_kinematic_ripple(float(t), 0.0) for t in theta]) - 1.0
+    line = np.fft.rfft(values)[18] * 2.0 / theta.size
+    return float(abs(line))
+
+
+@dataclass(frozen=True)
+class Hidden:
+    effect_id: str
+    level: float
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    hidden: tuple[Hidden, ...]
+    seed: int
+
+
+# the strong magnitude of each effect in the truth's own form (module docstring)
+def _strong(effect_id: str, level: float, p: TruthParams, s: SensorModel) -> tuple[TruthParams, SensorModel]:
+    r = dataclasses.replace
+    if effect_id == "valve_dead_band":
+        return r(p, overlap_mA=2.0 * level), s
+    if effect_id == "friction_stiction":
+        return r(p, lugre_excess_Nm=5.0 * level), s
+    if effect_id == "load_valve_nonlinear":
+        return r(p, knee_Pa=10.0e5 * level), s
+    if effect_id == "piston_ripple":
+        return r(p, ripple_scale=4.0 * level), s
+    if effect_id == "bulk_modulus":
+        return r(p, air_fraction=0.02 * level, hose_ratio=1.0 - 0.4 * level), s
+    if effect_id == "line_dynamics":
+        return r(p, line_inertance=5.0e8 * level), s
+    if effect_id == "valve_dynamics":
+        return r(p, pilot_tau_s=8.0e-3 * level, spool_slew_mA_s=600.0 / level), s
+    if effect_id == "sensor_delay":
+        delay = {"speed_rad_s": round(100 * level), "flow_in_lpm": round(60 * level)}
+        return p, r(s, delay_samples=delay, lag_s={"p_motor_in_bar": 0.8e-3 * level})
+    if effect_id == "sensor_bias_gain":
+        return p, r(
+            s,
+            gain={"p_motor_in_bar": 1.0 + 0.05 * level},
+            bias={"p_motor_in_bar": 2.0 * level},
+            quadratic={"p_motor_in_bar": 0.005},
+        )
+    if effect_id == "supply_pressure_droop":
+        return r(p, comp_droop_Pa=30.0e5 * level), s
+    if effect_id == "leakage_change":
+        return r(p, leak_factor=1.0 + 5.0 * level), s
+    if effect_id == "drive_current_noise":
+        return r(p, mains_mA=0.5 * level, noise_mA=0.05 * level), s
+    if effect_id == "load_friction":
+        return r(p, load_yield_Nm=3.0 * level), s
+    raise KeyError(effect_id)
+
+
+# (library parameter, truth value) of the parameter both formulations share
+def _recovery(effect_id: str, p: TruthParams) -> tuple[str, float] | None:
+    table: dict[str, Callable[[TruthParams], tuple[str, float]]] = {
+        "valve_dead_band": lambda q: ("gap_dead_band_mA", q.overlap_mA),
+        "friction_stiction": lambda q: ("gap_stiction_excess_Nm", q.lugre_excess_Nm),
+        "line_dynamics": lambda q: ("gap_line_inertance_kg_m4", q.line_inertance),
+        "supply_pressure_droop": lambda q: ("gap_supply_droop_Pa_s_m3", q.comp_droop_Pa / q.pump_flow_m3_s),
+        "leakage_change": lambda q: ("gap_cross_leak_factor", q.leak_factor),
+        "drive_current_noise": lambda q: ("|current ripple|", q.mains_mA),
+        "load_friction": lambda q: ("gap_load_yield_Nm", q.load_yield_Nm),
+        "piston_ripple": lambda q: ("|piston ripple|", q.ripple_scale * _kinematic_fundamental()),
+    }
+    return table[effect_id](p) if effect_id in table else None
+
+
+def _recovered(name: str, params: dict[str, float]) -> float | None:
+    if name == "|current ripple|":
+        return math.hypot(params.get("gap_current_sin_mA", 0.0), params.get("gap_current_cos_mA", 0.0))
+    if name == "|piston ripple|":
+        return math.hypot(params.get("gap_ripple_cos", 0.0), params.get("gap_ripple_sin", 0.0))
+    return params.get(name)
+
+
+def default_cases(seed: int = 0) -> list[Case]:
+    """Every effect at three levels, ten clean rigs and eight pairs."""
+    cases = [Case(f"none_{k}", (), seed + k) for k in range(10)]
+    for i, effect_id in enumerate(EFFECT_IDS):
+        for j, level in enumerate((0.25, 0.5, 1.0)):
+            cases.append(Case(f"{effect_id}@{level:g}", (Hidden(effect_id, level),), seed + 100 + 10 * i + j))
+    rng = np.random.default_rng(seed + 999)
+    for k in range(8):
+        a, b = rng.choice(len(EFFECT_IDS), size=2, replace=False)
+        hidden = (Hidden(EFFECT_IDS[a], 0.7), Hidden(EFFECT_IDS[b], 0.7))
+        cases.append(Case(f"{EFFECT_IDS[a]}+{EFFECT_IDS[b]}", hidden, seed + 500 + k))
+    return cases
+
+
+def blind_set() -> list[Case]:
+    """The small fixed set the tests score (a few cases, fast)."""
+    return [
+        Case("none", (), 11),
+        Case("valve_dead_band@1", (Hidden("valve_dead_band", 1.0),), 12),
+        Case("leakage_change@1", (Hidden("leakage_change", 1.0),), 13),
+        Case("sensor_delay@1", (Hidden("sensor_delay", 1.0),), 14),
+    ]
+
+
+def _perturbed(seed: int) -> TruthParams:
+    rng = np.random.default_rng(seed)
+    base = TruthParams()
+    changes = {name: getattr(base, name) * (1.0 + rng.uniform(-0.03, 0.03)) for name in PERTURBED}
+    changes["Dp"] = changes["Dm"]
+    return dataclasses.replace(base, **changes)
+
+
+def _fit_excitation(duration_s: float, seed: int) -> tuple[FloatArray, FloatArray]:
+    """Current steps between random levels (0.4..1.2 s each) and load-resistance steps."""
+    rng = np.random.default_rng(seed + 1)
+    n = round(duration_s / TABLE_STEP_S) + 2
+    t = np.arange(n) * TABLE_STEP_S
+    levels = np.array([-1.5, 0.4, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0])
+    current = np.empty(n)
+    edge = 0.0
+    value = 3.0
+    k = 0
+    while k < n:
+        hold = rng.uniform(0.4, 1.2)
+        stop = min(n, round((edge + hold) / TABLE_STEP_S))
+        current[k:stop] = value
+        value = float(rng.choice(levels))
+        edge += hold
+        k = stop
+    rpl = np.where((t // 4.0) % 3 == 0, 5e9, np.where((t // 4.0) % 3 == 1, 2e10, 6e10))
+    return current, rpl
+
+
+def _held_excitation(duration_s: float, seed: int) -> tuple[FloatArray, FloatArray]:
+    """A current sweep 0.2..4 Hz around 4 mA, a ramp through zero, other load steps."""
+    n = round(duration_s / TABLE_STEP_S) + 2
+    t = np.arange(n) * TABLE_STEP_S
+    sweep_s = 0.6 * duration_s
+    phase = 2.0 * math.pi * (0.2 * t + 0.5 * (4.0 - 0.2) / sweep_s * t**2)
+    current = np.where(t < sweep_s, 4.5 + 3.0 * np.sin(phase), 0.0)
+    ramp = (t >= sweep_s) & (t < sweep_s + 0.5 * (duration_s - sweep_s))
+    frac = (t - sweep_s) / (0.5 * (duration_s - sweep_s))
+    current = np.where(ramp, 3.0 - 4.5 * frac, current)
+    current = np.where(t >= sweep_s + 0.5 * (duration_s - sweep_s), 5.0, current)
+    rpl = np.where((t // 3.0) % 2 == 0, 7.5e9, 4e10)
+    return current, rpl
+
+
+def _run(
+    name: str,
+    params: TruthParams,
+    sensors: SensorModel,
+    excitation: tuple[FloatArray, FloatArray],
+    duration_s: float,
+    seed: int,
+) -> MeasuredRun:
+    current, rpl = excitation
+    states = simulate_truth(params, current, rpl, duration_s, seed)
+    logged = log_signals(readings_of(states, params), sensors, seed)
+    n = min(v.size for v in logged.values())
+    time_s = np.arange(n, dtype=np.float64) * 1e-3
+    inputs = {"valve_current_mA": current[::10][:n].copy(), "load_resistance_Nsm5": rpl[::10][:n].copy()}
+    readings = {k: v[:n].copy() for k, v in logged.items() if k in LOGGED}
+    return MeasuredRun(name, time_s, inputs, readings)
+
+
+def _clean(
+    run: MeasuredRun,
+    params: TruthParams,
+    sensors: SensorModel,
+    excitation: tuple[FloatArray, FloatArray],
+    duration_s: float,
+    seed: int,
+) -> dict[str, FloatArray]:
+    """Noise-free readings of a rig on an excitation (oracle, effect size)."""
+    current, rpl = excitation
+    states = simulate_truth(params, current, rpl, duration_s, seed)
+    logged = log_signals(readings_of(states, params), sensors, seed, noisy=False)
+    return {k: v[: run.n] for k, v in logged.items()}
+
+
+@dataclass
+class CaseResult:
+    case: str
+    hidden: list[str]
+    levels: list[float]
+    verdict: str
+    ranking: list[str]
+    top1: bool | None
+    top1_strict: bool | None
+    top3: bool | None
+    pair_found: bool | None
+    false_alarm: bool | None
+    effect_size: float
+    detectable: bool
+    param_errors: dict[str, float] = field(default_factory=dict)
+    gap_nominal: float = math.nan
+    gap_diagnosis: float = math.nan
+    gap_oracle: float = math.nan
+    closure_vs_oracle: float | None = None
+    wall_s: float = 0.0
+    error: str = ""
+
+
+def run_case(
+    case: Case, fit_s: float = 16.0, held_s: float = 10.0, options: Options | None = None
+) -> CaseResult:
+    """Generate, diagnose and score one case."""
+    started = time.perf_counter()
+    rig = _perturbed(case.seed)
+    sensors = SensorModel()
+    for hidden in case.hidden:
+        rig, sensors = _strong(hidden.effect_id, hidden.level, rig, sensors)
+    fit_exc = _fit_excitation(fit_s, case.seed)
+    held_exc = _held_excitation(held_s, case.seed)
+    run_a = _run(f"{case.name}/fit", rig, sensors, fit_exc, fit_s, case.seed)
+    run_b = _run(f"{case.name}/held-out", rig, sensors, held_exc, held_s, case.seed + 1)
+    config = HstParams()
+    plant = gap_plant("hst")
+    # the cases run in parallel processes already: the diagnosis fits its candidates in-process
+    diagnosis: Diagnosis = diagnose(plant, config, [run_a, run_b], options or Options(quiet=True, workers=1))
+    signals = diagnosis.signals
+    measured = run_b.readings
+    # the oracle: the hidden effect in its own form with its true parameters, on the true rig,
+    # noise-free; what is left between it and the log is the transducers' noise
+    oracle = _clean(run_b, rig, sensors, held_exc, held_s, case.seed + 1)
+    gap_oracle = combined_gap({s: nrmse(measured[s], oracle[s]) for s in signals})
+    if case.hidden:
+        without = _clean(run_b, _perturbed(case.seed), SensorModel(), held_exc, held_s, case.seed + 1)
+        size = max(nrmse(oracle[s], without[s], float(np.ptp(measured[s])) or 1.0) for s in signals)
+    else:
+        size = 0.0
+    ids = [h.effect_id for h in case.hidden]
+    ranking = [e.name for e in diagnosis.ranking]
+    first = diagnosis.ranking[0] if diagnosis.ranking else None
+    explained = diagnosis.verdict == "explained"
+    result = CaseResult(
+        case=case.name,
+        hidden=ids,
+        levels=[h.level for h in case.hidden],
+        verdict=diagnosis.verdict,
+        ranking=ranking,
+        top1=None,
+        top1_strict=None,
+        top3=None,
+        pair_found=None,
+        false_alarm=None,
+        effect_size=size,
+        detectable=size >= DETECTABLE,
+        gap_nominal=diagnosis.nominal_held_out.gap,
+        gap_diagnosis=first.held_out.gap
+        if (first is not None and explained)
+        else diagnosis.nominal_held_out.gap,
+        gap_oracle=gap_oracle,
+    )
+    if not ids:
+        result.false_alarm = explained
+    elif len(ids) == 1:
+        truth_id = ids[0]
+        result.top1 = bool(explained and first is not None and truth_id in first.effects)
+        result.top1_strict = bool(explained and first is not None and first.effects == (truth_id,))
+        result.top3 = any(truth_id in e.effects for e in diagnosis.ranking[:3])
+    else:
+        result.pair_found = bool(explained and first is not None and set(first.effects) == set(ids))
+        result.top3 = all(any(i in e.effects for e in diagnosis.ranking[:3]) for i in ids)
+    for hidden in case.hidden:
+        shared = _recovery(hidden.effect_id, rig)
+        entry = next((e for e in diagnosis.ranking if hidden.effect_id in e.effects), None)
+        if shared is None or entry is None:
+            continue
+        name, true_value = shared
+        fitted = _recovered(name, entry.params)
+        if fitted is not None and true_value != 0.0:
+            result.param_errors[hidden.effect_id] = abs(fitted - true_value) / abs(true_value)
+    possible = result.gap_nominal - result.gap_oracle
+    if ids and possible > 1e-4:
+        result.closure_vs_oracle = (result.gap_nominal - result.gap_diagnosis) / possible
+    result.wall_s = time.perf_counter() - started
+    return result
+
+
+def _run_case_safe(args: tuple[Case, float, float, Options | None]) -> CaseResult:
+    case, fit_s, held_s, options = args
+    try:
+        return run_case(case, fit_s, held_s, options)
+    except Exception as err:  # a failed case is scored as a miss, and says why
+        return CaseResult(
+            case.name,
+            [h.effect_id for h in case.hidden],
+            [h.level for h in case.hidden],
+            "error",
+            [],
+            None,
+            None,
+            None,
+            None,
+            None,
+            math.nan,
+            False,
+            error=f"{type(err).__name__}: {err}",
+        )
+
+
+def run_cases(
+    cases: Sequence[Case],
+    fit_s: float = 16.0,
+    held_s: float = 10.0,
+    workers: int = 2,
+    progress: Callable[[CaseResult], None] | None = None,
+    options: Options | None = None,
+) -> list[CaseResult]:
+    """Run the cases, ``workers`` at a time (processes: each case is independent)."""
+    jobs = [(case, fit_s, held_s, options) for case in cases]
+    results: list[CaseResult] = []
+    if workers <= 1:
+        for job in jobs:
+            results.append(_run_case_safe(job))
+            if progress:
+                progress(results[-1])
+        return results
+    context = multiprocessing.get_context("fork")
+    with context.Pool(workers) as pool:
+        for result in pool.imap(_run_case_safe, jobs):
+            results.append(result)
+            if progress:
+                progress(result)
+    return results
+
+
+def _rate(values: Sequence[bool | None]) -> float | None:
+    present = [bool(v) for v in values if v is not None]
+    return round(sum(present) / len(present), 4) if present else None
+
+
+def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
+    """The benchmark figures (module docstring)."""
+    singles = [r for r in results if len(r.hidden) == 1]
+    above = [r for r in singles if r.detectable]
+    clean = [r for r in results if not r.hidden]
+    pairs = [r for r in results if len(r.hidden) == 2]
+    errors = [e for r in results for e in r.param_errors.values()]
+    closures = [r.closure_vs_oracle for r in results if r.closure_vs_oracle is not None and r.detectable]
+    per_effect: dict[str, dict[str, Any]] = {}
+    for r in singles:
+        item = per_effect.setdefault(r.hidden[0], {"cases": 0, "top1": 0, "top3": 0, "sizes": []})
+        item["cases"] += 1
+        item["top1"] += int(bool(r.top1))
+        item["top3"] += int(bool(r.top3))
+        item["sizes"].append(round(r.effect_size, 4))
+    return {
+        "cases": len(results),
+        "single_cases": len(singles),
+        "single_above_threshold": len(above),
+        "detectable_nrmse": DETECTABLE,
+        "top1_above_threshold": _rate([r.top1 for r in above]),
+        "top1_strict_above_threshold": _rate([r.top1_strict for r in above]),
+        "top3_above_threshold": _rate([r.top3 for r in above]),
+        "top1_all_single": _rate([r.top1 for r in singles]),
+        "top3_all_single": _rate([r.top3 for r in singles]),
+        "false_alarm_rate": _rate([r.false_alarm for r in clean]),
+        "clean_cases": len(clean),
+        "pair_found": _rate([r.pair_found for r in pairs]),
+        "pair_both_in_top3": _rate([r.top3 for r in pairs]),
+        "param_error_median": round(float(np.median(errors)), 4) if errors else None,
+        "param_error_cases": len(errors),
+        "gap_closure_vs_oracle_median": round(float(np.median(closures)), 4) if closures else None,
+        "gap_closure_cases": len(closures),
+        "errors": [f"{r.case}: {r.error}" for r in results if r.error],
+        "per_effect": per_effect,
+        "wall_s_per_case_median": round(float(np.median([r.wall_s for r in results])), 2)
+        if results
+        else None,
+    }

@@ -1,0 +1,52 @@
+"""The screen and fit on a small fixed blind set from the truth simulator (its own formulations of
+the effects, RK4 at 5 us, perturbed nominal parameters, noisy transducers), with asserted accuracy.
+
+The runs are short (6 s fit, 4 s held out) to keep the test fast; ``hil-plant bench gap`` runs the
+whole case set at full length."""
+
+from __future__ import annotations
+
+import pytest
+
+from hil_plant.gap.benchmark import CaseResult, blind_set, run_cases, summarise
+from hil_plant.gap.diagnosis import Options
+from hil_plant.gap.truth import TruthParams, reference_check
+
+FAST = Options(
+    quiet=True, fit_budget_s=6.0, screen_budget_s=3.0, top_k=2, pair_from=0, max_nfev=10, workers=1
+)
+
+
+@pytest.fixture(scope="module")
+def results() -> list[CaseResult]:
+    return run_cases(blind_set(), fit_s=6.0, held_s=4.0, workers=2, options=FAST)
+
+
+def test_no_false_alarm_on_the_clean_rig(results: list[CaseResult]) -> None:
+    clean = [r for r in results if not r.hidden]
+    assert clean and all(r.verdict == "no_gap" for r in clean), [
+        (r.case, r.verdict, r.ranking) for r in clean
+    ]
+
+
+def test_hidden_single_effects_are_named_first(results: list[CaseResult]) -> None:
+    singles = [r for r in results if len(r.hidden) == 1]
+    assert all(not r.error for r in singles), [r.error for r in singles]
+    summary = summarise(results)
+    # every hidden effect here is well above the detectability threshold
+    assert all(r.detectable for r in singles)
+    assert summary["top1_above_threshold"] == 1.0, [(r.case, r.verdict, r.ranking) for r in singles]
+    assert summary["false_alarm_rate"] == 0.0
+
+
+def test_the_fix_closes_most_of_what_the_oracle_closes(results: list[CaseResult]) -> None:
+    closures = [r.closure_vs_oracle for r in results if r.closure_vs_oracle is not None]
+    assert closures and min(closures) > 0.7
+
+
+def test_the_truth_integrator_agrees_with_radau() -> None:
+    check = reference_check(TruthParams(overlap_mA=1.0, lugre_excess_Nm=2.0), duration_s=0.1)
+    assert check["success"]
+    rk4, radau = check["rk4"], check["radau"]
+    for index, scale in ((3, 1e5), (4, 1e5), (5, 1.0), (7, 1e5)):  # Pmi, Pmo (bar), speed, Ppp (bar)
+        assert abs(rk4[:, index] - radau[:, index]).max() / scale < 0.05
