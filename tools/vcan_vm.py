@@ -208,6 +208,9 @@ if ! {{ modprobe vcan && ip link add dev vcan0 type vcan && ip link set up vcan0
     exit 1
 fi
 export PYTHONDONTWRITEBYTECODE=1 HYPOTHESIS_STORAGE_DIRECTORY="$out/hypothesis"
+# numba's compiled plants, warmed on the host for a generic CPU: compiling them under software
+# emulation takes minutes per process
+export NUMBA_CACHE_DIR="$out/numba_cache" NUMBA_CPU_NAME=generic
 read -r uptime_s _ </proc/uptime
 echo "$uptime_s" >"$out/t_pytest_start"
 timeout -k 10 {int(pytest_timeout_s)} {command} >"$out/pytest.log" 2>&1
@@ -216,6 +219,33 @@ read -r uptime_s _ </proc/uptime
 echo "$uptime_s" >"$out/t_pytest_end"
 mv "$out/pytest_rc.tmp" "$out/pytest_rc"
 """
+
+
+WARM_UP_CODE = (
+    "from hil_plant.models.registry import PLANTS, get_plant\n"
+    "from hil_plant.solver.simulate import compiled_for\n"
+    "for name in PLANTS: compiled_for(get_plant(name))\n"
+)
+
+
+def warm_numba_cache(results_dir: Path) -> None:
+    """Compile the plants on the host into a cache the guest reads (same paths, generic CPU).
+
+    numba keys its cache on the CPU it compiled for; the emulated guest's CPU differs from the host's,
+    so both compile for the generic x86-64 target. A failure here only costs the guest time.
+    """
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(results_dir / "numba_cache"), NUMBA_CPU_NAME="generic")
+    try:
+        subprocess.run(
+            [str(project_python()), "-c", WARM_UP_CODE],
+            cwd=REPO_ROOT,
+            env=env,
+            check=True,
+            capture_output=True,
+            timeout=600,
+        )
+    except (OSError, subprocess.SubprocessError) as err:
+        print(f"vcan VM: warming numba's cache failed ({err}); the guest compiles itself", file=sys.stderr)
 
 
 def guest_pytest_timeout_s(timeout_s: float) -> float:
@@ -262,6 +292,7 @@ def boot_and_test(
 ) -> GuestResult:
     """Boot the guest once, run the vcan tests there and collect what it wrote."""
     pytest_timeout_s = guest_pytest_timeout_s(timeout_s)
+    warm_numba_cache(results_dir)
     script = results_dir / "guest.sh"
     script.write_text(guest_script(results_dir, pytest_args, pytest_timeout_s))
     script.chmod(0o755)
