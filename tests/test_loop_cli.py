@@ -119,6 +119,7 @@ def write_config(tmp_path: Path, bus_yaml: str) -> Path:
         (["run", "--rx-timeout-cycles", "0"], "--rx-timeout-cycles"),
         (["run", "--bitrate", "-5"], "--bitrate"),
         (["run", "--rate-hz", "5"], "--rate-hz"),
+        (["run", "--on-bus-loss", "reconnect"], "invalid choice"),
         (["run", "--interface", "socketcan", "--simulated-time"], "--simulated-time"),
         (["run", "--simulated-time", "--duration", "0"], "--simulated-time"),
         (["run", "--no-controller", "--setpoint", "3"], "--setpoint"),
@@ -174,14 +175,14 @@ def test_fault_script_reaches_the_loop_hooks(tmp_path: Path, capsys: pytest.Capt
     assert isinstance(events, list) and [event["event"] for event in events] == ["start", "end"]
 
 
-def test_bench_kind_not_in_this_build_says_so(capsys: pytest.CaptureFixture[str]) -> None:
-    from hil_plant.subcommands.bench import BENCHMARKS, _module_present
+def test_bench_kind_not_in_this_build_says_so(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hil_plant.subcommands.bench import BENCHMARKS, Benchmark
 
-    missing = [kind for kind, bench in BENCHMARKS.items() if not _module_present(bench.module)]
-    if not missing:
-        pytest.skip("every benchmark module is present")
-    assert main(["bench", missing[0]]) == 2
-    assert "which this build does not have yet" in capsys.readouterr().err
+    monkeypatch.setitem(BENCHMARKS, "later", Benchmark("hil_plant.bench_later", "run_later_bench", "not yet"))
+    assert main(["bench", "later"]) == 2
+    assert "needs hil_plant.bench_later, which this build does not have yet" in capsys.readouterr().err
 
 
 def test_bad_bus_section_names_the_file_and_key_path(

@@ -3,12 +3,14 @@ order, and that a failing hook or peer is counted and never stops the plant."""
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cache
 from typing import Any
 
 import can
 import numpy as np
 import pytest
+from can.interfaces.virtual import VirtualBus
 
 from hil_plant.bus.plant_maps import PLANT_STATE_FAULT, PLANT_STATE_RUNNING, PLANT_STATE_SAFE
 from hil_plant.config import load_config, resolve_config
@@ -256,3 +258,50 @@ def test_failing_hooks_and_peers_are_counted_and_the_plant_runs_on() -> None:
     assert summary["problems"]["peer_errors"] == 1000
     assert summary["problems"]["internal_errors"] == 0
     assert summary["fault_events"] == []
+
+
+class BreakableBus(VirtualBus):
+    """A virtual bus whose every call fails once ``broken`` is set, as after ``ip link del``."""
+
+    broken = False
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.broken:
+            raise can.CanOperationError("Failed to transmit: No such device [Error Code 19]")
+        super().send(msg, timeout)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if self.broken:
+            raise can.CanOperationError("Error receiving: No such device [Error Code 19]")
+        result: tuple[can.Message | None, bool] = super()._recv_internal(timeout)
+        return result
+
+
+@pytest.mark.parametrize("on_loss", ["stop", "continue"])
+def test_lost_bus_stops_the_run_or_is_counted(on_loss: str) -> None:
+    from hil_plant.runtime.clock import SimulatedClock
+    from hil_plant.runtime.loop import PlantLoop
+    from hil_plant.runtime.settings import LoopSettings
+
+    config = load_config(resolve_config("hst"))
+    settings = dataclasses.replace(LoopSettings.from_config(config), on_loss=on_loss, loss_timeout_s=0.5)
+    bus = BreakableBus(channel=f"breakable_{on_loss}")
+    try:
+        loop = PlantLoop(config, bus, SimulatedClock(), settings=settings, initial_state=hst_initial_state())
+        loop.run(0.2)
+        bus.broken = True
+        frames = loop.run(2.0)
+        summary = loop.summary()
+    finally:
+        bus.shutdown()
+    lost = summary["bus"]
+    assert lost["lost"] is True
+    assert "No such device" in lost["lost_reason"]
+    assert lost["tx_errors"] > 0 and lost["rx_errors"] > 0
+    assert any(change.get("event") == "bus lost" for change in summary["state_changes"])
+    if on_loss == "stop":
+        assert frames == 501  # 0.5 s of failing calls, then the loop stops by itself
+        assert loop.stop_requested
+    else:
+        assert frames == 2000
+        assert not loop.stop_requested

@@ -50,6 +50,8 @@ def test_defaults_without_a_bus_section() -> None:
         ({"interface": 5}, "bus.interface"),
         ({"bitrate": -1}, "bus.bitrate"),
         ({"nope": 1}, "bus.nope"),
+        ({"on_loss": "reconnect"}, "bus.on_loss"),
+        ({"loss_timeout_s": 0}, "bus.loss_timeout_s"),
         (
             {"signals": {"commands": {"valve_current_mA": "nonsense"}}},
             "bus.signals.commands.valve_current_mA",

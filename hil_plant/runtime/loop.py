@@ -40,8 +40,13 @@ command is overdue, Paused (model frozen, readings still sent) after a bench Pau
 after a non-finite state until a bench Reset. Precedence: Fault > Paused > Safe > Running > Init.
 
 Nothing raised in the loop stops it: a hook, a peer, the bus or the log folder that fails is
-counted and reported in the summary. With a ``SimulatedClock`` and in-process peers the loop runs
-in lockstep, never sleeps, and gives the same frame log for the same inputs.
+counted and reported in the summary. One condition ends a run on purpose: the bus is lost when every
+bus call has failed for ``bus.loss_timeout_s`` (1 s; ``ip link del``, a USB adapter pulled); with
+``bus.on_loss: stop`` the loop stops and says so (``hil-plant run`` exits 3), with ``continue``
+(the default) it keeps counting, and the RX supervision holds the plant in its safe state.
+
+With a ``SimulatedClock`` and in-process peers the loop runs in lockstep, never sleeps, and gives
+the same frame log for the same inputs.
 """
 
 from __future__ import annotations
@@ -225,6 +230,10 @@ class PlantLoop:
         self.rx_errors = 0
         self.tx_frames = 0
         self.tx_errors = 0
+        # Since when every bus call has failed (None: the last one worked); see _check_bus_loss.
+        self._bus_failing_since_ns: int | None = None
+        self._bus_loss_ns = round(self.settings.loss_timeout_s * 1e9)
+        self.bus_lost_reason: str | None = None
         self.tx_dropped_by_hooks = 0
         self.catch_up_frames = 0
         self.lost_frames = 0
@@ -319,6 +328,7 @@ class PlantLoop:
                 self.last_error = f"frame {frame.index}: {type(err).__name__}: {err}"
             scheduler.frame_done()
             self._after_frame(frame)
+            self._check_bus_loss(frame.index * self.period_s)
             self._next_index = frame.index + 1
             frames_run += 1
         return frames_run
@@ -388,12 +398,13 @@ class PlantLoop:
                 message = bus.recv(timeout=0.0)
             except _BUS_ERRORS as err:
                 self.rx_errors += 1
-                self.last_error = f"bus recv: {type(err).__name__}: {err}"
+                self._bus_failed(f"bus recv: {type(err).__name__}: {err}")
                 break
             if message is None:
                 break
             received.append(message)
         if received:
+            self._bus_failing_since_ns = None
             self.rx_frames += len(received)
             if recorder is not None:
                 stamp = self._stamp()
@@ -519,12 +530,36 @@ class PlantLoop:
                 bus.send(message, timeout=0.0)
             except _BUS_ERRORS as err:
                 self.tx_errors += 1
-                self.last_error = f"bus send: {type(err).__name__}: {err}"
+                self._bus_failed(f"bus send: {type(err).__name__}: {err}")
                 continue
             sent.append(message)
+        if sent:
+            self._bus_failing_since_ns = None
         self.tx_frames += len(sent)
         if recorder is not None:
             self._log_tx = sent
+
+    def _bus_failed(self, what: str) -> None:
+        self.last_error = what
+        if self._bus_failing_since_ns is None:
+            self._bus_failing_since_ns = self.clock.now_ns()
+
+    def _check_bus_loss(self, t_s: float) -> None:
+        """Bus lost: every bus call has failed for ``loss_timeout_s`` (the interface went away)."""
+        since = self._bus_failing_since_ns
+        if since is None or self.bus_lost_reason is not None:
+            return
+        if self.clock.now_ns() - since < self._bus_loss_ns:
+            return
+        self.bus_lost_reason = (
+            f"t = {t_s:.3f} s: every bus call failed for {self.settings.loss_timeout_s:g} s "
+            f"(last: {self.last_error})"
+        )
+        self.state_changes_total += 1
+        if len(self.state_changes) < _MAX_STATE_CHANGES:
+            self.state_changes.append({"t_s": round(t_s, 9), "event": "bus lost", "reason": self.last_error})
+        if self.settings.on_loss == "stop":
+            self.request_stop()
 
     def _due_messages(self, index: int, skipped: int) -> tuple[str, ...]:
         schedule = self.schedule
@@ -710,6 +745,9 @@ class PlantLoop:
                 "rx_errors": self.rx_errors,
                 "tx_frames": self.tx_frames,
                 "tx_errors": self.tx_errors,
+                "lost": self.bus_lost_reason is not None,
+                "lost_reason": self.bus_lost_reason,
+                "on_loss": self.settings.on_loss,
                 "codec": self.codec.counters.as_dict(),
             },
             "supervision": {

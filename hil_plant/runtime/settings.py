@@ -11,6 +11,8 @@
       rx_timeout_cycles: 3        # command cycles without a valid command -> safe state
       safe_values:                # supervised command -> its safe value (default 0 for each)
         valve_current_mA: 0.0
+      on_loss: continue           # every bus call failing for loss_timeout_s: stop | continue
+      loss_timeout_s: 1.0
       dbc: null                   # DBC file, relative to the config's folder; default dbc/hil_plant.dbc
       signals:                    # canonical name -> Message.Signal (hil_plant.bus.signal_map);
         commands: {...}           # default: the plant's map in hil_plant.bus.plant_maps
@@ -50,8 +52,25 @@ __all__ = [
 ]
 
 BUS_SECTION_KEYS = frozenset(
-    {"interface", "channel", "bitrate", "options", "rx_timeout_cycles", "safe_values", "dbc", "signals"}
+    {
+        "interface",
+        "channel",
+        "bitrate",
+        "options",
+        "rx_timeout_cycles",
+        "safe_values",
+        "dbc",
+        "signals",
+        "on_loss",
+        "loss_timeout_s",
+    }
 )
+#: What the loop does when the bus is lost: stop the run (and say so) or keep counting errors.
+ON_LOSS_CHOICES = ("stop", "continue")
+DEFAULT_LOSS_TIMEOUT_S = 1.0
+# Keep running by default (the plant goes to its safe state and every failed call is counted);
+# a bench that wants the run to end when its bus disappears sets stop.
+DEFAULT_ON_LOSS = "continue"
 DEFAULT_RX_TIMEOUT_CYCLES = 3
 DEFAULT_INTERFACE = "virtual"
 #: Channel used when neither the config (for the chosen interface) nor the CLI names one.
@@ -75,6 +94,8 @@ class LoopSettings:
     safe_values: Mapping[str, float] = field(default_factory=dict)
     # messages the supervision watches (those the controller node sends)
     supervised_messages: tuple[str, ...] = ()
+    on_loss: str = DEFAULT_ON_LOSS
+    loss_timeout_s: float = DEFAULT_LOSS_TIMEOUT_S
 
     @classmethod
     def from_config(cls, config: PlantConfig) -> LoopSettings:
@@ -123,6 +144,8 @@ class LoopSettings:
             rx_timeout_cycles=rx_timeout_cycles,
             safe_values=safe_values,
             supervised_messages=supervised_messages,
+            on_loss=section.string("on_loss", DEFAULT_ON_LOSS, choices=ON_LOSS_CHOICES),
+            loss_timeout_s=section.number("loss_timeout_s", DEFAULT_LOSS_TIMEOUT_S, low=0.01, high=3600.0),
         )
 
 
@@ -166,4 +189,5 @@ def describe_bus(settings: LoopSettings) -> dict[str, Any]:
         "rx_timeout_cycles": settings.rx_timeout_cycles,
         "supervised_messages": list(settings.supervised_messages),
         "safe_values": dict(settings.safe_values),
+        "loss_timeout_s": settings.loss_timeout_s,
     }

@@ -93,6 +93,12 @@ def add_subparser(subparsers: Any) -> None:
         help="lockstep simulated clock: as fast as the CPU allows (virtual bus only)",
     )
     parser.add_argument(
+        "--on-bus-loss",
+        choices=("stop", "continue"),
+        help="when every bus call has failed for 1 s: stop the run (exit 3) or keep counting "
+        "(default: the config's bus.on_loss, continue)",
+    )
+    parser.add_argument(
         "--rate-hz",
         type=float,
         help="loop rate in Hz, overriding the config's solver.frame_s (default: the config's, 1000)",
@@ -173,6 +179,7 @@ def run_command(args: argparse.Namespace) -> int:
         settings,
         bus=bus_config,
         rx_timeout_cycles=args.rx_timeout_cycles or settings.rx_timeout_cycles,
+        on_loss=args.on_bus_loss or settings.on_loss,
     )
     virtual = interface == "virtual"
     with_controller = args.controller if args.controller is not None else virtual
@@ -254,6 +261,9 @@ def run_command(args: argparse.Namespace) -> int:
         write_json_atomic(Path(args.log) / SUMMARY_JSON, summary)
     sys.stdout.write(json.dumps(summary) + "\n")
     sys.stdout.flush()
+    if summary["bus"]["lost"]:
+        sys.stderr.write(f"error: bus: lost {interface} {channel}: {summary['bus']['lost_reason']}\n")
+        return 3
     if summary["state"] == "Fault":
         sys.stderr.write(f"error: plant: {summary['fault_reason']}\n")
         return 1
