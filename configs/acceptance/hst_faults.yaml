@@ -6,15 +6,18 @@
 #
 # 1. The valve command falls silent for 0.2 s (a broken connector, a stalled task). The plant's RX
 #    supervision must reach its safe state (valve 0 mA, State Safe) within three 1 ms command
-#    cycles; the controller, which still runs and sees PlantStatus State Safe, must hold its integral
-#    so that the speed comes back from its coast-down without a surge when the frames return.
-#    Reference: Safe after 3 ms; the speed coasts to about 30 rad/s and is back within 2 % of
-#    50 rad/s 0.15 s after the link returns, overshoot below 2 % of the recovery. A controller that
-#    integrates on while Safe (testing_controllers.IgnoresSafeStateController) comes back with a
-#    wound-up integral: overshoot above 40 %, recovery over 0.4 s.
-# 2. The supply pressure sags to 40 % for 1 s (configs/faults/hst_supply_drop.yaml). A PI needs
-#    about twice the current and its integral overshoots by about 13 rad/s when the pressure
-#    returns: limits allow that, and require recovery within 0.5 s of the supply's return.
+#    cycles; the controller, which still runs and sees PlantStatus State Safe, must hold its
+#    integral so that the speed comes back without a surge when the frames return.
+#    Reference: Safe 2 ms after the first missing frame; with both motor ports closed the speed
+#    falls to 0 within the fault; when the link returns it recovers from 0 to 50 rad/s with a
+#    28 % overshoot (14 rad/s), within 5 % after 0.21 s and within 2 % after 0.26 s. A controller
+#    that integrates on while Safe (testing_controllers.IgnoresSafeStateController) comes back with
+#    a wound-up integral: overshoot 53 %. The limits: 40 %, 0.4 s, 0.45 s. The valve closing at
+#    full speed spikes the motor inlet pressure to 106 bar, above the supply: the limit is 110 bar.
+# 2. The supply pressure sags to 40 % for 1 s (configs/faults/hst_supply_drop.yaml, at_s counted
+#    from the step). A PI needs about twice the current and its integral overshoots by 14 rad/s
+#    when the pressure returns: limits allow 25 rad/s, and require recovery within 0.5 s of the
+#    supply's return (reference: 0.20 s).
 name: hst_faults
 description: command link loss (safe state) and supply pressure drop under speed control
 config: hst

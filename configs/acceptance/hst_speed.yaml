@@ -7,20 +7,27 @@
 #   hil-plant accept configs/acceptance/hst_speed.yaml --interface socketcan --channel can0
 #
 # How the limits were chosen. The reference PI (hil_plant.controllers, Kp 0.2 mA/(rad/s), Ki 4)
-# scored in simulated time; each limit sits at about twice (times) or several times (errors) the
-# reference's value, so a good controller passes with margin, and below what a controller with a
-# real defect reaches (hil_plant.acceptance.testing_controllers: 12x gain limit-cycles by
-# +-2.6 rad/s, a PI without anti-windup overshoots by 70 rad/s after saturation):
+# scored as below in simulated time; each limit sits at about twice (times) or several times
+# (errors) its value, so a good controller passes with margin, and below what a controller with a
+# real defect reaches (hil_plant.acceptance.testing_controllers: a 20x gain limit-cycles by several
+# rad/s and pumps the motor outlet pressure to 245 bar on the ramp; a PI without anti-windup
+# surges by 64 rad/s after the saturation and is back in the band only after 0.51 s):
 #
-#   step 50 -> 70 rad/s       rise 0.04 s, overshoot 0.9 %, 2 % settling 0.06 s, IAE 0.50 rad,
-#                             ISE 6.2 rad^2/s
-#   step 70 -> 50 rad/s       rise 0.06 s, overshoot 0 %,   2 % settling 0.17 s, IAE 0.47 rad
-#   Rpl 7.5e9 -> 6e10         back within 2 % (1 rad/s) in 0.19 s, largest dip 5.2 rad/s
-#   Rpl 6e10 -> 7.5e9         back within 2 % in 0.16 s, largest rise 7.7 rad/s
-#   square 40/80 rad/s        worst edge: see the report; ramp 40 -> 80 in 1 s: lag below 1 rad/s
-#   after saturation          valve at its 15 mA limit for 1 s (68 of 85 rad/s), then recovery
-#                             in 0.22 s without overshoot
-# The pressures stay below the 100 bar supply (peak about 94 bar at the Rpl steps).
+#   step 50 -> 70 rad/s       rise 0.04 s, overshoot 0.9 %, 2 % settling 0.07 s, IAE 0.52 rad,
+#                             ISE 6.4 rad^2/s
+#   step 70 -> 50 rad/s       rise 0.06 s, overshoot 0 %,   2 % settling 0.17 s, IAE 0.48 rad
+#   Rpl 7.5e9 -> 6e10         back within 2 % (1 rad/s) in 0.19 s, largest dip 5.1 rad/s
+#   Rpl 6e10 -> 7.5e9         back within 2 % in 0.16 s, largest rise 7.4 rad/s
+#   square 40/80 rad/s        worst edge: rise 0.05 s, overshoot 8.2 % (the 40 -> 80 edges),
+#                             5 % settling 0.15 s
+#   ramp 80 -> 40 in 1 s      largest lag 2.4 rad/s, IAE 0.96 rad, motor outlet peak 43 bar
+#   after saturation          valve at its 15 mA limit for 1 s (68 of 85 rad/s); when the load
+#                             goes back the speed surges by 17.7 rad/s before the PI takes it
+#                             back (the valve is still wide open): within 2 % after 0.22 s
+# The supply-side pressures stay below the 100 bar supply (peak 96 bar); the motor outlet
+# pressure spikes to about 420 bar when the valve closes on a fast deceleration (the 80 -> 40
+# edge: the motor pumps against a closed port), which is physics, not a defect: it is limited only
+# where the setpoint is smooth (the ramp).
 name: hst_speed
 description: Dasgupta 2006 situations under closed-loop speed control (Rpl steps, square wave, ramp)
 config: hst

@@ -4,22 +4,25 @@ Each is the reference controller (``hil_plant.controllers.ReferenceController``:
 same cycle, same setpoint message) with one defect, usable as ``--controller
 hil_plant.acceptance.testing_controllers:<Name>`` or as the pytest plugin's ``--hil-controller``:
 
-======================  ===========================================================================
-controller              defect, and what it should fail
-======================  ===========================================================================
-``HighGainController``  proportional gain 20x the tuned one (hst 4 mA/(rad/s), cylinder 100 %/mm):
-                        with the valve's lag and one frame of transport delay the loop rings and
-                        then limit-cycles at the valve's rated current: overshoot, settling and
-                        the integral-error criteria fail; rise time and pressures still pass
-``NoAntiWindupController``  the integral runs on while the valve is saturated (no back-calculation,
-                        no clamp): when a load step makes the setpoint unreachable the integral
-                        grows without bound, and when the load goes back the speed overshoots and
-                        takes seconds to come back: the criteria of the steps after the
-                        saturating one fail, the small-signal steps pass
-``IgnoresSafeStateController``  keeps integrating while the plant reports Safe, Paused or Fault, when
-                        its command is not applied: after a command-link loss its integral has
-                        wound up and the recovery overshoots; the steps without a fault pass
-======================  ===========================================================================
+==============================  ===================================================================
+controller                      defect, and what it should fail
+==============================  ===================================================================
+``HighGainController``          proportional gain 20x the tuned one (hst 4 mA/(rad/s), cylinder
+                                100 %/mm): with the valve's lag and a frame of transport delay the
+                                loop limit-cycles: every settling, recovery, steady-state and
+                                integral-error criterion fails; the supply pressure limit, the RX
+                                supervision and the plant's time to its safe state do not depend
+                                on it and pass, and most rise times pass (a stiff loop is fast)
+``NoAntiWindupController``      the integral runs on while the valve is saturated (no
+                                back-calculation, no clamp): when a load step makes the setpoint
+                                unreachable it grows without bound, and when the load goes back
+                                the speed surges by 64 rad/s and is late back in the band: the
+                                recovery criteria of that step fail, every other step passes
+``IgnoresSafeStateController``  keeps integrating while the plant reports Safe, Paused or Fault and
+                                does not apply its command: after a command-link loss its integral
+                                has wound up and the recovery overshoots (53 % against the
+                                reference's 28 %); the steps without a fault pass
+==============================  ===================================================================
 """
 
 from __future__ import annotations
