@@ -305,3 +305,23 @@ def test_lost_bus_stops_the_run_or_is_counted(on_loss: str) -> None:
     else:
         assert frames == 2000
         assert not loop.stop_requested
+
+
+def test_non_finite_model_reading_without_hooks_enters_fault() -> None:
+    with VirtualRig("hst", initial_state=hst_initial_state()) as rig:
+        loop = rig.loop
+        real_readings = loop.solver.readings
+
+        def readings(x: FloatArray, u: FloatArray) -> FloatArray:
+            values = real_readings(x, u).copy()
+            if loop.time_s >= 0.05:
+                values[1] = np.inf  # p_motor_in_bar
+            return values
+
+        loop.solver.readings = readings  # type: ignore[method-assign]
+        rig.run(0.1)
+        summary = rig.summary()
+    assert summary["state"] == "Fault"
+    assert "p_motor_in_bar" in summary["fault_reason"]
+    assert sum(summary["bus"]["codec"]["non_finite"].values()) == 0
+    assert sum(summary["bus"]["codec"]["saturations"].values()) == 0

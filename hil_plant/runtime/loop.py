@@ -103,6 +103,14 @@ _OVERRUN_COUNT_MAX = 0xFFFF  # PlantStatus.OverrunCount is 16 bits and saturates
 _ACTIVE_FAULTS_MASK = 0xFFFFFF  # PlantStatus.ActiveFaults is 24 bits
 _MAX_STATE_CHANGES = 1000  # kept for the summary; later ones are only counted
 _BUS_ERRORS = (can.CanError, OSError, ValueError, TypeError)
+_FRAME_HOOKS = (
+    "on_rx_frames",
+    "on_commands",
+    "on_params",
+    "on_readings",
+    "on_tx_frames",
+    "active_fault_bits",
+)
 #: Longest stall whose skipped frames one frame integrates (module docstring, "catch up").
 DEFAULT_MAX_CATCH_UP_S = 0.1
 
@@ -129,7 +137,7 @@ class PlantLoop:
         self.settings = settings if settings is not None else LoopSettings.from_config(config)
         self.bus = bus
         self.clock: Clock = clock if clock is not None else WallClock()
-        self.hooks = hooks if hooks is not None else FrameHooks()
+        self.hooks = hooks if hooks is not None else FrameHooks()  # property: see _hooked
         self.peers: list[Peer] = list(peers)
         self.recorder = recorder
         self.status_line = status_line
@@ -250,7 +258,6 @@ class PlantLoop:
         self.state_changes: list[dict[str, Any]] = []
         self.state_changes_total = 0
         self._last_readings: dict[str, float] = {}
-        self._last_commands: dict[str, float] = dict(zip(model.input_names, self._held_inputs, strict=True))
         self._status_frames = 0
         self._status_wall_s = 0.0
         self._status_text_fn = self.status_text
@@ -260,6 +267,19 @@ class PlantLoop:
         self._log_row: tuple[float, ...] | None = None
 
     # ------------------------------------------------------------------------------ control
+
+    @property
+    def hooks(self) -> FrameHooks:
+        return self._hooks
+
+    @hooks.setter
+    def hooks(self, hooks: FrameHooks) -> None:
+        self._hooks = hooks
+        # Per-frame hooks the layer overrides: the others are not called at all, which saves the
+        # dicts and calls they would cost in every frame of a run without fault injection.
+        self._hooked = frozenset(
+            name for name in _FRAME_HOOKS if getattr(type(hooks), name, None) is not getattr(FrameHooks, name)
+        )
 
     def request_stop(self) -> None:
         """Stop before the next frame. Safe from a signal handler: it only sets flags."""
@@ -411,9 +431,12 @@ class PlantLoop:
                 for message in received:
                     message.timestamp = stamp
                 self._log_rx = received
-        frames = self._call_hook("on_rx_frames", hooks.on_rx_frames, t_s, received)
-        if frames is None:
-            frames = received
+        frames = received
+        hooked_names = self._hooked
+        if "on_rx_frames" in hooked_names:
+            frames = self._call_hook("on_rx_frames", hooks.on_rx_frames, t_s, received)
+            if frames is None:
+                frames = received
 
         # Decode: the newest valid value of each command wins.
         codec = self.codec
@@ -445,30 +468,41 @@ class PlantLoop:
         timed_out = self.supervisor.check(index)
         self._update_state(timed_out, t_s)
 
-        # Commands of the step.
-        commands = dict(zip(self.model.input_names, held, strict=True))
-        if timed_out:
-            for _, name, safe_value in self._safe_inputs:
-                commands[name] = safe_value
-        hooked = self._call_hook("on_commands", hooks.on_commands, t_s, commands)
-        if isinstance(hooked, dict):
-            commands = hooked
+        # Commands of the step: the held commands, the safe values while timed out, the hooks.
         u = self._u
-        for position, (name, (low, high)) in enumerate(
-            zip(self.model.input_names, self._input_limits, strict=True)
-        ):
-            value = commands.get(name)
-            if value is None:
-                continue
-            value = float(value)
-            if not math.isfinite(value):
-                self.non_finite_commands += 1
-                continue
-            u[position] = low if value < low else high if value > high else value
-        params = self._call_hook("on_params", hooks.on_params, t_s)
-        if params is not None and params is not self._applied_params:
-            self.solver.set_params(params)
-            self._applied_params = params
+        if "on_commands" in hooked_names:
+            commands = dict(zip(self.model.input_names, held, strict=True))
+            if timed_out:
+                for _, name, safe_value in self._safe_inputs:
+                    commands[name] = safe_value
+            hooked = self._call_hook("on_commands", hooks.on_commands, t_s, commands)
+            if isinstance(hooked, dict):
+                commands = hooked
+            for position, (name, (low, high)) in enumerate(
+                zip(self.model.input_names, self._input_limits, strict=True)
+            ):
+                value = commands.get(name)
+                if value is None:
+                    continue
+                value = float(value)
+                if not math.isfinite(value):
+                    self.non_finite_commands += 1
+                    continue
+                u[position] = low if value < low else high if value > high else value
+        else:
+            # No hook: the decoded values are finite and inside their DBC range already; only the
+            # model's own limits remain to apply.
+            for position, (low, high) in enumerate(self._input_limits):
+                value = held[position]
+                u[position] = low if value < low else high if value > high else value
+            if timed_out:
+                for position, _, safe_value in self._safe_inputs:
+                    u[position] = safe_value
+        if "on_params" in hooked_names:
+            params = self._call_hook("on_params", hooks.on_params, t_s)
+            if params is not None and params is not self._applied_params:
+                self.solver.set_params(params)
+                self._applied_params = params
 
         if recorder is not None:
             # Formatted and written after the deadline-critical part (housekeeping).
@@ -493,16 +527,20 @@ class PlantLoop:
         readings["rx_timeout"] = int(timed_out)
         readings["overrun_count"] = self._overrun_count()
         readings["active_faults"] = self._active_fault_bits()
-        hooked = self._call_hook("on_readings", hooks.on_readings, t_s, readings)
-        if isinstance(hooked, dict):
-            readings = hooked
-        if self.state != PLANT_STATE_FAULT:
+        if "on_readings" in hooked_names:
+            hooked = self._call_hook("on_readings", hooks.on_readings, t_s, readings)
+            if isinstance(hooked, dict):
+                readings = hooked
+        # A sum of finite numbers is finite (unless beyond 1e308, itself a reason to stop): one
+        # check for the model's readings; a hook may have touched any value, so then each one.
+        if self.state != PLANT_STATE_FAULT and (
+            "on_readings" in hooked_names or not math.isfinite(sum(self._readings_now))
+        ):
             for name, value in readings.items():
                 if not math.isfinite(value):
                     self._enter_fault(t_s, f"reading {name} became non-finite ({value!r})")
                     readings["plant_state"] = self.state
                     break
-        self._last_commands = commands
         self._last_readings = readings
 
         due = self._due_messages(index, frame.skipped_frames)
@@ -516,14 +554,18 @@ class PlantLoop:
                     "overrun_count": self._overrun_count(),
                     "active_faults": self._active_fault_bits(),
                 }
+        tx_hooked = "on_tx_frames" in hooked_names
         if not due:
-            self._call_hook("on_tx_frames", hooks.on_tx_frames, t_s, [])
+            if tx_hooked:
+                self._call_hook("on_tx_frames", hooks.on_tx_frames, t_s, [])
             return
         stamp = self._stamp() if recorder is not None else t_s
         encoded = codec.encode(readings, due, stamp)
-        to_send = self._call_hook("on_tx_frames", hooks.on_tx_frames, t_s, encoded)
-        if to_send is None:
-            to_send = encoded
+        to_send = encoded
+        if tx_hooked:
+            to_send = self._call_hook("on_tx_frames", hooks.on_tx_frames, t_s, encoded)
+            if to_send is None:
+                to_send = encoded
         sent: list[can.Message] = []
         for message in to_send:
             try:
@@ -612,6 +654,8 @@ class PlantLoop:
         return min(self.scheduler.stats.overruns, _OVERRUN_COUNT_MAX)
 
     def _active_fault_bits(self) -> int:
+        if "active_fault_bits" not in self._hooked:
+            return 0
         bits = self._call_hook("active_fault_bits", self.hooks.active_fault_bits)
         if not isinstance(bits, int):
             return 0
@@ -706,7 +750,7 @@ class PlantLoop:
         self._status_frames = 0
         stats = self.scheduler.stats
         rx = "RX TIMEOUT" if self.supervisor.timed_out else ("RX ok" if self._command_seen else "RX none")
-        values = {**self._last_commands, **self._last_readings}
+        values = {**self.commands, **self._last_readings}
         keys = KEY_SIGNALS.get(self.model.name, ())
         shown = " ".join(f"{label} {float(values[name]):.2f}" for name, label in keys if name in values)
         return (
