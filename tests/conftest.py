@@ -11,6 +11,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# The suite checks behaviour, not wall-clock speed: hypothesis's per-example deadline would fail a
+# test on a loaded CI machine for being slow, so it is off everywhere.
+settings.register_profile("hil_plant", deadline=None)
+settings.load_profile("hil_plant")
 
 VCAN_SYSFS = Path("/sys/class/net/vcan0")
 VCAN_SKIP_REASON = (

@@ -10,7 +10,7 @@ from typing import Any
 
 import can
 import pytest
-from test_faults_support import HandFrame, drive, injector, plant_config, run_loop
+from test_faults_support import HandFrame, decode_signals, drive, injector, plant_config, run_loop
 
 from hil_plant.bus.codec import ControllerCodec, FrameCodec, PlantCodec
 from hil_plant.bus.dbc import load_dbc
@@ -192,7 +192,7 @@ def test_babble_with_values_is_a_second_sender_with_a_valid_crc() -> None:
     for counter, frame in enumerate(babbled):
         assert frame.data[0] == e2e_crc(frame.data, 0, 4352)
         assert frame.data[1] & 0x0F == counter % 16
-        assert load_dbc().database.decode_message(message.frame_id, frame.data)["ValveCurrent"] == 0.0
+        assert decode_signals(message.frame_id, frame.data)["ValveCurrent"] == 0.0
     counts = decode_counts(result)
     assert counts["bad_crc"] == 0 and counts["stale_counter"] + counts["counter_jump"] > 10
 

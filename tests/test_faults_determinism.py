@@ -7,6 +7,7 @@ import itertools
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 from test_faults_support import initial_state, plant_config
 
@@ -87,5 +88,6 @@ def test_hil_plant_run_with_a_script_gives_the_same_log_twice(tmp_path: Path) ->
     second = run_cli(tmp_path / "b", channel)
     assert (tmp_path / "a" / FRAMES_LOG).read_bytes() == (tmp_path / "b" / FRAMES_LOG).read_bytes()
     assert first["fault_events"] == second["fault_events"]
-    started = [event["id"] for event in first["fault_events"] if event["event"] == "start"]  # type: ignore[union-attr,index]
+    events: list[dict[str, Any]] = first["fault_events"]  # type: ignore[assignment]
+    started = [event["id"] for event in events if event["event"] == "start"]
     assert started == ["speed_noise", "command_loss", "motor_leak", "supply_sag"]

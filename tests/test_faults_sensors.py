@@ -5,10 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_faults_support import FRAME_S, HandFrame, active_frames, drive, frames_of, injector, run_loop
+from test_faults_support import (
+    FRAME_S,
+    HandFrame,
+    active_frames,
+    decode_signals,
+    drive,
+    frames_of,
+    injector,
+    run_loop,
+)
 
 from hil_plant.bus.codec import FrameCodec
-from hil_plant.bus.dbc import load_dbc
 from hil_plant.models.hst_plant import HST
 
 SPEED = "speed_rad_s"
@@ -178,13 +186,12 @@ def test_in_the_loop_a_sensor_fault_changes_only_its_signal_on_the_bus(fault_fre
     codec = FrameCodec(
         faulted.rig.settings.signal_map, tx_messages=[], rx_messages=["HstFeedbackFast", "PlantStatus"]
     )
-    dbc = load_dbc()
     speeds_faulted = [
-        dbc.database.decode_message(HST_FEEDBACK_FAST, data)["Speed"]
+        decode_signals(HST_FEEDBACK_FAST, data)["Speed"]
         for data in frames_of(faulted.captured, HST_FEEDBACK_FAST)
     ]
     speeds_clean = [
-        dbc.database.decode_message(HST_FEEDBACK_FAST, data)["Speed"]
+        decode_signals(HST_FEEDBACK_FAST, data)["Speed"]
         for data in frames_of(clean.captured, HST_FEEDBACK_FAST)
     ]
     difference = np.array(speeds_faulted) - np.array(speeds_clean)
@@ -194,7 +201,7 @@ def test_in_the_loop_a_sensor_fault_changes_only_its_signal_on_the_bus(fault_fre
     statuses = [codec.decode(frame) for frame in faulted.captured if frame.arbitration_id == PLANT_STATUS]
     assert all(name == "PlantStatus" for name in statuses)
     bits = [
-        dbc.database.decode_message(PLANT_STATUS, data)["ActiveFaults"]
+        decode_signals(PLANT_STATUS, data)["ActiveFaults"]
         for data in frames_of(faulted.captured, PLANT_STATUS)
     ]
     # Status every 20 ms from frame 0: frames 100, 120, .., 180 fall in the window

@@ -14,6 +14,7 @@ from typing import Any
 
 import can
 
+from hil_plant.bus.dbc import load_dbc
 from hil_plant.config import PlantConfig, load_config, resolve_config
 from hil_plant.faults import FaultInjector, parse_fault_script
 from hil_plant.models.base import FloatArray, ModelParams
@@ -23,6 +24,13 @@ from hil_plant.runtime.settings import LoopSettings
 from hil_plant.solver.simulate import steady_state
 
 FRAME_S = 1.0e-3
+
+
+def decode_signals(frame_id: int, data: bytes | bytearray) -> dict[str, Any]:
+    """The physical signal values of one frame of the project's DBC, by DBC signal name."""
+    decoded = load_dbc().database.decode_message(frame_id, bytes(data))
+    assert isinstance(decoded, dict)
+    return decoded
 
 
 def plant_config(name: str = "hst") -> PlantConfig:

@@ -8,9 +8,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from test_faults_support import active_frames, drive, injector, run_loop
+from test_faults_support import active_frames, decode_signals, drive, injector, run_loop
 
-from hil_plant.bus.dbc import load_dbc
 from hil_plant.models.hst_plant import HST
 
 SPEED = "speed_rad_s"
@@ -147,7 +146,7 @@ def test_a_failing_kind_is_counted_and_the_others_go_on() -> None:
     def explode(*args: Any) -> None:
         raise RuntimeError("sensor model bug")
 
-    hooks.script.entries[0].kind.apply_readings = explode  # type: ignore[method-assign]
+    hooks.script.entries[0].kind.apply_readings = explode  # type: ignore[method-assign,assignment]
     result = drive(hooks, 10, readings=ramp_readings)
     assert [frame.readings[SPEED] for frame in result] == [2.0 * k for k in range(10)]
     assert hooks.errors == 10
@@ -185,7 +184,7 @@ def test_in_the_loop_a_bench_fault_trigger_switches_the_fault_and_the_status_bit
     offsets = [frame.readings_out[SPEED] - frame.readings_in[SPEED] for frame in run.frames]
     assert set(np.round(offsets[101:201], 9)) == {4.0} and set(offsets[:101] + offsets[201:]) == {0.0}
     statuses = [
-        load_dbc().database.decode_message(PLANT_STATUS, frame.data)["ActiveFaults"]
+        decode_signals(PLANT_STATUS, frame.data)["ActiveFaults"]
         for frame in run.captured
         if frame.arbitration_id == PLANT_STATUS
     ]

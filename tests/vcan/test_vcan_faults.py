@@ -109,9 +109,8 @@ def read_frames(path: Path, since: int, max_bytes: int = 40_000) -> list[can.Mes
 def latest(frames: list[can.Message], frame_id: int) -> dict[str, Any] | None:
     for frame in reversed(frames):
         if frame.arbitration_id == frame_id:
-            decoded: dict[str, Any] = load_dbc().database.decode_message(
-                frame_id, bytes(frame.data), decode_choices=False
-            )
+            decoded = load_dbc().database.decode_message(frame_id, bytes(frame.data), decode_choices=False)
+            assert isinstance(decoded, dict)
             return decoded
     return None
 
