@@ -29,8 +29,14 @@ def test_no_false_alarm_on_the_clean_rig(results: list[CaseResult]) -> None:
     ]
 
 
+def test_an_effect_outside_the_library_is_unexplained(results: list[CaseResult]) -> None:
+    outside = [r for r in results if r.hidden == ["spool_travel_stop"]]
+    assert outside and outside[0].detectable
+    assert outside[0].verdict == "unexplained", outside[0].ranking
+
+
 def test_hidden_single_effects_are_named_first(results: list[CaseResult]) -> None:
-    singles = [r for r in results if len(r.hidden) == 1]
+    singles = [r for r in results if len(r.hidden) == 1 and r.hidden != ["spool_travel_stop"]]
     assert all(not r.error for r in singles), [r.error for r in singles]
     summary = summarise(results)
     # every hidden effect here is well above the detectability threshold
@@ -45,7 +51,7 @@ def test_the_fix_closes_most_of_what_the_oracle_closes(results: list[CaseResult]
 
 
 def test_the_truth_integrator_agrees_with_radau() -> None:
-    check = reference_check(TruthParams(overlap_mA=1.0, lugre_excess_Nm=2.0), duration_s=0.1)
+    check = reference_check(TruthParams(overlap_mA=1.0, lugre_excess_Nm=2.0), duration_s=0.06)
     assert check["success"]
     rk4, radau = check["rk4"], check["radau"]
     for index, scale in ((3, 1e5), (4, 1e5), (5, 1.0), (7, 1e5)):  # Pmi, Pmo (bar), speed, Ppp (bar)

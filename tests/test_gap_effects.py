@@ -12,6 +12,7 @@ import pytest
 from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.plants import gap_plant
 from hil_plant.models.base import ModelParams, PlantModel
+from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP
 from hil_plant.models.effects import (
     air_stiffness_factor,
     bouc_wen_rate,
@@ -191,9 +192,9 @@ def test_press_load_friction_is_a_hysteresis_loop() -> None:
     assert np.max(np.abs(out[:, 0] - base[:, 0])) < 0.02
 
 
-@pytest.mark.parametrize("model", [HST_GAP, MTS_PRESS], ids=lambda m: m.name)
+@pytest.mark.parametrize("model", [HST_GAP, CYLINDER_GAP, MTS_PRESS], ids=lambda m: m.name)
 def test_declared_jacobian_sparsity_covers_the_dependencies(model: PlantModel) -> None:
-    plant = gap_plant("hst" if model is HST_GAP else "mts_press")
+    plant = gap_plant({"hst_gap": "hst", "cylinder_gap": "cylinder", "mts_press": "mts_press"}[model.name])
     changes: dict[str, float] = {}
     for effect in plant.effects.values():
         for param in effect.params:
@@ -215,3 +216,19 @@ def test_declared_jacobian_sparsity_covers_the_dependencies(model: PlantModel) -
                 np.abs(model.evaluate_derivative(trial, u, p) - f0) > 1e-12 * (1 + np.abs(f0))
             )
             assert set(changed.tolist()) <= set(rows), f"state {model.state_names[j]} -> {changed}"
+
+
+def test_null_effects_give_the_nominal_cylinder_exactly() -> None:
+    from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP, CylinderGapParams
+    from hil_plant.models.cylinder_plant import CYLINDER, CylinderParams
+
+    n = 600
+    t = np.arange(n) * DT
+    u = np.tile(CYLINDER.input_vector({"load_mass_kg": 10.0}), (n, 1))
+    u[:, 0] = 30.0 * np.sign(np.sin(2 * np.pi * 2.0 * t))
+    nominal = _run(CYLINDER, CylinderParams(), u)
+    augmented = _run(CYLINDER_GAP, CylinderGapParams(), u)
+    np.testing.assert_allclose(augmented, nominal, rtol=0, atol=1e-9)
+    db = _run(CYLINDER_GAP, dataclasses.replace(CylinderGapParams(), gap_dead_band_frac=0.1), u)
+    velocity = CYLINDER.output_names.index("velocity_mm_s")
+    assert np.max(np.abs(db[:, velocity])) < np.max(np.abs(nominal[:, velocity]))

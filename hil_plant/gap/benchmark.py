@@ -118,6 +118,9 @@ def _strong(effect_id: str, level: float, p: TruthParams, s: SensorModel) -> tup
         return r(p, mains_mA=0.5 * level, noise_mA=0.05 * level), s
     if effect_id == "load_friction":
         return r(p, load_yield_Nm=3.0 * level), s
+    if effect_id == "spool_travel_stop":
+        # outside the library: a jammed spool stops at 4.5 mA of opening (6 mA at level 0)
+        return r(p, spool_stop_mA=6.0 - 1.5 * level), s
     raise KeyError(effect_id)
 
 
@@ -145,7 +148,8 @@ def _recovered(name: str, params: dict[str, float]) -> float | None:
 
 
 def default_cases(seed: int = 0) -> list[Case]:
-    """Every effect at three levels, ten clean rigs and eight pairs."""
+    """Every effect at three levels, ten clean rigs, eight pairs and two rigs with an effect outside
+    the library (a jammed spool's travel stop)."""
     cases = [Case(f"none_{k}", (), seed + k) for k in range(10)]
     for i, effect_id in enumerate(EFFECT_IDS):
         for j, level in enumerate((0.25, 0.5, 1.0)):
@@ -155,16 +159,21 @@ def default_cases(seed: int = 0) -> list[Case]:
         a, b = rng.choice(len(EFFECT_IDS), size=2, replace=False)
         hidden = (Hidden(EFFECT_IDS[a], 0.7), Hidden(EFFECT_IDS[b], 0.7))
         cases.append(Case(f"{EFFECT_IDS[a]}+{EFFECT_IDS[b]}", hidden, seed + 500 + k))
+    for k, level in enumerate((0.5, 1.0)):
+        cases.append(
+            Case(f"spool_travel_stop@{level:g}", (Hidden("spool_travel_stop", level),), seed + 700 + k)
+        )
     return cases
 
 
 def blind_set() -> list[Case]:
-    """The small fixed set the tests score (a few cases, fast)."""
+    """The small fixed set the tests score (a few cases, fast); the last one hides an effect that is
+    not in the library (a jammed spool's travel stop), which must come out ``unexplained``."""
     return [
         Case("none", (), 11),
         Case("valve_dead_band@1", (Hidden("valve_dead_band", 1.0),), 12),
-        Case("leakage_change@1", (Hidden("leakage_change", 1.0),), 13),
         Case("sensor_delay@1", (Hidden("sensor_delay", 1.0),), 14),
+        Case("spool_travel_stop@1", (Hidden("spool_travel_stop", 1.0),), 21),
     ]
 
 
@@ -174,6 +183,13 @@ def _perturbed(seed: int) -> TruthParams:
     changes = {name: getattr(base, name) * (1.0 + rng.uniform(-0.03, 0.03)) for name in PERTURBED}
     changes["Dp"] = changes["Dm"]
     return dataclasses.replace(base, **changes)
+
+
+def _controller_output(excitation: tuple[FloatArray, FloatArray]) -> tuple[FloatArray, FloatArray]:
+    """The commands as a digital controller at 1 kHz outputs them: held for each 1 ms frame (the
+    10 kHz tables repeat each frame's value), which is also what its log records."""
+    hold = round(1e-3 / TABLE_STEP_S)
+    return tuple(np.repeat(x[::hold], hold)[: x.size] for x in excitation)  # type: ignore[return-value]
 
 
 def _fit_excitation(duration_s: float, seed: int) -> tuple[FloatArray, FloatArray]:
@@ -277,8 +293,8 @@ def run_case(
     sensors = SensorModel()
     for hidden in case.hidden:
         rig, sensors = _strong(hidden.effect_id, hidden.level, rig, sensors)
-    fit_exc = _fit_excitation(fit_s, case.seed)
-    held_exc = _held_excitation(held_s, case.seed)
+    fit_exc = _controller_output(_fit_excitation(fit_s, case.seed))
+    held_exc = _controller_output(_held_excitation(held_s, case.seed))
     run_a = _run(f"{case.name}/fit", rig, sensors, fit_exc, fit_s, case.seed)
     run_b = _run(f"{case.name}/held-out", rig, sensors, held_exc, held_s, case.seed + 1)
     config = HstParams()
@@ -321,6 +337,9 @@ def run_case(
     )
     if not ids:
         result.false_alarm = explained
+    elif any(i not in EFFECT_IDS for i in ids):
+        # an effect outside the library: naming any library effect is a false explanation
+        result.false_alarm = explained
     elif len(ids) == 1:
         truth_id = ids[0]
         result.top1 = bool(explained and first is not None and truth_id in first.effects)
@@ -339,7 +358,7 @@ def run_case(
         if fitted is not None and true_value != 0.0:
             result.param_errors[hidden.effect_id] = abs(fitted - true_value) / abs(true_value)
     possible = result.gap_nominal - result.gap_oracle
-    if ids and possible > 1e-4:
+    if ids and all(i in EFFECT_IDS for i in ids) and possible > 1e-4:
         result.closure_vs_oracle = (result.gap_nominal - result.gap_diagnosis) / possible
     result.wall_s = time.perf_counter() - started
     return result
@@ -400,7 +419,8 @@ def _rate(values: Sequence[bool | None]) -> float | None:
 
 def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
     """The benchmark figures (module docstring)."""
-    singles = [r for r in results if len(r.hidden) == 1]
+    outside = [r for r in results if any(i not in EFFECT_IDS for i in r.hidden)]
+    singles = [r for r in results if len(r.hidden) == 1 and r not in outside]
     above = [r for r in singles if r.detectable]
     clean = [r for r in results if not r.hidden]
     pairs = [r for r in results if len(r.hidden) == 2]
@@ -425,6 +445,8 @@ def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
         "top3_all_single": _rate([r.top3 for r in singles]),
         "false_alarm_rate": _rate([r.false_alarm for r in clean]),
         "clean_cases": len(clean),
+        "outside_library_unexplained": _rate([r.verdict == "unexplained" for r in outside]),
+        "outside_library_cases": len(outside),
         "pair_found": _rate([r.pair_found for r in pairs]),
         "pair_both_in_top3": _rate([r.top3 for r in pairs]),
         "param_error_median": round(float(np.median(errors)), 4) if errors else None,

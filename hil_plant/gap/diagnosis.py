@@ -69,7 +69,10 @@ class Options:
     pair_when_below_pct: float = 85.0  # pairs are fitted only when no single closes this much
     max_nfev: int = 12
     explained_share: float = 0.5  # of the excess held-out gap, for "explained"
-    no_gap_excess: float = 0.008  # NRMSE above the noise floor below which there is no gap
+    # NRMSE above the noise floor below which a signal has no gap: the level of model-form error
+    # that a nominal model of either paper's class leaves against a rig within a few percent of it
+    no_gap_excess: float = 0.01
+    min_closed_excess: float = 0.004  # an explanation must close at least this much NRMSE
     pair_margin_pct: float = 10.0  # a pair must close this many more points than its best single
     signals: tuple[str, ...] | None = None  # compare only these readings (None: all present)
     exclude_signals: tuple[str, ...] = ()  # withhold these readings (a channel the rig lacks)
@@ -105,6 +108,7 @@ class Diagnosis:
     not_applicable: dict[str, str]
     notes: list[str] = field(default_factory=list)
     frames_simulated: int = 0
+    withheld: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         def num(x: float) -> float | None:
@@ -115,6 +119,7 @@ class Diagnosis:
             "config": self.config,
             "runs": self.runs,
             "signals": self.signals,
+            "withheld_signals": self.withheld,
             "held_out": self.held_out,
             "gap_before": {s: num(v) for s, v in self.gap_before.items()},
             "gap_before_all_data": {s: num(v) for s, v in self.gap_before_all.items()},
@@ -313,24 +318,13 @@ def diagnose(
     )
     lap("nominal")
 
-    energy = []
-    for run, readings in zip(runs, nominal_readings, strict=True):
-        e = np.zeros(run.n)
-        for s in signals:
-            d = (run.readings[s] - readings[s]) / (float(np.ptp(run.readings[s])) or 1.0)
-            e += np.where(np.isfinite(d), d * d, 0.0)
-        energy.append(e)
+    energy = _energy(runs, nominal_readings, signals)
     fit_budget = options.fit_budget_s if options.fit_budget_s is not None else plant.fit_budget_s
     screen_budget = options.screen_budget_s if options.screen_budget_s is not None else plant.screen_budget_s
+    # the nominal re-fit's windows follow the config model's gap; the effects' windows (below)
+    # follow the gap the re-fit leaves, which is where a missing effect shows
     windows = choose_windows(runs, fit_segments, energy, fit_budget, options.window_s, plant.warmup_s)
-    screen_windows = choose_windows(
-        runs, fit_segments, energy, screen_budget, options.window_s, plant.warmup_s
-    )
-    for s in signals:
-        fit_measured = np.concatenate([runs[w.run].readings[s][w.start : w.stop] for w in windows])
-        fit_model = np.concatenate([nominal_readings[w.run][s][w.start : w.stop] for w in windows])
-        window_gap = nrmse(fit_measured, fit_model) if np.all(np.isfinite(fit_model)) else 1.0
-        evaluator.gap_scale[s] = max(window_gap, 2.0 * noise_floor(fit_measured), 1e-4)
+    _set_gap_scale(evaluator, runs, nominal_readings, windows, signals)
 
     # drift of the known parameters first
     with Progress("nominal re-fit", 1, options.quiet) as bar:
@@ -338,6 +332,17 @@ def diagnose(
         bar.advance()
     nominal_values = {**_nominal_values(nominal_params), **refit.values}
     refit_readings = evaluator.set_reference(nominal_values)
+    refit_energy = _energy(runs, refit_readings, signals)
+    # the screen looks where the re-fitted gap is and where the config's was (half each): an effect
+    # the re-fit half-absorbed is still seen where it first showed; the fits keep the re-fit's
+    # windows, which cover the fit data evenly and its largest gaps
+    mixed = [
+        0.5 * a / (float(np.sum(a)) or 1.0) + 0.5 * b / (float(np.sum(b)) or 1.0)
+        for a, b in zip(refit_energy, energy, strict=True)
+    ]
+    screen_windows = choose_windows(runs, fit_segments, mixed, screen_budget, options.window_s, plant.warmup_s)
+    # effects are weighed against the gap the re-fit leaves on the fit windows
+    _set_gap_scale(evaluator, runs, refit_readings, windows, signals)
     lap("nominal re-fit")
 
     floors = {}
@@ -389,7 +394,13 @@ def diagnose(
             )
         lap("fit")
         for entry in entries:
-            finish(entry, held_nominal, options.explained_share, by_id[entry.effects[0]].params)
+            finish(
+                entry,
+                held_nominal,
+                options.explained_share,
+                by_id[entry.effects[0]].params,
+                options.min_closed_excess,
+            )
         singles = sorted((e for e in entries if e.closed_excess_pct > 0.0), key=lambda e: e.held_out.gap)
         pairs = list(itertools.combinations(singles[: options.pair_from], 2))
         if singles and singles[0].qualifies and singles[0].closed_excess_pct >= options.pair_when_below_pct:
@@ -419,7 +430,7 @@ def diagnose(
             )
         for (a, b), pair in zip(pairs, fitted_pairs, strict=True):
             both = by_id[a.effects[0]].params + by_id[b.effects[0]].params
-            finish(pair, held_nominal, options.explained_share, both)
+            finish(pair, held_nominal, options.explained_share, both, options.min_closed_excess)
             # parsimony: a pair must beat its better single clearly, and need both members
             best_single = max(a.closed_excess_pct, b.closed_excess_pct)
             members_on = all(not _within(pair.params, by_id[m].params) for m in pair.effects)
@@ -464,6 +475,7 @@ def diagnose(
         not_applicable=dict(plant.not_applicable),
         notes=notes,
         frames_simulated=evaluator.simulations,
+        withheld=[s for s in options.exclude_signals if all(s in run.readings for run in runs)],
     )
 
 
@@ -527,6 +539,35 @@ def _fit_all(
     finally:
         _JOB_CONTEXT.clear()
     return results
+
+
+def _set_gap_scale(
+    evaluator: Evaluator,
+    runs: Sequence[MeasuredRun],
+    readings: Sequence[dict[str, FloatArray]],
+    windows: Sequence[Window],
+    signals: Sequence[str],
+) -> None:
+    """Each signal's gap on the windows (at least twice its noise floor): the fits' relative weights."""
+    for s in signals:
+        measured = np.concatenate([runs[w.run].readings[s][w.start : w.stop] for w in windows])
+        model = np.concatenate([readings[w.run][s][w.start : w.stop] for w in windows])
+        window_gap = nrmse(measured, model) if np.all(np.isfinite(model)) else 1.0
+        evaluator.gap_scale[s] = max(window_gap, 2.0 * noise_floor(measured), 1e-4)
+
+
+def _energy(
+    runs: Sequence[MeasuredRun], readings: Sequence[dict[str, FloatArray]], signals: Sequence[str]
+) -> list[FloatArray]:
+    """Per sample, the sum over signals of the squared range-normalised residual."""
+    found = []
+    for run, model in zip(runs, readings, strict=True):
+        e = np.zeros(run.n)
+        for s in signals:
+            d = (run.readings[s] - model[s]) / (float(np.ptp(run.readings[s])) or 1.0)
+            e += np.where(np.isfinite(d), d * d, 0.0)
+        found.append(e)
+    return found
 
 
 def _within(values: dict[str, float], params: Sequence[FitParam]) -> bool:

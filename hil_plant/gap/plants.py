@@ -116,7 +116,11 @@ def _hst() -> GapPlant:
         ),
         "load_valve_nonlinear": PlantEffect(
             "load_valve_nonlinear",
-            (FitParam("gap_load_crack_Pa", "Pa", 0.0, 0.0, 5.0e6, probes=(2e5, 6e5, 15e5), tolerance=2.0e4),),
+            (
+                FitParam("gap_load_crack_Pa", "Pa", 0.0, 0.0, 5.0e6, probes=(2e5, 8e5), tolerance=2.0e4),
+                FitParam("gap_load_gate_Pa", "Pa", 0.0, 0.0, 5.0e6, probes=(3e5, 10e5), tolerance=2.0e4),
+                FitParam("gap_load_gate_width_Pa", "Pa", 3e5, 1e4, 5e6, start=3e5, log=True, magnitude=False),
+            ),
         ),
         "piston_ripple": PlantEffect(
             "piston_ripple",
@@ -299,7 +303,101 @@ def _press() -> GapPlant:
     )
 
 
-GAP_PLANTS: dict[str, Callable[[], GapPlant]] = {"hst": _hst, "mts_press": _press}
+def _cylinder() -> GapPlant:
+    from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP, CylinderGapParams, prepare_state
+
+    effects = {
+        "valve_dead_band": PlantEffect(
+            "valve_dead_band",
+            (FitParam("gap_dead_band_frac", "1", 0.0, 0.0, 0.3, probes=(0.02, 0.06, 0.15), tolerance=0.003),),
+        ),
+        "friction_stiction": PlantEffect(
+            "friction_stiction",
+            (
+                FitParam("gap_stiction_excess_N", "N", 0.0, 0.0, 2000.0, probes=(20.0, 80.0), tolerance=2.0),
+                FitParam(
+                    "gap_stribeck_speed_m_s", "m/s", 0.01, 1e-4, 0.5, start=0.01, log=True, magnitude=False
+                ),
+            ),
+        ),
+        "bulk_modulus": PlantEffect(
+            "bulk_modulus",
+            (
+                FitParam("gap_air_fraction", "1", 0.0, 0.0, 0.05, probes=(3e-4, 3e-3), tolerance=2e-5),
+                FitParam("gap_stiffness_ratio", "1", 1.0, 0.02, 3.0, probes=(0.3,), log=True, tolerance=0.15),
+            ),
+        ),
+        "valve_dynamics": PlantEffect(
+            "valve_dynamics",
+            (FitParam("gap_tau_ratio", "1", 1.0, 0.05, 20.0, probes=(0.4, 3.0), log=True, tolerance=0.15),),
+        ),
+        "supply_pressure_droop": PlantEffect(
+            "supply_pressure_droop",
+            (FitParam("gap_pump_flow_ratio", "1", 1.0, 0.05, 2.0, probes=(0.6,), log=True, tolerance=0.05),),
+        ),
+        "leakage_change": PlantEffect(
+            "leakage_change",
+            (
+                FitParam(
+                    "gap_cross_leak_m3_s_Pa",
+                    "m^3/(s Pa)",
+                    0.0,
+                    0.0,
+                    1e-9,
+                    probes=(2e-12, 2e-11),
+                    tolerance=1e-13,
+                ),
+                FitParam("gap_null_leak_factor", "1", 1.0, 0.0, 1000.0, probes=(10.0,), tolerance=0.5),
+            ),
+        ),
+        "drive_current_noise": PlantEffect(
+            "drive_current_noise",
+            (
+                FitParam("gap_cmd_sin_pct", "%", 0.0, -50.0, 50.0, probes=(1.0,), tolerance=0.1),
+                FitParam("gap_cmd_cos_pct", "%", 0.0, -50.0, 50.0, probes=(1.0,), tolerance=0.1),
+                FitParam("gap_cmd_freq_Hz", "Hz", 0.0, 0.5, 450.0, start=50.0, magnitude=False),
+            ),
+            screen="linear",
+        ),
+        "load_friction": PlantEffect(
+            "load_friction",
+            (
+                FitParam("gap_load_yield_N", "N", 0.0, 0.0, 5000.0, probes=(20.0, 80.0), tolerance=2.0),
+                FitParam(
+                    "gap_load_yield_travel_m", "m", 2e-4, 1e-6, 1e-2, start=2e-4, log=True, magnitude=False
+                ),
+            ),
+        ),
+    }
+    return GapPlant(
+        name="cylinder",
+        model=CYLINDER_GAP,
+        make_params=_augment(CylinderGapParams),
+        required_inputs=("valve_cmd_pct",),
+        nominal=(
+            NominalParam("valve_rated_flow_m3_s", "m^3/s", 0.7, 1.4),
+            NominalParam("coulomb_N", "N", 0.5, 2.0),
+            NominalParam("viscous_Ns_m", "N s/m", 0.5, 2.0),
+            NominalParam("relief_crack_Pa", "Pa", 0.9, 1.1),
+        ),
+        effects=effects,
+        regimes=RegimeSpec(
+            speed_signal="velocity_mm_s",
+            position_signal="position_mm",
+            command_inputs=("valve_cmd_pct", "load_mass_kg", "load_force_N", "position_setpoint_mm"),
+            settle_s=0.2,
+            saturation=(("valve_cmd_pct", -99.5, 99.5), ("position_mm", 0.5, 199.5)),
+        ),
+        prepare_state=prepare_state,
+        not_applicable={
+            "line_dynamics": "the rig's lines are lumped into the chamber volumes V01, V02 (as in the paper)",
+            "piston_ripple": "the pump is a constant-flow source, the actuator a cylinder",
+            "load_valve_nonlinear": "the cylinder rig has no loading valve",
+        },
+    )
+
+
+GAP_PLANTS: dict[str, Callable[[], GapPlant]] = {"hst": _hst, "cylinder": _cylinder, "mts_press": _press}
 _cache: dict[str, GapPlant] = {}
 
 

@@ -9,8 +9,10 @@ over signals; the excess over the noise floor (``hil_plant.gap.metrics``). Then:
     closed_excess_pct  = 100 (excess_nominal - excess_after) / excess_nominal
 
 An entry *qualifies* as the explanation when it closes at least ``explained_share`` of the excess
-held-out gap and at least one of its magnitudes lies beyond its tolerance (an effect within the
-ordinary parameter spread is not a missing effect). The ranking is by held-out gap, best first.
+held-out gap, and at least ``min_closed`` of it in absolute terms (NRMSE: halving a gap that is
+already at the level of model-form error is not finding an effect), and at least one of its
+magnitudes lies beyond its tolerance (an effect within the ordinary parameter spread is not a
+missing effect). Qualifying entries rank first, each group by held-out gap.
 
 Indistinguishable: two entries near the top whose held-out gaps differ by less than a tenth of the
 gap closed, and whose corrections to the model (their held-out readings minus the nominal ones)
@@ -107,13 +109,24 @@ def within_tolerance(values: Mapping[str, float], params: Sequence[FitParam]) ->
     return all(abs(values.get(p.name, p.null) - p.null) <= p.tolerance for p in magnitudes)
 
 
-def finish(entry: Entry, nominal: HeldOut, explained_share: float, params: Sequence[FitParam]) -> None:
+def finish(
+    entry: Entry,
+    nominal: HeldOut,
+    explained_share: float,
+    params: Sequence[FitParam],
+    min_closed: float = 0.0,
+) -> None:
     """Shrink, closed excess, tolerance and qualification of an entry against the nominal re-fit."""
     entry.shrink_pct = 100.0 * (nominal.gap - entry.held_out.gap) / nominal.gap if nominal.gap > 0 else 0.0
     if nominal.excess > 0.0:
         entry.closed_excess_pct = 100.0 * (nominal.excess - entry.held_out.excess) / nominal.excess
     entry.within_tolerance = within_tolerance(entry.params, params)
-    entry.qualifies = not entry.within_tolerance and entry.closed_excess_pct >= 100.0 * explained_share
+    closed = nominal.excess - entry.held_out.excess
+    entry.qualifies = (
+        not entry.within_tolerance
+        and entry.closed_excess_pct >= 100.0 * explained_share
+        and closed >= min_closed
+    )
 
 
 def correlation(a: FloatArray, b: FloatArray) -> float:

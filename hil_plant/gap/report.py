@@ -131,6 +131,25 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
         f"- **verdict: {diagnosis.verdict}**",
         "",
     ]
+    if diagnosis.withheld:
+        lines += [
+            f"Withheld on purpose: {', '.join(diagnosis.withheld)} (logged, but not shown to the "
+            "diagnosis): the figures below are what the remaining signals alone reveal.",
+            "",
+        ]
+    if diagnosis.verdict == "no_gap":
+        lines += [
+            "No signal's held-out gap after the nominal re-fit stands above its noise floor by more "
+            "than the model-form tolerance: the model is as good as this data can tell.",
+            "",
+        ]
+    elif diagnosis.verdict == "unexplained":
+        lines += [
+            "There is a gap, but no effect of the library (alone or in pairs) closes enough of it on "
+            "held-out data: the cause is probably outside the library. The ranking below says what "
+            "came closest.",
+            "",
+        ]
     if diagnosis.ranking and diagnosis.verdict == "explained":
         best = next(e for e in diagnosis.ranking if e.qualifies)
         lines += [

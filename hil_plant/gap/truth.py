@@ -113,6 +113,9 @@ class TruthParams:
     # load_friction
     load_yield_Nm: float = 0.0
     load_yield_angle_rad: float = 0.08
+    # outside the library on purpose (tests of the "unexplained" verdict): a jammed spool whose
+    # travel stops at this opening, mA equivalent (0: free)
+    spool_stop_mA: float = 0.0
 
 
 def _array(p: TruthParams) -> FloatArray:
@@ -161,8 +164,9 @@ _F = {f.name: i for i, f in enumerate(dataclasses.fields(TruthParams))}
     NOISE_MA,
     LOADY,
     LOADX,
+    STOP,
 ) = range(len(_F))
-assert len(_F) == 40
+assert len(_F) == 41
 
 
 @njit(cache=True)
@@ -264,6 +268,8 @@ def truth_derivative(
     p_va = x[14] if lines else p_in
     p_vb = x[18] if lines else p_out
     opening = _opening(spool, p[OVL], p[CLR])
+    if p[STOP] > 0.0:
+        opening = max(-p[STOP], min(p[STOP], opening))
     gain = p[KF] * abs(opening)
     if opening >= 0.0:
         q_in = gain * _g(p_sup - p_va)
@@ -488,6 +494,8 @@ def readings_of(states: FloatArray, params: TruthParams) -> dict[str, FloatArray
     """The physical signals at 10 kHz (before the sensors)."""
     p = params
     opening = np.array([_opening(float(x), p.overlap_mA, p.clearance_mA) for x in states[:, 1]])
+    if p.spool_stop_mA > 0.0:
+        opening = np.clip(opening, -p.spool_stop_mA, p.spool_stop_mA)
     lines = p.line_inertance > 0.0
     p_sup = states[:, 10] if p.comp_droop_Pa > 0.0 else np.full(states.shape[0], p.Psup)
     p_va = states[:, 14] if lines else states[:, 3]
@@ -548,7 +556,7 @@ def reference_check(params: TruthParams, duration_s: float = 0.2) -> dict[str, A
 
     n = round(duration_s / TABLE_STEP_S) + 2
     t_table = np.arange(n) * TABLE_STEP_S
-    current = np.where(t_table < 0.05, 3.0, 8.0)
+    current = np.where(t_table < 0.3 * duration_s, 3.0, 8.0)
     rpl = np.full(n, 5e9)
     noise = np.zeros(n)
     p = _array(params)

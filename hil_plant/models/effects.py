@@ -27,6 +27,15 @@ at much lower motor speed")::
     the unloading stiffness. |z| <= 1, so F is bounded by F_y; for x_y -> 0 it becomes Coulomb
     friction F_y sign(v).
 
+``load_valve_nonlinear`` (the loading valve's orifice characteristic at low flow; Dasgupta 2006
+sec. 5.2), in two forms the fit combines::
+
+    cracking:   Q = softplus(dp - p_c) / Rpl     the poppet stays shut below p_c, linear above it
+                                                 (``hil_plant.models.relief.loading_valve_flow``)
+    gate:       Q = dp / Rpl * s((dp - p_g) / w),  s the logistic function: the valve opens over a
+                                                 pressure band around p_g and is linear through the
+                                                 origin above it (no offset at high flow)
+
 ``piston_ripple`` (multi-piston flow and torque ripple; Dasgupta 2006 "dynamics of the
 multi-piston machine")::
 
@@ -104,6 +113,15 @@ def bouc_wen_rate(z: float, speed: float, yield_travel: float, shape_n: float, b
     sign_vz = 1.0 if speed * z >= 0.0 else -1.0
     magnitude = abs(z) ** shape_n
     return speed / yield_travel * (1.0 - magnitude * (beta * sign_vz + 1.0 - beta))
+
+
+@njit(cache=True)
+def load_valve_gate(dp_Pa: float, gate_Pa: float, width_Pa: float) -> float:
+    """Opening fraction of a loading valve that opens over a band around gate_Pa (0..1)."""
+    arg = (dp_Pa - gate_Pa) / width_Pa
+    if arg < -40.0:
+        return 0.0
+    return 1.0 / (1.0 + math.exp(-arg))
 
 
 @njit(cache=True)
