@@ -45,6 +45,9 @@ def test_the_gap_is_in_the_force_channel(with_force: Diagnosis) -> None:
     # a viscous re-fit leaves about a fifth of the force unexplained (README: 23.9 % for c v + f0)
     assert 0.15 < d.gap_nominal_refit["force_N"] < 0.26
     assert d.where[0]["signal"] == "force_N"
+    # a friction-like force shows where the motion reverses: the gap is denser there than elsewhere
+    reversal = next(w for w in d.where if w["signal"] == "force_N" and w["regime"] == "reversal")
+    assert reversal["share_of_gap"] > 1.3 * reversal["time_share"]
 
 
 def test_it_names_the_load_friction_and_shrinks_the_force_gap(with_force: Diagnosis) -> None:

@@ -96,7 +96,8 @@ class Diagnosis:
     gap_nominal_refit: dict[str, float]
     floors: dict[str, float]
     locations: list[SignalLocation]
-    where: list[dict[str, Any]]
+    where: list[dict[str, Any]]  # by regime: share of each signal's gap, first and last sample
+    stretches: list[dict[str, Any]]  # contiguous stretches of a regime with the largest shares
     screen: list[Candidate]
     ranking: list[Entry]
     verdict: str
@@ -133,10 +134,23 @@ class Diagnosis:
                     "t_start_s": num(w["t_start_s"]),
                     "t_end_s": num(w["t_end_s"]),
                     "share_of_gap": num(w["share_of_gap"]),
+                    "time_share": num(w["time_share"]),
                     "share_of_total": num(w["share_of_total"]),
                     "run": w["run"],
                 }
                 for w in self.where
+            ],
+            "stretches": [
+                {
+                    "signal": w["signal"],
+                    "regime": w["regime"],
+                    "t_start_s": num(w["t_start_s"]),
+                    "t_end_s": num(w["t_end_s"]),
+                    "share_of_gap": num(w["share_of_gap"]),
+                    "share_of_total": num(w["share_of_total"]),
+                    "run": w["run"],
+                }
+                for w in self.stretches
             ],
             "by_regime": {
                 loc.signal: {
@@ -340,7 +354,9 @@ def diagnose(
         0.5 * a / (float(np.sum(a)) or 1.0) + 0.5 * b / (float(np.sum(b)) or 1.0)
         for a, b in zip(refit_energy, energy, strict=True)
     ]
-    screen_windows = choose_windows(runs, fit_segments, mixed, screen_budget, options.window_s, plant.warmup_s)
+    screen_windows = choose_windows(
+        runs, fit_segments, mixed, screen_budget, options.window_s, plant.warmup_s
+    )
     # effects are weighed against the gap the re-fit leaves on the fit windows
     _set_gap_scale(evaluator, runs, refit_readings, windows, signals)
     lap("nominal re-fit")
@@ -351,17 +367,37 @@ def diagnose(
         floors[s] = noise_floor(measured)
     held_nominal = held_out_score(evaluator, held_segments, nominal_values, floors, regimes)
     locations = localise(runs, refit_readings, regimes, signals, plant.model.input_names)
-    # a stretch's weight in the whole gap: its share of its signal's squared gap times that signal's
-    # share of the squared gap over all signals (a large share of a tiny gap is not where it lives)
+    # the weight of a regime or stretch in the whole gap: its share of its signal's squared gap
+    # times that signal's share of the squared gap over all signals (a large share of a tiny gap is
+    # not where the gap lives)
     all_energy = {s: held_nominal.per_signal[s] ** 2 for s in signals}
     total_energy = sum(all_energy.values()) or 1.0
+    where = []
+    for loc in locations:
+        for share in loc.regimes:
+            if share.time_fraction <= 0.0 or share.share_of_gap <= 0.0:
+                continue
+            first, last = _regime_extent(runs, regimes, share.regime)
+            where.append(
+                {
+                    "signal": loc.signal,
+                    "regime": share.regime,
+                    "run": first[0],
+                    "t_start_s": first[1],
+                    "t_end_s": last[1],
+                    "share_of_gap": share.share_of_gap,
+                    "time_share": share.time_fraction,
+                    "share_of_total": share.share_of_gap * all_energy[loc.signal] / total_energy,
+                }
+            )
+    where.sort(key=lambda item: -item["share_of_total"])
     stretches = []
     for loc in locations:
         for item in loc.stretches:
             stretches.append(
                 {**item, "share_of_total": item["share_of_gap"] * all_energy[loc.signal] / total_energy}
             )
-    where = sorted(stretches, key=lambda item: -item["share_of_total"])[:12]
+    stretches = sorted(stretches, key=lambda item: -item["share_of_total"])[:12]
     lap("localise")
 
     effects = _effects(plant, evaluator, options)
@@ -464,6 +500,7 @@ def diagnose(
         floors=floors,
         locations=locations,
         where=where,
+        stretches=stretches,
         screen=candidates,
         ranking=ranking,
         verdict=result_verdict,
@@ -539,6 +576,21 @@ def _fit_all(
     finally:
         _JOB_CONTEXT.clear()
     return results
+
+
+def _regime_extent(
+    runs: Sequence[MeasuredRun], regimes: Sequence[dict[str, BoolArray]], regime: str
+) -> tuple[tuple[int, float], tuple[int, float]]:
+    """((run, time) of the first sample, (run, time) of the last sample) in a regime."""
+    first: tuple[int, float] | None = None
+    last: tuple[int, float] = (0, 0.0)
+    for r, (run, tags) in enumerate(zip(runs, regimes, strict=True)):
+        marks = np.flatnonzero(tags[regime])
+        if marks.size:
+            if first is None:
+                first = (r, float(run.time_s[marks[0]]))
+            last = (r, float(run.time_s[marks[-1]]))
+    return first or (0, 0.0), last
 
 
 def _set_gap_scale(

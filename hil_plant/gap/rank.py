@@ -140,7 +140,8 @@ def correlation(a: FloatArray, b: FloatArray) -> float:
 
 def indistinguishable(entries: Sequence[Entry], nominal: HeldOut, top: int = 4) -> list[list[str]]:
     """Pairs of entries near the top that the held-out data cannot tell apart (module docstring)."""
-    ranked = ranking_order(entries)[:top]
+    # rivals are single effects, or pairs that earned their place (parsimony)
+    ranked = [e for e in ranking_order(entries) if len(e.effects) == 1 or e.qualifies][:top]
     if not ranked:
         return []
     closed = max(nominal.gap - ranked[0].held_out.gap, 0.0)

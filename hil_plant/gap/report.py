@@ -179,9 +179,9 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
                 f"| {loc.signal} | {r.regime} | {100 * r.time_fraction:.1f} % | {100 * r.share_of_gap:.1f} % "
                 f"| {_pct(r.nrmse)} |"
             )
-    lines += ["", "Stretches carrying the largest shares of the gap:", ""]
+    lines += ["", "Contiguous stretches carrying the largest shares of the gap:", ""]
     lines += ["| signal | regime | from, s | to, s | share |", "|---|---|---|---|---|"]
-    for w in diagnosis.where:
+    for w in diagnosis.stretches:
         lines.append(
             f"| {w['signal']} | {w['regime']} | {w['t_start_s']:.3f} | {w['t_end_s']:.3f} "
             f"| {100 * w['share_of_gap']:.1f} % |"
@@ -211,7 +211,7 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
         header = (
             "| rank | effect | " + " | ".join(diagnosis.signals) + " | shrink | excess closed | qualifies |"
         )
-        lines += [header, "|" + "---|" * (6 + len(diagnosis.signals))]
+        lines += [header, "|" + "---|" * (5 + len(diagnosis.signals))]
         for i, e in enumerate(diagnosis.ranking, 1):
             per = " | ".join(_pct(e.held_out.per_signal[s]) for s in diagnosis.signals)
             lines.append(
