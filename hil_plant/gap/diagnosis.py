@@ -372,7 +372,7 @@ def diagnose(
     # not where the gap lives)
     all_energy = {s: held_nominal.per_signal[s] ** 2 for s in signals}
     total_energy = sum(all_energy.values()) or 1.0
-    where = []
+    where: list[dict[str, Any]] = []
     for loc in locations:
         for share in loc.regimes:
             if share.time_fraction <= 0.0 or share.share_of_gap <= 0.0:
@@ -390,7 +390,7 @@ def diagnose(
                     "share_of_total": share.share_of_gap * all_energy[loc.signal] / total_energy,
                 }
             )
-    where.sort(key=lambda item: -item["share_of_total"])
+    where.sort(key=lambda item: -float(item["share_of_total"]))
     stretches = []
     for loc in locations:
         for item in loc.stretches:
