@@ -67,7 +67,9 @@ def _csv_rows(path: Path) -> int:
 
 def test_vcan0_deleted_under_a_running_plant(vcan0_restored: None, tmp_path: Path) -> None:
     log_dir = tmp_path / "log"
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONDONTWRITEBYTECODE="1")
+    # a numba cache the VM runner warmed on the host wins: compiling in the guest takes minutes
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    env.setdefault("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
     command = [
         sys.executable, "-m", "hil_plant.cli", "run", "hst", "--interface", "socketcan",
         "--channel", CHANNEL, "--with-controller", "--duration", "0", "--rate-hz", PLANT_RATE_HZ,
@@ -104,7 +106,9 @@ def test_vcan0_deleted_under_a_running_plant(vcan0_restored: None, tmp_path: Pat
 )
 def test_vcan0_deleted_stops_the_plant_with_a_clear_message(vcan0_restored: None, tmp_path: Path) -> None:
     log_dir = tmp_path / "log"
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONDONTWRITEBYTECODE="1")
+    # a numba cache the VM runner warmed on the host wins: compiling in the guest takes minutes
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    env.setdefault("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
     command = [
         sys.executable, "-m", "hil_plant.cli", "run", "hst", "--interface", "socketcan",
         "--channel", CHANNEL, "--with-controller", "--duration", "0", "--rate-hz", PLANT_RATE_HZ,

@@ -144,7 +144,7 @@ def test_a_fault_trigger_from_cansend_switches_a_fault_in_the_running_plant(tmp_
     script = tmp_path / "bench_fault.yaml"
     script.write_text(SCRIPT)
     env = dict(os.environ)
-    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba_cache")  # the project tree is read-only in the guest
+    env.setdefault("NUMBA_CACHE_DIR", str(tmp_path / "numba_cache"))  # the VM runner warms one for us
     env["PYTHONDONTWRITEBYTECODE"] = "1"
     dump_path = tmp_path / "candump.out"
     dump = Child([candump, "-L", CHANNEL], tmp_path, "candump", env)
