@@ -240,6 +240,16 @@ class Bench:
         self._load_changed: set[str] = set()
         self.frames_sent = 0
         self.send_errors = 0
+        self.drain_max_frames: int | None = None
+
+    def receive_nothing(self) -> None:
+        """Ask the bus to deliver no frames to the bench (a kernel filter on SocketCAN): on a real
+        bus the bench would otherwise read, in Python, every frame of the plant and the
+        controller, which a slow machine cannot afford at 1 kHz."""
+        # An extended ID no message of the DBC uses, with every bit compared.
+        self.bus.set_filters([{"can_id": 0x1FFFFFFF, "can_mask": 0x1FFFFFFF, "extended": True}])
+        # Where the filter is only applied in software the frames still arrive: drain a few.
+        self.drain_max_frames = 64
 
     @staticmethod
     def _message_of(signal_map: SignalMap, canonical_name: str) -> str:
@@ -304,9 +314,13 @@ class Bench:
             values = {name: self.load_values[name] for name in names if name in self.load_values}
             self._send(message, values, t_s)
             self._load_due[message] = t_s + self.cycle_s[message]
-        # The bench reads nothing, but its bus queues every frame: drop them so nothing piles up.
-        while self.bus.recv(timeout=0.0) is not None:
-            pass
+        # The bench reads nothing, but a bus without a kernel filter queues every frame for it:
+        # drop what is there (at most drain_max_frames a frame) so that nothing piles up.
+        drained = 0
+        while (self.drain_max_frames is None or drained < self.drain_max_frames) and self.bus.recv(
+            timeout=0.0
+        ) is not None:
+            drained += 1
 
 
 # ------------------------------------------------------------------------------------------------
@@ -609,6 +623,8 @@ class HilSession:
                 and "TestBench" in signal_map.dbc.message(signal_map.signals[name].message_name).senders
             ]
             self.bench = Bench(self._open(open_bus), signal_map, self.setpoint_name, load_names)
+            if not simulated_time and interface != "virtual":
+                self.bench.receive_nothing()
             peer_list.append(self.bench)
             peer_list.extend(peers)
             clock: Clock = SimulatedClock() if simulated_time else WallClock()
