@@ -426,6 +426,8 @@ def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
     pairs = [r for r in results if len(r.hidden) == 2]
     errors = [e for r in results for e in r.param_errors.values()]
     closures = [r.closure_vs_oracle for r in results if r.closure_vs_oracle is not None and r.detectable]
+    # sub-threshold cases explained by a wrong effect are false explanations too
+    wrong_below = [bool(r.verdict == "explained" and not r.top1) for r in singles if not r.detectable]
     per_effect: dict[str, dict[str, Any]] = {}
     for r in singles:
         item = per_effect.setdefault(r.hidden[0], {"cases": 0, "top1": 0, "top3": 0, "sizes": []})
@@ -439,11 +441,16 @@ def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
         "single_above_threshold": len(above),
         "detectable_nrmse": DETECTABLE,
         "top1_above_threshold": _rate([r.top1 for r in above]),
+        "top1_above_2pct": _rate([r.top1 for r in singles if r.effect_size >= 0.02]),
+        "single_above_2pct": len([r for r in singles if r.effect_size >= 0.02]),
+        "top1_above_5pct": _rate([r.top1 for r in singles if r.effect_size >= 0.05]),
+        "single_above_5pct": len([r for r in singles if r.effect_size >= 0.05]),
         "top1_strict_above_threshold": _rate([r.top1_strict for r in above]),
         "top3_above_threshold": _rate([r.top3 for r in above]),
         "top1_all_single": _rate([r.top1 for r in singles]),
         "top3_all_single": _rate([r.top3 for r in singles]),
         "false_alarm_rate": _rate([r.false_alarm for r in clean]),
+        "wrong_explanation_below_threshold": _rate(wrong_below),
         "clean_cases": len(clean),
         "outside_library_unexplained": _rate([r.verdict == "unexplained" for r in outside]),
         "outside_library_cases": len(outside),

@@ -413,6 +413,8 @@ def diagnose(
     )
     if gap_present:
         chosen = [c for c in candidates if c.explained > 0.02][: options.top_k]
+        for c in chosen:
+            by_id[c.effect_id] = _restricted(by_id[c.effect_id], c)
         jobs = [([by_id[c.effect_id]], {**nominal_values, **c.start}) for c in chosen]
         with Progress("fit", len(jobs), options.quiet) as bar:
             entries.extend(
@@ -576,6 +578,13 @@ def _fit_all(
     finally:
         _JOB_CONTEXT.clear()
     return results
+
+
+def _restricted(effect: PlantEffect, candidate: Candidate) -> PlantEffect:
+    """The effect with only the parameters the screen chose (one transducer's gain and offset)."""
+    if not candidate.only:
+        return effect
+    return dataclasses.replace(effect, params=tuple(p for p in effect.params if p.name in candidate.only))
 
 
 def _regime_extent(

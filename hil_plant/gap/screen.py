@@ -50,6 +50,7 @@ class Candidate:
     simulations: int = 0
     note: str = ""
     extra: dict[str, float] = field(default_factory=dict)
+    only: tuple[str, ...] = ()  # the effect parameters to fit (empty: all of the effect's)
 
 
 @dataclass(frozen=True)
@@ -155,7 +156,33 @@ def spectral_lines(
     prominence = 0.02 * float(np.max(total[mask])) if np.any(mask) else 0.0
     peaks, _ = find_peaks(total * mask, prominence=prominence)
     ranked = sorted(peaks, key=lambda k: -total[k])[:count]
-    return [float(freq[k]) for k in ranked]
+    step = float(freq[1] - freq[0]) if freq.size > 1 else 1.0
+    return [_refine_line(evaluator, windows, model, float(freq[k]), step) for k in ranked]
+
+
+def _refine_line(
+    evaluator: Evaluator,
+    windows: Sequence[Window],
+    model: Sequence[dict[str, FloatArray]],
+    coarse_hz: float,
+    bin_hz: float,
+) -> float:
+    """The line's frequency to a small fraction of a Welch bin: the maximum over +-1 bin of the
+    residual's power at that frequency, phase-coherent over all windows in absolute time (a
+    ripple's phase runs on across the gaps between windows, as the model's time state does)."""
+    trial = coarse_hz + np.linspace(-bin_hz, bin_hz, 201)
+    power = np.zeros(trial.size)
+    for s in evaluator.signals:
+        acc = np.zeros(trial.size, dtype=np.complex128)
+        for window, readings in zip(windows, model, strict=True):
+            run = evaluator.runs[window.run]
+            e = (run.readings[s][window.start : window.stop] - readings[s]) / evaluator.spans[window.run][s]
+            if not np.all(np.isfinite(e)):
+                continue
+            t = run.time_s[window.start : window.stop] - run.time_s[0]
+            acc += np.exp(-2j * np.pi * np.outer(trial, t)) @ (e - e.mean())
+        power += np.abs(acc) ** 2
+    return float(trial[int(np.argmax(power))])
 
 
 def screen(
@@ -274,10 +301,13 @@ def _screen_bias_gain(
     r0: FloatArray,
     n_cols: Directions,
 ) -> Candidate:
+    # one transducer is off, not every one: each signal's gain and offset are tried alone and the
+    # signal whose calibration explains most is the candidate (an affine correction of every
+    # channel would absorb any small model error and explain nothing)
     model = evaluator.window_readings(windows, nominal_values)
     rows = _signal_rows(evaluator, windows)
     stacked = {s: np.concatenate([m[s] for m in model]) for s in evaluator.signals}
-    directions = n_cols
+    best = Candidate("sensor_bias_gain", 0.0, math.inf, {}, note="no signal")
     for s in evaluator.signals:
         # r = y_meas - (g y + b): a gain change dg moves r by -dg y, an offset db by -db
         gain_col = np.zeros(r0.size)
@@ -285,15 +315,21 @@ def _screen_bias_gain(
         gain_col[rows[s]] = -stacked[s] * weights[s]
         bias_col[rows[s]] = -weights[s]
         span = float(np.mean([sp[s] for sp in evaluator.spans]))
-        directions = directions.plus(gain_col, -0.5, 1.0).plus(bias_col, -span, span)
-    left, coef = residual_after(r0, directions)
-    k = 2 * len(evaluator.signals)
-    own = coef[-k:]
-    start = n_cols.nominal_values(coef)
-    for i, s in enumerate(evaluator.signals):
-        start[f"gain:{s}"] = 1.0 + float(own[2 * i])
-        start[f"bias:{s}"] = float(own[2 * i + 1])
-    return Candidate("sensor_bias_gain", 0.0, left, start, note="linear in gain and offset")
+        directions = n_cols.plus(gain_col, -0.5, 1.0).plus(bias_col, -span, span)
+        left, coef = residual_after(r0, directions)
+        if left < best.left:
+            start = n_cols.nominal_values(coef)
+            start[f"gain:{s}"] = 1.0 + float(coef[-2])
+            start[f"bias:{s}"] = float(coef[-1])
+            best = Candidate(
+                "sensor_bias_gain",
+                0.0,
+                left,
+                start,
+                note=f"transducer of {s}",
+                only=(f"gain:{s}", f"bias:{s}"),
+            )
+    return best
 
 
 def _screen_delay(
