@@ -62,12 +62,20 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
     summary["fit_run_s"] = fit_s
     summary["held_out_run_s"] = held_s
     summary["wall_s"] = round(time.perf_counter() - started, 1)
+    for effect_id, item in summary["per_effect"].items():
+        sizes = ", ".join(f"{100 * x:.2f}" for x in item["sizes"])
+        sys.stdout.write(
+            f"  {effect_id:<24} top-1 {item['top1']}/{item['cases']}  top-3 {item['top3']}/{item['cases']}"
+            f"  sizes {sizes} %\n"
+        )
     sys.stdout.write(
-        "top-1 {t1} (strict {t1s}), top-3 {t3} on {n} single-effect cases above {thr:g} % NRMSE; "
+        "top-1 {t1} (strict {t1s}, {vis} where the effect survives the nominal re-fit), top-3 {t3} on {n} "
+        "single-effect cases above {thr:g} % NRMSE; "
         "false alarms {fa} of {nc} clean; pairs found {pf}; parameter error median {pe}; "
         "gap closure vs oracle median {gc}\n".format(
             t1=summary["top1_above_threshold"],
             t1s=summary["top1_strict_above_threshold"],
+            vis=summary["top1_visible"],
             t3=summary["top3_above_threshold"],
             n=summary["single_above_threshold"],
             thr=100 * summary["detectable_nrmse"],

@@ -275,6 +275,7 @@ class CaseResult:
     false_alarm: bool | None
     effect_size: float
     detectable: bool
+    visible_excess: float = math.nan  # max over signals of the held-out excess after the nominal re-fit
     param_errors: dict[str, float] = field(default_factory=dict)
     gap_nominal: float = math.nan
     gap_diagnosis: float = math.nan
@@ -334,6 +335,10 @@ def run_case(
         if (first is not None and explained)
         else diagnosis.nominal_held_out.gap,
         gap_oracle=gap_oracle,
+        visible_excess=max(
+            math.sqrt(max(v * v - diagnosis.floors[s] ** 2, 0.0))
+            for s, v in diagnosis.nominal_held_out.per_signal.items()
+        ),
     )
     if not ids:
         result.false_alarm = explained
@@ -441,6 +446,10 @@ def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
         "single_above_threshold": len(above),
         "detectable_nrmse": DETECTABLE,
         "top1_above_threshold": _rate([r.top1 for r in above]),
+        # the effect still shows after the nominal re-fit (a load friction that acts as a higher
+        # Coulomb torque is drift of Tst, not a missing effect the data can show)
+        "top1_visible": _rate([r.top1 for r in above if r.visible_excess >= 0.01]),
+        "single_visible": len([r for r in above if r.visible_excess >= 0.01]),
         "top1_above_2pct": _rate([r.top1 for r in singles if r.effect_size >= 0.02]),
         "single_above_2pct": len([r for r in singles if r.effect_size >= 0.02]),
         "top1_above_5pct": _rate([r.top1 for r in singles if r.effect_size >= 0.05]),
