@@ -263,3 +263,45 @@ def test_sigint_stops_a_wall_clock_run_cleanly_with_logs_flushed(tmp_path: Path)
     bus = summary["bus"]
     assert isinstance(bus, dict)
     assert frames == bus["rx_frames"] + bus["tx_frames"]
+
+
+@pytest.mark.parametrize(
+    ("on_loss", "status", "said"), [("stop", 3, "error: bus: lost"), ("continue", 0, "warning: bus: lost")]
+)
+def test_lost_bus_at_the_cli(
+    on_loss: str, status: int, said: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import importlib
+
+    from can.interfaces.virtual import VirtualBus
+
+    # The package exports a function of the module's name: reach the module itself.
+    open_bus_module = importlib.import_module("hil_plant.bus.open_bus")
+
+    class FailingAfter(VirtualBus):
+        """Works for 300 sends, then every call fails as after ``ip link del``."""
+
+        sends = 0
+
+        def send(self, msg: can.Message, timeout: float | None = None) -> None:
+            self.sends += 1
+            if self.sends > 300:
+                raise can.CanOperationError("Failed to transmit: No such device [Error Code 19]")
+            super().send(msg, timeout)
+
+        def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+            if self.sends > 300:
+                raise can.CanOperationError("Error receiving: No such device [Error Code 19]")
+            result: tuple[can.Message | None, bool] = super()._recv_internal(timeout)
+            return result
+
+    monkeypatch.setattr(open_bus_module, "open_bus", lambda config: FailingAfter(channel=config.channel))
+    args = ["run", "--simulated-time", "--duration", "3", "--no-controller", "--channel", channel()]
+    assert main([*args, "--on-bus-loss", on_loss]) == status
+    captured = capsys.readouterr()
+    assert said in captured.err
+    summary = last_json(captured.out)
+    bus = summary["bus"]
+    assert isinstance(bus, dict) and bus["lost"] is True
+    expected_s = pytest.approx(1.3, abs=0.05) if on_loss == "stop" else pytest.approx(3.0)
+    assert summary["plant_time_s"] == expected_s

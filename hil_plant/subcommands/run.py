@@ -262,8 +262,11 @@ def run_command(args: argparse.Namespace) -> int:
     sys.stdout.write(json.dumps(summary) + "\n")
     sys.stdout.flush()
     if summary["bus"]["lost"]:
-        sys.stderr.write(f"error: bus: lost {interface} {channel}: {summary['bus']['lost_reason']}\n")
-        return 3
+        if settings.on_loss == "stop":
+            sys.stderr.write(f"error: bus: lost {interface} {channel}: {summary['bus']['lost_reason']}\n")
+            return 3
+        # on_loss: continue ran to its end as asked; the loss is in the summary and said here.
+        sys.stderr.write(f"warning: bus: lost {interface} {channel}: {summary['bus']['lost_reason']}\n")
     if summary["state"] == "Fault":
         sys.stderr.write(f"error: plant: {summary['fault_reason']}\n")
         return 1
