@@ -119,7 +119,7 @@ def write_config(tmp_path: Path, bus_yaml: str) -> Path:
         (["run", "--rx-timeout-cycles", "0"], "--rx-timeout-cycles"),
         (["run", "--bitrate", "-5"], "--bitrate"),
         (["run", "--rate-hz", "5"], "--rate-hz"),
-        (["run", "--on-bus-loss", "reconnect"], "invalid choice"),
+        (["run", "--on-bus-loss", "retry"], "invalid choice"),
         (["run", "--interface", "socketcan", "--simulated-time"], "--simulated-time"),
         (["run", "--simulated-time", "--duration", "0"], "--simulated-time"),
         (["run", "--no-controller", "--setpoint", "3"], "--setpoint"),

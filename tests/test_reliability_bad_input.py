@@ -30,6 +30,10 @@ CONFIG_CASES: dict[str, tuple[str, str]] = {
         "bus.rx_timeout_cycles: must be an integer",
     ),
     "config_unknown_bus_key.yaml": ("config_unknown_bus_key.yaml", "bus.rx_timout: unknown key"),
+    "config_reconnect_backoff.yaml": (
+        "config_reconnect_backoff.yaml",
+        "bus.reconnect.max_backoff_s: 0.5 is less than initial_backoff_s",
+    ),
     "config_missing_signal.yaml": (
         "hil_plant.dbc",
         "bus.signals.readings.speed_rad_s: no signal 'SpeedMissing'",

@@ -40,10 +40,28 @@ command is overdue, Paused (model frozen, readings still sent) after a bench Pau
 after a non-finite state until a bench Reset. Precedence: Fault > Paused > Safe > Running > Init.
 
 Nothing raised in the loop stops it: a hook, a peer, the bus or the log folder that fails is
-counted and reported in the summary. One condition ends a run on purpose: the bus is lost when every
-bus call has failed for ``bus.loss_timeout_s`` (1 s; ``ip link del``, a USB adapter pulled); with
-``bus.on_loss: stop`` the loop stops and says so (``hil-plant run`` exits 3), with ``continue``
-(the default) it keeps counting, and the RX supervision holds the plant in its safe state.
+counted and reported in the summary.
+
+Bus lost: every bus call has failed for ``bus.loss_timeout_s`` (1 s; ``ip link del``, a USB adapter
+pulled). From then until the bus is back the supervised commands take their safe values and the
+state is Safe (reason "bus lost"; the DBC's State has no value of its own for it, and nothing
+reaches the bus anyway), each loss and each return is an event (plant time, reason) in the
+summary's ``bus.events`` and ``state_changes``, and ``notify`` gets one line. Then, by
+``bus.on_loss``:
+
+    stop         the loop stops (``hil-plant run`` exits 3)
+    continue     (the default) the same bus is called every frame as before, failures counted; the
+                 first call that works again ends the loss ("bus back")
+    reconnect    the lost bus is shut down and no longer called (nothing is received; what is due is
+                 encoded and counted in ``tx_unsent``); after ``reconnect.initial_backoff_s`` the
+                 bus is opened anew, after each failed open (counted) the wait grows by ``factor``
+                 up to ``max_backoff_s``; ``max_attempts`` failed opens of one loss (0: no limit)
+                 stop the loop. Attempts are due by the loop's clock and checked once a frame after
+                 its deadline; on the wall clock the open runs in a thread of its own
+                 (``hil_plant.runtime.reconnect``), so a slow or hanging open never holds the loop up;
+                 in simulated time it runs in the frame. A bus that opens replaces the lost one
+                 ("bus reconnected"), and the loop goes on as usual: the RX supervision recovers on
+                 the first valid command.
 
 With a ``SimulatedClock`` and in-process peers the loop runs in lockstep, never sleeps, and gives
 the same frame log for the same inputs.
@@ -75,6 +93,7 @@ from hil_plant.config import PlantConfig
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
 from hil_plant.runtime.clock import Clock, WallClock
 from hil_plant.runtime.hooks import FrameHooks
+from hil_plant.runtime.reconnect import BusFactory, BusOpening, shutdown_quietly
 from hil_plant.runtime.recorder import RunRecorder
 from hil_plant.runtime.scheduler import FixedRateScheduler, Frame
 from hil_plant.runtime.settings import LoopSettings, describe_bus
@@ -115,6 +134,20 @@ _FRAME_HOOKS = (
 DEFAULT_MAX_CATCH_UP_S = 0.1
 
 
+class _DetachedBus(can.BusABC):
+    """Stands in for a lost bus while ``on_loss: reconnect`` waits: receives nothing (the loop
+    sends nothing to it, see ``PlantLoop.bus_offline``)."""
+
+    def __init__(self) -> None:
+        super().__init__(channel="detached")
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        raise can.CanOperationError("the bus is lost; reconnecting")
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        return None, False
+
+
 class PlantLoop:
     """The real-time plant loop of one plant config on one CAN bus (module docstring)."""
 
@@ -131,6 +164,9 @@ class PlantLoop:
         status_line: StatusLine | None = None,
         initial_state: FloatArray | None = None,
         max_catch_up_s: float = DEFAULT_MAX_CATCH_UP_S,
+        bus_factory: BusFactory | None = None,
+        threaded_open: bool | None = None,
+        notify: Callable[[str], object] | None = None,
     ) -> None:
         self.config = config
         self.model = model = config.model
@@ -242,6 +278,28 @@ class PlantLoop:
         self._bus_failing_since_ns: int | None = None
         self._bus_loss_ns = round(self.settings.loss_timeout_s * 1e9)
         self.bus_lost_reason: str | None = None
+        # Bus-loss state (module docstring, "Bus lost"): lost now, the events, the reconnection.
+        self.bus_down = False
+        self.bus_offline = False  # reconnect: the lost bus is detached, nothing is sent
+        self.bus_losses = 0
+        self.bus_recoveries = 0
+        self.reconnect_attempts = 0
+        self.failed_opens = 0
+        self.last_open_error: str | None = None
+        self.reconnect_gave_up = False
+        self.tx_unsent = 0
+        self.bus_events: list[dict[str, Any]] = []
+        self._bus_down_since_s = 0.0
+        self.bus_down_s = 0.0
+        self._failed_opens_this_loss = 0
+        self._reconnect_due_ns = 0
+        self._opening: BusOpening | None = None
+        self.open_s_max = 0.0
+        self.bus_factory = bus_factory
+        self._threaded_open = (
+            threaded_open if threaded_open is not None else isinstance(self.clock, WallClock)
+        )
+        self.notify = notify
         self.tx_dropped_by_hooks = 0
         self.catch_up_frames = 0
         self.lost_frames = 0
@@ -467,12 +525,13 @@ class PlantLoop:
         # Supervision and the state this frame reports.
         timed_out = self.supervisor.check(index)
         self._update_state(timed_out, t_s)
+        safe = timed_out or self.bus_down
 
         # Commands of the step: the held commands, the safe values while timed out, the hooks.
         u = self._u
         if "on_commands" in hooked_names:
             commands = dict(zip(self.model.input_names, held, strict=True))
-            if timed_out:
+            if safe:
                 for _, name, safe_value in self._safe_inputs:
                     commands[name] = safe_value
             hooked = self._call_hook("on_commands", hooks.on_commands, t_s, commands)
@@ -495,7 +554,7 @@ class PlantLoop:
             for position, (low, high) in enumerate(self._input_limits):
                 value = held[position]
                 u[position] = low if value < low else high if value > high else value
-            if timed_out:
+            if safe:
                 for position, _, safe_value in self._safe_inputs:
                     u[position] = safe_value
         if "on_params" in hooked_names:
@@ -566,6 +625,9 @@ class PlantLoop:
             to_send = self._call_hook("on_tx_frames", hooks.on_tx_frames, t_s, encoded)
             if to_send is None:
                 to_send = encoded
+        if self.bus_offline:
+            self.tx_unsent += len(to_send)
+            return
         sent: list[can.Message] = []
         for message in to_send:
             try:
@@ -587,21 +649,128 @@ class PlantLoop:
             self._bus_failing_since_ns = self.clock.now_ns()
 
     def _check_bus_loss(self, t_s: float) -> None:
-        """Bus lost: every bus call has failed for ``loss_timeout_s`` (the interface went away)."""
+        """After each frame: is the bus lost, back, or due for a reconnection attempt?"""
+        if self.bus_down:
+            self._while_bus_down(t_s)
+            return
         since = self._bus_failing_since_ns
-        if since is None or self.bus_lost_reason is not None:
+        if since is None or self.clock.now_ns() - since < self._bus_loss_ns:
             return
-        if self.clock.now_ns() - since < self._bus_loss_ns:
-            return
-        self.bus_lost_reason = (
-            f"t = {t_s:.3f} s: every bus call failed for {self.settings.loss_timeout_s:g} s "
-            f"(last: {self.last_error})"
+        # Lost: every bus call has failed for loss_timeout_s (the interface went away).
+        reason = f"every bus call failed for {self.settings.loss_timeout_s:g} s (last: {self.last_error})"
+        self.bus_lost_reason = f"t = {t_s:.3f} s: {reason}"
+        self.bus_down = True
+        self.bus_losses += 1
+        self._bus_down_since_s = t_s
+        self._failed_opens_this_loss = 0
+        self._update_state(self.supervisor.timed_out, t_s)
+        for position, _, safe_value in self._safe_inputs:
+            self._u[position] = safe_value  # at once: a stop runs no further frame
+        on_loss = self.settings.on_loss
+        self._bus_event(t_s, "bus lost", reason=self.last_error)
+        if on_loss == "stop":
+            then = "stopping"
+            self.request_stop()
+        elif on_loss == "reconnect":
+            lost_bus, self.bus = self.bus, _DetachedBus()
+            self.bus_offline = True
+            shutdown_quietly(lost_bus)
+            wait_s = self.settings.reconnect.backoff_s(0)
+            self._reconnect_due_ns = self.clock.now_ns() + round(wait_s * 1e9)
+            then = f"reconnecting, first attempt in {wait_s:g} s"
+        else:
+            then = "continuing on the same bus"
+        self._say(
+            f"bus {self._bus_name()} lost at t = {t_s:.3f} s: {reason}; plant in its safe state; {then}"
         )
+
+    def _while_bus_down(self, t_s: float) -> None:
+        if not self.bus_offline:
+            # continue: the same bus; a call that worked (send or receive) ends the loss.
+            if self._bus_failing_since_ns is None and self.settings.on_loss == "continue":
+                self._bus_back(t_s, "bus back", "a bus call works again")
+            return
+        opening = self._opening
+        if opening is None:
+            if self._stop or self.clock.now_ns() < self._reconnect_due_ns:
+                return
+            self.reconnect_attempts += 1
+            factory = self.bus_factory if self.bus_factory is not None else self._open_configured_bus
+            self._opening = opening = BusOpening(factory, threaded=self._threaded_open)
+        if not opening.done:
+            return  # an open in its thread: checked again next frame
+        self._opening = None
+        self.open_s_max = max(self.open_s_max, opening.open_s)
+        bus = opening.bus
+        if bus is None:
+            self.failed_opens += 1
+            self._failed_opens_this_loss += 1
+            self.last_open_error = opening.error
+            self.last_error = f"bus open: {opening.error}"
+            limit = self.settings.reconnect.max_attempts
+            if limit and self._failed_opens_this_loss >= limit:
+                self.reconnect_gave_up = True
+                self._bus_event(t_s, "bus reconnect gave up", attempts=self._failed_opens_this_loss)
+                self._say(
+                    f"bus {self._bus_name()}: gave up at t = {t_s:.3f} s after {limit} failed "
+                    f"attempts to open it (last: {opening.error}); stopping"
+                )
+                self.request_stop()
+                return
+            wait_s = self.settings.reconnect.backoff_s(self._failed_opens_this_loss)
+            self._reconnect_due_ns = self.clock.now_ns() + round(wait_s * 1e9)
+            if self._failed_opens_this_loss == 1:  # the first only: the others are counted
+                self._say(
+                    f"bus {self._bus_name()}: reconnect attempt 1 failed at t = {t_s:.3f} s: "
+                    f"{opening.error}; retrying with backoff up to "
+                    f"{self.settings.reconnect.max_backoff_s:g} s"
+                )
+            return
+        shutdown_quietly(self.bus)  # the stand-in
+        self.bus = bus
+        self.bus_offline = False
+        self._bus_back(t_s, "bus reconnected", f"attempt {self._failed_opens_this_loss + 1} opened it")
+
+    def _bus_back(self, t_s: float, event: str, how: str) -> None:
+        down_s = t_s - self._bus_down_since_s
+        self.bus_down_s += down_s
+        self.bus_down = False
+        self.bus_recoveries += 1
+        self._bus_failing_since_ns = None
+        self._update_state(self.supervisor.timed_out, t_s)
+        details: dict[str, Any] = {"down_s": round(down_s, 6)}
+        if event == "bus reconnected":
+            details["attempt"] = self._failed_opens_this_loss + 1
+        self._bus_event(t_s, event, **details)
+        self._say(
+            f"bus {self._bus_name()} {event.removeprefix('bus ')} at t = {t_s:.3f} s, "
+            f"{down_s:.3f} s after the loss: {how}"
+        )
+
+    def _open_configured_bus(self) -> can.BusABC:
+        from hil_plant.bus.open_bus import open_bus
+
+        return open_bus(self.settings.bus)
+
+    def _bus_event(self, t_s: float, event: str, **details: Any) -> None:
+        entry: dict[str, Any] = {"t_s": round(t_s, 9), "event": event, **details}
         self.state_changes_total += 1
         if len(self.state_changes) < _MAX_STATE_CHANGES:
-            self.state_changes.append({"t_s": round(t_s, 9), "event": "bus lost", "reason": self.last_error})
-        if self.settings.on_loss == "stop":
-            self.request_stop()
+            self.state_changes.append(entry)
+        if len(self.bus_events) < _MAX_STATE_CHANGES:
+            self.bus_events.append(entry)
+
+    def _bus_name(self) -> str:
+        return f"{self.settings.bus.interface} {self.settings.bus.channel}"
+
+    def _say(self, line: str) -> None:
+        if self.notify is None:
+            return
+        try:
+            self.notify(line)
+        except Exception as err:  # a broken stream must not stop the plant
+            self.internal_errors += 1
+            self.last_error = f"notify: {type(err).__name__}: {err}"
 
     def _due_messages(self, index: int, skipped: int) -> tuple[str, ...]:
         schedule = self.schedule
@@ -679,6 +848,8 @@ class PlantLoop:
             return
         if self._paused:
             self._set_state(PLANT_STATE_PAUSED, t_s)
+        elif self.bus_down:
+            self._set_state(PLANT_STATE_SAFE, t_s, "bus lost")
         elif timed_out:
             self._set_state(PLANT_STATE_SAFE, t_s, "rx timeout")
         elif self._command_seen:
@@ -792,6 +963,19 @@ class PlantLoop:
                 "lost": self.bus_lost_reason is not None,
                 "lost_reason": self.bus_lost_reason,
                 "on_loss": self.settings.on_loss,
+                "bus_lost": self.bus_down,
+                "losses": self.bus_losses,
+                "recoveries": self.bus_recoveries,
+                "down_s": round(
+                    self.bus_down_s + (self.time_s - self._bus_down_since_s if self.bus_down else 0.0), 6
+                ),
+                "reconnect_attempts": self.reconnect_attempts,
+                "failed_opens": self.failed_opens,
+                "last_open_error": self.last_open_error,
+                "open_s_max": round(self.open_s_max, 6),
+                "reconnect_gave_up": self.reconnect_gave_up,
+                "tx_unsent": self.tx_unsent,
+                "events": list(self.bus_events),
                 "codec": self.codec.counters.as_dict(),
             },
             "supervision": {
@@ -836,6 +1020,9 @@ class PlantLoop:
         """End the run: close the live line and the logs (summary.json included); the summary."""
         if self.status_line is not None:
             self.status_line.close()
+        if self._opening is not None:
+            self._opening.abandon()  # a bus it opens after the run is shut down at once
+            self._opening = None
         summary = self.summary()
         if self.recorder is not None:
             recorder = self.recorder

@@ -11,8 +11,14 @@
       rx_timeout_cycles: 3        # command cycles without a valid command -> safe state
       safe_values:                # supervised command -> its safe value (default 0 for each)
         valve_current_mA: 0.0
-      on_loss: continue           # every bus call failing for loss_timeout_s: stop | continue
+      on_loss: continue           # every bus call failing for loss_timeout_s: the bus is lost;
+                                  # stop | continue | reconnect (below)
       loss_timeout_s: 1.0
+      reconnect:                  # on_loss: reconnect: open the bus again, with backoff
+        initial_backoff_s: 0.1    # first attempt this long after the loss
+        factor: 2.0               # each failed attempt multiplies the wait by this...
+        max_backoff_s: 5.0        # ...up to this
+        max_attempts: 0           # per loss; 0: no limit (else the run stops, exit 3)
       dbc: null                   # DBC file, relative to the config's folder; default dbc/hil_plant.dbc
       signals:                    # canonical name -> Message.Signal (hil_plant.bus.signal_map);
         commands: {...}           # default: the plant's map in hil_plant.bus.plant_maps
@@ -23,12 +29,19 @@ Supervised commands are the model inputs carried by messages the ``Controller`` 
 valve command); test-bench messages (load setpoint, run/pause/reset, fault triggers) are not
 supervised: a bench that sends nothing leaves the plant where it is.
 
+While the bus is lost the supervised commands take their safe values and the plant says Safe,
+whatever ``on_loss`` says: ``stop`` ends the run (``hil-plant run`` exits 3); ``continue`` keeps
+calling the same bus and resumes when a call works again (a transient failure; a SocketCAN socket
+whose interface was deleted never works again); ``reconnect`` stops using the lost bus and opens it
+anew on the backoff schedule, without holding up the loop (``hil_plant.runtime.loop``).
+
 Every error names the config file and the key path, e.g.
 ``error: configs/x.yaml: bus.rx_timeout_cycles: 0 is outside [1, 1000000]``.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,6 +61,7 @@ __all__ = [
     "DEFAULT_CHANNELS",
     "DEFAULT_RX_TIMEOUT_CYCLES",
     "LoopSettings",
+    "ReconnectSettings",
     "default_channel",
 ]
 
@@ -63,10 +77,13 @@ BUS_SECTION_KEYS = frozenset(
         "signals",
         "on_loss",
         "loss_timeout_s",
+        "reconnect",
     }
 )
-#: What the loop does when the bus is lost: stop the run (and say so) or keep counting errors.
-ON_LOSS_CHOICES = ("stop", "continue")
+#: What the loop does when the bus is lost: stop the run (and say so), keep counting errors on the
+#: same bus, or open the bus again with backoff.
+ON_LOSS_CHOICES = ("stop", "continue", "reconnect")
+RECONNECT_KEYS = frozenset({"initial_backoff_s", "factor", "max_backoff_s", "max_attempts"})
 DEFAULT_LOSS_TIMEOUT_S = 1.0
 # Keep running by default (the plant goes to its safe state and every failed call is counted);
 # a bench that wants the run to end when its bus disappears sets stop.
@@ -84,6 +101,50 @@ def default_channel(interface: str) -> str | None:
 
 
 @dataclass(frozen=True)
+class ReconnectSettings:
+    """``bus.reconnect``: when to try opening a lost bus again (``on_loss: reconnect``)."""
+
+    initial_backoff_s: float = 0.1
+    factor: float = 2.0
+    max_backoff_s: float = 5.0
+    # attempts per loss; 0: no limit
+    max_attempts: int = 0
+
+    def backoff_s(self, failed_attempts: int) -> float:
+        """The wait before the next attempt after ``failed_attempts`` failed ones of this loss."""
+        initial, factor, longest = self.initial_backoff_s, self.factor, self.max_backoff_s
+        if failed_attempts <= 0 or factor == 1.0:
+            return min(initial, longest)
+        if failed_attempts >= math.log(longest / initial) / math.log(factor):
+            return longest  # (and no float overflow after many attempts)
+        return min(initial * factor**failed_attempts, longest)
+
+    @classmethod
+    def from_section(cls, section: Section) -> ReconnectSettings:
+        section.check_keys(RECONNECT_KEYS)
+        defaults = cls()
+        initial = section.number("initial_backoff_s", defaults.initial_backoff_s, low=0.001, high=3600.0)
+        factor = section.number("factor", defaults.factor, low=1.0, high=100.0)
+        max_backoff = section.number(
+            "max_backoff_s", max(defaults.max_backoff_s, initial), low=0.001, high=3600.0
+        )
+        if max_backoff < initial:
+            raise section.error(
+                "max_backoff_s", f"{max_backoff:g} is less than initial_backoff_s ({initial:g})"
+            )
+        max_attempts = section.integer("max_attempts", defaults.max_attempts, low=0, high=1_000_000)
+        return cls(initial, factor, max_backoff, max_attempts)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "initial_backoff_s": self.initial_backoff_s,
+            "factor": self.factor,
+            "max_backoff_s": self.max_backoff_s,
+            "max_attempts": self.max_attempts,
+        }
+
+
+@dataclass(frozen=True)
 class LoopSettings:
     """What the plant loop takes from the ``bus`` section (module docstring)."""
 
@@ -96,6 +157,7 @@ class LoopSettings:
     supervised_messages: tuple[str, ...] = ()
     on_loss: str = DEFAULT_ON_LOSS
     loss_timeout_s: float = DEFAULT_LOSS_TIMEOUT_S
+    reconnect: ReconnectSettings = field(default_factory=ReconnectSettings)
 
     @classmethod
     def from_config(cls, config: PlantConfig) -> LoopSettings:
@@ -146,6 +208,7 @@ class LoopSettings:
             supervised_messages=supervised_messages,
             on_loss=section.string("on_loss", DEFAULT_ON_LOSS, choices=ON_LOSS_CHOICES),
             loss_timeout_s=section.number("loss_timeout_s", DEFAULT_LOSS_TIMEOUT_S, low=0.01, high=3600.0),
+            reconnect=ReconnectSettings.from_section(section.section("reconnect")),
         )
 
 
@@ -190,4 +253,5 @@ def describe_bus(settings: LoopSettings) -> dict[str, Any]:
         "supervised_messages": list(settings.supervised_messages),
         "safe_values": dict(settings.safe_values),
         "loss_timeout_s": settings.loss_timeout_s,
+        "reconnect": settings.reconnect.as_dict(),
     }

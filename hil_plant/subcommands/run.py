@@ -94,9 +94,11 @@ def add_subparser(subparsers: Any) -> None:
     )
     parser.add_argument(
         "--on-bus-loss",
-        choices=("stop", "continue"),
-        help="when every bus call has failed for 1 s: stop the run (exit 3) or keep counting "
-        "(default: the config's bus.on_loss, continue)",
+        choices=("stop", "continue", "reconnect"),
+        help="when every bus call has failed for bus.loss_timeout_s (1 s), the bus is lost and the "
+        "plant goes to its safe state: stop the run (exit 3), continue on the same bus, or "
+        "reconnect: open it again with backoff (bus.reconnect) (default: the config's "
+        "bus.on_loss, continue)",
     )
     parser.add_argument(
         "--rate-hz",
@@ -207,6 +209,14 @@ def run_command(args: argparse.Namespace) -> int:
     if realtime is not None:
         sys.stderr.write(realtime.summary() + "\n")
     buses: list[can.BusABC] = []
+    status_line = StatusLine(sys.stderr)
+
+    def notify(line: str) -> None:
+        # One line of its own, also when the live status line is being rewritten in place.
+        sys.stderr.write(("\r\x1b[K" if status_line.enabled else "") + f"warning: {line}\n")
+        sys.stderr.flush()
+
+    loop: PlantLoop | None = None
     try:
         plant_bus = open_bus(bus_config)
         buses.append(plant_bus)
@@ -230,7 +240,8 @@ def run_command(args: argparse.Namespace) -> int:
             hooks=hooks,
             peers=peers,
             recorder=recorder,
-            status_line=StatusLine(sys.stderr),
+            status_line=status_line,
+            notify=notify,
         )
         with stop_on_signals(loop.request_stop):
             loop.run(duration_s=duration_s)
@@ -239,6 +250,8 @@ def run_command(args: argparse.Namespace) -> int:
     finally:
         if recorder is not None:
             recorder.close()
+        if loop is not None and loop.bus not in buses:
+            buses.append(loop.bus)  # a bus the loop opened again (on_loss: reconnect)
         for bus in buses:
             bus.shutdown()
         if realtime is not None:
@@ -261,12 +274,25 @@ def run_command(args: argparse.Namespace) -> int:
         write_json_atomic(Path(args.log) / SUMMARY_JSON, summary)
     sys.stdout.write(json.dumps(summary) + "\n")
     sys.stdout.flush()
-    if summary["bus"]["lost"]:
+    bus_summary = summary["bus"]
+    if bus_summary["lost"]:
         if settings.on_loss == "stop":
-            sys.stderr.write(f"error: bus: lost {interface} {channel}: {summary['bus']['lost_reason']}\n")
+            sys.stderr.write(f"error: bus: lost {interface} {channel}: {bus_summary['lost_reason']}\n")
             return 3
-        # on_loss: continue ran to its end as asked; the loss is in the summary and said here.
-        sys.stderr.write(f"warning: bus: lost {interface} {channel}: {summary['bus']['lost_reason']}\n")
+        if bus_summary["reconnect_gave_up"]:
+            sys.stderr.write(
+                f"error: bus: lost {interface} {channel} and gave up reconnecting after "
+                f"{bus_summary['reconnect']['max_attempts']} failed attempts "
+                f"(last: {bus_summary['last_open_error']})\n"
+            )
+            return 3
+        # on_loss: continue or reconnect ran to its end as asked; the losses are in the summary
+        # and said here.
+        now = "still lost at the end" if bus_summary["bus_lost"] else "back at the end"
+        sys.stderr.write(
+            f"warning: bus: lost {interface} {channel} {bus_summary['losses']} time(s), "
+            f"{bus_summary['recoveries']} back, {now} (last loss: {bus_summary['lost_reason']})\n"
+        )
     if summary["state"] == "Fault":
         sys.stderr.write(f"error: plant: {summary['fault_reason']}\n")
         return 1
