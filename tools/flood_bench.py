@@ -31,6 +31,7 @@ from typing import Any
 import can
 
 from hil_plant.bus.codec import FrameCodec
+from hil_plant.bus.virtual import VirtualBus
 from hil_plant.config import load_config, resolve_config
 from hil_plant.runtime.hooks import FrameHooks
 from hil_plant.runtime.loop import PlantLoop
@@ -95,8 +96,8 @@ class BurstCounter(FrameHooks):
 def run_once(duration_s: float, flooded: bool) -> dict[str, Any]:
     config = load_config(resolve_config("hst"))
     channel = f"hil_plant_flood_{os.getpid()}_{time.monotonic_ns()}"
-    plant_bus = can.Bus(interface="virtual", channel=channel)
-    node_bus = can.Bus(interface="virtual", channel=channel)
+    plant_bus = VirtualBus(channel=channel)
+    node_bus = VirtualBus(channel=channel)
     hooks = BurstCounter()
     loop = PlantLoop(config, plant_bus, hooks=hooks)
     node = CommandNode(

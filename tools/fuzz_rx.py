@@ -29,6 +29,7 @@ import numpy as np
 
 from hil_plant.bus.codec import FrameCodec
 from hil_plant.bus.signal_map import SignalMap
+from hil_plant.bus.virtual import VirtualBus
 from hil_plant.config import load_config, resolve_config
 from hil_plant.runtime.clock import SimulatedClock
 from hil_plant.runtime.loop import PlantLoop
@@ -164,8 +165,8 @@ def fuzz(
     """Run the fuzz; the figures (module docstring)."""
     config = load_config(resolve_config(plant))
     channel = f"hil_plant_fuzz_{seed}_{time.monotonic_ns()}"
-    plant_bus = can.Bus(interface="virtual", channel=channel)
-    fuzz_bus = can.Bus(interface="virtual", channel=channel)
+    plant_bus = VirtualBus(channel=channel)
+    fuzz_bus = VirtualBus(channel=channel)
     clock = SimulatedClock()
     loop = PlantLoop(config, plant_bus, clock)
     fuzzer = FrameFuzzer(loop.settings.signal_map, loop.codec.rx_message_names, seed)

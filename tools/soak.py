@@ -23,8 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-import can
-
+from hil_plant.bus.virtual import VirtualBus
 from hil_plant.config import load_config, resolve_config
 from hil_plant.controllers import ReferenceController
 from hil_plant.runtime.clock import Clock, SimulatedClock, WallClock
@@ -71,8 +70,8 @@ def soak(
     """Run the soak; the figures (module docstring)."""
     config = load_config(resolve_config("hst"))
     channel = f"hil_plant_soak_{os.getpid()}_{time.monotonic_ns()}"
-    plant_bus = can.Bus(interface="virtual", channel=channel)
-    controller_bus = can.Bus(interface="virtual", channel=channel)
+    plant_bus = VirtualBus(channel=channel)
+    controller_bus = VirtualBus(channel=channel)
     controller = ReferenceController(config.model.name, controller_bus)
     sampler = RssSampler(rss_every_s)
     clock: Clock = SimulatedClock() if simulated_time else WallClock()

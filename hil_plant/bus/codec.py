@@ -38,11 +38,12 @@ import can
 import numpy as np
 from cantools.database.can import Message, Signal
 
-from hil_plant.bus.e2e import CounterCheck, check_alive_counter, e2e_crc
+from hil_plant.bus.e2e import e2e_crc
 from hil_plant.bus.packing import Packer, compile_packer
 from hil_plant.bus.signal_map import SignalMap, SignalRef
 
 Values = Mapping[str, float] | np.ndarray
+_Message = can.Message
 
 
 @dataclass
@@ -134,6 +135,16 @@ class _CompiledMessage:
     cycle_time_ms: float | None
     tx_counter: int = 0
     rx_last_counter: int | None = None
+    # The slots' fields that decode reads, as plain tuples (one unpacking per slot in the loop).
+    rx_checks: tuple[tuple[int, bool, float, float, float, float, float, float], ...] = ()
+    rx_targets: tuple[tuple[str, int], ...] = ()
+
+    def __post_init__(self) -> None:
+        self.rx_checks = tuple(
+            (s.position, s.is_float, s.minimum, s.maximum, s.raw_min, s.raw_max, s.scale, s.offset)
+            for s in self.slots
+        )
+        self.rx_targets = tuple((s.canonical_name, s.value_index) for s in self.slots)
 
 
 def _float32_inside(value: float, toward: float) -> float:
@@ -147,16 +158,12 @@ def _float32_inside(value: float, toward: float) -> float:
 def _raw_bounds(signal: Signal, ref: SignalRef) -> tuple[float, float]:
     if ref.is_float:
         if signal.length == 32:
-            return _float32_inside(ref.minimum, ref.maximum), _float32_inside(
-                ref.maximum, ref.minimum
-            )
+            return _float32_inside(ref.minimum, ref.maximum), _float32_inside(ref.maximum, ref.minimum)
         return ref.minimum, ref.maximum
     bit_min = -(2 ** (signal.length - 1)) if signal.is_signed else 0
     bit_max = 2 ** (signal.length - 1) - 1 if signal.is_signed else 2**signal.length - 1
     # A tolerance of 1e-6 LSB keeps a limit such as 6.2832 / 0.0001 from landing on 62831.99999.
-    lo, hi = sorted(
-        ((ref.minimum - ref.offset) / ref.scale, (ref.maximum - ref.offset) / ref.scale)
-    )
+    lo, hi = sorted(((ref.minimum - ref.offset) / ref.scale, (ref.maximum - ref.offset) / ref.scale))
     raw_min = max(bit_min, math.ceil(lo - 1e-6))
     raw_max = min(bit_max, math.floor(hi + 1e-6))
     return raw_min, raw_max
@@ -290,14 +297,10 @@ class FrameCodec:
         timestamp: float = 0.0,
     ) -> list[can.Message]:
         """Frames for ``message_names`` (default: every sent message) from ``values``."""
-        compiled = (
-            self._tx.values() if message_names is None else [self._tx[n] for n in message_names]
-        )
+        compiled = self._tx.values() if message_names is None else [self._tx[n] for n in message_names]
         return [self._encode(m, values, timestamp) for m in compiled]
 
-    def encode_message(
-        self, message_name: str, values: Values, timestamp: float = 0.0
-    ) -> can.Message:
+    def encode_message(self, message_name: str, values: Values, timestamp: float = 0.0) -> can.Message:
         """One frame of ``message_name`` from ``values``."""
         return self._encode(self._tx[message_name], values, timestamp)
 
@@ -344,9 +347,7 @@ class FrameCodec:
             else:
                 raw = round((value - offset) / scale)
                 # Rounding at a limit may step one LSB out of the range: pull it back.
-                raw_values[position] = (
-                    raw_min if raw < raw_min else raw_max if raw > raw_max else raw
-                )
+                raw_values[position] = raw_min if raw < raw_min else raw_max if raw > raw_max else raw
         if compiled.counter_position is not None:
             raw_values[compiled.counter_position] = compiled.tx_counter
             compiled.tx_counter = (compiled.tx_counter + 1) % compiled.counter_modulo
@@ -355,14 +356,12 @@ class FrameCodec:
         if crc_index is not None:
             payload[crc_index] = e2e_crc(payload, crc_index, compiled.data_id)
         self.counters.sent += 1
-        return can.Message(
-            timestamp=timestamp,
-            arbitration_id=compiled.frame_id,
-            is_extended_id=compiled.is_extended_id,
-            dlc=compiled.length,
-            data=payload,
-            is_rx=False,
-        )
+        # Positional: timestamp, arbitration_id, is_extended_id, is_remote_frame, is_error_frame,
+        # channel, dlc, data, is_fd, is_rx (keywords cost a microsecond a frame more).
+        return _Message(
+            timestamp, compiled.frame_id, compiled.is_extended_id, False, False, None, compiled.length,
+            payload, False, False,
+        )  # fmt: skip
 
     # ----------------------------------------------------------------------------- receiving
 
@@ -409,38 +408,42 @@ class FrameCodec:
         except Exception:  # a frame past the length and CRC checks still must not stop the loop
             counters.undecodable += 1
             return None
-        if compiled.counter_position is not None:
-            counter = int(raw[compiled.counter_position])
-            verdict = check_alive_counter(
-                compiled.rx_last_counter, counter, self.max_counter_jump, compiled.counter_modulo
-            )
-            if verdict is CounterCheck.STALE:
-                counters.stale_counter += 1
-                return None
+        counter_position = compiled.counter_position
+        if counter_position is not None:
+            # check_alive_counter, inline: the first frame (no reference) is accepted.
+            counter = int(raw[counter_position])
+            last_counter = compiled.rx_last_counter
+            jump = False
+            if last_counter is not None:
+                delta = (counter - last_counter) % compiled.counter_modulo
+                if delta == 0:
+                    counters.stale_counter += 1
+                    return None
+                jump = delta > self.max_counter_jump
             # An authentic frame moves the reference, even a jumping one: the sender re-syncs.
             compiled.rx_last_counter = counter
-            if verdict is CounterCheck.JUMP:
+            if jump:
                 counters.counter_jump += 1
                 return None
         decoded: list[float] = []
-        for slot in compiled.slots:
-            value = raw[slot.position]
-            if slot.is_float:
+        for position, is_float, minimum, maximum, raw_min, raw_max, scale, offset in compiled.rx_checks:
+            value = raw[position]
+            if is_float:
                 # NaN fails both comparisons and is rejected with the rest.
-                if not slot.minimum <= value <= slot.maximum:
+                if not minimum <= value <= maximum:
                     counters.out_of_range += 1
                     return None
                 decoded.append(float(value))
             else:
-                if not slot.raw_min <= value <= slot.raw_max:
+                if not raw_min <= value <= raw_max:
                     counters.out_of_range += 1
                     return None
-                decoded.append(value * slot.scale + slot.offset)
+                decoded.append(value * scale + offset)
         received = self.received
         received_array = self.received_array
-        for slot, value in zip(compiled.slots, decoded, strict=True):
-            received[slot.canonical_name] = value
-            received_array[slot.value_index] = value
+        for (canonical_name, value_index), value in zip(compiled.rx_targets, decoded, strict=True):
+            received[canonical_name] = value
+            received_array[value_index] = value
         counters.accepted += 1
         return compiled.name
 

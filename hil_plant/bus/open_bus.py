@@ -10,9 +10,11 @@ override the first three)::
       options:                    # passed to can.Bus unchanged, e.g. for pcan or vector
         receive_own_messages: false
 
-Only the chosen backend is imported (python-can loads backends lazily), so a missing vendor driver
-breaks only the bus that needs it. Every failure to open is re-raised as ``BusError`` naming the
-interface and channel; a malformed config entry is a ``ConfigError`` naming its key path.
+``interface: virtual`` opens ``hil_plant.bus.virtual.VirtualBus``, python-can's virtual bus with a
+faster send and drain (on python-can's channels). Only the chosen backend is imported (python-can
+loads backends lazily), so a missing vendor driver breaks only the bus that needs it. Every failure
+to open is re-raised as ``BusError`` naming the interface and channel; a malformed config entry is a
+``ConfigError`` naming its key path.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import Any
 
 import can
 
+from hil_plant.bus.virtual import VirtualBus
 from hil_plant.errors import BusError, ConfigError
 
 DEFAULT_BITRATE_BIT_S = 500_000
@@ -50,9 +53,7 @@ class BusConfig:
         if not isinstance(interface, str) or not interface:
             raise ConfigError(f"{where}.interface", "expected a python-can interface name")
         channel = config.get("channel")
-        if channel is not None and (
-            isinstance(channel, bool) or not isinstance(channel, str | int)
-        ):
+        if channel is not None and (isinstance(channel, bool) or not isinstance(channel, str | int)):
             raise ConfigError(f"{where}.channel", "expected a channel name or number")
         bitrate = config.get("bitrate", DEFAULT_BITRATE_BIT_S)
         if bitrate is not None and (
@@ -89,6 +90,9 @@ def open_bus(config: BusConfig) -> can.BusABC:
     if config.bitrate is not None:
         kwargs.setdefault("bitrate", config.bitrate)
     try:
+        if config.interface == "virtual":
+            # python-can's virtual bus with a faster send and drain (hil_plant.bus.virtual).
+            return VirtualBus(channel=config.channel, **kwargs)
         return can.Bus(interface=config.interface, channel=config.channel, **kwargs)
     except Exception as err:  # backends raise CanError, OSError, ImportError, TypeError, ValueError
         what = " ".join(str(err).split()) or type(err).__name__
@@ -102,6 +106,4 @@ def open_bus_from_values(
     **options: Any,
 ) -> can.BusABC:
     """``open_bus`` from plain values, e.g. CLI arguments; extra keywords go to ``can.Bus``."""
-    return open_bus(
-        BusConfig(interface=interface, channel=channel, bitrate=bitrate, options=options)
-    )
+    return open_bus(BusConfig(interface=interface, channel=channel, bitrate=bitrate, options=options))

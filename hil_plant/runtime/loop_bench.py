@@ -52,8 +52,7 @@ def _drain(bus: Any) -> int:
 
 def plant_loop_bench(rate_hz: float, duration_s: float, spin_ns: int = 0) -> dict[str, Any]:
     """The hst plant loop at ``rate_hz`` with the reference controller in another thread."""
-    import can
-
+    from hil_plant.bus.virtual import VirtualBus
     from hil_plant.config import load_config, resolve_config
     from hil_plant.controllers import ReferenceController
     from hil_plant.runtime.clock import WallClock
@@ -63,8 +62,8 @@ def plant_loop_bench(rate_hz: float, duration_s: float, spin_ns: int = 0) -> dic
     config = load_config(resolve_config("hst"))
     config = dataclasses.replace(config, solver=dataclasses.replace(config.solver, frame_s=1.0 / rate_hz))
     channel = f"hil_plant_bench_{os.getpid()}_{rate_hz:g}"
-    plant_bus = can.Bus(interface="virtual", channel=channel)
-    controller_bus = can.Bus(interface="virtual", channel=channel)
+    plant_bus = VirtualBus(channel=channel)
+    controller_bus = VirtualBus(channel=channel)
     try:
         controller = ReferenceController("hst", controller_bus)
         loop = PlantLoop(config, plant_bus, WallClock(spin_ns))

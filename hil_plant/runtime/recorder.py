@@ -71,6 +71,8 @@ class RunRecorder:
         self._row_format = ",".join(["%.10g"] * len(self.header)) + "\n"
         self.channel = channel
         self._frames = can.CanutilsLogWriter(self.folder / FRAMES_LOG, channel=channel)
+        # The channel as CanutilsLogWriter writes it: a number n becomes can<n>.
+        self._log_channel = f"can{channel}" if str(channel).isdigit() else channel
         self.flush_interval_s = flush_interval_s
         self._next_flush_s = time.monotonic() + flush_interval_s
         self.rows = 0
@@ -90,12 +92,35 @@ class RunRecorder:
             return
         writer = self._frames
         channel = self.channel
+        write = writer.file.write
+        log_channel = self._log_channel
         try:
             for frame in frames:
                 # One bus, one interface name: frames received on a virtual bus carry its channel
                 # object, frames sent carry none.
                 frame.channel = channel
-                writer.on_message_received(frame)
+                data = frame.data
+                if (
+                    frame.is_error_frame
+                    or frame.is_remote_frame
+                    or frame.is_fd
+                    or not isinstance(data, bytes | bytearray)
+                ):
+                    writer.on_message_received(frame)
+                else:
+                    # CanutilsLogWriter.on_message_received's line for a classic data frame, the
+                    # same bytes at a third of the cost: a timestamp before the first frame's is
+                    # written as the first frame's (python-can keeps only the first).
+                    first = writer.last_timestamp
+                    timestamp = frame.timestamp
+                    if first is None:
+                        first = writer.last_timestamp = timestamp or 0.0
+                    if timestamp is None or timestamp < first:
+                        timestamp = first
+                    frame_id = frame.arbitration_id
+                    id_text = f"{frame_id:08X}" if frame.is_extended_id else f"{frame_id:03X}"
+                    eol = " R\n" if frame.is_rx else " T\n"
+                    write(f"({timestamp:f}) {log_channel} {id_text}#{data.hex().upper()}{eol}")
                 self.frames_logged += 1
         except (OSError, ValueError) as err:
             self._fail(err)

@@ -28,6 +28,7 @@ from typing import Any
 import can
 
 from hil_plant.bus.codec import FrameCodec
+from hil_plant.bus.virtual import VirtualBus
 from hil_plant.config import PlantConfig, load_config, resolve_config
 from hil_plant.controllers import ControlLoopSpec, ReferenceController
 from hil_plant.models.base import FloatArray
@@ -108,7 +109,7 @@ class VirtualRig:
 
     def _open(self) -> can.BusABC:
         # receive_own_messages stays off: each node sees the others' frames, as on a real bus.
-        bus = can.Bus(interface="virtual", channel=self.channel)
+        bus = VirtualBus(channel=self.channel)
         self._buses.append(bus)
         return bus
 
