@@ -156,3 +156,47 @@ def test_open_bus_gives_the_fast_virtual_bus() -> None:
         assert isinstance(bus, VirtualBus)
     finally:
         bus.shutdown()
+
+
+@pytest.mark.parametrize(
+    "filters",
+    [
+        [{"can_id": 0x100, "can_mask": 0x1FFFFFFF}, {"can_id": 0x1ABCDEF, "can_mask": 0x1FFFFFFF}],
+        [{"can_id": 0x100, "can_mask": 0x700}, {"can_id": 0x55, "can_mask": 0x1FFFFFFF, "extended": True}],
+        None,
+    ],
+    ids=["exact_ids", "masks_and_extended", "none"],
+)
+def test_filters_pass_what_python_cans_filter_passes(filters: list[dict[str, int]] | None) -> None:
+    import random
+
+    rng = random.Random(3)
+    channel = _channel()
+    ours = VirtualBus(channel=channel, can_filters=filters)
+    node = VirtualBus(channel=channel)
+    try:
+        frames = []
+        for _ in range(400):
+            extended = rng.random() < 0.5
+            frame_id = rng.choice(
+                [0x100, 0x1ABCDEF, 0x55, 0x155, rng.randrange(1 << (29 if extended else 11))]
+            )
+            if not extended:
+                frame_id &= 0x7FF
+            frames.append(can.Message(arbitration_id=frame_id, is_extended_id=extended, data=[1]))
+        for frame in frames:
+            node.send(frame)
+        passed = []
+        while (message := ours.recv(timeout=0.0)) is not None:
+            passed.append((message.arbitration_id, message.is_extended_id))
+        expected = [(f.arbitration_id, f.is_extended_id) for f in frames if ours._matches_filters(f)]
+        assert passed == expected
+        assert ours.filtered_frames == len(frames) - len(expected)
+        assert (ours._exact_ids is not None) == (
+            filters is not None
+            and "extended" not in str(filters)
+            and all(f["can_mask"] == 0x1FFFFFFF for f in filters)
+        )
+    finally:
+        ours.shutdown()
+        node.shutdown()

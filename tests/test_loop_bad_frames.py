@@ -3,6 +3,7 @@ frames never make the loop raise and the plant stays finite (hypothesis)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import struct
 from collections.abc import Callable
@@ -19,6 +20,7 @@ from hil_plant.config import load_config, resolve_config
 from hil_plant.models.base import FloatArray
 from hil_plant.runtime.hooks import FrameHooks
 from hil_plant.runtime.rig import VirtualRig
+from hil_plant.runtime.settings import LoopSettings
 from hil_plant.solver.simulate import steady_state
 
 # Frame IDs and E2E data IDs of dbc/hil_plant.dbc that the hst plant receives.
@@ -28,6 +30,7 @@ PLANT_CONTROL = 0x200
 FAULT_TRIGGER = 0x201
 DATA_IDS = {0x100: 4352, 0x101: 4353, 0x200: 4608, 0x201: 4609, 0x210: 4624, 0x211: 4625, 0x280: 4736}
 INJECT_AT_S = 0.1
+HST_CONFIG = load_config(resolve_config("hst"))
 
 
 @cache
@@ -104,9 +107,14 @@ def out_of_range(sniffer: Sniffer) -> can.Message:
     return protected(HST_LOAD_SETPOINT, payload)
 
 
-def run_rig(injector: Injector | None) -> tuple[list[tuple[float, ...]], dict[str, int], FloatArray]:
+def run_rig(
+    injector: Injector | None, rx_filter: str = "all"
+) -> tuple[list[tuple[float, ...]], dict[str, int], FloatArray]:
+    """The rig with one bad frame injected; ``rx_filter: all`` (every frame reaches the codec) unless
+    told otherwise. The counts: the codec's, and the receive filter's ``filtered_frames``."""
     trace = ReadingsTrace()
-    with VirtualRig("hst", hooks=trace, initial_state=hst_initial_state()) as rig:
+    settings = dataclasses.replace(LoopSettings.from_config(HST_CONFIG), rx_filter=rx_filter)
+    with VirtualRig(HST_CONFIG, hooks=trace, settings=settings, initial_state=hst_initial_state()) as rig:
         sniffer = Sniffer(rig)
         injected = False
 
@@ -123,15 +131,16 @@ def run_rig(injector: Injector | None) -> tuple[list[tuple[float, ...]], dict[st
             rig.run(0.3)
         finally:
             sniffer.bus.shutdown()
-        codec = rig.summary()["bus"]["codec"]
+        bus = rig.summary()["bus"]
         state = rig.loop.x.copy()
-    counts = {key: value for key, value in codec.items() if isinstance(value, int)}
+    counts = {key: value for key, value in bus["codec"].items() if isinstance(value, int)}
+    counts["filtered_frames"] = bus["rx_filter"]["filtered_frames"]
     return trace.rows, counts, state
 
 
 @cache
-def baseline() -> tuple[list[tuple[float, ...]], dict[str, int], FloatArray]:
-    return run_rig(None)
+def baseline(rx_filter: str = "all") -> tuple[list[tuple[float, ...]], dict[str, int], FloatArray]:
+    return run_rig(None, rx_filter)
 
 
 @pytest.mark.parametrize(
@@ -155,6 +164,20 @@ def test_bad_frame_is_counted_and_changes_nothing_else(injector: Injector, count
         if key not in (counter, "received", "rejected"):
             assert value == base_counts[key], key
     # Not one reading of not one frame differs from the run without the bad frame.
+    assert rows == base_rows
+    np.testing.assert_array_equal(state, base_state)
+
+
+def test_unknown_id_is_filtered_and_counted_by_default() -> None:
+    """With the default receive filter the frame on an unknown ID never reaches the codec: the bus
+    counts it as filtered, and nothing else changes."""
+    rows, counts, state = run_rig(unknown_id, rx_filter="plant_ids")
+    base_rows, base_counts, base_state = baseline("plant_ids")
+    assert counts["filtered_frames"] == base_counts["filtered_frames"] + 1
+    assert {k: v for k, v in counts.items() if k != "filtered_frames"} == {
+        k: v for k, v in base_counts.items() if k != "filtered_frames"
+    }
+    assert counts["unknown_id"] == 0
     assert rows == base_rows
     np.testing.assert_array_equal(state, base_state)
 
@@ -205,7 +228,9 @@ class FrameStorm:
 def test_random_frames_never_make_the_loop_raise_and_the_plant_stays_finite(
     frames: list[can.Message],
 ) -> None:
-    with VirtualRig("hst", initial_state=hst_initial_state()) as rig:
+    # rx_filter all: every drawn frame goes through the decode path.
+    settings = dataclasses.replace(LoopSettings.from_config(HST_CONFIG), rx_filter="all")
+    with VirtualRig(HST_CONFIG, settings=settings, initial_state=hst_initial_state()) as rig:
         rig.loop.peers.insert(1, FrameStorm(rig, frames))
         rig.run(0.05)
         summary = rig.summary()

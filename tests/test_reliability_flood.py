@@ -1,8 +1,11 @@
 """Flooding in simulated time: valve commands at 10x their cycle rate plus a babbling node at the
 bus's frame limit (about 3.7 frames per 1 ms frame at 500 kbit/s). The plant applies the newest
 valid command of each burst, counts every frame (the babble as unknown IDs), never raises, and
-the flood shows in the summary as received frames per plant frame. The timing side (deadline
-statistics within 1.5x of an unloaded run) is ``tools/flood_bench.py``, on the wall clock."""
+the flood shows in the summary (received frames per plant frame, the command's rate against its
+cycle rate). On hil_plant's virtual bus the default receive filter keeps the babble away from the
+codec and counts it as filtered; on python-can's own virtual bus (no filter: its software filter
+would end a drain early) the codec counts it as unknown IDs. The timing side (deadline statistics
+within 1.5x of an unloaded run) is ``tools/flood_bench.py``, on the wall clock."""
 
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import can
 import pytest
 
 from hil_plant.bus.codec import FrameCodec
+from hil_plant.bus.virtual import VirtualBus
 from hil_plant.config import load_config, resolve_config
 from hil_plant.runtime.clock import SimulatedClock
 from hil_plant.runtime.hooks import FrameHooks
@@ -40,9 +44,13 @@ class Applied(FrameHooks):
         return commands
 
 
-def test_flood_applies_the_newest_command_and_shows_in_the_summary() -> None:
+@pytest.mark.parametrize("filtered", [True, False], ids=["hil_plant_virtual", "python_can_virtual"])
+def test_flood_applies_the_newest_command_and_shows_in_the_summary(filtered: bool) -> None:
     channel = f"hil_plant_flood_test_{next(_channels)}"
-    plant_bus = can.Bus(interface="virtual", channel=channel)
+    if filtered:
+        plant_bus: can.BusABC = VirtualBus(channel=channel)
+    else:
+        plant_bus = can.Bus(interface="virtual", channel=channel)
     node = can.Bus(interface="virtual", channel=channel)
     hooks = Applied()
     rng = random.Random(7)
@@ -77,14 +85,28 @@ def test_flood_applies_the_newest_command_and_shows_in_the_summary() -> None:
     assert hooks.applied == pytest.approx(newest, abs=1e-6)  # raw steps of 0.001 mA
     bus = summary["bus"]
     codec_counts = bus["codec"]
-    sent = frames * (COMMANDS_PER_FRAME + 1) + int(frames * BABBLE_PER_FRAME + 1e-9)
-    assert bus["rx_frames"] == codec_counts["received"] == sent
+    commands = frames * (COMMANDS_PER_FRAME + 1)
+    babble = int(frames * BABBLE_PER_FRAME + 1e-9)
+    rx_filter = bus["rx_filter"]
+    if filtered:
+        assert rx_filter["applied_in"] == "virtual"
+        assert rx_filter["filtered_frames"] == babble
+        assert bus["rx_frames"] == codec_counts["received"] == commands
+        assert codec_counts["unknown_id"] == 0
+        assert max(hooks.bursts) == COMMANDS_PER_FRAME + 1
+    else:
+        assert rx_filter["applied_in"] is None and rx_filter["filtered_frames"] is None
+        assert bus["rx_frames"] == codec_counts["received"] == commands + babble
+        assert codec_counts["unknown_id"] == babble
+        assert max(hooks.bursts) >= COMMANDS_PER_FRAME + 1 + 3
     assert codec_counts["accepted"] == frames * COMMANDS_PER_FRAME
     assert codec_counts["bad_crc"] == frames
-    assert codec_counts["unknown_id"] == sent - frames * (COMMANDS_PER_FRAME + 1)
-    assert max(hooks.bursts) >= COMMANDS_PER_FRAME + 1 + 3
-    # The flood in the summary: received frames per plant frame, far above the one command a cycle.
+    # The flood in the summary: received frames per plant frame, far above the one command a cycle,
+    # and the valve command accepted at 10x its cycle rate.
     assert bus["rx_frames"] / summary["frames"] > COMMANDS_PER_FRAME
+    rate = bus["rx_rate"]
+    assert rate["messages"]["HstValveCmd"]["x_cycle"] == pytest.approx(COMMANDS_PER_FRAME)
+    assert rate["over_rate"] == ["HstValveCmd"]
     assert summary["problems"]["internal_errors"] == 0
     assert summary["problems"]["hook_errors"] == {}
     assert summary["state"] == "Running"

@@ -1,11 +1,10 @@
-"""Soak in simulated time: ``HIL_SOAK_S`` seconds of plant time (default 600; 3600: the hour)
-of the hst plant closed by the reference controller on a virtual bus, with the logs written, through
+"""Soak in simulated time: ``HIL_SOAK_S`` seconds of plant time (default 3600: the hour) of the hst
+plant closed by the reference controller on a virtual bus, with the logs written, through
 ``tools/soak.py``. Plant time and frame count agree, resident memory grows by less than 5 MB after
 warm-up, no frame is lost between the nodes, and the summary carries every statistic.
 
-The default is 10 minutes of plant time, not the hour: on the 2-vCPU build machines the loop with
-its logs runs only 1.4-1.8x faster than real time in simulated time, so the hour costs 35-45 min
-of CI; ``HIL_SOAK_S=3600`` runs it."""
+The hour is 3.6 M frames at about 80 us of CPU each on the 2-vCPU build machines (5 min of CPU;
+about 10 min of wall time when the machine is shared); ``HIL_SOAK_S=600`` runs ten minutes."""
 
 from __future__ import annotations
 
@@ -16,7 +15,7 @@ from types import ModuleType
 
 import pytest
 
-SOAK_S = float(os.environ.get("HIL_SOAK_S", "600"))
+SOAK_S = float(os.environ.get("HIL_SOAK_S", "3600"))
 
 
 def _soak_tool() -> ModuleType:

@@ -1,29 +1,37 @@
 """Flood the plant's receive path in real time and compare the loop's deadline statistics with an
 unloaded run.
 
-Two runs of the hst plant on a virtual bus on the wall clock, each ``--duration`` seconds:
+Three runs of the hst plant on hil_plant's virtual bus on the wall clock, each ``--duration``
+seconds:
 
 - unloaded: a controller node sends the valve command once per 1 ms cycle (its DBC cycle time);
 - flooded: the same node sends it at 10x its cycle rate (10 authentic commands per cycle, the
   newest last), and a babbling node sends random frames on other IDs at the bus's frame limit,
-  about 3,700 frames/s at 500 kbit/s.
+  about 3,700 frames/s at 500 kbit/s; the plant's bus has its default receive filter
+  (``bus.rx_filter: plant_ids``), so the babble is dropped by the bus and counted as filtered;
+- flooded_unfiltered: the same flood with ``rx_filter: all``: every babble frame reaches the codec
+  (counted as unknown IDs), the cost before receive filters.
 
 Both nodes are in-process peers stepped after the plant's deadline-critical part, so their own
 cost lands in housekeeping, not in the plant's compute time. The figures: lateness and compute
 time of the plant's frames, the frames received per plant frame, and the flooded/unloaded ratio
-of lateness p99 and compute mean (the goal: within 1.5x).
+of lateness p99 and compute mean (the goal: within 1.5x), for the filtered and the unfiltered
+flood. ``--repeat N`` runs the three N times in turn (the machine's load drifts) and reports each
+ratio's median; the load average at the start and the end is in the result.
 
-    .venv/bin/python tools/flood_bench.py [--duration 10]
+    .venv/bin/python tools/flood_bench.py [--duration 10] [--repeat 3]
 
-The last line on stdout is JSON with both runs and the ratios.
+The last line on stdout is JSON with the runs and the ratios.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import random
+import statistics
 import sys
 import time
 from typing import Any
@@ -35,6 +43,7 @@ from hil_plant.bus.virtual import VirtualBus
 from hil_plant.config import load_config, resolve_config
 from hil_plant.runtime.hooks import FrameHooks
 from hil_plant.runtime.loop import PlantLoop
+from hil_plant.runtime.settings import LoopSettings
 
 COMMAND_RATE_FACTOR = 10
 BABBLE_FRAMES_S = 3700.0
@@ -93,13 +102,14 @@ class BurstCounter(FrameHooks):
         return frames
 
 
-def run_once(duration_s: float, flooded: bool) -> dict[str, Any]:
+def run_once(duration_s: float, flooded: bool, rx_filter: str = "plant_ids") -> dict[str, Any]:
     config = load_config(resolve_config("hst"))
     channel = f"hil_plant_flood_{os.getpid()}_{time.monotonic_ns()}"
     plant_bus = VirtualBus(channel=channel)
     node_bus = VirtualBus(channel=channel)
     hooks = BurstCounter()
-    loop = PlantLoop(config, plant_bus, hooks=hooks)
+    settings = dataclasses.replace(LoopSettings.from_config(config), rx_filter=rx_filter)
+    loop = PlantLoop(config, plant_bus, hooks=hooks, settings=settings)
     node = CommandNode(
         loop, node_bus, COMMAND_RATE_FACTOR if flooded else 1, BABBLE_FRAMES_S if flooded else 0.0
     )
@@ -114,6 +124,10 @@ def run_once(duration_s: float, flooded: bool) -> dict[str, Any]:
     codec = summary["bus"]["codec"]
     return {
         "flooded": flooded,
+        "rx_filter": rx_filter,
+        "filtered_frames": summary["bus"]["rx_filter"]["filtered_frames"],
+        "over_rate": summary["bus"]["rx_rate"]["over_rate"],
+        "valve_cmd_x_cycle": summary["bus"]["rx_rate"]["messages"]["HstValveCmd"].get("x_cycle"),
         "frames": summary["frames"],
         "rx_frames": summary["bus"]["rx_frames"],
         "rx_frames_per_frame": round(summary["bus"]["rx_frames"] / max(1, summary["frames"]), 3),
@@ -132,27 +146,62 @@ def run_once(duration_s: float, flooded: bool) -> dict[str, Any]:
     }
 
 
+def _ratio(base: dict[str, Any], loaded: dict[str, Any], section: str, key: str) -> float:
+    value = float(base[section][key])
+    return round(float(loaded[section][key]) / value, 3) if value > 0 else float("inf")
+
+
+def _ratios(unloaded: dict[str, Any], flooded: dict[str, Any]) -> dict[str, float]:
+    return {
+        "ratio_lateness_p99": _ratio(unloaded, flooded, "lateness_us", "p99_us"),
+        "ratio_lateness_p50": _ratio(unloaded, flooded, "lateness_us", "p50_us"),
+        "ratio_compute_mean": _ratio(unloaded, flooded, "compute_us", "mean_us"),
+        "ratio_compute_p99": _ratio(unloaded, flooded, "compute_us", "p99_us"),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=10.0, help="seconds per run (default 10)")
+    parser.add_argument("--repeat", type=int, default=1, help="rounds of the three runs (default 1)")
     args = parser.parse_args(argv)
-    unloaded = run_once(args.duration, flooded=False)
-    flooded = run_once(args.duration, flooded=True)
+    load_start = os.getloadavg()
+    rounds = []
+    for _ in range(max(1, args.repeat)):
+        unloaded = run_once(args.duration, flooded=False)
+        flooded = run_once(args.duration, flooded=True)
+        unfiltered = run_once(args.duration, flooded=True, rx_filter="all")
+        rounds.append(
+            {
+                "unloaded": unloaded,
+                "flooded": flooded,
+                "flooded_unfiltered": unfiltered,
+                "filtered": _ratios(unloaded, flooded),
+                "unfiltered": _ratios(unloaded, unfiltered),
+            }
+        )
 
-    def ratio(section: str, key: str) -> float:
-        base = float(unloaded[section][key])
-        return round(float(flooded[section][key]) / base, 3) if base > 0 else float("inf")
+    def median(kind: str) -> dict[str, float]:
+        keys = rounds[0][kind]
+        return {key: round(statistics.median(r[kind][key] for r in rounds), 3) for key in keys}
 
+    filtered = median("filtered")
+    unfiltered = median("unfiltered")
     result = {
         "duration_s": args.duration,
-        "unloaded": unloaded,
-        "flooded": flooded,
-        "ratio_lateness_p99": ratio("lateness_us", "p99_us"),
-        "ratio_lateness_p50": ratio("lateness_us", "p50_us"),
-        "ratio_compute_mean": ratio("compute_us", "mean_us"),
-        "ratio_compute_p99": ratio("compute_us", "p99_us"),
+        "repeat": len(rounds),
+        "loadavg_start": [round(v, 2) for v in load_start],
+        "loadavg_end": [round(v, 2) for v in os.getloadavg()],
+        "rounds": rounds,
+        **filtered,
+        "unfiltered": unfiltered,
+        "within_1_5x": filtered["ratio_lateness_p99"] <= 1.5 and filtered["ratio_compute_mean"] <= 1.5,
+        "unfiltered_within_1_5x": unfiltered["ratio_lateness_p99"] <= 1.5
+        and unfiltered["ratio_compute_mean"] <= 1.5,
+        "newest_command_applied": all(
+            r[k]["newest_command_applied"] for r in rounds for k in ("flooded", "flooded_unfiltered")
+        ),
     }
-    result["within_1_5x"] = result["ratio_lateness_p99"] <= 1.5 and result["ratio_compute_mean"] <= 1.5
     sys.stdout.write(json.dumps(result) + "\n")
     return 0
 

@@ -17,6 +17,7 @@ The last line on stdout is JSON: frames, per-counter totals, time, finite.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import random
 import sys
@@ -33,6 +34,7 @@ from hil_plant.bus.virtual import VirtualBus
 from hil_plant.config import load_config, resolve_config
 from hil_plant.runtime.clock import SimulatedClock
 from hil_plant.runtime.loop import PlantLoop
+from hil_plant.runtime.settings import LoopSettings
 
 #: Frames put on the bus before each plant frame: a heavy, bursty load on the drain.
 FRAMES_PER_PLANT_FRAME = 50
@@ -168,7 +170,9 @@ def fuzz(
     plant_bus = VirtualBus(channel=channel)
     fuzz_bus = VirtualBus(channel=channel)
     clock = SimulatedClock()
-    loop = PlantLoop(config, plant_bus, clock)
+    # No receive filter: every fuzzed frame, unknown IDs included, goes through the decode path.
+    settings = dataclasses.replace(LoopSettings.from_config(config), rx_filter="all")
+    loop = PlantLoop(config, plant_bus, clock, settings=settings)
     fuzzer = FrameFuzzer(loop.settings.signal_map, loop.codec.rx_message_names, seed)
     sent = 0
     non_finite_frames = 0

@@ -365,6 +365,10 @@ class FrameCodec:
 
     # ----------------------------------------------------------------------------- receiving
 
+    def rx_frame_ids(self) -> dict[str, tuple[int, bool]]:
+        """(frame ID, extended) of every received message, by message name."""
+        return {name: (m.frame_id, m.is_extended_id) for name, m in self._rx.items()}
+
     def rx_index(self, canonical_name: str) -> int:
         """Position of ``canonical_name`` in ``received_array``."""
         return self._rx_index[canonical_name]

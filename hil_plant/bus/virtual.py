@@ -14,7 +14,9 @@ same result:
   keeps reading past frames that the receive filters (``can_filters``) reject: python-can's
   ``recv(timeout=0)`` returns ``None`` at the first rejected frame even when more are waiting, so
   a babbling node on other IDs would end every drain early. Rejected frames are counted in
-  ``filtered_frames``. Any other timeout goes through python-can unchanged.
+  ``filtered_frames``. Filters that each pass exactly one ID of either length (full 29-bit mask, no
+  ``extended`` key: ``hil_plant.bus.rx_filter``) are checked by one set lookup, with python-can's
+  result. Any other timeout goes through python-can unchanged.
 
 ``hil_plant.bus.open_bus`` opens this class for ``interface: virtual``.
 """
@@ -32,6 +34,7 @@ __all__ = ["VirtualBus"]
 
 _LOG = logging.getLogger("can.bus")  # python-can logs received frames there (BusABC.recv)
 _Message = can.Message
+_ID_MASK_29 = 0x1FFFFFFF
 
 
 class VirtualBus(_can_virtual.VirtualBus):
@@ -42,6 +45,18 @@ class VirtualBus(_can_virtual.VirtualBus):
         #: Frames a receive filter rejected in ``recv(timeout=0)``.
         self.filtered_frames = 0
         self._pending = self.queue.queue  # the queue's deque: len() and popleft() are atomic
+        # Filters that each pass one ID of either length (hil_plant.bus.rx_filter): a set lookup
+        # instead of python-can's loop over the filters; None when the filters are of another kind.
+        self._exact_ids: frozenset[int] | None = None
+        self.set_filters(self._filters)
+
+    def set_filters(self, filters: Any = None) -> None:
+        super().set_filters(filters)
+        active = self._filters
+        if active and all(set(f) == {"can_id", "can_mask"} and f["can_mask"] == _ID_MASK_29 for f in active):
+            self._exact_ids = frozenset(f["can_id"] & _ID_MASK_29 for f in active)
+        else:
+            self._exact_ids = None
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self._check_if_open()
@@ -86,9 +101,14 @@ class VirtualBus(_can_virtual.VirtualBus):
         # bounded queue goes through get_nowait so that a sender blocked on it is woken.
         take = pending.popleft if self.queue.maxsize <= 0 else self.queue.get_nowait
         filters = self._filters
+        exact_ids = self._exact_ids
         while pending:
             msg = take()
-            if filters is None or self._matches_filters(msg):
+            if filters is None or (
+                (msg.arbitration_id & _ID_MASK_29) in exact_ids
+                if exact_ids is not None
+                else self._matches_filters(msg)
+            ):
                 if _LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
                     _LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
                 return msg

@@ -9,7 +9,13 @@ Frame ``k`` starts at its deadline ``start + k * period`` (``FixedRateScheduler`
                  catch-up longer than the time it makes up) and fall silent on the bus for
                  seconds. Beyond that the plant time is lost, counted (lost_frames) and reported:
                  the plant then runs slower than wall time instead of not at all.
-    RX           drain the bus without blocking (recv(timeout=0) until None) -> on_rx_frames
+    RX           drain the bus without blocking (recv(timeout=0) until None) -> on_rx_frames;
+                 with bus.rx_filter: plant_ids (the default) the bus passes only the IDs the plant
+                 receives (set before the first drain of each bus: the kernel filters on SocketCAN,
+                 hil_plant's virtual bus in Python and counts; a bus that could only filter by
+                 python-can's generic software filter gets none), so other traffic never costs a
+                 frame its time; the summary's bus.rx_filter says what was kept away and
+                 bus.rx_rate each command's accepted rate against its DBC cycle (over_rate: a flood)
     decode       every frame through PlantCodec (E2E, length, range checks; counted, never raised);
                  the newest valid value of every command wins; load setpoints go to the load
                  inputs; PlantControl acts on a change of Command (run / pause / reset);
@@ -88,6 +94,7 @@ from hil_plant.bus.plant_maps import (
     PLANT_STATE_RUNNING,
     PLANT_STATE_SAFE,
 )
+from hil_plant.bus.rx_filter import filter_place, interface_counters, receive_filters
 from hil_plant.bus.schedule import TxSchedule
 from hil_plant.config import PlantConfig
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
@@ -130,6 +137,8 @@ _FRAME_HOOKS = (
     "on_tx_frames",
     "active_fault_bits",
 )
+#: A received message accepted at more than this times its DBC cycle rate is reported over rate.
+_OVER_RATE_FACTOR = 1.5
 #: Longest stall whose skipped frames one frame integrates (module docstring, "catch up").
 DEFAULT_MAX_CATCH_UP_S = 0.1
 
@@ -227,6 +236,16 @@ class PlantLoop:
                 self._bench_control_messages.add(name)
             if "fault_id" in canonical:
                 self._fault_trigger_messages.add(name)
+        # What an accepted frame of each message does: (inputs it carries, supervised, bench
+        # control or fault trigger), looked up once per frame instead of three set tests.
+        self._rx_actions: dict[str, tuple[tuple[tuple[str, int], ...], bool, bool]] = {
+            name: (
+                inputs,
+                self.supervisor.supervises(name),
+                name in self._bench_control_messages or name in self._fault_trigger_messages,
+            )
+            for name, inputs in self._message_inputs.items()
+        }
         self._input_limits = tuple(model.input_limits)
         self._safe_inputs = tuple(
             (input_index[name], name, value) for name, value in self.settings.safe_values.items()
@@ -324,6 +343,25 @@ class PlantLoop:
         self._log_tx: list[can.Message] = []
         self._log_row: tuple[float, ...] | None = None
 
+        # Receive filter (settings.rx_filter; hil_plant.bus.rx_filter): set on each bus the loop
+        # reads from, before its first drain; what it keeps away is counted where the bus can.
+        self._rx_filters = (
+            receive_filters(frame_id for frame_id, _ in self.codec.rx_frame_ids().values())
+            if self.settings.rx_filter == "plant_ids"
+            else None
+        )
+        self._filtered_bus: can.BusABC | None = None
+        self._filtered_before = 0
+        self._rx_filter_where: str | None = None
+        self.rx_filter_errors = 0
+        self._interface_at_start: dict[str, int] | None = None
+        # Accepted frames per received message: the over-rate of a flood shows against the DBC.
+        self._rx_accepted: dict[str, int] = dict.fromkeys(self.codec.rx_message_names, 0)
+        self._rx_cycle_ms = {
+            name: float(signal_map.dbc.message(name).cycle_time or 0) or None
+            for name in self.codec.rx_message_names
+        }
+
     # ------------------------------------------------------------------------------ control
 
     @property
@@ -369,6 +407,8 @@ class PlantLoop:
         # since the start on any other clock, so a simulated run's log is reproducible.
         self._stamp_origin_s = time.time() if isinstance(self.clock, WallClock) else 0.0
         self._wall_started_s = time.monotonic()
+        if self.settings.bus.interface == "socketcan":
+            self._interface_at_start = interface_counters(self.settings.bus.channel)
         self._status_wall_s = self._wall_started_s
         if self.status_line is not None:
             self.status_line.restart()
@@ -470,6 +510,8 @@ class PlantLoop:
 
         # RX: everything waiting, never blocking.
         bus = self.bus
+        if bus is not self._filtered_bus:
+            self._filter_bus(bus)
         received: list[can.Message] = []
         while True:
             try:
@@ -500,15 +542,22 @@ class PlantLoop:
         codec = self.codec
         values = codec.received
         held = self._held_inputs
+        rx_accepted = self._rx_accepted
+        rx_actions = self._rx_actions
+        supervisor = self.supervisor
         for message in frames:
             name = codec.decode(message)
             if name is None:
                 continue
-            for canonical, position in self._message_inputs[name]:
+            rx_accepted[name] += 1
+            inputs, supervised, bench_or_fault = rx_actions[name]
+            for canonical, position in inputs:
                 held[position] = values[canonical]
-            if self.supervisor.supervises(name):
-                self.supervisor.valid(name, index)
+            if supervised:
+                supervisor.valid(name, index)
                 self._command_seen = True
+            if not bench_or_fault:
+                continue
             if name in self._bench_control_messages:
                 self._bench_control(int(values["bench_command"]), index, t_s)
             if name in self._fault_trigger_messages:
@@ -642,6 +691,80 @@ class PlantLoop:
         self.tx_frames += len(sent)
         if recorder is not None:
             self._log_tx = sent
+
+    def _filter_bus(self, bus: can.BusABC) -> None:
+        """Set the receive filters on ``bus`` (a bus the loop reads from for the first time)."""
+        previous = self._filtered_bus
+        if previous is not None:
+            self._filtered_before += _filtered_count(previous) or 0
+        self._filtered_bus = bus
+        self._rx_filter_where = None
+        if self._rx_filters is None:
+            return
+        where = filter_place(bus)
+        if where is None:
+            # python-can's own recv(timeout=0) ends at the first frame its software filter rejects
+            # (frames behind it wait a frame, then pile up): such a bus gets no filter.
+            return
+        try:
+            bus.set_filters(self._rx_filters)
+            if where == "kernel" and not getattr(bus, "_is_filtered", False):
+                bus.set_filters(None)  # the kernel refused them: python-can filters in software
+                where = None
+        except Exception as err:  # a backend that refuses filters still delivers every frame
+            self.rx_filter_errors += 1
+            self.last_error = f"bus set_filters: {type(err).__name__}: {err}"
+            where = None
+        self._rx_filter_where = where
+
+    def _rx_filter_summary(self) -> dict[str, Any]:
+        """What the receive filter kept away, where the bus or the interface counts it."""
+        filtered = _filtered_count(self._filtered_bus) if self._filtered_bus is not None else None
+        interface: dict[str, int] | None = None
+        if self._interface_at_start is not None:
+            now = interface_counters(self.settings.bus.channel) or {}
+            interface = {k: now[k] - v for k, v in self._interface_at_start.items() if k in now}
+        return {
+            "mode": self.settings.rx_filter,
+            "ids": [f"0x{f['can_id']:X}" for f in self._rx_filters or ()],
+            # Where the filter runs on the current bus: "virtual" (hil_plant's virtual bus, in
+            # Python, counted), "kernel" (SocketCAN), or None (no filter: every frame is decoded).
+            "applied_in": self._rx_filter_where,
+            # Frames the filter rejected, counted by the bus (the virtual bus); None where the
+            # kernel or the adapter drops them unseen (SocketCAN): see "interface".
+            "filtered_frames": (
+                None
+                if filtered is None and not self._filtered_before
+                else (filtered or 0) + self._filtered_before
+            ),
+            # The interface's own counters over the run (SocketCAN, Linux): every frame it received,
+            # for any socket, against bus.rx_frames that reached the plant.
+            "interface": interface,
+            "errors": self.rx_filter_errors,
+        }
+
+    def _rx_rate_summary(self) -> dict[str, Any]:
+        """Accepted frames per second of each received message against its DBC cycle rate."""
+        plant_s = (self._next_index - self.lost_frames) * self.period_s
+        messages: dict[str, Any] = {}
+        over_rate: list[str] = []
+        for name, count in self._rx_accepted.items():
+            cycle_ms = self._rx_cycle_ms.get(name)
+            per_s = count / plant_s if plant_s > 0 else 0.0
+            entry: dict[str, Any] = {"accepted": count, "per_s": round(per_s, 3)}
+            if cycle_ms:
+                entry["cycle_per_s"] = round(1000.0 / cycle_ms, 3)
+                entry["x_cycle"] = round(per_s * cycle_ms / 1000.0, 3)
+                if per_s * cycle_ms / 1000.0 > _OVER_RATE_FACTOR:
+                    over_rate.append(name)
+            messages[name] = entry
+        frames = self.scheduler.stats.frames
+        return {
+            "rx_frames_per_frame": round(self.rx_frames / frames, 3) if frames else 0.0,
+            "messages": messages,
+            # Messages accepted at more than 1.5x their cycle rate: a flood (the newest wins).
+            "over_rate": over_rate,
+        }
 
     def _bus_failed(self, what: str) -> None:
         self.last_error = what
@@ -977,6 +1100,8 @@ class PlantLoop:
                 "tx_unsent": self.tx_unsent,
                 "events": list(self.bus_events),
                 "codec": self.codec.counters.as_dict(),
+                "rx_filter": self._rx_filter_summary(),
+                "rx_rate": self._rx_rate_summary(),
             },
             "supervision": {
                 "timeout_frames": dict(supervisor.limits_frames),
@@ -1030,6 +1155,12 @@ class PlantLoop:
             recorder.close(summary)
             summary["log"] = recorder.as_dict()
         return summary
+
+
+def _filtered_count(bus: can.BusABC) -> int | None:
+    """Frames a receive filter rejected, where the bus counts them (hil_plant's VirtualBus)."""
+    count = getattr(bus, "filtered_frames", None)
+    return count if isinstance(count, int) else None
 
 
 def _json_number(value: float) -> float | int | None:

@@ -9,6 +9,7 @@
       bitrate: 500000             # bit/s, for interfaces that set it (not virtual, not socketcan)
       options: {}                 # extra keyword arguments for can.Bus
       rx_timeout_cycles: 3        # command cycles without a valid command -> safe state
+      rx_filter: plant_ids        # receive filter on the plant's bus: plant_ids | all (below)
       safe_values:                # supervised command -> its safe value (default 0 for each)
         valve_current_mA: 0.0
       on_loss: continue           # every bus call failing for loss_timeout_s: the bus is lost;
@@ -34,6 +35,16 @@ whatever ``on_loss`` says: ``stop`` ends the run (``hil-plant run`` exits 3); ``
 calling the same bus and resumes when a call works again (a transient failure; a SocketCAN socket
 whose interface was deleted never works again); ``reconnect`` stops using the lost bus and opens it
 anew on the backoff schedule, without holding up the loop (``hil_plant.runtime.loop``).
+
+``rx_filter: plant_ids`` (the default) sets receive filters (python-can ``can_filters``) on the
+plant's bus for exactly the IDs of the messages the plant receives (either ID length, so a command
+sent with the wrong ID length still arrives and is counted as ``id_type_mismatch``): on SocketCAN
+the kernel drops every other frame before it reaches Python, on the virtual bus python-can's filter
+does. A babbling node on other IDs then costs the loop nothing, but its frames are not counted by
+the plant's codec (``unknown_id`` stays 0): the summary says what was filtered where the bus can tell
+(``bus.rx_filter``: frames filtered on the virtual bus; the interface's own counters on SocketCAN).
+``rx_filter: all`` sets no filter: every frame on the bus is decoded and counted, unknown IDs
+included (to find a controller that sends on the wrong ID, or to fuzz the decode path).
 
 Every error names the config file and the key path, e.g.
 ``error: configs/x.yaml: bus.rx_timeout_cycles: 0 is outside [1, 1000000]``.
@@ -78,6 +89,7 @@ BUS_SECTION_KEYS = frozenset(
         "on_loss",
         "loss_timeout_s",
         "reconnect",
+        "rx_filter",
     }
 )
 #: What the loop does when the bus is lost: stop the run (and say so), keep counting errors on the
@@ -89,6 +101,9 @@ DEFAULT_LOSS_TIMEOUT_S = 1.0
 # a bench that wants the run to end when its bus disappears sets stop.
 DEFAULT_ON_LOSS = "continue"
 DEFAULT_RX_TIMEOUT_CYCLES = 3
+#: Receive filter on the plant's bus: only the IDs the plant receives, or none (module docstring).
+RX_FILTER_CHOICES = ("plant_ids", "all")
+DEFAULT_RX_FILTER = "plant_ids"
 DEFAULT_INTERFACE = "virtual"
 #: Channel used when neither the config (for the chosen interface) nor the CLI names one.
 DEFAULT_CHANNELS: dict[str, str] = {"virtual": "hil_plant", "socketcan": "vcan0"}
@@ -158,6 +173,7 @@ class LoopSettings:
     on_loss: str = DEFAULT_ON_LOSS
     loss_timeout_s: float = DEFAULT_LOSS_TIMEOUT_S
     reconnect: ReconnectSettings = field(default_factory=ReconnectSettings)
+    rx_filter: str = DEFAULT_RX_FILTER
 
     @classmethod
     def from_config(cls, config: PlantConfig) -> LoopSettings:
@@ -209,6 +225,7 @@ class LoopSettings:
             on_loss=section.string("on_loss", DEFAULT_ON_LOSS, choices=ON_LOSS_CHOICES),
             loss_timeout_s=section.number("loss_timeout_s", DEFAULT_LOSS_TIMEOUT_S, low=0.01, high=3600.0),
             reconnect=ReconnectSettings.from_section(section.section("reconnect")),
+            rx_filter=section.string("rx_filter", DEFAULT_RX_FILTER, choices=RX_FILTER_CHOICES),
         )
 
 
@@ -254,4 +271,5 @@ def describe_bus(settings: LoopSettings) -> dict[str, Any]:
         "safe_values": dict(settings.safe_values),
         "loss_timeout_s": settings.loss_timeout_s,
         "reconnect": settings.reconnect.as_dict(),
+        "rx_filter": settings.rx_filter,
     }
