@@ -15,9 +15,9 @@ from typing import Any
 import pytest
 import yaml
 
-from hil_plant.acceptance.progress import ProgressBar
 from hil_plant.cli import main
 from hil_plant.config import config_dir
+from hil_plant.progress import ProgressBar
 
 PLANS = config_dir() / "acceptance"
 SCHEMA = Path(__file__).parent / "files" / "junit_ant.xsd"

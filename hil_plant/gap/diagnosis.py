@@ -41,7 +41,6 @@ from hil_plant.gap.fit import FitResult, fit
 from hil_plant.gap.localise import SignalLocation, localise
 from hil_plant.gap.metrics import combined_gap, noise_floor, nrmse
 from hil_plant.gap.plants import GapPlant
-from hil_plant.gap.progress import Progress
 from hil_plant.gap.rank import (
     Entry,
     HeldOut,
@@ -54,6 +53,7 @@ from hil_plant.gap.rank import (
 from hil_plant.gap.regimes import BoolArray, tag_regimes
 from hil_plant.gap.screen import Candidate, screen
 from hil_plant.models.base import FloatArray, ModelParams
+from hil_plant.progress import Stage
 
 
 @dataclass(frozen=True)
@@ -323,7 +323,7 @@ def diagnose(
     regimes = [tag_regimes(run, plant.regimes) for run in runs]
 
     # the config's model as it stands
-    with Progress("nominal", len(runs), options.quiet) as bar:
+    with Stage("nominal", len(runs), options.quiet) as bar:
         nominal_readings = evaluator.set_reference({})
         bar.advance(len(runs))
     gap_before = _segment_gaps(runs, nominal_readings, held_segments, signals)
@@ -341,7 +341,7 @@ def diagnose(
     _set_gap_scale(evaluator, runs, nominal_readings, windows, signals)
 
     # drift of the known parameters first
-    with Progress("nominal re-fit", 1, options.quiet) as bar:
+    with Stage("nominal re-fit", 1, options.quiet) as bar:
         refit = fit(evaluator, windows, nominal_params, max_nfev=options.max_nfev)
         bar.advance()
     nominal_values = {**_nominal_values(nominal_params), **refit.values}
@@ -401,7 +401,7 @@ def diagnose(
     lap("localise")
 
     effects = _effects(plant, evaluator, options)
-    with Progress("screen", len(effects), options.quiet) as bar:
+    with Stage("screen", len(effects), options.quiet) as bar:
         candidates = screen(evaluator, screen_windows, nominal_params, nominal_values, effects, bar.advance)
     lap("screen")
 
@@ -416,7 +416,7 @@ def diagnose(
         for c in chosen:
             by_id[c.effect_id] = _restricted(by_id[c.effect_id], c)
         jobs = [([by_id[c.effect_id]], {**nominal_values, **c.start}) for c in chosen]
-        with Progress("fit", len(jobs), options.quiet) as bar:
+        with Stage("fit", len(jobs), options.quiet) as bar:
             entries.extend(
                 _fit_all(
                     evaluator,
@@ -454,7 +454,7 @@ def diagnose(
             }
             start = {**nominal_values, **a.nominal, **half, **a.params}
             pair_jobs.append(([by_id[a.effects[0]], by_id[b.effects[0]]], start))
-        with Progress("pairs", len(pair_jobs), options.quiet) as bar:
+        with Stage("pairs", len(pair_jobs), options.quiet) as bar:
             fitted_pairs = _fit_all(
                 evaluator,
                 windows,

@@ -112,9 +112,9 @@ def accept_command(args: argparse.Namespace) -> int:
     import dataclasses
 
     from hil_plant.acceptance.plan import load_plan
-    from hil_plant.acceptance.progress import ProgressBar
     from hil_plant.acceptance.runner import run_plan
     from hil_plant.acceptance.session import HilSession
+    from hil_plant.progress import ProgressBar
 
     _check_args(args)
     plan = load_plan(args.plan)
