@@ -7,42 +7,47 @@ only their logs. Prints one line per case and a summary table, and returns the f
 above the detectability threshold, the false-alarm rate on clean rigs, the pairs found, the median
 parameter recovery error and the median gap closure relative to the oracle.
 
-Options (``hil-plant bench gap`` passes ``--duration``; the others are read when present, and
-``python -m hil_plant.bench_gap`` takes them all)::
+Each case has a 16 s fit run and a 9.6 s held-out run (``FIT_RUN_S``, ``HELD_OUT_RUN_S``: the case
+set is defined with them, so they are not options). Options (``hil-plant bench gap`` and
+``python -m hil_plant.bench_gap`` take the same)::
 
-    --duration S   length of each case's fit run (default 16 s; the held-out run is 0.6 of it)
-    --cases N      run every k-th default case so that about N are run (default: all 57)
+    --cases N      run every k-th default case so that about N are run (default: all)
     --seed K       seed of the case set (default 0)
-    --workers W    cases run at once (default 2)
+    --workers W    cases run at once, processes (default 2)
+    --json FILE    also write the summary and every case's result to FILE
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
+from hil_plant.errors import ConfigError
 from hil_plant.gap.benchmark import CaseResult, default_cases, run_cases, summarise
 
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The benchmark's own options (for ``hil-plant bench``'s table, and ``python -m``)."""
-    parser.add_argument("--cases", type=int, help="run about this many of the default cases, spread evenly")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the case set")
-    parser.add_argument("--workers", type=int, default=2, help="cases run at once")
+FIT_RUN_S = 16.0
+HELD_OUT_RUN_S = 0.6 * FIT_RUN_S
 
 
 def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
     """Run the blind benchmark (module docstring) and return its figures."""
-    fit_s = float(getattr(args, "duration", None) or 16.0)
-    held_s = 0.6 * fit_s
-    cases = default_cases(int(getattr(args, "seed", 0) or 0))
+    fit_s = FIT_RUN_S
+    held_s = HELD_OUT_RUN_S
     wanted = getattr(args, "cases", None)
+    workers = getattr(args, "workers", 2)
+    if wanted is not None and wanted < 1:
+        raise ConfigError("--cases", f"must be at least 1, got {wanted}")
+    if workers < 1:
+        raise ConfigError("--workers", f"must be at least 1, got {workers}")
+    cases = default_cases(int(getattr(args, "seed", 0)))
     if wanted:
         step = max(1, len(cases) // int(wanted))
         cases = cases[::step][: int(wanted)]
-    workers = int(getattr(args, "workers", 2) or 2)
     started = time.perf_counter()
     sys.stdout.write(f"gap benchmark: {len(cases)} cases, fit run {fit_s:g} s, held-out run {held_s:g} s\n")
 
@@ -86,15 +91,20 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
             gc=summary["gap_closure_vs_oracle_median"],
         )
     )
+    json_path = getattr(args, "json", None)
+    if json_path:
+        document = {"summary": summary, "cases": [dataclasses.asdict(r) for r in results]}
+        Path(json_path).write_text(json.dumps(document, indent=1, default=str) + "\n")
     return summary
 
 
 def main(argv: list[str] | None = None) -> int:
-    import json
+    from hil_plant.subcommands.bench import BENCHMARKS
 
     parser = argparse.ArgumentParser(prog="python -m hil_plant.bench_gap", description=__doc__)
-    parser.add_argument("--duration", type=float, help="fit run length, s (default 16)")
-    add_arguments(parser)
+    arguments = BENCHMARKS["gap"].arguments
+    assert arguments is not None
+    arguments(parser)
     result = run_gap_bench(parser.parse_args(argv))
     sys.stdout.write(json.dumps(result, default=str) + "\n")
     return 0

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import pytest
 
+from hil_plant.cli import main
 from hil_plant.gap.benchmark import CaseResult, blind_set, run_cases, summarise
 from hil_plant.gap.diagnosis import Options
 from hil_plant.gap.truth import TruthParams, reference_check
@@ -56,3 +57,22 @@ def test_the_truth_integrator_agrees_with_radau() -> None:
     rk4, radau = check["rk4"], check["radau"]
     for index, scale in ((3, 1e5), (4, 1e5), (5, 1.0), (7, 1e5)):  # Pmi, Pmo (bar), speed, Ppp (bar)
         assert abs(rk4[:, index] - radau[:, index]).max() / scale < 0.05
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--cases", "0"], "--cases"),
+        (["--workers", "0"], "--workers"),
+        (["--duration", "5"], "unrecognized arguments: --duration"),  # a loop benchmark's option
+    ],
+)
+def test_bench_gap_refuses_options_that_make_no_sense(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    try:
+        status = main(["bench", "gap", *args])
+    except SystemExit as exit_:  # argparse's own refusals
+        status = int(exit_.code or 0)
+    err = capsys.readouterr().err
+    assert status == 2 and message in err and "Traceback" not in err

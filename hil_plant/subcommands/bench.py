@@ -2,9 +2,11 @@
 
 Each kind is a row of ``BENCHMARKS``: the module and the function ``run(args) -> dict`` that
 measures it, imported only when that kind runs (a kind whose module is not in this build says so
-and exits 2), so ``hil-plant --help`` never pays for numpy or numba. Every kind takes
-``--duration S`` and ``--realtime``; a kind with options of its own names a function here that adds
-them (``arguments``), so that building the parser imports nothing heavy.
+and exits 2), so ``hil-plant --help`` never pays for numpy or numba. A timed kind (``timed``: one
+that measures for a while) takes ``--duration S`` and ``--realtime``; a kind with options of its own
+names a function here that adds them (``arguments``), so that building the parser imports nothing
+heavy. ``gap`` is not timed: it runs a fixed set of generated cases, and takes ``--cases``,
+``--seed``, ``--workers`` and ``--json FILE`` instead.
 
 ====== ================================ ==============================================================
 kind   module                           measures
@@ -41,6 +43,17 @@ def _loop_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _gap_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--cases", type=int, help="run about this many of the default cases, spread evenly (default: all)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the case set (default 0)")
+    parser.add_argument("--workers", type=int, default=2, help="cases run at once, processes (default 2)")
+    parser.add_argument(
+        "--json", metavar="FILE", help="also write the summary and every case's result to FILE as JSON"
+    )
+
+
 @dataclass(frozen=True)
 class Benchmark:
     """One kind of ``hil-plant bench``: where its measuring function lives."""
@@ -49,6 +62,7 @@ class Benchmark:
     function: str
     help: str
     arguments: Callable[[argparse.ArgumentParser], None] | None = None
+    timed: bool = True  # takes --duration and --realtime
 
 
 BENCHMARKS: dict[str, Benchmark] = {
@@ -59,7 +73,9 @@ BENCHMARKS: dict[str, Benchmark] = {
         _loop_arguments,
     ),
     "solver": Benchmark("hil_plant.bench_solver", "run_solver_bench", "solver cost per frame and accuracy"),
-    "gap": Benchmark("hil_plant.bench_gap", "run_gap_bench", "blind sim-to-real gap benchmark"),
+    "gap": Benchmark(
+        "hil_plant.bench_gap", "run_gap_bench", "blind sim-to-real gap benchmark", _gap_arguments, timed=False
+    ),
 }
 
 
@@ -80,10 +96,13 @@ def add_subparser(subparsers: Any) -> None:
     kinds.required = True
     for kind, benchmark in BENCHMARKS.items():
         kind_parser = kinds.add_parser(kind, help=benchmark.help, description=benchmark.help)
-        kind_parser.add_argument("--duration", type=float, help="seconds per measurement (kind's default)")
-        kind_parser.add_argument(
-            "--realtime", action="store_true", help="SCHED_FIFO, mlockall, gc off, 1 ns timer slack"
-        )
+        if benchmark.timed:
+            kind_parser.add_argument(
+                "--duration", type=float, help="seconds per measurement (kind's default)"
+            )
+            kind_parser.add_argument(
+                "--realtime", action="store_true", help="SCHED_FIFO, mlockall, gc off, 1 ns timer slack"
+            )
         if benchmark.arguments is not None:
             benchmark.arguments(kind_parser)
         kind_parser.set_defaults(func=run_benchmark)
@@ -92,8 +111,9 @@ def add_subparser(subparsers: Any) -> None:
 def run_benchmark(args: argparse.Namespace) -> int:
     kind: str = args.bench_kind
     benchmark = BENCHMARKS[kind]
-    if args.duration is not None and not args.duration > 0:
-        raise ConfigError("--duration", f"must be > 0 seconds, got {args.duration:g}")
+    duration = getattr(args, "duration", None)
+    if duration is not None and not duration > 0:
+        raise ConfigError("--duration", f"must be > 0 seconds, got {duration:g}")
     if not _module_present(benchmark.module):
         raise ConfigError(f"bench {kind}", f"needs {benchmark.module}, which this build does not have yet")
     module = importlib.import_module(benchmark.module)
