@@ -50,12 +50,12 @@ def test_missing_command_column_names_file_and_column(tmp_path: Path) -> None:
     with pytest.raises(DataError) as info:
         _read(path)
     assert info.value.where == str(path)
-    assert "'valve_current_mA' missing" in info.value.what
+    assert info.value.what.startswith("column 'valve_current_mA': missing")
 
 
 def test_missing_time_column(tmp_path: Path) -> None:
     path = _write(tmp_path / "no_time.csv", HEADER[1:], _good_rows()[:, 1:])
-    with pytest.raises(DataError, match="'time_s' missing"):
+    with pytest.raises(DataError, match="column 'time_s': missing"):
         _read(path)
 
 
@@ -125,15 +125,38 @@ def test_irregular_sampling_is_resampled(tmp_path: Path) -> None:
     assert any("resampled" in note for note in run.notes)
 
 
-def test_cli_bad_input_is_one_line_error_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = _write(
-        tmp_path / "bad.csv", ["time_s", "valve_current_mA", "speed_rpm"], _good_rows()[:, [0, 1, 4]]
-    )
+def _spoil(kind: str) -> tuple[list[str], np.ndarray]:
+    header, rows = list(HEADER), _good_rows()
+    if kind == "missing":
+        return [header[0], *header[2:]], rows[:, [0, 2, 3, 4]]
+    if kind == "units":
+        header[header.index("speed_rad_s")] = "speed_rpm"
+    elif kind == "time":
+        rows[50, 0] = rows[48, 0]
+    elif kind == "nan":
+        rows[100:120, 4] = np.nan
+    return header, rows
+
+
+@pytest.mark.parametrize(
+    ("kind", "column", "what"),
+    [
+        ("missing", "valve_current_mA", "missing"),
+        ("units", "speed_rpm", "wrong unit in the name"),
+        ("time", "time_s", "not increasing at row 52"),
+        ("nan", "speed_rad_s", "20 NaN"),
+    ],
+)
+def test_cli_bad_input_is_one_line_error_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], kind: str, column: str, what: str
+) -> None:
+    path = _write(tmp_path / f"{kind}.csv", *_spoil(kind))
     status = main(["diagnose", "hst", "--measured", str(path), "--quiet"])
     err = capsys.readouterr().err
     assert status == 2
-    assert err.startswith(f"error: {path}: column 'speed_rpm'")
-    assert "Traceback" not in err
+    # error: <file>: <column>: <what>, on one line
+    assert err.startswith(f"error: {path}: column {column!r}: {what}"), err
+    assert err.count("\n") == 1 and "Traceback" not in err
 
 
 def test_mts_converter_scales_the_channels(tmp_path: Path) -> None:

@@ -236,10 +236,10 @@ def read_measured(
                 f"(in {unit}): convert the column and name it so",
             )
     if "time_s" not in header:
-        raise DataError(where, "column 'time_s' missing: a recorded run starts with time_s")
+        raise DataError(where, "column 'time_s': missing (a recorded run starts with time_s)")
     for name in required_inputs:
         if name not in header:
-            raise DataError(where, f"column {name!r} missing: the command {name} drives the model")
+            raise DataError(where, f"column {name!r}: missing (the command {name} drives the model)")
     present = [name for name in reading_names if name in header]
     if not present:
         raise DataError(where, f"no reading to compare: expected at least one of {', '.join(reading_names)}")

@@ -17,7 +17,7 @@ def add_subparser(subparsers: Any) -> None:
         description=(
             "Compare recorded runs (CSV: time_s, the commands logged, the readings) with the plant "
             "model, localise the gap by signal and regime, screen and fit the library of unmodelled "
-            "effects, and rank them on held-out data (the last run, or the later 40 %% of one run)."
+            "effects, and rank them on held-out data (the last run, or the later 40 % of one run)."
         ),
     )
     parser.add_argument("config", help="plant config YAML ('hst' for the shipped one)")
