@@ -230,6 +230,7 @@ def test_reconnect_with_backoff_then_the_loop_runs_as_before() -> None:
         loop.run(duration_s=1.2)  # the loss is declared at 1.5 s
         calls_at_loss = rig.plant_bus.failed_calls
         assert loop.bus_down and loop.bus_offline and loop.state_name == "Safe"
+        assert "| BUS LOST | RX TIMEOUT | Safe |" in loop.status_text()
         loop.run(duration_s=2.0)
         # The lost bus was let go of: no call on it after the loss.
         assert rig.plant_bus.failed_calls == calls_at_loss
@@ -251,6 +252,7 @@ def test_reconnect_with_backoff_then_the_loop_runs_as_before() -> None:
     assert bus["bus_lost"] is False and bus["recoveries"] == 1 and bus["tx_unsent"] > 0
     # After the reconnection the controller's commands arrive again: RX recovery as usual.
     assert summary["state"] == "Running"
+    assert "BUS LOST" not in loop.status_text()
     assert loop.bus is factory.opened[0]
     assert summary["supervision"]["rx_timeout_now"] is False
     changes = [change.get("state") or change.get("event") for change in summary["state_changes"]]

@@ -1044,6 +1044,8 @@ class PlantLoop:
         self._status_frames = 0
         stats = self.scheduler.stats
         rx = "RX TIMEOUT" if self.supervisor.timed_out else ("RX ok" if self._command_seen else "RX none")
+        if self.bus_down:
+            rx = f"BUS LOST | {rx}"
         values = {**self.commands, **self._last_readings}
         keys = KEY_SIGNALS.get(self.model.name, ())
         shown = " ".join(f"{label} {float(values[name]):.2f}" for name, label in keys if name in values)
