@@ -362,3 +362,41 @@ def test_valve_command_from_cansend_is_applied(tmp_path: Path, cache_dir: Path) 
     assert summary["bus"]["codec"]["accepted"] == 1
     assert summary["final"]["commands"]["valve_current_mA"] == 8.0
     assert summary["state"] == "Running"
+
+
+def test_babble_on_other_ids_is_filtered_in_the_kernel(tmp_path: Path, cache_dir: Path) -> None:
+    """bus.rx_filter: plant_ids (the default) on SocketCAN: cangen's 500 frames on an ID the plant
+    does not receive never reach it (the kernel drops them: no unknown_id, one frame received), the
+    interface's own counters show them, and a valve command on its ID still arrives."""
+    cangen = require_tool("cangen")
+    cansend = require_tool("cansend")
+    env = child_env(cache_dir)
+    plant = start(plant_command(tmp_path / "plant", "--rx-timeout-cycles", "1000000"), tmp_path, "plant", env)
+    try:
+        signals_csv = tmp_path / "plant" / "signals.csv"
+        wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant.popen)
+        subprocess.run(
+            [cangen, CHANNEL, "-I", "600", "-L", "8", "-g", "1", "-n", "500"],
+            check=True,
+            timeout=EXIT_TIMEOUT_S,
+        )
+        payload = valve_command_payload(8.0, counter=0)
+        subprocess.run([cansend, CHANNEL, f"100#{payload.hex().upper()}"], check=True, timeout=EXIT_TIMEOUT_S)
+
+        def applied() -> bool:
+            return len([row for row in csv_rows(signals_csv) if row["valve_current_mA"] == 8.0]) > 5
+
+        wait_for("8 mA applied", applied, EVENT_TIMEOUT_S, plant.popen)
+        assert plant.stop() == 0
+        summary = plant.last_json()
+    finally:
+        plant.stop()
+        report_processes({"plant": plant}, tmp_path / "plant" / "signals.csv")
+    bus = summary["bus"]
+    assert bus["rx_filter"]["mode"] == "plant_ids"
+    assert bus["rx_filter"]["applied_in"] == "kernel"
+    assert bus["codec"]["unknown_id"] == 0
+    assert bus["codec"]["accepted"] == 1
+    assert bus["rx_frames"] == 1
+    interface = bus["rx_filter"]["interface"]
+    assert interface is not None and interface["rx_packets"] >= 500
