@@ -402,7 +402,16 @@ def diagnose(
 
     effects = _effects(plant, evaluator, options)
     with Stage("screen", len(effects), options.quiet) as bar:
-        candidates = screen(evaluator, screen_windows, nominal_params, nominal_values, effects, bar.advance)
+        # the whole fit data, past each segment's warm-up: where spectral lines are refined
+        warm = [round(plant.warmup_s / runs[g.run].dt_s) for g in fit_segments]
+        record = [
+            Window(g.run, g.start + w, g.stop, g.start)
+            for g, w in zip(fit_segments, warm, strict=True)
+            if g.stop - g.start > w
+        ]
+        candidates = screen(
+            evaluator, screen_windows, nominal_params, nominal_values, effects, bar.advance, record
+        )
     lap("screen")
 
     by_id = {e.effect_id: e for e in effects}

@@ -18,7 +18,11 @@ readings and need no simulation: a transducer gain and offset (the model's readi
 as directions, per signal) and a delay (a grid of delays per signal).
 
 The drive current ripple's frequency is taken from the lines of the residual's spectrum: a ripple
-of a frequency the residual does not show cannot be what is missing.
+of a frequency the residual does not show cannot be what is missing. The lines are found on the
+windows (Welch) and refined on the longest contiguous record there is, the whole fit data
+(``record``): a line's frequency is known to about 1 / (record length), and windows scattered over
+a run would add grating lobes 1 / (their separation) apart, between which noise picks (a ripple
+0.07 Hz off drifts a full cycle out of phase over a 16 s run and fits to nothing).
 """
 
 from __future__ import annotations
@@ -131,9 +135,14 @@ def _signal_rows(evaluator: Evaluator, windows: Sequence[Window]) -> dict[str, F
 
 
 def spectral_lines(
-    evaluator: Evaluator, windows: Sequence[Window], values: Mapping[str, float], count: int = 3
+    evaluator: Evaluator,
+    windows: Sequence[Window],
+    values: Mapping[str, float],
+    count: int = 3,
+    record: Sequence[Window] | None = None,
 ) -> list[float]:
-    """The strongest lines of the residual spectra on the windows, Hz (for ripple frequencies)."""
+    """The strongest lines of the residual spectra on the windows, Hz (for ripple frequencies),
+    each refined on ``record`` (contiguous stretches; default: the windows)."""
     model = evaluator.window_readings(windows, values)
     dt = evaluator.runs[windows[0].run].dt_s
     fs = 1.0 / dt
@@ -157,6 +166,8 @@ def spectral_lines(
     peaks, _ = find_peaks(total * mask, prominence=prominence)
     ranked = sorted(peaks, key=lambda k: -total[k])[:count]
     step = float(freq[1] - freq[0]) if freq.size > 1 else 1.0
+    if record:
+        windows, model = record, evaluator.window_readings(record, values)
     return [_refine_line(evaluator, windows, model, float(freq[k]), step) for k in ranked]
 
 
@@ -169,18 +180,33 @@ def _refine_line(
 ) -> float:
     """The line's frequency to a small fraction of a Welch bin: the maximum over +-1 bin of the
     residual's power at that frequency, phase-coherent over all windows in absolute time (a
-    ripple's phase runs on across the gaps between windows, as the model's time state does)."""
-    trial = coarse_hz + np.linspace(-bin_hz, bin_hz, 201)
+    ripple's phase runs on across the gaps between windows, as the model's time state does).
+
+    Each window's sum  sum_k e_k exp(-2 pi i f (t0 + k dt))  is its zero-padded FFT times
+    exp(-2 pi i f t0), on a grid of step 1 / (pad dt) <= a tenth of 1 / (the time the windows span):
+    a few FFTs instead of a sum over every trial frequency and sample."""
+    dt = evaluator.runs[windows[0].run].dt_s
+    span_s = max(evaluator.runs[w.run].time_s[w.stop - 1] - evaluator.runs[w.run].time_s[0] for w in windows)
+    longest = max(w.n for w in windows)
+    pad = 1 << max(math.ceil(math.log2(max(10.0 * float(span_s) / dt, 200.0 / (bin_hz * dt), longest))), 1)
+    freq = np.fft.rfftfreq(pad, dt)
+    near = np.abs(freq - coarse_hz) <= bin_hz
+    trial = freq[near]
+    if trial.size == 0:
+        return coarse_hz
     power = np.zeros(trial.size)
     for s in evaluator.signals:
         acc = np.zeros(trial.size, dtype=np.complex128)
         for window, readings in zip(windows, model, strict=True):
             run = evaluator.runs[window.run]
+            if run.dt_s != dt:
+                continue  # another sampling rate: not on this grid
             e = (run.readings[s][window.start : window.stop] - readings[s]) / evaluator.spans[window.run][s]
             if not np.all(np.isfinite(e)):
                 continue
-            t = run.time_s[window.start : window.stop] - run.time_s[0]
-            acc += np.exp(-2j * np.pi * np.outer(trial, t)) @ (e - e.mean())
+            t0 = float(run.time_s[window.start] - run.time_s[0])
+            spectrum = np.fft.rfft(e - e.mean(), n=pad)[near]
+            acc += np.exp(-2j * np.pi * trial * t0) * spectrum
         power += np.abs(acc) ** 2
     return float(trial[int(np.argmax(power))])
 
@@ -192,8 +218,10 @@ def screen(
     nominal_values: Mapping[str, float],
     effects: Sequence[PlantEffect],
     advance: Callable[[], None] | None = None,
+    record: Sequence[Window] | None = None,
 ) -> list[Candidate]:
-    """Score every effect (module docstring); sorted, most promising first."""
+    """Score every effect (module docstring); sorted, most promising first. ``record``: the
+    contiguous fit data, on which spectral lines are refined (default: the windows)."""
     weights = evaluator.window_weights(windows)
     r0 = evaluator.residual_vector(windows, nominal_values, weights)
     total = float(r0 @ r0) or 1e-300
@@ -209,7 +237,7 @@ def screen(
         else:
             frequency = [p for p in effect.params if p.unit == "Hz" and not p.magnitude]
             if frequency and lines is None:
-                lines = spectral_lines(evaluator, windows, nominal_values)
+                lines = spectral_lines(evaluator, windows, nominal_values, record=record)
             candidate = _screen_plant_effect(
                 evaluator, windows, weights, nominal_values, effect, r0, n_cols, lines or []
             )
