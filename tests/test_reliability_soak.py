@@ -3,8 +3,8 @@ plant closed by the reference controller on a virtual bus, with the logs written
 ``tools/soak.py``. Plant time and frame count agree, resident memory grows by less than 5 MB after
 warm-up, no frame is lost between the nodes, and the summary carries every statistic.
 
-The hour is 3.6 M frames at about 80 us of CPU each on the 2-vCPU build machines (5 min of CPU;
-about 10 min of wall time when the machine is shared); ``HIL_SOAK_S=600`` runs ten minutes."""
+The hour is 3.6 M frames at 60-95 us of CPU each on the 2-vCPU build machines: 5-7 min alone,
+about 10 min when the machine is shared with other work; ``HIL_SOAK_S=600`` runs ten minutes."""
 
 from __future__ import annotations
 
