@@ -232,3 +232,58 @@ def test_null_effects_give_the_nominal_cylinder_exactly() -> None:
     db = _run(CYLINDER_GAP, dataclasses.replace(CylinderGapParams(), gap_dead_band_frac=0.1), u)
     velocity = CYLINDER.output_names.index("velocity_mm_s")
     assert np.max(np.abs(db[:, velocity])) < np.max(np.abs(nominal[:, velocity]))
+
+
+@pytest.mark.parametrize("name", ["hst", "cylinder"])
+def test_fit_models_carry_the_phase_columns_of_their_ripples(name: str) -> None:
+    """The gap plants' copies of the models declare what their phase states (angle, time) drive:
+    the fits run with the ripples on, where those couplings are stiff (the current ripple reaches
+    the spool through wn^2)."""
+    plant = gap_plant(name)
+    model = plant.model
+    changes: dict[str, float] = {}
+    for effect in plant.effects.values():
+        for param in effect.params:
+            changes[param.name] = param.probes[-1] if param.probes else param.initial()
+    # the hst ripple phased by the model's angle, then by the logged one
+    variants = [{"gap_ripple_angle_ref": 0.0}, {"gap_ripple_angle_ref": 1.0}] if name == "hst" else [{}]
+    rng = np.random.default_rng(5)
+    for variant in variants:
+        p = dataclasses.replace(model.params_type(), **{**changes, **variant}).to_array()
+        for _ in range(5):
+            x = np.asarray(model.state_scales) * rng.uniform(0.2, 1.0, model.n_states)
+            u = np.asarray(model.input_defaults, dtype=float) + rng.uniform(1.0, 5.0, model.n_inputs)
+            f0 = model.evaluate_derivative(x, u, p)
+            for j, state in enumerate(model.state_names):
+                if state not in ("angle_rad", "time_s"):
+                    continue
+                trial = x.copy()
+                trial[j] += 1e-3
+                changed = np.flatnonzero(
+                    np.abs(model.evaluate_derivative(trial, u, p) - f0) > 1e-9 * (1 + np.abs(f0))
+                )
+                assert set(changed.tolist()) <= set(model.jacobian_rows[j]), f"{state} -> {changed}"
+
+
+def test_a_strong_drive_ripple_simulates_at_one_substep_as_the_fits_do() -> None:
+    """A 0.5 mA, 50 Hz current ripple over a command through zero: finite, close to a finely
+    stepped run, and hardly a frame refined (with the time column left out of the Jacobian most
+    frames were, and a fit saw the ripple diverge)."""
+    model = gap_plant("hst").model
+    t = np.arange(3000) * DT
+    current = 4.0 * np.cos(2.0 * np.pi * 0.5 * t)
+    u = _hst_inputs(current, 2e10)
+    params = dataclasses.replace(HstGapParams(), gap_current_sin_mA=0.5, gap_current_freq_Hz=50.0)
+    x0 = steady_state(model, params, u[0])
+    runs = {}
+    refined = {}
+    for substeps in (1, 8):
+        solver = Solver(model, params, DT, substeps, refresh_jacobian=False)
+        _, readings, done = solver.run(x0, u)
+        assert done == u.shape[0]
+        runs[substeps] = readings[:-1, PMI]
+        refined[substeps] = solver.refined_frames
+    # without the time column: 2310 of the 3000 frames refined and 11 % of the range off
+    assert refined[1] <= 0.01 * u.shape[0]
+    span = float(np.ptp(runs[8]))
+    assert float(np.sqrt(np.mean((runs[1] - runs[8]) ** 2))) < 0.01 * span

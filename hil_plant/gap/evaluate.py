@@ -95,6 +95,13 @@ class Evaluator:
         self.plant = plant
         self.model = plant.model
         self.params = plant.make_params(params)
+        switches = {
+            name: True
+            for name, reading in plant.reading_switches
+            if runs and all(reading in run.readings for run in runs)
+        }
+        if switches:
+            self.params = dataclasses.replace(self.params, **switches)
         self.base = self.params.to_array()
         self.field_names = self.params.field_names()
         self.field_index = {name: i for i, name in enumerate(self.field_names)}

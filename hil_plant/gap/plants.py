@@ -72,6 +72,9 @@ class GapPlant:
     not_compared: tuple[str, ...] = ()
     # effects of the library this plant cannot carry, with the reason (the report lists them)
     not_applicable: dict[str, str] = dataclasses.field(default_factory=dict)
+    # (switch, reading): a 0/1 parameter turned on whenever every run logs that reading (the
+    # piston ripple phased by the logged shaft angle rather than by the model's drifting one)
+    reading_switches: tuple[tuple[str, str], ...] = ()
 
     def nominal_params(self, params: ModelParams) -> tuple[FitParam, ...]:
         """The nominal drift parameters as fit parameters around the config's values."""
@@ -97,8 +100,27 @@ def _augment(params_type: type[ModelParams]) -> Callable[[ModelParams], ModelPar
     return make
 
 
+def _with_phase_columns(model: PlantModel, columns: dict[str, tuple[int, ...]]) -> PlantModel:
+    """The model with the Jacobian columns of its phase states declared (see ``_hst``)."""
+    rows = list(model.jacobian_rows)
+    for state, depends in columns.items():
+        j = model.state_names.index(state)
+        rows[j] = tuple(sorted(set(rows[j]) | set(depends)))
+    return dataclasses.replace(model, jacobian_rows=tuple(rows))
+
+
 def _hst() -> GapPlant:
     from hil_plant.models.hst_gap_plant import HST_GAP, HstGapParams, prepare_state
+
+    # The fits simulate the plant with the ripples on, where its phase states are not a non-stiff
+    # forcing: the drive current ripple reaches the spool through wn^2 (4e5 1/s^2 at 100 Hz) and
+    # the piston ripple the port pressures through the oil stiffness. With their Jacobian columns
+    # left out (the model's choice for real time, where the ripples are off) the W-method's error
+    # estimate fails on nearly every frame at one sub-step and a 0.5 mA, 50 Hz ripple diverges,
+    # so a fit sees a cliff where the effect should grow. With them in, the ripple runs at the
+    # nominal cost (refined frames as without it). angle -> ports, shaft (the ripple's phase);
+    # time -> spool rate (current ripple), ports and shaft (ripple phased by the logged angle).
+    model = _with_phase_columns(HST_GAP, {"angle_rad": (2, 3, 4), "time_s": (1, 2, 3, 4)})
 
     effects = {
         "valve_dead_band": PlantEffect(
@@ -203,7 +225,7 @@ def _hst() -> GapPlant:
     }
     return GapPlant(
         name="hst",
-        model=HST_GAP,
+        model=model,
         make_params=_augment(HstGapParams),
         required_inputs=("valve_current_mA",),
         nominal=(
@@ -225,6 +247,10 @@ def _hst() -> GapPlant:
         ),
         prepare_state=prepare_state,
         not_compared=("angle_rad",),
+        # the ripple is locked to the real shaft: the model's angle drifts from it by the integral
+        # of any speed error (1 % of 25 rad/s is 4 rad over a 16 s run, many periods of an
+        # 18-per-revolution line), so a phase fitted on one run would not hold on another
+        reading_switches=(("gap_ripple_angle_ref", "angle_rad"),),
     )
 
 
@@ -306,6 +332,9 @@ def _press() -> GapPlant:
 def _cylinder() -> GapPlant:
     from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP, CylinderGapParams, prepare_state
 
+    # the command ripple's phase drives the spool (as for the hst plant, see ``_hst``)
+    model = _with_phase_columns(CYLINDER_GAP, {"time_s": (0,)})
+
     effects = {
         "valve_dead_band": PlantEffect(
             "valve_dead_band",
@@ -371,7 +400,7 @@ def _cylinder() -> GapPlant:
     }
     return GapPlant(
         name="cylinder",
-        model=CYLINDER_GAP,
+        model=model,
         make_params=_augment(CylinderGapParams),
         required_inputs=("valve_cmd_pct",),
         nominal=(
