@@ -173,6 +173,8 @@ def blind_set() -> list[Case]:
         Case("none", (), 11),
         Case("valve_dead_band@1", (Hidden("valve_dead_band", 1.0),), 12),
         Case("sensor_delay@1", (Hidden("sensor_delay", 1.0),), 14),
+        # a 50 Hz drive ripple: the fit must carry it at the fits' one sub-step
+        Case("drive_current_noise@0.5", (Hidden("drive_current_noise", 0.5),), 13),
         Case("spool_travel_stop@1", (Hidden("spool_travel_stop", 1.0),), 21),
     ]
 
