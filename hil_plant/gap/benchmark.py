@@ -175,6 +175,8 @@ def blind_set() -> list[Case]:
         Case("sensor_delay@1", (Hidden("sensor_delay", 1.0),), 14),
         # a 50 Hz drive ripple: the fit must carry it at the fits' one sub-step
         Case("drive_current_noise@0.5", (Hidden("drive_current_noise", 0.5),), 13),
+        # a pressure transducer's gain and offset, which the nominal re-fit half hides in drift
+        Case("sensor_bias_gain@1", (Hidden("sensor_bias_gain", 1.0),), 15),
         Case("spool_travel_stop@1", (Hidden("spool_travel_stop", 1.0),), 21),
     ]
 

@@ -422,23 +422,35 @@ def diagnose(
     )
     if gap_present:
         chosen = [c for c in candidates if c.explained > 0.02][: options.top_k]
+        jobs: list[tuple[list[PlantEffect], dict[str, float]]] = []
         for c in chosen:
-            by_id[c.effect_id] = _restricted(by_id[c.effect_id], c)
-        jobs = [([by_id[c.effect_id]], {**nominal_values, **c.start}) for c in chosen]
+            full = by_id[c.effect_id]
+            by_id[c.effect_id] = _restricted(full, c)
+            jobs.append(([by_id[c.effect_id]], {**nominal_values, **c.start}))
+            for only, start in c.variants:
+                variant = dataclasses.replace(full, params=tuple(p for p in full.params if p.name in only))
+                jobs.append(([variant], {**nominal_values, **start}))
         with Stage("fit", len(jobs), options.quiet) as bar:
-            entries.extend(
-                _fit_all(
-                    evaluator,
-                    windows,
-                    nominal_params,
-                    held_segments,
-                    floors,
-                    regimes,
-                    options,
-                    jobs,
-                    bar.advance,
-                )
+            fitted = _fit_all(
+                evaluator,
+                windows,
+                nominal_params,
+                held_segments,
+                floors,
+                regimes,
+                options,
+                jobs,
+                bar.advance,
             )
+        # one entry per effect: of its variants (which transducer), the better on held-out data
+        best: dict[str, tuple[Entry, PlantEffect]] = {}
+        for (job_effects, _), entry in zip(jobs, fitted, strict=True):
+            held = best.get(entry.effects[0])
+            if held is None or entry.held_out.gap < held[0].held_out.gap:
+                best[entry.effects[0]] = (entry, job_effects[0])
+        for effect_id, (entry, effect) in best.items():
+            by_id[effect_id] = effect
+            entries.append(entry)
         lap("fit")
         for entry in entries:
             finish(

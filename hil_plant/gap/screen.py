@@ -55,6 +55,8 @@ class Candidate:
     note: str = ""
     extra: dict[str, float] = field(default_factory=dict)
     only: tuple[str, ...] = ()  # the effect parameters to fit (empty: all of the effect's)
+    # other parameter subsets to fit as well, (only, start): the held-out data picks between them
+    variants: list[tuple[tuple[str, ...], dict[str, float]]] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -232,6 +234,14 @@ def screen(
     for effect in effects:
         if effect.effect_id == "sensor_bias_gain":
             candidate = _screen_bias_gain(evaluator, windows, weights, nominal_values, r0, n_cols)
+            # the re-fit may hide a transducer's calibration error in drift (a supply pressure
+            # raised to read a pressure high), and then the fit windows cannot tell that transducer
+            # from another: the one with the largest gap before the re-fit is fitted too
+            config = {**nominal_values, **{p.name: p.null for p in nominal}}
+            first = _largest_gap(evaluator, windows, config)
+            only = (f"gain:{first}", f"bias:{first}")
+            if candidate.only and only != candidate.only:
+                candidate.variants.append((only, {only[0]: 1.0, only[1]: 0.0}))
         elif effect.effect_id == "sensor_delay":
             candidate = _screen_delay(evaluator, windows, weights, nominal_values, r0, n_cols)
         else:
@@ -319,6 +329,19 @@ def _screen_plant_effect(
             best = Candidate(effect.effect_id, 0.0, left, start, note=f"probe {point}")
     best.simulations = sims
     return best
+
+
+def _largest_gap(evaluator: Evaluator, windows: Sequence[Window], values: Mapping[str, float]) -> str:
+    """The signal with the largest NRMSE on the windows at ``values``."""
+    model = evaluator.window_readings(windows, values)
+    found = {}
+    for s in evaluator.signals:
+        measured = np.concatenate([evaluator.runs[w.run].readings[s][w.start : w.stop] for w in windows])
+        simulated = np.concatenate([m[s] for m in model])
+        span = float(np.mean([evaluator.spans[w.run][s] for w in windows]))
+        error = measured - simulated
+        found[s] = float(np.sqrt(np.mean(error * error))) / span if np.all(np.isfinite(error)) else 0.0
+    return max(found, key=lambda s: found[s])
 
 
 def _screen_bias_gain(
