@@ -21,6 +21,7 @@ if ! bash tools/install_vm_deps.sh; then
 fi
 echo "== ruff"
 .venv/bin/ruff check .
+.venv/bin/ruff format --check .
 echo "== mypy"
 .venv/bin/mypy
 echo "== pytest"

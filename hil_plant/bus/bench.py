@@ -31,9 +31,7 @@ def _best_us_per_call(function: Callable[[], object], calls: int, repeats: int =
     return best_s / calls * 1e6
 
 
-def codec_timing(
-    frames: int = 20_000, plant: str = "hst", dbc: Dbc | None = None
-) -> dict[str, Any]:
+def codec_timing(frames: int = 20_000, plant: str = "hst", dbc: Dbc | None = None) -> dict[str, Any]:
     """Microseconds per frame: encode a reading frame, decode a command frame, and cantools'."""
     dbc = dbc if dbc is not None else load_dbc()
     signal_map = default_signal_map(plant, dbc)
@@ -44,9 +42,7 @@ def codec_timing(
     readings = {name: 1.0 for name in plant_codec.reading_names}
     readings_array = np.ones(len(plant_codec.reading_names))
     commands = {name: 1.0 for name in controller_codec.command_names}
-    command_frames = [
-        controller_codec.encode_message(command_message, commands) for _ in range(frames + 1)
-    ]
+    command_frames = [controller_codec.encode_message(command_message, commands) for _ in range(frames + 1)]
     # Consecutive counters: every decode below is accepted, the path the loop takes.
     frame_iter = iter(command_frames)
 

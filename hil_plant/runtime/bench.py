@@ -23,9 +23,7 @@ from hil_plant.runtime.stats import SchedulerStats
 __all__ = ["empty_loop_lateness", "main"]
 
 
-def empty_loop_lateness(
-    rate_hz: float, duration_s: float, clock: Clock | None = None
-) -> SchedulerStats:
+def empty_loop_lateness(rate_hz: float, duration_s: float, clock: Clock | None = None) -> SchedulerStats:
     """Run a deadline loop with no work at ``rate_hz`` for ``duration_s`` of clock time.
 
     The loop stops at the first deadline at or past ``duration_s`` after the start, so skipped

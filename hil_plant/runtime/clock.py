@@ -86,9 +86,7 @@ class SimulatedClock:
 
     __slots__ = ("_now_ns", "sleep_count", "wake_delay_ns")
 
-    def __init__(
-        self, start_ns: int = 0, wake_delay_ns: Callable[[int], int] | None = None
-    ) -> None:
+    def __init__(self, start_ns: int = 0, wake_delay_ns: Callable[[int], int] | None = None) -> None:
         self._now_ns = start_ns
         self.wake_delay_ns = wake_delay_ns
         # How often sleep_until_ns was called: lets a test check that a loop slept once per frame.
