@@ -239,6 +239,4 @@ def test_cpu_affinity_is_pinned_and_restored(applied: list[RealtimeReport]) -> N
 def test_os_error_reason_text() -> None:
     reason = realtime._os_error_reason(OSError(errno.EPERM, "x"), realtime.SCHED_FIFO)
     assert reason.startswith("not permitted (EPERM); ")
-    assert realtime._os_error_reason(OSError(errno.EINVAL, "x"), realtime.GC) == (
-        "invalid argument (EINVAL)"
-    )
+    assert realtime._os_error_reason(OSError(errno.EINVAL, "x"), realtime.GC) == ("invalid argument (EINVAL)")

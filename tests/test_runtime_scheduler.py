@@ -62,9 +62,7 @@ def test_explicit_start_in_the_future() -> None:
 def test_deadlines_are_absolute_no_drift_over_100k_frames() -> None:
     # Jittery wake-ups (0..199 us) and jittery work (0..499 us) must not move the grid at all.
     n_frames = 100_000
-    clock = SimulatedClock(
-        wake_delay_ns=lambda deadline_ns: (deadline_ns // PERIOD_NS * 7919) % 200_000
-    )
+    clock = SimulatedClock(wake_delay_ns=lambda deadline_ns: (deadline_ns // PERIOD_NS * 7919) % 200_000)
     scheduler = FixedRateScheduler(PERIOD_NS, clock)
     start_ns = None
     for k in range(n_frames):
@@ -98,9 +96,7 @@ def test_lateness_is_wake_time_minus_deadline() -> None:
 
 def test_late_wake_past_the_next_deadline_is_recorded_then_realigned() -> None:
     # The wake-up for frame 5 (due 5 ms) comes 1.5 ms late: a stall of the process while sleeping.
-    clock = SimulatedClock(
-        wake_delay_ns=lambda deadline_ns: 1_500_000 if deadline_ns == 5 * PERIOD_NS else 0
-    )
+    clock = SimulatedClock(wake_delay_ns=lambda deadline_ns: 1_500_000 if deadline_ns == 5 * PERIOD_NS else 0)
     scheduler = FixedRateScheduler(PERIOD_NS, clock)
     frames = run_frames(scheduler, [0] * 8)
     assert frames[5].lateness_ns == 1_500_000
@@ -165,9 +161,7 @@ def test_frames_plus_skipped_cover_every_deadline() -> None:
 @settings(max_examples=200, deadline=None)
 @given(
     work_ns=st.lists(st.integers(min_value=0, max_value=5 * PERIOD_NS), min_size=1, max_size=60),
-    wake_delays_ns=st.lists(
-        st.integers(min_value=0, max_value=3 * PERIOD_NS), min_size=1, max_size=60
-    ),
+    wake_delays_ns=st.lists(st.integers(min_value=0, max_value=3 * PERIOD_NS), min_size=1, max_size=60),
 )
 def test_scheduler_invariants_under_any_work_and_wake_jitter(
     work_ns: list[int], wake_delays_ns: list[int]

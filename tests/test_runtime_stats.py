@@ -170,7 +170,13 @@ def test_scheduler_stats_as_dict_is_json_in_microseconds() -> None:
     assert summary["lateness_us"]["p50_us"] == 30.0
     assert summary["compute_us"]["max_us"] == 120.0
     assert set(summary["lateness_us"]) >= {
-        "count", "mean_us", "min_us", "p50_us", "p99_us", "p99_9_us", "max_us"
+        "count",
+        "mean_us",
+        "min_us",
+        "p50_us",
+        "p99_us",
+        "p99_9_us",
+        "max_us",
     }
     assert "\n" not in stats.summary()
     assert "2000 Hz" in stats.summary()

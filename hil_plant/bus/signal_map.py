@@ -114,9 +114,7 @@ class SignalMap:
 
     def messages(self, role: str) -> tuple[str, ...]:
         """Names of the messages of ``role``, in order of first mapping."""
-        return tuple(
-            name for name, message_role in self.message_roles.items() if message_role == role
-        )
+        return tuple(name for name, message_role in self.message_roles.items() if message_role == role)
 
     def signals_of_message(self, message_name: str) -> tuple[SignalRef, ...]:
         return tuple(ref for ref in self.signals.values() if ref.message_name == message_name)
@@ -142,9 +140,7 @@ def _parse_e2e(raw: Any, where: str) -> E2EConfig:
     if raw is None:
         return E2EConfig()
     if not isinstance(raw, Mapping):
-        raise ConfigError(
-            path, "expected a mapping of crc_signal, counter_signal, max_counter_jump"
-        )
+        raise ConfigError(path, "expected a mapping of crc_signal, counter_signal, max_counter_jump")
     unknown = sorted(set(raw) - _E2E_KEYS)
     if unknown:
         raise ConfigError(_key_path(path, str(unknown[0])), "unknown key")
@@ -191,9 +187,7 @@ def _parse_entry(value: Any, path: str) -> tuple[str, str, float | None, str]:
     return message_name, signal_name, wrap_period, path
 
 
-def _find_signal(
-    dbc: Dbc, message_name: str, signal_name: str, path: str
-) -> tuple[Message, Signal]:
+def _find_signal(dbc: Dbc, message_name: str, signal_name: str, path: str) -> tuple[Message, Signal]:
     try:
         message = dbc.database.get_message_by_name(message_name)
     except KeyError:
@@ -201,9 +195,7 @@ def _find_signal(
     try:
         signal = message.get_signal_by_name(signal_name)
     except KeyError:
-        raise DbcError(
-            dbc.path, f"{path}: no signal {signal_name!r} in message {message_name!r}"
-        ) from None
+        raise DbcError(dbc.path, f"{path}: no signal {signal_name!r} in message {message_name!r}") from None
     return message, signal
 
 
@@ -216,9 +208,7 @@ def _signal_range(signal: Signal, path: str, dbc: Dbc) -> tuple[float, float]:
         raw_min, raw_max = -(2 ** (signal.length - 1)), 2 ** (signal.length - 1) - 1
     else:
         raw_min, raw_max = 0, 2**signal.length - 1
-    lo, hi = sorted(
-        (raw_min * signal.scale + signal.offset, raw_max * signal.scale + signal.offset)
-    )
+    lo, hi = sorted((raw_min * signal.scale + signal.offset, raw_max * signal.scale + signal.offset))
     minimum = float(signal.minimum) if signal.minimum is not None else lo
     maximum = float(signal.maximum) if signal.maximum is not None else hi
     if not minimum <= maximum:
@@ -266,9 +256,7 @@ def _build(config: Mapping[str, Any], dbc: Dbc, where: str) -> SignalMap:
         raise ConfigError(where, "expected a mapping with commands and readings")
     unknown = sorted(str(k) for k in set(config) - _CONFIG_KEYS)
     if unknown:
-        raise ConfigError(
-            _key_path(where, unknown[0]), f"unknown key (expected {', '.join(ROLES)}, e2e)"
-        )
+        raise ConfigError(_key_path(where, unknown[0]), f"unknown key (expected {', '.join(ROLES)}, e2e)")
     e2e = _parse_e2e(config.get("e2e"), where)
     e2e_names = {e2e.crc_signal, e2e.counter_signal} - {None}
 
@@ -334,4 +322,3 @@ def _build(config: Mapping[str, Any], dbc: Dbc, where: str) -> SignalMap:
         e2e_layouts=layouts,
         where=where,
     )
-

@@ -215,9 +215,7 @@ def _apply_sched_fifo(request: RealtimeRequest, state: dict[str, Any]) -> Realti
         low = os.sched_get_priority_min(os.SCHED_FIFO)
         high = os.sched_get_priority_max(os.SCHED_FIFO)
         if not low <= priority <= high:
-            return RealtimeItem(
-                SCHED_FIFO, True, False, f"priority {priority} outside {low}..{high}"
-            )
+            return RealtimeItem(SCHED_FIFO, True, False, f"priority {priority} outside {low}..{high}")
         saved = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except OSError as err:
@@ -274,14 +272,10 @@ def _apply_timer_slack(
         return RealtimeItem(TIMER_SLACK, True, True, "0 ns already (no slack for a real-time task)")
     if previous_ns < 0:
         code = ctypes.get_errno()
-        return RealtimeItem(
-            TIMER_SLACK, True, False, _os_error_reason(OSError(code, ""), TIMER_SLACK)
-        )
+        return RealtimeItem(TIMER_SLACK, True, False, _os_error_reason(OSError(code, ""), TIMER_SLACK))
     if _prctl(libc, _PR_SET_TIMERSLACK, slack_ns) != 0:
         code = ctypes.get_errno()
-        return RealtimeItem(
-            TIMER_SLACK, True, False, _os_error_reason(OSError(code, ""), TIMER_SLACK)
-        )
+        return RealtimeItem(TIMER_SLACK, True, False, _os_error_reason(OSError(code, ""), TIMER_SLACK))
     state["_saved_timer_slack_ns"] = previous_ns
     return RealtimeItem(TIMER_SLACK, True, True, f"granted, {slack_ns} ns (was {previous_ns} ns)")
 

@@ -106,9 +106,7 @@ def _message_dict(message: Message, canonical: dict[tuple[str, str], str]) -> di
         "cycle_time_ms": cycle_time_ms(message),
         "plant": plant_scope(message),
         "e2e_data_id": e2e_data_id(message),
-        "signals": [
-            _signal_dict(s, canonical.get((message.name, s.name))) for s in message.signals
-        ],
+        "signals": [_signal_dict(s, canonical.get((message.name, s.name))) for s in message.signals],
     }
 
 
@@ -175,9 +173,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--bus-load", "the bitrate must be a positive number of bit/s")
     if not args.loop_rate_hz > 0:
         raise ConfigError("--loop-rate-hz", "the loop rate must be positive")
-    messages = [
-        m for m in dbc.messages if args.plant is None or plant_scope(m) in (args.plant, "shared")
-    ]
+    messages = [m for m in dbc.messages if args.plant is None or plant_scope(m) in (args.plant, "shared")]
     loads: list[BusLoad] = []
     if args.bus_load is not None:
         loads = plant_bus_loads(
