@@ -38,7 +38,7 @@ from numba import njit
 
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
 from hil_plant.models.cylinder import chamber_volumes, end_stop_force
-from hil_plant.models.cylinder_plant import CYLINDER, PA_PER_BAR, CylinderParams
+from hil_plant.models.cylinder_plant import CYLINDER, PA_PER_BAR, CylinderParams, built_in_pid
 from hil_plant.models.effects import air_stiffness_factor, bouc_wen_rate, current_ripple, stribeck_excess
 from hil_plant.models.fluid import pressure_rate
 from hil_plant.models.friction import friction_force
@@ -126,16 +126,11 @@ def cylinder_gap_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: F
     spool, y, v, p1, p2, ps = x[0], x[1], x[2], x[3], x[4], x[5]
     command_pct = u[0]
     if p[_PID_ON] > 0.5:
-        y_mm = 1000.0 * y
-        error_mm = u[3] - y_mm
-        rate_mm_s = (y_mm - x[7]) / p[_TAU_D]
-        unsaturated = p[_KP] * error_mm + p[_KI] * x[6] - p[_KD] * rate_mm_s
-        command_pct = clip(unsaturated, -100.0, 100.0)
-        windup = 0.0
-        if p[_KI] > 0.0:
-            windup = (command_pct - unsaturated) / (p[_KI] * p[_TT])
-        dxdt[6] = error_mm + windup
-        dxdt[7] = rate_mm_s
+        command_pct, d_integral, d_filtered = built_in_pid(
+            y, u[3], x[6], x[7], p[_KP], p[_KI], p[_KD], p[_TAU_D], p[_TT]
+        )
+        dxdt[6] = d_integral
+        dxdt[7] = d_filtered
     else:
         dxdt[6] = 0.0
         dxdt[7] = 0.0

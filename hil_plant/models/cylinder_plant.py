@@ -181,21 +181,42 @@ def _valve_coefficient(p: FloatArray) -> float:
 
 
 @njit(cache=False)
+def built_in_pid(
+    position_m: float,
+    setpoint_mm: float,
+    integral_mm_s: float,
+    filtered_mm: float,
+    kp_pct_per_mm: float,
+    ki_pct_per_mm_s: float,
+    kd_pct_s_per_mm: float,
+    deriv_tau_s: float,
+    tracking_s: float,
+) -> tuple[float, float, float]:
+    """The built-in position PID (module docstring): valve command in %, and the rates of its
+    integral state (with back-calculation anti-windup) and of its filtered position."""
+    y_mm = 1000.0 * position_m
+    error_mm = setpoint_mm - y_mm
+    # derivative on the measurement, filtered: no kick on a setpoint step
+    rate_mm_s = (y_mm - filtered_mm) / deriv_tau_s
+    unsaturated = kp_pct_per_mm * error_mm + ki_pct_per_mm_s * integral_mm_s - kd_pct_s_per_mm * rate_mm_s
+    command_pct = clip(unsaturated, -100.0, 100.0)
+    windup = 0.0
+    if ki_pct_per_mm_s > 0.0:
+        windup = (command_pct - unsaturated) / (ki_pct_per_mm_s * tracking_s)
+    return command_pct, error_mm + windup, rate_mm_s
+
+
+@njit(cache=False)
 def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
     """dx/dt of the cylinder plant into ``dxdt`` (module docstring)."""
     spool, y, v, p1, p2, ps = x[0], x[1], x[2], x[3], x[4], x[5]
     command_pct = u[0]
     if p[_PID_ON] > 0.5:
-        y_mm = 1000.0 * y
-        error_mm = u[3] - y_mm
-        rate_mm_s = (y_mm - x[7]) / p[_TAU_D]
-        unsaturated = p[_KP] * error_mm + p[_KI] * x[6] - p[_KD] * rate_mm_s
-        command_pct = clip(unsaturated, -100.0, 100.0)
-        windup = 0.0
-        if p[_KI] > 0.0:
-            windup = (command_pct - unsaturated) / (p[_KI] * p[_TT])
-        dxdt[6] = error_mm + windup
-        dxdt[7] = rate_mm_s
+        command_pct, d_integral, d_filtered = built_in_pid(
+            y, u[3], x[6], x[7], p[_KP], p[_KI], p[_KD], p[_TAU_D], p[_TT]
+        )
+        dxdt[6] = d_integral
+        dxdt[7] = d_filtered
     else:
         dxdt[6] = 0.0
         dxdt[7] = 0.0
