@@ -21,6 +21,7 @@ from typing import Any
 from hil_plant.errors import ConfigError
 from hil_plant.models.base import ModelParams, PlantModel
 from hil_plant.models.registry import PLANTS, get_plant
+from hil_plant.shipped import shipped_dir
 from hil_plant.yaml_io import Section, as_number, load_yaml
 
 TOP_LEVEL_KEYS = frozenset({"plant", "description", "params", "solver", "initial", "bus"})
@@ -128,8 +129,8 @@ def load_config(path: str | Path) -> PlantConfig:
 
 
 def config_dir() -> Path:
-    """The configs/ folder of the source tree (configs ship beside the package)."""
-    return Path(__file__).resolve().parent.parent / "configs"
+    """The shipped configs/ folder: the source tree's, else the installed one (hil_plant.shipped)."""
+    return shipped_dir("configs")
 
 
 def resolve_config(name_or_path: str) -> Path:

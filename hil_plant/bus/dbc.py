@@ -38,6 +38,7 @@ import cantools
 from cantools.database.can import Database, Message
 
 from hil_plant.errors import DbcError
+from hil_plant.shipped import shipped_file
 
 #: The plant emulator's node in ``hil_plant.dbc``; its messages go no faster than the loop.
 PLANT_NODE = "Plant"
@@ -48,8 +49,8 @@ Stuffing = Literal["worst", "none"]
 
 
 def default_dbc_path() -> Path:
-    """``dbc/hil_plant.dbc`` of the source tree this package runs from."""
-    return Path(__file__).resolve().parents[2] / "dbc" / "hil_plant.dbc"
+    """The shipped ``dbc/hil_plant.dbc``: the source tree's, else the installed one (hil_plant.shipped)."""
+    return shipped_file("dbc", "hil_plant.dbc")
 
 
 @dataclass(frozen=True)
