@@ -5,6 +5,7 @@ Jacobian sparsity covers their real dependencies."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from hil_plant.models.effects import (
     current_ripple,
     delayed,
     displacement_ripple,
+    poppet_opening,
     stribeck_excess,
 )
 from hil_plant.models.hst_gap_plant import HST_GAP, HstGapParams
@@ -92,6 +94,26 @@ def test_stiction_acts_only_at_low_speed(nominal_hst: np.ndarray) -> None:
 def test_cracking_loading_valve_holds_the_pump_pressure_up(nominal_hst: np.ndarray) -> None:
     out = _with(gap_load_crack_Pa=6e5)
     assert out[-1, PPUMP] == pytest.approx(nominal_hst[-1, PPUMP] + 6.0, abs=1.0)
+
+
+def test_poppet_loading_valve_opens_with_the_pressure(nominal_hst: np.ndarray) -> None:
+    # the form: shut at 0, lift proportional to the pressure (flow ~ dp^2), fully open far above p_f
+    assert poppet_opening(0.0, 1e6, 3.0) == 0.0
+    assert poppet_opening(1e4, 1e6, 3.0) == pytest.approx(1e-2, rel=1e-5)
+    assert poppet_opening(1e8, 1e6, 3.0) == pytest.approx(1.0, abs=1e-5)
+    assert poppet_opening(1e6, 1e6, 3.0) == pytest.approx(2.0 ** (-1.0 / 3.0))
+    assert poppet_opening(5e5, 0.0, 3.0) == 1.0
+    lifts = [poppet_opening(dp, 1e6, 2.0) for dp in np.linspace(0.0, 5e6, 50)]
+    assert all(b > a for a, b in itertools.pairwise(lifts))
+    # in the plant: a partly open valve passes the pump's flow only at a higher pressure, and at
+    # steady state the pump's flow Dp w is what the valve passes at that pressure
+    p_full = 40e5
+    out = _with(gap_load_full_open_Pa=p_full, gap_load_stop_sharpness=2.0)
+    assert out[-1, PPUMP] > nominal_hst[-1, PPUMP] + 1.0
+    params = HstGapParams()
+    dp_Pa = out[-1, PPUMP] * 1e5 - params.Pbp_Pa
+    passed = dp_Pa / 5e9 * poppet_opening(dp_Pa, p_full, 2.0)
+    assert passed == pytest.approx(params.Dp_m3_rad * out[-1, SPEED], rel=0.01)
 
 
 def test_piston_ripple_is_a_line_at_the_piston_order() -> None:

@@ -64,7 +64,7 @@ class FitParam:
     null: float  # the value without the effect (the nominal value for nominal parameters)
     low: float
     high: float
-    probes: tuple[float, ...] = ()  # magnitudes the screen simulates (magnitude parameters)
+    probes: tuple[float, ...] = ()  # values the screen simulates (magnitudes; shapes it must span)
     start: float | None = None  # where a shape parameter starts when the effect is switched on
     log: bool = False  # fitted in log space (a positive value spanning decades)
     magnitude: bool = True
@@ -86,6 +86,10 @@ class PlantEffect:
     # "linear": the probes' changes superpose (ripples: a cos + b sin), one least-squares solve
     screen: str = "grid"
     fixed: dict[str, float] = field(default_factory=dict)  # parameters set whenever it is on
+    # the magnitudes are alternative mechanisms (a loading valve's cracking offset, or its poppet's
+    # progressive opening): each is fitted on its own with the shapes, and held-out data picks one;
+    # fitted together they trade off on the fit data and the pair overfits
+    alternatives: bool = False
 
     @property
     def is_output(self) -> bool:

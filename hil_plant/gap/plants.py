@@ -132,7 +132,15 @@ def _hst() -> GapPlant:
             (
                 FitParam("gap_stiction_excess_Nm", "N m", 0.0, 0.0, 30.0, probes=(1.0, 4.0), tolerance=0.2),
                 FitParam(
-                    "gap_stribeck_speed_rad_s", "rad/s", 1.0, 0.05, 30.0, start=3.0, log=True, magnitude=False
+                    "gap_stribeck_speed_rad_s",
+                    "rad/s",
+                    1.0,
+                    0.05,
+                    30.0,
+                    probes=(0.7, 1.5, 3.0),
+                    start=3.0,
+                    log=True,
+                    magnitude=False,
                 ),
             ),
         ),
@@ -140,9 +148,12 @@ def _hst() -> GapPlant:
             "load_valve_nonlinear",
             (
                 FitParam("gap_load_crack_Pa", "Pa", 0.0, 0.0, 5.0e6, probes=(2e5, 8e5), tolerance=2.0e4),
-                FitParam("gap_load_gate_Pa", "Pa", 0.0, 0.0, 5.0e6, probes=(3e5, 10e5), tolerance=2.0e4),
-                FitParam("gap_load_gate_width_Pa", "Pa", 3e5, 1e4, 5e6, start=3e5, log=True, magnitude=False),
+                FitParam("gap_load_full_open_Pa", "Pa", 0.0, 0.0, 5.0e6, probes=(3e5, 10e5), tolerance=2.0e4),
+                FitParam(
+                    "gap_load_stop_sharpness", "1", 3.0, 1.0, 10.0, start=3.0, log=True, magnitude=False
+                ),
             ),
+            alternatives=True,
         ),
         "piston_ripple": PlantEffect(
             "piston_ripple",

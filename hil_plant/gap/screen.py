@@ -273,7 +273,13 @@ def _points(effect: PlantEffect, lines: Sequence[float]) -> list[list[dict[str, 
         return groups
     if effect.screen == "linear":
         return [[{**shapes, m.name: m.probes[0]} for m in magnitudes if m.probes]]
-    return [[{**shapes, m.name: probe}] for m in magnitudes for probe in m.probes]
+    # a shape with probes of its own (a Stribeck speed) is probed at each: the change a magnitude
+    # makes points another way at each shape, and a probe at the wrong one explains nothing
+    shaped = [p for p in effect.params if not p.magnitude and p.unit != "Hz" and p.probes]
+    grid: list[dict[str, float]] = [shapes]
+    for p in shaped:
+        grid = [{**g, p.name: v} for g in grid for v in p.probes]
+    return [[{**g, m.name: probe}] for g in grid for m in magnitudes for probe in m.probes]
 
 
 def _screen_plant_effect(
@@ -287,6 +293,7 @@ def _screen_plant_effect(
     lines: Sequence[float],
 ) -> Candidate:
     best = Candidate(effect.effect_id, 0.0, math.inf, {}, note="no probe")
+    by_magnitude: dict[str, tuple[float, dict[str, float]]] = {}  # best probe of each magnitude
     sims = 0
     by_name = {p.name: p for p in effect.params}
     for group in _points(effect, lines):
@@ -312,11 +319,12 @@ def _screen_plant_effect(
                 best = Candidate(effect.effect_id, 0.0, left, start, note="superposed directions")
             continue
         point, r = group[0], residuals[0]
+        magnitude = next(name for name in point if by_name[name].magnitude)
         as_is, coef_as_is = residual_after(r, n_cols)
         # scaling the probe's change, from null (c = 0) to 20 times the probe, never through null
         scaled, coef = residual_after(r0, n_cols.plus(r - r0, 0.0, 20.0))
         left = min(as_is, scaled)
-        if left < best.left:
+        if left < by_magnitude.get(magnitude, (math.inf, {}))[0] or left < best.left:
             start = {**n_cols.nominal_values(coef_as_is if as_is <= scaled else coef), **point}
             if scaled < as_is:
                 c = max(float(coef[-1]), 0.05)
@@ -326,8 +334,18 @@ def _screen_plant_effect(
                         start[name] = float(
                             np.clip(param.null + c * (value - param.null), param.low, param.high)
                         )
-            best = Candidate(effect.effect_id, 0.0, left, start, note=f"probe {point}")
+            if left < by_magnitude.get(magnitude, (math.inf, {}))[0]:
+                by_magnitude[magnitude] = (left, start)
+            if left < best.left:
+                best = Candidate(effect.effect_id, 0.0, left, start, note=f"probe {point}")
     best.simulations = sims
+    if effect.alternatives and by_magnitude:
+        shapes = tuple(p.name for p in effect.params if not p.magnitude)
+        first = min(by_magnitude, key=lambda name: by_magnitude[name][0])
+        best.only = (first, *shapes)
+        for name, (_, start) in by_magnitude.items():
+            if name != first:
+                best.variants.append(((name, *shapes), start))
     return best
 
 

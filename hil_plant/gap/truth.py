@@ -11,8 +11,9 @@ valve_dead_band       spool overlap with a radial clearance: port      dead zone
                       opening sqrt((|x|-x_ov)_+^2 + c^2) - c           position
 friction_stiction     LuGre: bristle state, sigma0 z + sigma1 z' +     Stribeck curve, no state
                       sigma2 w, Stribeck g(w)
-load_valve_nonlinear  Q = dp/Rpl (1 - exp(-dp/p_knee)): a poppet       cracking offset (softplus)
-                      whose opening grows with pressure
+load_valve_nonlinear  Q = dp/Rpl (1 - exp(-dp/p_knee)): a poppet       cracking offset (softplus),
+                      whose opening grows with pressure                or a poppet lift proportional
+                                                                       to dp up to a smooth stop
 piston_ripple         kinematic sum over 9 pistons of the active       one cosine at 18 per rev
                       pistons' sin(theta_i)_+ (all harmonics)
 bulk_modulus          adiabatic air (n = 1.4) with the Merritt mixing  isothermal air

@@ -28,13 +28,15 @@ at much lower motor speed")::
     friction F_y sign(v).
 
 ``load_valve_nonlinear`` (the loading valve's orifice characteristic at low flow; Dasgupta 2006
-sec. 5.2), in two forms the fit combines::
+sec. 5.2), in two forms, each fitted on its own (held-out data picks one)::
 
     cracking:   Q = softplus(dp - p_c) / Rpl     the poppet stays shut below p_c, linear above it
                                                  (``hil_plant.models.relief.loading_valve_flow``)
-    gate:       Q = dp / Rpl * s((dp - p_g) / w),  s the logistic function: the valve opens over a
-                                                 pressure band around p_g and is linear through the
-                                                 origin above it (no offset at high flow)
+    poppet:     Q = dp / Rpl * f(dp / p_f),  f(x) = x / (1 + x^m)^(1/m)
+                                                 the poppet lifts in proportion to the pressure on
+                                                 its seat until it reaches its stop at p_f (m: how
+                                                 sharp the stop); Q ~ dp^2 / (Rpl p_f) near shut,
+                                                 linear through the origin when fully open
 
 ``piston_ripple`` (multi-piston flow and torque ripple; Dasgupta 2006 "dynamics of the
 multi-piston machine")::
@@ -116,12 +118,19 @@ def bouc_wen_rate(z: float, speed: float, yield_travel: float, shape_n: float, b
 
 
 @njit(cache=True)
-def load_valve_gate(dp_Pa: float, gate_Pa: float, width_Pa: float) -> float:
-    """Opening fraction of a loading valve that opens over a band around gate_Pa (0..1)."""
-    arg = (dp_Pa - gate_Pa) / width_Pa
-    if arg < -40.0:
-        return 0.0
-    return 1.0 / (1.0 + math.exp(-arg))
+def poppet_opening(dp_Pa: float, full_open_Pa: float, stop_sharpness: float) -> float:
+    """Opening fraction of a loading valve's poppet (``load_valve_nonlinear``), 0..1.
+
+    The poppet's lift follows the pressure on its seat against its spring, x = dp / p_full, up to
+    its stroke stop at dp = p_full: f = x / (1 + x^m)^(1/m), m the stop's sharpness (m -> infinity:
+    min(x, 1)). Near a shut valve the flow is then dp^2 / (R p_full), not dp / R.
+    """
+    if full_open_Pa <= 0.0:
+        return 1.0
+    x = abs(dp_Pa) / full_open_Pa
+    if x > 1.0e6:
+        return 1.0
+    return x / (1.0 + x**stop_sharpness) ** (1.0 / stop_sharpness)
 
 
 @njit(cache=True)

@@ -34,7 +34,7 @@ Equations with the effects (symbols of hst_plant and effects)::
              D(theta) = Dm (1 + a_r cos(k theta) + b_r sin(k theta)),  z' Bouc-Wen in w
              theta the model's angle, or ref_angle + ref_speed (t - ref_time) with the reference
     pump:    Ppp' = K_pp(Ppp) (Dp w - Vpl(Ppp - Pbp)), Vpl cracking-pressure law when p_crack > 0,
-             times the progressive gate when p_gate > 0
+             times the poppet's opening f(dp / p_f) when p_f > 0 (effects module)
 
 The line option changes the structure (two more volumes and two flows), so it is switched on by
 L > 0 rather than reached continuously: the screen probes it at finite inertances.
@@ -57,7 +57,7 @@ from hil_plant.models.effects import (
     displacement_ripple,
     drooped_supply_pressure,
     line_flow_rate,
-    load_valve_gate,
+    poppet_opening,
     stribeck_excess,
 )
 from hil_plant.models.fluid import pressure_rate
@@ -76,8 +76,8 @@ class HstGapParams(HstParams):
     gap_stiction_excess_Nm: float = 0.0
     gap_stribeck_speed_rad_s: float = 1.0
     gap_load_crack_Pa: float = 0.0
-    gap_load_gate_Pa: float = 0.0
-    gap_load_gate_width_Pa: float = 3.0e5
+    gap_load_full_open_Pa: float = 0.0
+    gap_load_stop_sharpness: float = 3.0
     gap_ripple_cos: float = 0.0
     gap_ripple_sin: float = 0.0
     gap_ripple_pistons: float = 9.0
@@ -106,8 +106,8 @@ class HstGapParams(HstParams):
         "gap_stiction_excess_Nm": (0.0, 100.0),
         "gap_stribeck_speed_rad_s": (1e-3, 100.0),
         "gap_load_crack_Pa": (0.0, 5e7),
-        "gap_load_gate_Pa": (0.0, 5e7),
-        "gap_load_gate_width_Pa": (1e3, 5e7),
+        "gap_load_full_open_Pa": (0.0, 5e7),
+        "gap_load_stop_sharpness": (1.0, 10.0),
         "gap_ripple_cos": (-0.5, 0.5),
         "gap_ripple_sin": (-0.5, 0.5),
         "gap_ripple_pistons": (1.0, 31.0),
@@ -156,7 +156,11 @@ _DB_ON, _DB, _NL_ON, _CRACK = (
 )
 _G_DB = _I("gap_dead_band_mA")
 _G_STIC, _G_VSTR = _I("gap_stiction_excess_Nm"), _I("gap_stribeck_speed_rad_s")
-_G_CRACK, _G_GATE, _G_GW = _I("gap_load_crack_Pa"), _I("gap_load_gate_Pa"), _I("gap_load_gate_width_Pa")
+_G_CRACK, _G_FULL, _G_SHARP = (
+    _I("gap_load_crack_Pa"),
+    _I("gap_load_full_open_Pa"),
+    _I("gap_load_stop_sharpness"),
+)
 _G_RC, _G_RS, _G_NP = _I("gap_ripple_cos"), _I("gap_ripple_sin"), _I("gap_ripple_pistons")
 _G_REF = _I("gap_ripple_angle_ref")
 _G_AIR, _G_KR, _G_BETA = _I("gap_air_fraction"), _I("gap_stiffness_ratio"), _I("gap_oil_bulk_modulus_Pa")
@@ -267,8 +271,8 @@ def hst_gap_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatA
         crack = p[_G_CRACK]
         nonlinear = True
     q_load = loading_valve_flow(p_pump - p[_PBP], u[1], nonlinear, crack)
-    if p[_G_GATE] > 0.0:
-        q_load *= load_valve_gate(p_pump - p[_PBP], p[_G_GATE], p[_G_GW])
+    if p[_G_FULL] > 0.0:
+        q_load *= poppet_opening(p_pump - p[_PBP], p[_G_FULL], p[_G_SHARP])
     k_pump = p[_KPP] * p[_G_KR] * air_stiffness_factor(p_pump, p[_G_AIR], p[_G_BETA])
     dxdt[6] = pressure_rate(k_pump, p_pump, pcav, p[_DP] * omega - q_load)
 
