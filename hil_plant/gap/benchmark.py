@@ -197,7 +197,14 @@ def _controller_output(excitation: tuple[FloatArray, FloatArray]) -> tuple[Float
 
 
 def _fit_excitation(duration_s: float, seed: int) -> tuple[FloatArray, FloatArray]:
-    """Current steps between random levels (0.4..1.2 s each) and load-resistance steps."""
+    """Current steps between random levels (0.4..1.2 s each), one slow triangle through zero current,
+    and load-resistance steps.
+
+    The triangle (2 -> -1.5 -> 2 mA over 3 s) is what an identification run on a rig does to show
+    friction: steps pass through zero speed in a few milliseconds, so stiction and a load's
+    hysteresis leave almost nothing in a run of steps alone, and no diagnosis can name an effect its
+    fit data does not show (the held-out run's ramp through zero would show it to the scoring only).
+    """
     rng = np.random.default_rng(seed + 1)
     n = round(duration_s / TABLE_STEP_S) + 2
     t = np.arange(n) * TABLE_STEP_S
@@ -213,6 +220,9 @@ def _fit_excitation(duration_s: float, seed: int) -> tuple[FloatArray, FloatArra
         value = float(rng.choice(levels))
         edge += hold
         k = stop
+    start_s, half_s = 0.5 * duration_s, 1.5
+    rising = np.abs(t - (start_s + half_s)) / half_s  # 1 at the triangle's ends, 0 at its bottom
+    current = np.where((t >= start_s) & (t < start_s + 2.0 * half_s), -1.5 + 3.5 * rising, current)
     rpl = np.where((t // 4.0) % 3 == 0, 5e9, np.where((t // 4.0) % 3 == 1, 2e10, 6e10))
     return current, rpl
 

@@ -347,9 +347,11 @@ def diagnose(
     nominal_values = {**_nominal_values(nominal_params), **refit.values}
     refit_readings = evaluator.set_reference(nominal_values)
     refit_energy = _energy(runs, refit_readings, signals)
-    # the screen looks where the re-fitted gap is and where the config's was (half each): an effect
-    # the re-fit half-absorbed is still seen where it first showed; the fits keep the re-fit's
-    # windows, which cover the fit data evenly and its largest gaps
+    # the screen and the effects' fits look where the re-fitted gap is and where the config's was
+    # (half each): an effect the re-fit half-absorbed is still seen where it first showed. The
+    # effects' fits must see the stretch where the effect acts (a slow pass through zero speed for
+    # stiction): on the re-fit's windows, chosen by the config's gap, a fit has drifted off into a
+    # shape that explains nothing held out
     mixed = [
         0.5 * a / (float(np.sum(a)) or 1.0) + 0.5 * b / (float(np.sum(b)) or 1.0)
         for a, b in zip(refit_energy, energy, strict=True)
@@ -357,8 +359,9 @@ def diagnose(
     screen_windows = choose_windows(
         runs, fit_segments, mixed, screen_budget, options.window_s, plant.warmup_s
     )
-    # effects are weighed against the gap the re-fit leaves on the fit windows
-    _set_gap_scale(evaluator, runs, refit_readings, windows, signals)
+    effect_windows = choose_windows(runs, fit_segments, mixed, fit_budget, options.window_s, plant.warmup_s)
+    # effects are weighed against the gap the re-fit leaves on their windows
+    _set_gap_scale(evaluator, runs, refit_readings, effect_windows, signals)
     lap("nominal re-fit")
 
     floors = {}
@@ -433,7 +436,7 @@ def diagnose(
         with Stage("fit", len(jobs), options.quiet) as bar:
             fitted = _fit_all(
                 evaluator,
-                windows,
+                effect_windows,
                 nominal_params,
                 held_segments,
                 floors,
@@ -478,7 +481,7 @@ def diagnose(
         with Stage("pairs", len(pair_jobs), options.quiet) as bar:
             fitted_pairs = _fit_all(
                 evaluator,
-                windows,
+                effect_windows,
                 nominal_params,
                 held_segments,
                 floors,
