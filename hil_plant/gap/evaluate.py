@@ -182,6 +182,22 @@ class Evaluator:
         run = self.runs[r]
         return steady_state(self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps)
 
+    def _settled(self, x0: FloatArray, u0: FloatArray, dt_s: float) -> FloatArray:
+        """A run's first state at the solver's parameters: from the reference state, the free states
+        settled at the first inputs (the run started at rest; cheaper than a steady-state solve per
+        call), the held ones (shaft angle, piston position) kept where the reference has them, as
+        ``steady_state`` keeps them. Left free, a cylinder's piston would travel for the whole
+        settling time under a first valve command that is not zero."""
+        preroll = max(1, round(self.plant.warmup_s / dt_s))
+        states, _, done = self._solver(dt_s).run(x0, np.repeat(u0[None, :], preroll, axis=0))
+        self.simulations += preroll
+        if done < preroll:
+            return x0
+        settled = states[preroll].copy()
+        held = ~np.asarray(self.model.steady_free, dtype=bool)
+        settled[held] = x0[held]
+        return settled
+
     def simulate_run(self, r: int, p: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(states, readings) of a whole run from its steady state; rows = samples."""
         run = self.runs[r]
@@ -231,23 +247,19 @@ class Evaluator:
             solver.p[:] = p
             reference = self.reference_states[window.run]
             inputs = self.inputs[window.run][window.warm : window.stop]
-            preroll = 0
             if reference is None:
                 x0 = self.initial_state(window.run, p, window.warm)
             else:
                 x0 = reference[window.warm].copy()
                 self.plant.prepare_state(x0, p)
                 if window.warm == 0:
-                    # a window at the start of a run: settle at its first inputs from the reference
-                    # state (the run started at rest), cheaper than a steady-state solve per call
-                    preroll = max(1, round(self.plant.warmup_s / run.dt_s))
-                    inputs = np.vstack([np.repeat(inputs[:1], preroll, axis=0), inputs])
+                    x0 = self._settled(x0, inputs[0], run.dt_s)
             _, readings, done = solver.run(x0, inputs)
             self.simulations += inputs.shape[0]
             readings = readings[: inputs.shape[0]]
             if done < inputs.shape[0]:
                 readings[done:] = np.nan
-            raw.append(readings[preroll:])  # rows: samples warm..stop-1
+            raw.append(readings)  # rows: samples warm..stop-1
         self._cache[key] = raw
         if len(self._cache) > 64:
             self._cache.popitem(last=False)
