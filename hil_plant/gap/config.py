@@ -13,7 +13,6 @@ map: it models a rig that is measured, not emulated), so its config is parsed he
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from hil_plant.config import build_params, load_config, parse_inputs, resolve_config
 from hil_plant.errors import ConfigError
@@ -76,7 +75,3 @@ def load_diagnosis_config(name_or_path: str) -> DiagnosisConfig:
         raise ConfigError(file, "description: must be a string")
     return DiagnosisConfig(file, plant_name, model, params, substeps, initial, description)
 
-
-def shipped_config(name: str) -> Path:
-    """A config shipped in configs/ by file name."""
-    return Path(__file__).resolve().parent.parent.parent / "configs" / name
