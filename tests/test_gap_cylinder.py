@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hil_plant.gap.data import MeasuredRun
-from hil_plant.gap.diagnosis import Options, diagnose
+from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
 from hil_plant.gap.plants import gap_plant
 from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP, CylinderGapParams
 from hil_plant.models.cylinder_plant import CylinderParams
@@ -49,10 +49,10 @@ def _run(kind: str, n: int, params: CylinderGapParams, seed: int) -> MeasuredRun
         for i, s in enumerate(CYLINDER_GAP.output_names)
     }
     inputs = {name: u[:, j].copy() for j, name in enumerate(CYLINDER_GAP.input_names)}
-    return MeasuredRun(kind, np.arange(n) * DT_S, inputs, measured)
+    return MeasuredRun(kind, np.arange(n, dtype=np.float64) * DT_S, inputs, measured)
 
 
-def _diagnose(**changes: float):  # type: ignore[no-untyped-def]
+def _diagnose(**changes: float) -> Diagnosis:
     rig = dataclasses.replace(CylinderGapParams(), **changes)  # type: ignore[arg-type]
     runs = [_run("steps", 12000, rig, 1), _run("sweep", 8000, rig, 2)]
     position = runs[0].readings["position_mm"]
