@@ -12,8 +12,10 @@ Stages (each a module of ``hil_plant.gap``)::
                not a missing effect
     localise   where the re-fitted model's gap lives: by signal, regime, time and frequency
     screen     every effect of the library scored by linearised sensitivity (``screen``)
-    fit        the ``top_k`` most promising effects fitted with the nominal parameters free, then
-               pairs of the best ones (two effects present together)
+    fit        the ``top_k`` most promising effects fitted with the nominal parameters free
+    pairs      unless the best single leaves no gap: the best singles two by two, and the best single
+               with the ``second_from`` effects a second screen finds in the gap it leaves (two
+               effects present together; a weaker one hides behind the stronger in the first screen)
     rank       every fit scored on the held-out data; verdict (``rank``)
 
 All gaps are NRMSE (``metrics``). The held-out figures are what the ranking and the verdict use.
@@ -39,7 +41,7 @@ from hil_plant.gap.effects import FitParam, PlantEffect, output_effect
 from hil_plant.gap.evaluate import Evaluator, Segment, Window
 from hil_plant.gap.fit import FitResult, fit
 from hil_plant.gap.localise import SignalLocation, localise
-from hil_plant.gap.metrics import combined_gap, noise_floor, nrmse
+from hil_plant.gap.metrics import combined_gap, excess, noise_floor, nrmse
 from hil_plant.gap.plants import GapPlant
 from hil_plant.gap.rank import (
     Entry,
@@ -66,7 +68,7 @@ class Options:
     window_s: float = 2.0
     top_k: int = 3
     pair_from: int = 3
-    pair_when_below_pct: float = 85.0  # pairs are fitted only when no single closes this much
+    second_from: int = 2  # effects a second screen on the best single's residual pairs with it
     max_nfev: int = 12
     explained_share: float = 0.5  # of the excess held-out gap, for "explained"
     # NRMSE above the noise floor below which a signal has no gap: the level of model-form error
@@ -347,11 +349,11 @@ def diagnose(
     nominal_values = {**_nominal_values(nominal_params), **refit.values}
     refit_readings = evaluator.set_reference(nominal_values)
     refit_energy = _energy(runs, refit_readings, signals)
-    # the screen and the effects' fits look where the re-fitted gap is and where the config's was
-    # (half each): an effect the re-fit half-absorbed is still seen where it first showed. The
-    # effects' fits must see the stretch where the effect acts (a slow pass through zero speed for
-    # stiction): on the re-fit's windows, chosen by the config's gap, a fit has drifted off into a
-    # shape that explains nothing held out
+    # the screen looks where the re-fitted gap is and where the config's was (half each): an effect
+    # the re-fit half-absorbed is still seen where it first showed; the fits keep the re-fit's
+    # windows, which cover the fit data evenly and its largest gaps (fits on the screen's windows
+    # found a weak stiction more often in the benchmark, but on the MR damper's real run they let
+    # the press's loop parameters drift: held-out displacement 2.5 % against the re-fit's 1.8 %)
     mixed = [
         0.5 * a / (float(np.sum(a)) or 1.0) + 0.5 * b / (float(np.sum(b)) or 1.0)
         for a, b in zip(refit_energy, energy, strict=True)
@@ -359,9 +361,8 @@ def diagnose(
     screen_windows = choose_windows(
         runs, fit_segments, mixed, screen_budget, options.window_s, plant.warmup_s
     )
-    effect_windows = choose_windows(runs, fit_segments, mixed, fit_budget, options.window_s, plant.warmup_s)
-    # effects are weighed against the gap the re-fit leaves on their windows
-    _set_gap_scale(evaluator, runs, refit_readings, effect_windows, signals)
+    # effects are weighed against the gap the re-fit leaves on the fit windows
+    _set_gap_scale(evaluator, runs, refit_readings, windows, signals)
     lap("nominal re-fit")
 
     floors = {}
@@ -436,7 +437,7 @@ def diagnose(
         with Stage("fit", len(jobs), options.quiet) as bar:
             fitted = _fit_all(
                 evaluator,
-                effect_windows,
+                windows,
                 nominal_params,
                 held_segments,
                 floors,
@@ -464,39 +465,67 @@ def diagnose(
                 options.min_closed_excess,
             )
         singles = sorted((e for e in entries if e.closed_excess_pct > 0.0), key=lambda e: e.held_out.gap)
-        pairs = list(itertools.combinations(singles[: options.pair_from], 2))
-        if singles and singles[0].qualifies and singles[0].closed_excess_pct >= options.pair_when_below_pct:
-            pairs = []  # one effect explains the gap: a second one has nothing left to explain
-        pair_jobs = []
-        for a, b in pairs:
-            # from the better single as fitted, the other effect at half its single magnitude:
-            # two effects that each explained the same part of the gap must not start doubled
-            half = {
-                p.name: p.null + 0.5 * (b.params[p.name] - p.null) if p.magnitude else b.params[p.name]
-                for p in by_id[b.effects[0]].params
-                if p.name in b.params
-            }
-            start = {**nominal_values, **a.nominal, **half, **a.params}
-            pair_jobs.append(([by_id[a.effects[0]], by_id[b.effects[0]]], start))
-        with Stage("pairs", len(pair_jobs), options.quiet) as bar:
+        # pairs: the best singles two by two, and the best single with what a second screen finds
+        # in the gap it leaves (forward selection: a weaker second effect hides behind the first in
+        # the first screen, e.g. a supply droop behind a five-fold leakage)
+        specs: list[tuple[list[PlantEffect], dict[str, float], float]] = []
+        done = (
+            bool(singles)
+            and singles[0].qualifies
+            and _leaves_no_gap(singles[0], floors, options.no_gap_excess)
+        )
+        if singles and not done:
+            for a, b in itertools.combinations(singles[: options.pair_from], 2):
+                # from the better single as fitted, the other effect at half its single magnitude:
+                # two effects that each explained the same part of the gap must not start doubled
+                half = {
+                    p.name: p.null + 0.5 * (b.params[p.name] - p.null) if p.magnitude else b.params[p.name]
+                    for p in by_id[b.effects[0]].params
+                    if p.name in b.params
+                }
+                start = {**nominal_values, **a.nominal, **half, **a.params}
+                best_single = max(a.closed_excess_pct, b.closed_excess_pct)
+                specs.append(([by_id[a.effects[0]], by_id[b.effects[0]]], start, best_single))
+            leader = singles[0]
+            leader_values = {**nominal_values, **leader.nominal, **leader.params}
+            paired = {frozenset(e.effect_id for e in spec[0]) for spec in specs}
+            originals = {e.effect_id: e for e in effects}
+            rest = [e for e in effects if e.effect_id != leader.effects[0]]
+            with Stage("second screen", len(rest), options.quiet) as bar:
+                seconds = screen(
+                    evaluator, screen_windows, nominal_params, leader_values, rest, bar.advance, record
+                )
+            for c in [c for c in seconds if c.explained > 0.02][: options.second_from]:
+                if frozenset((leader.effects[0], c.effect_id)) in paired:
+                    continue
+                second = _restricted(originals[c.effect_id], c)
+                specs.append(
+                    (
+                        [by_id[leader.effects[0]], second],
+                        {**leader_values, **c.start},
+                        leader.closed_excess_pct,
+                    )
+                )
+        with Stage("pairs", len(specs), options.quiet) as bar:
             fitted_pairs = _fit_all(
                 evaluator,
-                effect_windows,
+                windows,
                 nominal_params,
                 held_segments,
                 floors,
                 regimes,
                 options,
-                pair_jobs,
+                [(members, start) for members, start, _ in specs],
                 bar.advance,
             )
-        for (a, b), pair in zip(pairs, fitted_pairs, strict=True):
-            both = by_id[a.effects[0]].params + by_id[b.effects[0]].params
+        for (members, _, best_single), pair in zip(specs, fitted_pairs, strict=True):
+            both = tuple(p for m in members for p in m.params)
             finish(pair, held_nominal, options.explained_share, both, options.min_closed_excess)
-            # parsimony: a pair must beat its better single clearly, and need both members
-            best_single = max(a.closed_excess_pct, b.closed_excess_pct)
-            members_on = all(not _within(pair.params, by_id[m].params) for m in pair.effects)
-            if pair.closed_excess_pct < best_single + options.pair_margin_pct or not members_on:
+            # parsimony: a pair must beat its better single clearly (by the margin, or by half of
+            # what that single leaves when it leaves less than twice the margin), and need both
+            margin = min(options.pair_margin_pct, 0.5 * max(100.0 - best_single, 0.0))
+            members_on = all(not _within(pair.params, m.params) for m in members)
+            if pair.closed_excess_pct < best_single + margin or not members_on:
                 pair.qualifies = False
                 pair.notes.append("not clearly better than its better single effect")
             entries.append(pair)
@@ -602,6 +631,12 @@ def _fit_all(
     finally:
         _JOB_CONTEXT.clear()
     return results
+
+
+def _leaves_no_gap(entry: Entry, floors: dict[str, float], no_gap_excess: float) -> bool:
+    """True when what an entry leaves on the held-out data would be called no gap (every signal's
+    excess over its noise floor within ``no_gap_excess``): then there is no second effect to seek."""
+    return all(excess(v, floors.get(s, 0.0)) <= no_gap_excess for s, v in entry.held_out.per_signal.items())
 
 
 def _restricted(effect: PlantEffect, candidate: Candidate) -> PlantEffect:
