@@ -74,4 +74,3 @@ def load_diagnosis_config(name_or_path: str) -> DiagnosisConfig:
     if not isinstance(description, str):
         raise ConfigError(file, "description: must be a string")
     return DiagnosisConfig(file, plant_name, model, params, substeps, initial, description)
-
