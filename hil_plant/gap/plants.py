@@ -242,6 +242,9 @@ def _hst() -> GapPlant:
         nominal=(
             NominalParam("kf_m3_s_per_mA_sqrtPa", "m^3/s/(mA sqrt(Pa))", 0.7, 1.4),
             NominalParam("Dm_m3_rad", "m^3/rad", 0.9, 1.1),
+            # the loading pump's displacement is known no better than the motor's: left at its
+            # config value, a few percent off shows in the pump pressure Rpl Dp w as a transducer gain
+            NominalParam("Dp_m3_rad", "m^3/rad", 0.9, 1.1),
             NominalParam("Rl_Nms_rad", "N m s/rad", 0.5, 2.0),
             NominalParam("Tst_Nm", "N m", 0.5, 2.0),
             # the supply regulator's setting and the load's inertia are known to a few percent
