@@ -424,6 +424,14 @@ def diagnose(
         math.sqrt(max(v * v - floors[s] ** 2, 0.0)) <= options.no_gap_excess
         for s, v in held_nominal.per_signal.items()
     )
+
+    def fit_stage(stage: str, jobs: Sequence[tuple[list[PlantEffect], dict[str, float]]]) -> list[Entry]:
+        """The fits of one stage (singles, pairs) on the fit windows, with its progress bar."""
+        with Stage(stage, len(jobs), options.quiet) as bar:
+            return _fit_all(
+                evaluator, windows, nominal_params, held_segments, floors, regimes, options, jobs, bar.advance
+            )
+
     if gap_present:
         chosen = [c for c in candidates if c.explained > 0.02][: options.top_k]
         jobs: list[tuple[list[PlantEffect], dict[str, float]]] = []
@@ -434,18 +442,7 @@ def diagnose(
             for only, start in c.variants:
                 variant = dataclasses.replace(full, params=tuple(p for p in full.params if p.name in only))
                 jobs.append(([variant], {**nominal_values, **start}))
-        with Stage("fit", len(jobs), options.quiet) as bar:
-            fitted = _fit_all(
-                evaluator,
-                windows,
-                nominal_params,
-                held_segments,
-                floors,
-                regimes,
-                options,
-                jobs,
-                bar.advance,
-            )
+        fitted = fit_stage("fit", jobs)
         # one entry per effect: of its variants (which transducer), the better on held-out data
         best: dict[str, tuple[Entry, PlantEffect]] = {}
         for (job_effects, _), entry in zip(jobs, fitted, strict=True):
@@ -506,18 +503,7 @@ def diagnose(
                         leader.closed_excess_pct,
                     )
                 )
-        with Stage("pairs", len(specs), options.quiet) as bar:
-            fitted_pairs = _fit_all(
-                evaluator,
-                windows,
-                nominal_params,
-                held_segments,
-                floors,
-                regimes,
-                options,
-                [(members, start) for members, start, _ in specs],
-                bar.advance,
-            )
+        fitted_pairs = fit_stage("pairs", [(members, start) for members, start, _ in specs])
         for (members, _, best_single), pair in zip(specs, fitted_pairs, strict=True):
             both = tuple(p for m in members for p in m.params)
             finish(pair, held_nominal, options.explained_share, both, options.min_closed_excess)
