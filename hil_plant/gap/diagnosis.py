@@ -71,10 +71,14 @@ class Options:
     second_from: int = 2  # effects a second screen on the best single's residual pairs with it
     max_nfev: int = 12
     explained_share: float = 0.5  # of the excess held-out gap, for "explained"
-    # NRMSE above the noise floor below which a signal has no gap: the level of model-form error
-    # that a nominal model of either paper's class leaves against a rig within a few percent of it
-    no_gap_excess: float = 0.01
-    min_closed_excess: float = 0.004  # an explanation must close at least this much NRMSE
+    # NRMSE above the noise floor below which a signal has no gap: the model-form error a nominal
+    # model leaves against a rig within a few percent of it, after the re-fit. On the blind
+    # benchmark's ten clean hst rigs (another integrator, other forms, +-3 % on twelve parameters,
+    # five of them never re-fitted) the largest was 0.26 %; this is over twice that
+    no_gap_excess: float = 0.006
+    # an explanation must close at least this much of the combined NRMSE (the root mean square over
+    # the signals: a gap of no_gap_excess on one of five signals is 0.0027 of it)
+    min_closed_excess: float = 0.0025
     pair_margin_pct: float = 10.0  # a pair must close this many more points than its best single
     signals: tuple[str, ...] | None = None  # compare only these readings (None: all present)
     exclude_signals: tuple[str, ...] = ()  # withhold these readings (a channel the rig lacks)

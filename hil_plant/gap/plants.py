@@ -66,7 +66,12 @@ class GapPlant:
     prepare_state: Callable[[FloatArray, FloatArray], None]
     substeps: int = 1  # sub-steps of the fits (the config's count is for real time, not needed here)
     warmup_s: float = 0.4  # a fit window starts this long before its first compared sample
-    fit_budget_s: float = 5.0  # seconds of fit windows (the cost of a fit scales with it)
+    # seconds of fit windows (the cost of a fit scales with it). Every fit moves all the drift
+    # parameters (seven for the hst plant) with the effect's: on 4 s of windows the hst re-fit traded
+    # them against a weak missing effect (a loading valve's low-pressure law taken up by the pump's
+    # displacement, +5 %, and the viscous friction, -29 %, which then missed on held-out data by
+    # 2.5 times the true parameters' gap); 8 s kept them within 2 % of the truth
+    fit_budget_s: float = 8.0
     screen_budget_s: float = 3.0
     # readings never compared: an integral of speed (angle) drifts with any speed error
     not_compared: tuple[str, ...] = ()
