@@ -341,8 +341,8 @@ def diagnose(
     energy = _energy(runs, nominal_readings, signals)
     fit_budget = options.fit_budget_s if options.fit_budget_s is not None else plant.fit_budget_s
     screen_budget = options.screen_budget_s if options.screen_budget_s is not None else plant.screen_budget_s
-    # the nominal re-fit's windows follow the config model's gap; the effects' windows (below)
-    # follow the gap the re-fit leaves, which is where a missing effect shows
+    # the fit windows follow the config model's gap; the nominal re-fit and every effect's fit use
+    # them, and only the screen's (below) follow the gap the re-fit leaves as well
     windows = choose_windows(runs, fit_segments, energy, fit_budget, options.window_s, plant.warmup_s)
     _set_gap_scale(evaluator, runs, nominal_readings, windows, signals)
 
