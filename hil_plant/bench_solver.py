@@ -14,22 +14,21 @@ For each plant and one reference scenario it measures:
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hil_plant.config import load_config, resolve_config
+from hil_plant.config import config_dir, load_config, resolve_config
 from hil_plant.models.base import FloatArray, PlantModel
+from hil_plant.rigs import get_rig, rig_names
 from hil_plant.scenario import load_scenario
 from hil_plant.solver import Solver, steady_state
 from hil_plant.solver.reference import reference_solution
 
-# per plant: a piecewise-constant command (adaptive solvers coast between its few steps) and one that
-# changes every frame, as a controller's output does (they must restart at every frame)
-SCENARIOS = {
-    "hst": ("hst_square_current.yaml", "hst_chirp_current.yaml"),
-    "cylinder": ("cylinder_rectangular.yaml", "cylinder_chirp.yaml"),
-}
+# per rig (Rig.bench_scenarios): a piecewise-constant command (adaptive solvers coast between its few
+# steps) and one that changes every frame, as a controller's output does (they must restart at every
+# frame)
 TOLERANCES = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
 
 
@@ -80,7 +79,9 @@ def _scipy_at_equal_accuracy(
 def bench_plant(plant: str, scenario_name: str, repeats: int = 3) -> dict[str, Any]:
     config = load_config(resolve_config(plant))
     model, params, solver_settings = config.model, config.params, config.solver
-    scenario_path = resolve_config(plant).parent / "scenarios" / scenario_name
+    scenario_path = Path(scenario_name)
+    if not scenario_path.is_absolute():
+        scenario_path = config_dir() / "scenarios" / scenario_name
     scenario = load_scenario(scenario_path, model)
     frame_s = solver_settings.frame_s
     inputs = scenario.input_matrix(model, frame_s, config.initial_inputs)
@@ -123,8 +124,10 @@ def bench_plant(plant: str, scenario_name: str, repeats: int = 3) -> dict[str, A
 
 
 def run_solver_bench(args: Any) -> dict[str, Any]:
-    plants = getattr(args, "plants", None) or ["hst", "cylinder"]
+    plants = getattr(args, "plants", None) or [name for name in rig_names() if get_rig(name).bench_scenarios]
     return {
         "bench": "solver",
-        "plants": {plant: [bench_plant(plant, name) for name in SCENARIOS[plant]] for plant in plants},
+        "plants": {
+            plant: [bench_plant(plant, name) for name in get_rig(plant).bench_scenarios] for plant in plants
+        },
     }

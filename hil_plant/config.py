@@ -2,7 +2,7 @@
 
 A config file (YAML)::
 
-    plant: hst                      # a name from hil_plant.models.registry.PLANTS
+    plant: hst                      # a rig of hil_plant.rigs (``hil-plant rigs`` lists them)
     params: {J_kgm2: 0.014, ...}    # overrides of the plant's parameter dataclass, SI units in names
     solver: {frame_s: 0.001, substeps: 3, jacobian: per_substep}
     initial: {valve_current_mA: 3.0, load_resistance_Nsm5: 5.0e9}   # inputs before the first frame
@@ -20,13 +20,13 @@ from typing import Any
 
 from hil_plant.errors import ConfigError
 from hil_plant.models.base import ModelParams, PlantModel
-from hil_plant.models.registry import PLANTS, get_plant
+from hil_plant.rigs import get_rig, rig_names
+from hil_plant.rigs.spec import Rig
 from hil_plant.shipped import shipped_dir
 from hil_plant.yaml_io import Section, as_number, load_yaml
 
 TOP_LEVEL_KEYS = frozenset({"plant", "description", "params", "solver", "initial", "bus"})
 SOLVER_KEYS = frozenset({"frame_s", "substeps", "jacobian"})
-DEFAULT_SUBSTEPS = {"hst": 2, "cylinder": 3}
 
 
 @dataclass(frozen=True)
@@ -42,12 +42,16 @@ class PlantConfig:
     """A loaded, validated plant config."""
 
     path: str
-    model: PlantModel
+    rig: Rig
     params: ModelParams
     solver: SolverSettings
     initial_inputs: dict[str, float]
     bus: dict[str, Any] = field(default_factory=dict)
     description: str = ""
+
+    @property
+    def model(self) -> PlantModel:
+        return self.rig.model
 
     def with_params(self, overrides: dict[str, Any], where: str) -> PlantConfig:
         """A copy with parameters replaced; ``where`` names the source in errors."""
@@ -105,14 +109,18 @@ def load_config(path: str | Path) -> PlantConfig:
     file = str(path)
     root = Section(load_yaml(path), file)
     root.check_keys(TOP_LEVEL_KEYS, required={"plant"})
-    plant_name = root.string("plant", choices=tuple(sorted(PLANTS)))
-    model = get_plant(plant_name)
+    plant_name = root.string("plant", choices=rig_names())
+    try:
+        rig = get_rig(plant_name)
+    except ConfigError as err:
+        raise root.error("plant", err.what) from None
+    model = rig.model
     params = build_params(model, root.data.get("params") or {}, file)
     solver_section = root.section("solver")
     solver_section.check_keys(SOLVER_KEYS)
     solver = SolverSettings(
         frame_s=solver_section.number("frame_s", 1.0e-3, low=1.0e-5, high=0.1),
-        substeps=solver_section.integer("substeps", DEFAULT_SUBSTEPS[plant_name], low=1, high=1000),
+        substeps=solver_section.integer("substeps", rig.substeps, low=1, high=1000),
         refresh_jacobian=solver_section.string(
             "jacobian", "per_substep", choices=("per_substep", "per_frame")
         )
@@ -125,7 +133,7 @@ def load_config(path: str | Path) -> PlantConfig:
     description = root.data.get("description", "")
     if not isinstance(description, str):
         raise root.error("description", "must be a string")
-    return PlantConfig(file, model, params, solver, initial, bus, description)
+    return PlantConfig(file, rig, params, solver, initial, bus, description)
 
 
 def config_dir() -> Path:
@@ -134,10 +142,11 @@ def config_dir() -> Path:
 
 
 def resolve_config(name_or_path: str) -> Path:
-    """A config path; a bare plant name ('hst', 'cylinder') means its shipped default config."""
-    defaults = {"hst": "hst_dasgupta2006.yaml", "cylinder": "cylinder_festo_tp511.yaml"}
-    if name_or_path in defaults:
-        return config_dir() / defaults[name_or_path]
+    """A config path; a bare rig name ('hst', 'cylinder', a registered rig) means its default config."""
+    if name_or_path in rig_names():
+        rig = get_rig(name_or_path)
+        path = Path(rig.config)
+        return path if path.is_absolute() else config_dir() / path
     return Path(name_or_path)
 
 

@@ -23,7 +23,7 @@ process), stepped in its own thread (``hil-plant bench loop``), or stepped by th
 peer in lockstep simulated time (tests, ``hil-plant run --simulated-time``).
 
 Gains, tuned once on the shipped configs (closed loop over the DBC at 1 kHz, checked with up to
-three frames of extra transport delay; see ``REFERENCE_LOOPS``):
+three frames of extra transport delay; each rig declares its loop as ``Rig.reference_loop``):
 
 =========  ==========================  =====================  ==================================
 plant      loop                        gains                  result on the model
@@ -41,7 +41,6 @@ cylinder   position -> valve_cmd_pct   Kp 5 %/mm,             100 -> 120 mm: 90 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
 from typing import Any
 
 import can
@@ -54,41 +53,17 @@ from hil_plant.bus.plant_maps import (
     default_signal_map,
 )
 from hil_plant.bus.signal_map import SignalMap
+from hil_plant.errors import ConfigError
+from hil_plant.rigs import get_rig
+from hil_plant.rigs.spec import ControlLoopSpec, PidGains
 
 __all__ = [
-    "REFERENCE_LOOPS",
     "ControlLoopSpec",
     "PidController",
     "PidGains",
     "ReferenceController",
+    "reference_loop",
 ]
-
-
-@dataclass(frozen=True)
-class PidGains:
-    """Gains and limits of a PID, in the units of its measurement (m) and output (u).
-
-    ``kp`` in u/m, ``ki`` in u/(m s), ``kd`` in u s/m; ``derivative_filter_s`` is the low-pass time
-    constant of the measured derivative; ``tracking_s`` the anti-windup tracking time Tt.
-    """
-
-    kp: float
-    ki: float = 0.0
-    kd: float = 0.0
-    output_min: float = -math.inf
-    output_max: float = math.inf
-    derivative_filter_s: float = 2.0e-3
-    tracking_s: float = 0.05
-
-    def __post_init__(self) -> None:
-        for name in ("kp", "ki", "kd", "derivative_filter_s", "tracking_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
-        if not self.output_min < self.output_max:
-            raise ValueError("output_min must be below output_max")
-        if self.tracking_s <= 0.0:
-            raise ValueError("tracking_s must be > 0")
 
 
 class PidController:
@@ -138,49 +113,13 @@ class PidController:
         return output
 
 
-@dataclass(frozen=True)
-class ControlLoopSpec:
-    """Which signals a plant's reference loop closes, by canonical name, and its tuned gains."""
+def reference_loop(plant: str) -> ControlLoopSpec:
+    """Rig ``plant``'s reference loop (``Rig.reference_loop``); a ConfigError when it has none."""
+    loop = get_rig(plant).reference_loop
+    if loop is None:
+        raise ConfigError("plant", f"rig {plant!r} declares no reference control loop")
+    return loop
 
-    plant: str
-    command_name: str
-    measurement_name: str
-    setpoint_name: str
-    default_setpoint: float
-    gains: PidGains
-
-    def with_gains(self, **changes: float) -> ControlLoopSpec:
-        return replace(self, gains=replace(self.gains, **changes))
-
-
-REFERENCE_LOOPS: dict[str, ControlLoopSpec] = {
-    # The valve is clipped at its rated 15 mA by the model; commanding more only winds up.
-    "hst": ControlLoopSpec(
-        plant="hst",
-        command_name="valve_current_mA",
-        measurement_name="speed_rad_s",
-        setpoint_name="speed_setpoint_rad_s",
-        default_setpoint=50.0,
-        gains=PidGains(kp=0.2, ki=4.0, kd=0.0, output_min=-15.0, output_max=15.0, tracking_s=0.05),
-    ),
-    # The plant starts at mid-stroke (100 mm): the default setpoint is a 20 mm extension step.
-    "cylinder": ControlLoopSpec(
-        plant="cylinder",
-        command_name="valve_cmd_pct",
-        measurement_name="position_mm",
-        setpoint_name="position_setpoint_mm",
-        default_setpoint=120.0,
-        gains=PidGains(
-            kp=5.0,
-            ki=2.0,
-            kd=0.05,
-            output_min=-100.0,
-            output_max=100.0,
-            derivative_filter_s=2.0e-3,
-            tracking_s=0.05,
-        ),
-    ),
-}
 
 # Plant states in which the plant does not apply the controller's command: the integral is held.
 _NOT_APPLYING = frozenset((PLANT_STATE_PAUSED, PLANT_STATE_SAFE, PLANT_STATE_FAULT))
@@ -202,11 +141,7 @@ class ReferenceController:
         signal_map: SignalMap | None = None,
     ) -> None:
         if spec is None:
-            if plant not in REFERENCE_LOOPS:
-                raise ValueError(
-                    f"no reference loop for plant {plant!r} (known: {', '.join(REFERENCE_LOOPS)})"
-                )
-            spec = REFERENCE_LOOPS[plant]
+            spec = reference_loop(plant)
         self.spec = spec
         self.bus = bus
         self.codec = ControllerCodec(signal_map if signal_map is not None else default_signal_map(plant))

@@ -19,7 +19,7 @@ from hil_plant.bus.dbc import (
     plant_names,
     plant_scope,
 )
-from hil_plant.bus.plant_maps import DEFAULT_SIGNAL_MAPS
+from hil_plant.bus.plant_maps import default_signal_map_configs
 from hil_plant.errors import DbcError
 
 FILES = Path(__file__).parent / "files"
@@ -91,7 +91,7 @@ def test_plant_scopes(dbc: Dbc) -> None:
 
 
 def test_every_mapped_signal_comment_starts_with_its_canonical_name(dbc: Dbc) -> None:
-    for config in DEFAULT_SIGNAL_MAPS.values():
+    for config in default_signal_map_configs().values():
         for role in ("commands", "readings", "setpoints"):
             for canonical_name, value in config[role].items():
                 dbc_name = value["signal"] if isinstance(value, dict) else value

@@ -103,7 +103,7 @@ def test_angle_wraps_over_one_revolution(dbc: Dbc) -> None:
 
 
 def test_unknown_plant_is_a_config_error() -> None:
-    with pytest.raises(ConfigError, match="no default signal map for 'pump'"):
+    with pytest.raises(ConfigError, match="unknown rig 'pump'; known: cylinder, hst, mts_press"):
         default_signal_map_config("pump")
 
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from hil_plant.cli import main
-from hil_plant.models.cylinder_plant import CYLINDER
-from hil_plant.models.hst_plant import HST
+from hil_plant.rigs.cylinder.equations import CYLINDER
+from hil_plant.rigs.hst.equations import HST
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = Path(__file__).resolve().parent / "golden"

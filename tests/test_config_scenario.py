@@ -11,7 +11,7 @@ import pytest
 from hil_plant.cli import main
 from hil_plant.config import load_config, resolve_config
 from hil_plant.errors import ConfigError
-from hil_plant.models.hst_plant import HST
+from hil_plant.rigs.hst.equations import HST
 from hil_plant.scenario import parse_scenario, prbs_bits
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"

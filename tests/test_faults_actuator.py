@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from test_faults_support import FRAME_S, HandFrame, drive, injector, plant_config, run_loop
 
-from hil_plant.models.cylinder_plant import CylinderParams
-from hil_plant.models.hst_plant import HstParams
+from hil_plant.rigs.cylinder.equations import CylinderParams
+from hil_plant.rigs.hst.equations import HstParams
 
 VALVE = "valve_current_mA"
 LOAD = "load_resistance_Nsm5"

@@ -17,7 +17,7 @@ from test_faults_support import (
 )
 
 from hil_plant.bus.codec import FrameCodec
-from hil_plant.models.hst_plant import HST
+from hil_plant.rigs.hst.equations import HST
 
 SPEED = "speed_rad_s"
 HST_FEEDBACK_FAST = 0x180

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from test_faults_support import active_frames, decode_signals, drive, injector, run_loop
 
-from hil_plant.models.hst_plant import HST
+from hil_plant.rigs.hst.equations import HST
 
 SPEED = "speed_rad_s"
 PLANT_STATUS = 0x1A0

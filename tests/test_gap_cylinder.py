@@ -15,7 +15,7 @@ from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
 from hil_plant.gap.plants import gap_plant
 from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP, CylinderGapParams
-from hil_plant.models.cylinder_plant import CylinderParams
+from hil_plant.rigs.cylinder.equations import CylinderParams
 from hil_plant.solver.simulate import Solver, steady_state
 
 DT_S = 1.0e-3

@@ -10,7 +10,7 @@ import pytest
 from hil_plant.cli import main
 from hil_plant.errors import DataError
 from hil_plant.gap.data import MeasuredRun, convert_mts_raw, read_measured, unit_mismatch
-from hil_plant.models.hst_plant import HST
+from hil_plant.rigs.hst.equations import HST
 
 ROOT = Path(__file__).resolve().parent.parent
 READINGS = HST.output_names

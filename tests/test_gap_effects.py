@@ -24,8 +24,8 @@ from hil_plant.models.effects import (
     stribeck_excess,
 )
 from hil_plant.models.hst_gap_plant import HST_GAP, HstGapParams
-from hil_plant.models.hst_plant import HST, HstParams
-from hil_plant.models.press_plant import MTS_PRESS, PressParams
+from hil_plant.rigs.hst.equations import HST, HstParams
+from hil_plant.rigs.mts_press.equations import MTS_PRESS, PressParams
 from hil_plant.solver.simulate import Solver, steady_state
 
 DT = 1.0e-3
@@ -242,7 +242,7 @@ def test_declared_jacobian_sparsity_covers_the_dependencies(model: PlantModel) -
 
 def test_null_effects_give_the_nominal_cylinder_exactly() -> None:
     from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP, CylinderGapParams
-    from hil_plant.models.cylinder_plant import CYLINDER, CylinderParams
+    from hil_plant.rigs.cylinder.equations import CYLINDER, CylinderParams
 
     n = 600
     t = np.arange(n) * DT

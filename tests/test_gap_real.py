@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from hil_plant.gap.config import load_diagnosis_config
+from hil_plant.config import load_config
 from hil_plant.gap.data import read_measured
 from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
 from hil_plant.gap.plants import gap_plant
@@ -23,8 +23,8 @@ FAST = Options(fit_budget_s=8.0, screen_budget_s=5.0, top_k=2, pair_from=2, quie
 
 
 def _diagnose(options: Options) -> Diagnosis:
-    config = load_diagnosis_config(str(CONFIG))
-    plant = gap_plant(config.plant)
+    config = load_config(CONFIG)
+    plant = gap_plant(config.rig.name)
     model = config.model
     run = read_measured(
         RUN_1A, model.input_names, config.initial_inputs, plant.required_inputs, model.output_names

@@ -14,7 +14,7 @@ from hil_plant.gap.data import read_measured
 from hil_plant.gap.evaluate import Evaluator, Window
 from hil_plant.gap.plants import gap_plant
 from hil_plant.gap.screen import spectral_lines
-from hil_plant.models.hst_plant import HstParams
+from hil_plant.rigs.hst.equations import HstParams
 
 RIPPLE_HZ = 47.3  # between Welch bins of 0.977 Hz
 

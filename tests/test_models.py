@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hil_plant.models.base import ModelParams, PlantModel
-from hil_plant.models.cylinder_plant import CYLINDER, CylinderParams
-from hil_plant.models.hst_plant import HST, HstParams
+from hil_plant.rigs.cylinder.equations import CYLINDER, CylinderParams
+from hil_plant.rigs.hst.equations import HST, HstParams
 from hil_plant.solver import steady_state
 
 PLANTS: list[tuple[PlantModel, ModelParams]] = [

@@ -18,7 +18,7 @@ import pytest
 
 from hil_plant.bus.codec import FrameCodec, PlantCodec
 from hil_plant.bus.plant_maps import PLANT_STATE_SAFE, default_signal_map
-from hil_plant.controllers import REFERENCE_LOOPS, PidController, PidGains, ReferenceController
+from hil_plant.controllers import PidController, PidGains, ReferenceController, reference_loop
 from hil_plant.runtime.clock import SimulatedClock
 
 TOOL = Path(__file__).resolve().parent.parent / "tools" / "reference_controller.py"
@@ -109,10 +109,10 @@ def test_bad_gains_are_refused(changes: dict[str, float]) -> None:
 
 
 def test_tuned_gains_are_the_documented_ones() -> None:
-    hst = REFERENCE_LOOPS["hst"]
+    hst = reference_loop("hst")
     assert (hst.gains.kp, hst.gains.ki, hst.gains.kd) == (0.2, 4.0, 0.0)
     assert hst.command_name == "valve_current_mA" and hst.measurement_name == "speed_rad_s"
-    cylinder = REFERENCE_LOOPS["cylinder"]
+    cylinder = reference_loop("cylinder")
     assert (cylinder.gains.kp, cylinder.gains.ki, cylinder.gains.kd) == (5.0, 2.0, 0.05)
     assert cylinder.command_name == "valve_cmd_pct" and cylinder.measurement_name == "position_mm"
 

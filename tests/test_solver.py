@@ -11,8 +11,8 @@ import pytest
 
 from hil_plant.config import load_config, resolve_config
 from hil_plant.models.base import ModelParams, PlantModel
-from hil_plant.models.cylinder_plant import CYLINDER, CylinderParams
-from hil_plant.models.hst_plant import HST, HstParams
+from hil_plant.rigs.cylinder.equations import CYLINDER, CylinderParams
+from hil_plant.rigs.hst.equations import HST, HstParams
 from hil_plant.solver import Solver, steady_state
 from hil_plant.solver.reference import reference_solution
 

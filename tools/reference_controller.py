@@ -28,8 +28,9 @@ from collections.abc import Sequence
 from typing import Any
 
 from hil_plant.bus.open_bus import BusConfig, open_bus
-from hil_plant.controllers import REFERENCE_LOOPS, ReferenceController
+from hil_plant.controllers import ReferenceController
 from hil_plant.errors import BusError, InputError
+from hil_plant.rigs import get_rig, rig_names
 from hil_plant.runtime.clock import Clock, WallClock
 from hil_plant.runtime.scheduler import FixedRateScheduler
 from hil_plant.runtime.settings import default_channel
@@ -49,7 +50,12 @@ def build_parser() -> argparse.ArgumentParser:
         prog="reference_controller.py",
         description="Reference PID controller for hil_plant over CAN (DBC only).",
     )
-    parser.add_argument("--plant", choices=sorted(REFERENCE_LOOPS), default="hst", help="default: hst")
+    parser.add_argument(
+        "--plant",
+        choices=[name for name in rig_names() if get_rig(name).reference_loop is not None],
+        default="hst",
+        help="default: hst",
+    )
     parser.add_argument("--config", help="plant config YAML whose bus.signals map to use (and its plant)")
     parser.add_argument("--interface", default="socketcan", help="python-can interface (default: socketcan)")
     parser.add_argument("--channel", help="bus channel (default: vcan0 for socketcan, hil_plant for virtual)")

@@ -222,9 +222,9 @@ mv "$out/pytest_rc.tmp" "$out/pytest_rc"
 
 
 WARM_UP_CODE = (
-    "from hil_plant.models.registry import PLANTS, get_plant\n"
+    "from hil_plant.rigs import get_rig, rig_names\n"
     "from hil_plant.solver.simulate import compiled_for\n"
-    "for name in PLANTS: compiled_for(get_plant(name))\n"
+    "for name in rig_names(): compiled_for(get_rig(name).model)\n"
 )
 
 

@@ -59,7 +59,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hil_plant.acceptance.session import DEFAULT_SIGNALS, SETPOINT_OF, Ramp, SetpointProgram, Square, Step
+from hil_plant.acceptance.session import Ramp, SetpointProgram, Square, Step
 from hil_plant.yaml_io import Section, as_number, key_path, load_yaml
 
 if TYPE_CHECKING:
@@ -221,9 +221,10 @@ class Plan:
 
 def _resolve_config(text: str, plan_dir: Path) -> Path:
     from hil_plant.config import resolve_config
+    from hil_plant.rigs import rig_names
 
     resolved = resolve_config(text)
-    if resolved.is_absolute() or text in ("hst", "cylinder"):
+    if resolved.is_absolute() or text in rig_names():
         return resolved
     beside = plan_dir / text
     return beside if beside.exists() else resolved
@@ -373,12 +374,14 @@ def parse_plan(data: Any, file: str, plan_dir: Path | None = None) -> Plan:
     config = load_config(_resolve_config(config_text, plan_dir))
     model = config.model
     outputs = tuple(model.output_names)
-    signal = root.string("signal", DEFAULT_SIGNALS.get(model.name, ""))
+    rig = config.rig
+    signal = root.string("signal", rig.acceptance_signal)
     if signal not in outputs:
         raise root.error("signal", f"{signal!r} is not a reading of plant {model.name}")
-    if signal not in SETPOINT_OF:
+    if rig.setpoint_of(signal) is None:
         raise root.error(
-            "signal", f"no setpoint message commands {signal!r} (known: {', '.join(SETPOINT_OF)})"
+            "signal",
+            f"no setpoint message commands {signal!r} (rig {rig.name} commands: {rig.acceptance_signal})",
         )
     loads = tuple(n for n in model.input_names if n.startswith("load_"))
     initial = root.section("initial")

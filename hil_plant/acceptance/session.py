@@ -71,8 +71,6 @@ if TYPE_CHECKING:
     from hil_plant.runtime.loop import Peer, PlantLoop
 
 __all__ = [
-    "DEFAULT_SIGNALS",
-    "SETPOINT_OF",
     "Bench",
     "HilSession",
     "PlanHooks",
@@ -85,8 +83,6 @@ __all__ = [
 ]
 
 #: The controlled reading of each plant's reference loop and the setpoint signal that commands it.
-DEFAULT_SIGNALS: dict[str, str] = {"hst": "speed_rad_s", "cylinder": "position_mm"}
-SETPOINT_OF: dict[str, str] = {"speed_rad_s": "speed_setpoint_rad_s", "position_mm": "position_setpoint_mm"}
 REFERENCE_CONTROLLER = "hil_plant.controllers:ReferenceController"
 STATUS_NAMES: tuple[str, ...] = ("plant_state", "rx_timeout", "active_faults", "overrun_count")
 _EPS_S = 1e-9
@@ -565,12 +561,14 @@ class HilSession:
             self.config = load_config(resolve_config(str(config)))
         model = self.config.model
         self.plant = model.name
-        self.signal = signal or DEFAULT_SIGNALS.get(self.plant, model.output_names[0])
+        rig = self.config.rig
+        self.signal = signal or rig.acceptance_signal
         if self.signal not in model.output_names:
             raise ConfigError("signal", f"{self.signal!r} is not a reading of plant {self.plant}")
-        if self.signal not in SETPOINT_OF:
+        setpoint_name = rig.setpoint_of(self.signal)
+        if setpoint_name is None:
             raise ConfigError("signal", f"no setpoint message commands {self.signal!r}")
-        self.setpoint_name = SETPOINT_OF[self.signal]
+        self.setpoint_name = setpoint_name
         if simulated_time and interface != "virtual":
             raise ConfigError(
                 "--interface", "simulated time needs the virtual bus (a real bus runs on wall time)"

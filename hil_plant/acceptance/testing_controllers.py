@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from hil_plant.controllers import REFERENCE_LOOPS, PidController, PidGains, ReferenceController
+from hil_plant.controllers import PidController, PidGains, ReferenceController, reference_loop
 
 if TYPE_CHECKING:
     import can
@@ -52,7 +52,7 @@ class HighGainController(ReferenceController):
         signal_map: SignalMap | None = None,
         setpoint: float | None = None,
     ) -> None:
-        spec = REFERENCE_LOOPS[plant]
+        spec = reference_loop(plant)
         spec = spec.with_gains(kp=spec.gains.kp * HIGH_GAIN_FACTOR)
         super().__init__(plant, bus, setpoint=setpoint, spec=spec, signal_map=signal_map)
 

@@ -1,8 +1,9 @@
-"""The default signal maps of ``dbc/hil_plant.dbc``: canonical name -> ``Message.Signal``.
+"""The default signal maps of the rigs: canonical name -> ``Message.Signal``.
 
-A plant config may give its own map in the same format (``hil_plant.bus.signal_map``); these are
-what it gets when it gives none, and what the tests hold the DBC to. Besides the plant signals of
-the architecture's table, both plants share the status and test-bench signals:
+A plant config may give its own map in the same format (``hil_plant.bus.signal_map``); the rig's
+declaration (``Rig.signal_map``) is what it gets when it gives none, and what the tests hold the
+DBC to. Besides a rig's own signals, every rig shares the status and test-bench signals, which its
+DBC must carry (``dbc/hil_plant.dbc`` does, for every shipped rig):
 
 =====================  ==============================  ==========================================
 canonical name         DBC signal                      meaning
@@ -21,12 +22,12 @@ canonical name         DBC signal                      meaning
 from __future__ import annotations
 
 import copy
-import math
 from typing import Any
 
 from hil_plant.bus.dbc import Dbc, load_dbc
 from hil_plant.bus.signal_map import SignalMap
 from hil_plant.errors import ConfigError
+from hil_plant.rigs import get_rig, rig_names
 
 PLANT_STATE_INIT = 0
 PLANT_STATE_RUNNING = 1
@@ -53,67 +54,36 @@ _BENCH_COMMANDS: dict[str, Any] = {
     "fault_value": "FaultTrigger.FaultValue",
 }
 
-HST_SIGNAL_MAP: dict[str, Any] = {
-    "commands": {
-        "valve_current_mA": "HstValveCmd.ValveCurrent",
-        "load_resistance_Nsm5": "HstLoadSetpoint.LoadResistance",
-        **_BENCH_COMMANDS,
-    },
-    "readings": {
-        "speed_rad_s": "HstFeedbackFast.Speed",
-        "p_motor_in_bar": "HstFeedbackFast.PMotorIn",
-        "p_motor_out_bar": "HstFeedbackFast.PMotorOut",
-        # The shaft turns without end: the angle is sent modulo one revolution.
-        "angle_rad": {"signal": "HstFeedbackSlow.ShaftAngle", "wrap_period": 2.0 * math.pi},
-        "spool_pos_mA": "HstFeedbackSlow.SpoolPos",
-        "p_pump_bar": "HstFeedbackSlow.PPump",
-        "flow_in_lpm": "HstFlows.FlowIn",
-        "flow_out_lpm": "HstFlows.FlowOut",
-        "torque_load_Nm": "HstFlows.TorqueLoad",
-        **_STATUS_READINGS,
-    },
-    "setpoints": {
-        "speed_setpoint_rad_s": "HstSetpoint.SpeedSetpoint",
-    },
-}
-
-CYLINDER_SIGNAL_MAP: dict[str, Any] = {
-    "commands": {
-        "valve_cmd_pct": "CylValveCmd.SpoolCmd",
-        "load_mass_kg": "CylLoadSetpoint.LoadMass",
-        "load_force_N": "CylLoadSetpoint.LoadForce",
-        **_BENCH_COMMANDS,
-    },
-    "readings": {
-        "position_mm": "CylFeedbackFast.Position",
-        "p_a_bar": "CylFeedbackFast.PA",
-        "p_b_bar": "CylFeedbackFast.PB",
-        "velocity_mm_s": "CylFeedbackSlow.Velocity",
-        "spool_pos_pct": "CylFeedbackSlow.SpoolPos",
-        "p_supply_bar": "CylFeedbackSlow.PSupply",
-        **_STATUS_READINGS,
-    },
-    "setpoints": {
-        "position_setpoint_mm": "CylSetpoint.PositionSetpoint",
-    },
-}
-
-DEFAULT_SIGNAL_MAPS: dict[str, dict[str, Any]] = {
-    "hst": HST_SIGNAL_MAP,
-    "cylinder": CYLINDER_SIGNAL_MAP,
-}
-
 
 def default_signal_map_config(plant: str) -> dict[str, Any]:
-    """A fresh copy of ``plant``'s default map config (safe to edit)."""
-    if plant not in DEFAULT_SIGNAL_MAPS:
-        known = ", ".join(DEFAULT_SIGNAL_MAPS)
-        raise ConfigError("plant", f"no default signal map for {plant!r} (known: {known})")
-    return copy.deepcopy(DEFAULT_SIGNAL_MAPS[plant])
+    """A fresh copy of rig ``plant``'s default map config (safe to edit): the rig's own signals
+    (``Rig.signal_map``) plus the status and test-bench signals every rig's DBC carries."""
+    rig = get_rig(plant)
+    if not rig.signal_map:
+        raise ConfigError("plant", f"rig {plant!r} declares no DBC signal map: it cannot run on a bus")
+    config = copy.deepcopy(dict(rig.signal_map))
+    for role, shared in (("commands", _BENCH_COMMANDS), ("readings", _STATUS_READINGS)):
+        config[role] = {**shared, **config.get(role, {})}
+    return config
+
+
+def default_signal_map_configs(dbc_path: str | None = None) -> dict[str, dict[str, Any]]:
+    """rig name -> its default map config, for every rig framed by the DBC at ``dbc_path``
+    (None: the shipped ``dbc/hil_plant.dbc``) that declares a map."""
+    return {
+        name: default_signal_map_config(name)
+        for name in rig_names()
+        if get_rig(name).dbc == dbc_path and get_rig(name).signal_map
+    }
+
+
+def rig_dbc(plant: str) -> Dbc:
+    """The DBC of rig ``plant``: its own (``Rig.dbc``), else the shipped ``dbc/hil_plant.dbc``."""
+    return load_dbc(get_rig(plant).dbc)
 
 
 def default_signal_map(plant: str, dbc: Dbc | None = None) -> SignalMap:
-    """``plant``'s default map, validated against ``dbc`` (default: ``dbc/hil_plant.dbc``)."""
+    """``plant``'s default map, validated against ``dbc`` (default: the rig's DBC)."""
     return SignalMap.from_config(
-        default_signal_map_config(plant), dbc if dbc is not None else load_dbc(), where="bus"
+        default_signal_map_config(plant), dbc if dbc is not None else rig_dbc(plant), where="bus"
     )

@@ -49,8 +49,6 @@ class ActuatorKind(FaultKind):
     """A fault on one command (model input), applied in ``on_commands``."""
 
     FAMILY = "actuator"
-    #: model parameters the kind may target instead of a command
-    PARAM_TARGETS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(
         self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
@@ -64,7 +62,8 @@ class ActuatorKind(FaultKind):
         try:
             return ctx.command(text)
         except ValueError as err:
-            params = [name for name in cls.PARAM_TARGETS if name in ctx.param_names]
+            # model parameters the kind may target instead of a command (``Rig.fault_targets``)
+            params = [name for name in ctx.fault_targets(cls.NAME) if name in ctx.param_names]
             if text in params:
                 return ctx.param(text, params)
             if params:
@@ -138,7 +137,6 @@ class DeadBand(ActuatorKind):
     PARAMS: ClassVar[dict[str, Param]] = {
         "width": Param(required=True, low=0.0, help="half-width, in the command's unit")
     }
-    PARAM_TARGETS: ClassVar[tuple[str, ...]] = ("dead_band_mA",)
     RAMPABLE = True
     BENCH_PARAM = "width"
 
@@ -160,7 +158,6 @@ class SlowSpool(ActuatorKind):
         "tau_s": Param(low=0.0, low_inclusive=False, high=10.0, help="lag on a command"),
         "bandwidth_factor": Param(low=0.0, low_inclusive=False, high=1.0, help="on a spool parameter"),
     }
-    PARAM_TARGETS: ClassVar[tuple[str, ...]] = ("spool_wn_rad_s", "valve_tau_s")
     RAMPABLE = True
 
     def __init__(

@@ -158,6 +158,10 @@ class BuildContext:
         self.model: PlantModel = config.model
         self.where = where
 
+    def fault_targets(self, kind: str) -> tuple[str, ...]:
+        """The parameters (or commands) fault ``kind`` may change on this rig (``Rig.fault_targets``)."""
+        return tuple(self.config.rig.fault_targets.get(kind, ()))
+
     @cached_property
     def signal_map(self) -> SignalMap:
         """The config's DBC signal map (loaded only when a kind needs the bus)."""

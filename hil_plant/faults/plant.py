@@ -1,8 +1,9 @@
 """Plant faults: the hydraulics change while the loop runs (``on_params``, no restart).
 
-Each kind changes one model parameter; the injector composes every active entry on top of the
-config's parameters, in script order, and hands the loop a new parameter set only when a value
-changed (during a ramp, every frame; otherwise once). ``ramp_s`` moves the parameter linearly from
+Each kind changes one model parameter, one of those the rig declares for the kind
+(``Rig.fault_targets``; the table shows the shipped rigs'); the injector composes every active entry
+on top of the config's parameters, in script order, and hands the loop a new parameter set only when
+a value changed (during a ramp, every frame; otherwise once). ``ramp_s`` moves the parameter linearly from
 its value before the fault to the faulted value.
 
 ============  ===================================  =======================================================
@@ -62,8 +63,9 @@ class PlantKind(FaultKind):
 
     FAMILY = "plant"
     RAMPABLE = True
-    #: parameters the kind may change (None: any numeric parameter)
-    TARGETS: ClassVar[tuple[str, ...] | None] = None
+    #: False: any numeric parameter; True: only those the rig declares for this kind
+    #: (``Rig.fault_targets[NAME]``)
+    RIG_TARGETS: ClassVar[bool] = True
 
     def __init__(
         self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
@@ -75,7 +77,7 @@ class PlantKind(FaultKind):
 
     @classmethod
     def resolve_target(cls, text: str, ctx: BuildContext) -> Target:
-        return ctx.param(text, cls.TARGETS)
+        return ctx.param(text, ctx.fault_targets(cls.NAME) if cls.RIG_TARGETS else None)
 
     def faulted(self, nominal: float, frame: FaultFrame) -> float:
         """The parameter at full magnitude, from its value without this fault."""
@@ -94,6 +96,7 @@ class ParamChange(PlantKind):
 
     NAME = "param"
     SUMMARY = "any numeric model parameter changed at run time"
+    RIG_TARGETS = False
     PARAMS: ClassVar[dict[str, Param]] = _CHANGE_PARAMS
     ONE_OF: ClassVar[tuple[str, ...]] = ("factor", "offset", "value")
 
@@ -114,20 +117,20 @@ class ParamChange(PlantKind):
 
 class SupplyDrop(ParamChange):
     NAME = "supply_drop"
+    RIG_TARGETS = True
     SUMMARY = "supply pressure drop (hst), weak pump or relief set low (cylinder)"
-    TARGETS = ("Psupl_Pa", "pump_flow_m3_s", "relief_crack_Pa")
 
 
 class AirInOil(ParamChange):
     NAME = "air_in_oil"
+    RIG_TARGETS = True
     SUMMARY = "effective bulk modulus drop from entrained air"
-    TARGETS = ("Kpm_Nm5", "Kpp_Nm5", "bulk_modulus_Pa")
 
 
 class Friction(ParamChange):
     NAME = "friction"
+    RIG_TARGETS = True
     SUMMARY = "friction increase (Coulomb / stiction or viscous)"
-    TARGETS = ("Tst_Nm", "Rl_Nms_rad", "coulomb_N", "viscous_Ns_m")
 
 
 class LoadChange(ParamChange):
@@ -135,16 +138,16 @@ class LoadChange(ParamChange):
 
     NAME = "load_change"
     SUMMARY = "load inertia or mass change"
-    TARGETS = ("J_kgm2",)
-    COMMAND_TARGETS: ClassVar[tuple[str, ...]] = ("load_mass_kg",)
 
     @classmethod
     def resolve_target(cls, text: str, ctx: BuildContext) -> Target:
-        commands = [name for name in cls.COMMAND_TARGETS if name in ctx.command_names()]
+        # the rig's targets for this kind may name commands (a commanded load mass) and parameters
+        targets = ctx.fault_targets(cls.NAME)
+        commands = [name for name in targets if name in ctx.command_names()]
         if text in commands:
             return ctx.command(text)
         try:
-            return ctx.param(text, cls.TARGETS)
+            return ctx.param(text, [name for name in targets if name not in commands])
         except ValueError as err:
             if commands:
                 raise ValueError(f"{err}; or the command {', '.join(commands)}") from None
@@ -163,7 +166,6 @@ class Leakage(PlantKind):
 
     NAME = "leakage"
     SUMMARY = "internal or external leakage increase"
-    TARGETS = ("Ripl_Nsm5", "Rlkg_Nsm5", "K1_m3_s_Pa", "valve_null_leak_m3_s_Pa")
     PARAMS: ClassVar[dict[str, Param]] = {
         "leakage_factor": Param(low=1.0, high=1.0e6, help="leakage flow times this"),
         "added_conductance_m3_s_Pa": Param(low=0.0, high=1.0, help="leakage conductance added"),
@@ -200,7 +202,6 @@ class ReliefDrift(PlantKind):
 
     NAME = "relief_drift"
     SUMMARY = "relief valve setting drifting at a rate"
-    TARGETS = ("relief_crack_Pa", "load_valve_crack_Pa")
     PARAMS: ClassVar[dict[str, Param]] = {
         "rate_Pa_s": Param(required=True, low=-1.0e9, high=1.0e9, help="signed, Pa per second"),
         "max_change_Pa": Param(low=0.0, low_inclusive=False, help="largest change from the setting"),

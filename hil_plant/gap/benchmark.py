@@ -53,7 +53,7 @@ from hil_plant.gap.truth import (
     simulate_truth,
 )
 from hil_plant.models.base import FloatArray
-from hil_plant.models.hst_plant import HstParams
+from hil_plant.rigs.hst.equations import HstParams
 
 DETECTABLE = 0.01
 LOGGED = ("p_motor_in_bar", "p_motor_out_bar", "p_pump_bar", "speed_rad_s", "angle_rad", "flow_in_lpm")

@@ -16,7 +16,7 @@ from hil_plant.gap.effects import FitParam
 from hil_plant.gap.evaluate import Evaluator, Window
 from hil_plant.gap.fit import fit
 from hil_plant.gap.plants import gap_plant
-from hil_plant.models.press_plant import PressParams
+from hil_plant.rigs.mts_press.equations import PressParams
 
 LOOP = ("loop_gain_1_s", "loop_lag_s", "position_offset_mm")
 LOAD = ("damping_Ns_m", "stiffness_N_m", "preload_N")

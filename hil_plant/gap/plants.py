@@ -3,7 +3,7 @@
 For every plant the diagnosis needs (a table, like python-can's backends, imported lazily):
 
 - the augmented model that carries the effects as parameters (``hil_plant.models.hst_gap_plant``,
-  ``hil_plant.models.press_plant``), and how to build its parameters from the plant config's;
+  ``hil_plant.rigs.mts_press.equations``), and how to build its parameters from the plant config's;
 - the nominal parameters that drift in service and are re-fitted before any effect is blamed
   (valve flow gain, friction levels): a gap those explain is not a missing effect;
 - the effects it carries (``hil_plant.gap.effects``), each with its parameters' null values, probe
@@ -19,37 +19,16 @@ ordinary datasheet spread gives (leakage within +-25 %, stiffness within +-15 %)
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from hil_plant.gap.effects import FitParam, PlantEffect
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
+from hil_plant.rigs import get_rig
+from hil_plant.rigs.spec import DiagnosisSpec, NominalParam, RegimeSpec, Rig
 
-
-@dataclass(frozen=True)
-class RegimeSpec:
-    """How to tag the operating regimes of a plant from its measured signals."""
-
-    speed_signal: str | None  # a measured speed; None: differentiate position_signal
-    position_signal: str | None
-    command_inputs: tuple[str, ...]  # inputs whose steps start a transient
-    settle_s: float  # how long a transient lasts after a step
-    # (signal or input, low, high): the plant is saturated where the value leaves [low, high]
-    saturation: tuple[tuple[str, float, float], ...] = ()
-    low_speed_fraction: float = 0.1  # |speed| below this fraction of its 98th percentile is low
-
-
-@dataclass(frozen=True)
-class NominalParam:
-    """A nominal parameter re-fitted for drift: bounds relative to the config's value (log scale),
-    or absolute bounds for a parameter whose nominal value may be zero (linear scale)."""
-
-    name: str
-    unit: str
-    rel_low: float = 1.0  # value may go down to value * rel_low
-    rel_high: float = 1.0
-    abs_low: float | None = None
-    abs_high: float | None = None
+__all__ = ["GapPlant", "NominalParam", "RegimeSpec", "gap_plant"]
 
 
 @dataclass(frozen=True)
@@ -114,7 +93,7 @@ def _with_phase_columns(model: PlantModel, columns: dict[str, tuple[int, ...]]) 
     return dataclasses.replace(model, jacobian_rows=tuple(rows))
 
 
-def _hst() -> GapPlant:
+def hst_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
     from hil_plant.models.hst_gap_plant import HST_GAP, HstGapParams, prepare_state
 
     # The fits simulate the plant with the ripples on, where its phase states are not a non-stiff
@@ -240,30 +219,13 @@ def _hst() -> GapPlant:
         ),
     }
     return GapPlant(
-        name="hst",
+        name=rig.name,
         model=model,
         make_params=_augment(HstGapParams),
-        required_inputs=("valve_current_mA",),
-        nominal=(
-            NominalParam("kf_m3_s_per_mA_sqrtPa", "m^3/s/(mA sqrt(Pa))", 0.7, 1.4),
-            NominalParam("Dm_m3_rad", "m^3/rad", 0.9, 1.1),
-            # the loading pump's displacement is known no better than the motor's: left at its
-            # config value, a few percent off shows in the pump pressure Rpl Dp w as a transducer gain
-            NominalParam("Dp_m3_rad", "m^3/rad", 0.9, 1.1),
-            NominalParam("Rl_Nms_rad", "N m s/rad", 0.5, 2.0),
-            NominalParam("Tst_Nm", "N m", 0.5, 2.0),
-            # the supply regulator's setting and the load's inertia are known to a few percent
-            NominalParam("Psupl_Pa", "Pa", 0.9, 1.1),
-            NominalParam("J_kgm2", "kg m^2", 0.8, 1.25),
-        ),
+        required_inputs=spec.required_inputs,
+        nominal=spec.nominal,
         effects=effects,
-        regimes=RegimeSpec(
-            speed_signal="speed_rad_s",
-            position_signal=None,
-            command_inputs=("valve_current_mA", "load_resistance_Nsm5"),
-            settle_s=0.25,
-            saturation=(("valve_current_mA", -14.9, 14.9), ("p_motor_in_bar", 1.0, 97.0)),
-        ),
+        regimes=spec.regimes,
         prepare_state=prepare_state,
         not_compared=("angle_rad",),
         # the ripple is locked to the real shaft: the model's angle drifts from it by the integral
@@ -273,8 +235,8 @@ def _hst() -> GapPlant:
     )
 
 
-def _press() -> GapPlant:
-    from hil_plant.models.press_plant import MTS_PRESS, PressParams, prepare_state
+def press_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
+    from hil_plant.rigs.mts_press.equations import PressParams, prepare_state
 
     coupling = FitParam(
         "velocity_stiffness_Ns_m", "N s/m", 1.0e6, 1.0e3, 1.0e10, start=1.0e7, log=True, magnitude=False
@@ -310,27 +272,13 @@ def _press() -> GapPlant:
         ),
     }
     return GapPlant(
-        name="mts_press",
-        model=MTS_PRESS,
+        name=rig.name,
+        model=rig.model,
         make_params=_augment(PressParams),
-        required_inputs=("position_cmd_mm",),
-        nominal=(
-            NominalParam("loop_gain_1_s", "1/s", 0.7, 1.4),
-            NominalParam("loop_lag_s", "s", 0.5, 2.0),
-            NominalParam("position_offset_mm", "mm", abs_low=-1.0, abs_high=1.0),
-            NominalParam("damping_Ns_m", "N s/m", 0.05, 20.0),
-            # the damper's gas spring and preload drift little with the coil current; its
-            # viscous coefficient may change many times over (it is what the coil current sets)
-            NominalParam("stiffness_N_m", "N/m", 0.5, 2.0),
-            NominalParam("preload_N", "N", abs_low=-1.0e3, abs_high=1.0e3),
-        ),
+        required_inputs=spec.required_inputs,
+        nominal=spec.nominal,
         effects=effects,
-        regimes=RegimeSpec(
-            speed_signal=None,
-            position_signal="position_mm",
-            command_inputs=("position_cmd_mm",),
-            settle_s=0.1,
-        ),
+        regimes=spec.regimes,
         prepare_state=prepare_state,
         warmup_s=0.3,
         fit_budget_s=10.0,
@@ -348,7 +296,7 @@ def _press() -> GapPlant:
     )
 
 
-def _cylinder() -> GapPlant:
+def cylinder_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
     from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP, CylinderGapParams, prepare_state
 
     # the command ripple's phase drives the spool (as for the hst plant, see ``_hst``)
@@ -418,24 +366,13 @@ def _cylinder() -> GapPlant:
         ),
     }
     return GapPlant(
-        name="cylinder",
+        name=rig.name,
         model=model,
         make_params=_augment(CylinderGapParams),
-        required_inputs=("valve_cmd_pct",),
-        nominal=(
-            NominalParam("valve_rated_flow_m3_s", "m^3/s", 0.7, 1.4),
-            NominalParam("coulomb_N", "N", 0.5, 2.0),
-            NominalParam("viscous_Ns_m", "N s/m", 0.5, 2.0),
-            NominalParam("relief_crack_Pa", "Pa", 0.9, 1.1),
-        ),
+        required_inputs=spec.required_inputs,
+        nominal=spec.nominal,
         effects=effects,
-        regimes=RegimeSpec(
-            speed_signal="velocity_mm_s",
-            position_signal="position_mm",
-            command_inputs=("valve_cmd_pct", "load_mass_kg", "load_force_N", "position_setpoint_mm"),
-            settle_s=0.2,
-            saturation=(("valve_cmd_pct", -99.5, 99.5), ("position_mm", 0.5, 199.5)),
-        ),
+        regimes=spec.regimes,
         prepare_state=prepare_state,
         not_applicable={
             "line_dynamics": "the rig's lines are lumped into the chamber volumes V01, V02 (as in the paper)",
@@ -445,16 +382,20 @@ def _cylinder() -> GapPlant:
     )
 
 
-GAP_PLANTS: dict[str, Callable[[], GapPlant]] = {"hst": _hst, "cylinder": _cylinder, "mts_press": _press}
 _cache: dict[str, GapPlant] = {}
 
 
 def gap_plant(name: str) -> GapPlant:
-    """The gap description of a plant; KeyError names the plants the diagnosis knows."""
-    if name not in GAP_PLANTS:
-        raise KeyError(
-            f"the gap diagnosis does not know plant {name!r}; known: {', '.join(sorted(GAP_PLANTS))}"
-        )
-    if name not in _cache:
-        _cache[name] = GAP_PLANTS[name]()
+    """The gap description of rig ``name`` (its ``Rig.diagnosis``); KeyError when the rig has none."""
+    if name in _cache:
+        return _cache[name]
+    rig = get_rig(name)
+    spec = rig.diagnosis
+    if spec is None:
+        raise KeyError(f"rig {name!r} declares no gap diagnosis (Rig.diagnosis)")
+    module_name, _, attribute = spec.library.partition(":")
+    library: Callable[[Rig, DiagnosisSpec], GapPlant] = getattr(
+        importlib.import_module(module_name), attribute
+    )
+    _cache[name] = library(rig, spec)
     return _cache[name]

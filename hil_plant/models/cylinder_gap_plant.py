@@ -1,6 +1,6 @@
 """Plant ``cylinder_gap``: the cylinder plant (Hancu 2005) with the gap library's effects switchable.
 
-The nominal equations are those of ``hil_plant.models.cylinder_plant`` (eqs. 5-13, the built-in PID
+The nominal equations are those of ``hil_plant.rigs.cylinder.equations`` (eqs. 5-13, the built-in PID
 of Fig. 6 included), reusing its component functions; the effects' physical forms are in
 ``hil_plant.models.effects``. With every effect parameter at its null value (the defaults) the
 trajectory is the cylinder plant's.
@@ -38,12 +38,12 @@ from numba import njit
 
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
 from hil_plant.models.cylinder import chamber_volumes, end_stop_force
-from hil_plant.models.cylinder_plant import CYLINDER, PA_PER_BAR, CylinderParams, built_in_pid
 from hil_plant.models.effects import air_stiffness_factor, bouc_wen_rate, current_ripple, stribeck_excess
 from hil_plant.models.fluid import pressure_rate
 from hil_plant.models.friction import friction_force
 from hil_plant.models.relief import relief_flow
 from hil_plant.models.valve import clip, dead_band, four_way_flows, supply_flow
+from hil_plant.rigs.cylinder.equations import CYLINDER, PA_PER_BAR, CylinderParams, built_in_pid
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Plant ``hst_gap``: the hst plant (Dasgupta 2006) with every effect of the gap library switchable.
 
-The nominal equations are those of ``hil_plant.models.hst_plant`` (eqs. 3.1-3.8, 5.2), reusing its
+The nominal equations are those of ``hil_plant.rigs.hst.equations`` (eqs. 3.1-3.8, 5.2), reusing its
 component functions; the effects' physical forms are in ``hil_plant.models.effects``. With every
 effect parameter at its null value (the defaults) the trajectory is the hst plant's: the diagnosis
 compares the nominal model and each candidate on one compiled plant, changing only parameters.
@@ -62,10 +62,10 @@ from hil_plant.models.effects import (
 )
 from hil_plant.models.fluid import pressure_rate
 from hil_plant.models.friction import friction_force
-from hil_plant.models.hst_plant import CAVITATION_FLOOR_PA, M3S_TO_LPM, PA_PER_BAR, HstParams
 from hil_plant.models.motor import displacement_torque
 from hil_plant.models.relief import loading_valve_flow
 from hil_plant.models.valve import clip, dead_band, four_way_flows
+from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, M3S_TO_LPM, PA_PER_BAR, HstParams
 
 
 @dataclass(frozen=True)

@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hil_plant.acceptance.metrics import StepMetrics, step_metrics
-from hil_plant.models.hst_plant import HstParams
 from hil_plant.reproduce.judge import fmt, fmt_list, fmt_ms, fmt_pct_list, in_range, near, trend_agreement
 from hil_plant.reproduce.results import Agreement, FigureSpec, Panel, Row, StudyResult, Trace
 from hil_plant.reproduce.runs import Plant, step_wave
+from hil_plant.rigs.hst.equations import HstParams
 from hil_plant.solver import SimulationResult
 
 PAPER = "Dasgupta 2006"
@@ -823,3 +823,8 @@ STUDIES: tuple[tuple[str, Callable[[HstContext], StudyResult]], ...] = (
     ("Fig. 14 valve dead band", fig14_study),
     ("Fig. 15 ramp current", fig15_study),
 )
+
+
+def make_context(plant: Plant) -> HstContext:
+    """The studies' shared context (hil_plant.reproduce.papers makes one per run)."""
+    return HstContext(plant)

@@ -18,10 +18,10 @@ from collections.abc import Callable
 import numpy as np
 
 from hil_plant.acceptance.metrics import step_metrics
-from hil_plant.models.cylinder_plant import CylinderParams
 from hil_plant.reproduce.judge import fmt, fmt_list, fmt_ms, fmt_pct, near
 from hil_plant.reproduce.results import Agreement, FigureSpec, Panel, Row, StudyResult, Trace
 from hil_plant.reproduce.runs import Plant, step_wave, window
+from hil_plant.rigs.cylinder.equations import CylinderParams
 from hil_plant.solver import SimulationResult
 
 PAPER = "Hancu 2005"
@@ -245,3 +245,8 @@ STUDIES: tuple[tuple[str, Callable[[Plant], StudyResult]], ...] = (
     ("Fig. 5 rectangular spool signal, M = 1/10/50 kg", fig5_study),
     ("Fig. 6 built-in PID step, M = 1/10/20 kg", fig6_study),
 )
+
+
+def make_context(plant: Plant) -> Plant:
+    """The studies' context: the cylinder plant itself (hil_plant.reproduce.papers)."""
+    return plant

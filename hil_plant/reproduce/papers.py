@@ -7,15 +7,14 @@ reporting progress after each, and draws no figures itself (``hil_plant.reproduc
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 
-from hil_plant.reproduce import dasgupta, hancu
 from hil_plant.reproduce.results import Row, StudyResult
 from hil_plant.reproduce.runs import Plant
-
-PLANTS = ("hst", "cylinder")
+from hil_plant.rigs import get_rig, rig_names
 
 ProgressFn = Callable[[int, int, str], None]
 T = TypeVar("T")
@@ -41,32 +40,35 @@ def _bound(fn: Callable[[T], StudyResult], argument: Callable[[], T]) -> Callabl
     return lambda: fn(argument())
 
 
-def studies(only: str | None = None) -> list[Study]:
-    """The studies of plant ``only`` (both plants when None), in the papers' figure order."""
-    if only is not None and only not in PLANTS:
-        raise ValueError(f"only must be one of {PLANTS}, got {only!r}")
-    found: list[Study] = []
-    if only in (None, "hst"):
-        # one context: the operating points several figures share are solved once
-        context: list[dasgupta.HstContext] = []
+def reproducible_rigs() -> tuple[str, ...]:
+    """The rigs that declare paper studies (``Rig.reproduce``), in name order."""
+    return tuple(name for name in rig_names() if get_rig(name).reproduce is not None)
 
-        def hst_context() -> dasgupta.HstContext:
+
+def studies(only: str | None = None) -> list[Study]:
+    """The studies of rig ``only`` (every rig with studies when None), in the papers' figure order.
+
+    A rig's ``Reproduction.studies`` names a module with ``STUDIES`` (label, function of a context)
+    and ``make_context(plant)``: one context per rig, made on first use, so the operating points
+    several figures share are solved once and a rig is loaded only if a study needs it.
+    """
+    known = reproducible_rigs()
+    if only is not None and only not in known:
+        raise ValueError(f"only must be one of {known}, got {only!r}")
+    found: list[Study] = []
+    for name in known if only is None else (only,):
+        reproduction = get_rig(name).reproduce
+        assert reproduction is not None
+        module = importlib.import_module(reproduction.studies)
+        context: list[Any] = []
+
+        def shared(module: Any = module, context: list[Any] = context, name: str = name) -> Any:
             if not context:
-                context.append(dasgupta.HstContext(Plant.load("hst")))
+                context.append(module.make_context(Plant.load(name)))
             return context[0]
 
-        for label, hst_fn in dasgupta.STUDIES:
-            found.append(Study("hst", label, _bound(hst_fn, hst_context)))
-    if only in (None, "cylinder"):
-        plants: list[Plant] = []
-
-        def cylinder() -> Plant:
-            if not plants:
-                plants.append(Plant.load("cylinder"))
-            return plants[0]
-
-        for label, cyl_fn in hancu.STUDIES:
-            found.append(Study("cylinder", label, _bound(cyl_fn, cylinder)))
+        for label, fn in module.STUDIES:
+            found.append(Study(name, label, _bound(fn, shared)))
     return found
 
 

@@ -9,6 +9,7 @@ changes the report.
 
 from __future__ import annotations
 
+import importlib
 import itertools
 import json
 import re
@@ -21,17 +22,21 @@ from types import ModuleType
 
 from hil_plant.acceptance import metrics as step_metrics
 from hil_plant.config import resolve_config
-from hil_plant.models import cylinder_plant, hst_plant
-from hil_plant.reproduce import dasgupta, hancu, judge, runs
+from hil_plant.reproduce import judge, runs
 from hil_plant.reproduce.figures import save_figure
 from hil_plant.reproduce.papers import StudyOutcome, all_rows, run_studies
 from hil_plant.reproduce.results import AGREEMENTS, Row
+from hil_plant.rigs import get_rig
 
-PLANT_SOURCES: dict[str, tuple[ModuleType, ModuleType, str]] = {
-    # plant: (model module, study module, paper)
-    "hst": (hst_plant, dasgupta, "Dasgupta, Watton, Pan (2006)"),
-    "cylinder": (cylinder_plant, hancu, "Hancu, Maties, Balan (2005)"),
-}
+
+def _sources(plant: str) -> tuple[ModuleType, ModuleType, str, float]:
+    """(the rig's equations module, its study module, its paper, its pre-roll in s)."""
+    rig = get_rig(plant)
+    reproduction = rig.reproduce
+    assert reproduction is not None
+    model_module = sys.modules[rig.model.params_type.__module__]
+    study_module = importlib.import_module(reproduction.studies)
+    return model_module, study_module, reproduction.paper, reproduction.preroll_s
 
 
 @dataclass(frozen=True)
@@ -119,7 +124,7 @@ def render_report(outcomes: list[StudyOutcome], figures: list[Path], elapsed_s: 
         "",
     ]
     for plant in plants:
-        model_module, study_module, paper = PLANT_SOURCES[plant]
+        model_module, study_module, paper, preroll_s = _sources(plant)
         out += [f"### `{plant}` ({paper})", ""]
         choices = _section(model_module.__doc__, "Choices where the paper is silent")
         if choices:
@@ -131,7 +136,7 @@ def render_report(outcomes: list[StudyOutcome], figures: list[Path], elapsed_s: 
             out += ["|---|---|---|"]
             out += [f"| `{k}` | {_cell(v)} | {_cell(reason)} |" for k, v, reason in chosen]
             out += [""]
-        if runs.PREROLL_S.get(plant, 0.0) > 0.0:
+        if preroll_s > 0.0:
             start = _section(runs.__doc__, "The cylinder needs one step more")
             out += ["How its runs start (`" + runs.__name__ + "`):", "", _indent_block(start), ""]
         inputs = _section(study_module.__doc__, "Inputs chosen where the paper is silent")

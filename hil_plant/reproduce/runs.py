@@ -5,8 +5,8 @@ Every run starts at the steady state of its first input (``simulate()`` with ``x
 papers' responses start from a steady operating point. The cylinder needs one step more:
 ``steady_state()`` holds its piston still without balancing the force on it (with the critical-centre
 valve shut, its null leakage leaves p1 = p2 = ps/2, a net 370 N on the piston), so its runs start
-after a pre-roll of ``PREROLL_S`` at the first input, where the piston has settled into the slow
-creep the null leakage really gives.
+after a pre-roll of the rig's ``Reproduction.preroll_s`` at the first input, where the piston has
+settled into the slow creep the null leakage really gives.
 """
 
 from __future__ import annotations
@@ -23,9 +23,6 @@ from hil_plant.errors import HilPlantError
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
 from hil_plant.scenario import parse_scenario
 from hil_plant.solver import SimulationResult, simulate, steady_state
-
-# pre-roll per plant: long against the cylinder's slowest settling (about 0.2 s at 50 kg)
-PREROLL_S = {"hst": 0.0, "cylinder": 0.5}
 
 
 class ReproduceError(HilPlantError):
@@ -50,6 +47,7 @@ class Plant:
         """The shipped config of plant ``name`` ('hst' or 'cylinder')."""
         path = resolve_config(name)
         config = load_config(path)
+        reproduction = config.rig.reproduce
         return cls(
             name,
             str(path),
@@ -58,7 +56,7 @@ class Plant:
             config.solver.frame_s,
             config.solver.substeps,
             dict(config.initial_inputs),
-            PREROLL_S.get(name, 0.0),
+            reproduction.preroll_s if reproduction is not None else 0.0,
         )
 
     def variant(self, **changes: Any) -> Plant:

@@ -196,7 +196,7 @@ class LoopSettings:
         rx_timeout_cycles = section.integer(
             "rx_timeout_cycles", DEFAULT_RX_TIMEOUT_CYCLES, low=1, high=1_000_000
         )
-        dbc = _load_section_dbc(section, file)
+        dbc = _load_section_dbc(section, file, config.rig.dbc)
         map_config = data.get("signals")
         if map_config is None:
             map_config = default_signal_map_config(config.model.name)
@@ -229,10 +229,11 @@ class LoopSettings:
         )
 
 
-def _load_section_dbc(section: Section, file: str) -> Dbc:
+def _load_section_dbc(section: Section, file: str, rig_dbc: str | None) -> Dbc:
+    """The config's ``bus.dbc``, else the rig's own DBC, else the shipped one."""
     raw = section.data.get("dbc")
     if raw is None:
-        return load_dbc()
+        return load_dbc(rig_dbc)
     if not isinstance(raw, str) or not raw:
         raise section.error("dbc", f"must be a path to a DBC file, got {raw!r}")
     path = Path(raw)

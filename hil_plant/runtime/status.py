@@ -12,13 +12,9 @@ import time
 from collections.abc import Callable
 from typing import TextIO
 
-__all__ = ["KEY_SIGNALS", "StatusLine"]
+__all__ = ["StatusLine"]
 
-#: Per plant: the command and readings the status line shows, with their short label.
-KEY_SIGNALS: dict[str, tuple[tuple[str, str], ...]] = {
-    "hst": (("speed_rad_s", "w"), ("valve_current_mA", "i"), ("p_motor_in_bar", "Pmi")),
-    "cylinder": (("position_mm", "y"), ("valve_cmd_pct", "u"), ("p_a_bar", "pA")),
-}
+# The fields shown per rig are its declaration's ``status_fields`` (hil_plant.rigs.spec.Rig).
 
 
 class StatusLine:

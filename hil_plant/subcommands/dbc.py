@@ -30,7 +30,7 @@ from hil_plant.bus.dbc import (
     plant_names,
     plant_scope,
 )
-from hil_plant.bus.plant_maps import DEFAULT_SIGNAL_MAPS
+from hil_plant.bus.plant_maps import default_signal_map_configs
 from hil_plant.errors import ConfigError
 
 
@@ -61,7 +61,7 @@ def add_subparser(subparsers: Any) -> None:
 def _canonical_names() -> dict[tuple[str, str], str]:
     """(message, signal) -> canonical name, over the default maps of all plants."""
     names: dict[tuple[str, str], str] = {}
-    for config in DEFAULT_SIGNAL_MAPS.values():
+    for config in default_signal_map_configs().values():
         for role in ("commands", "readings", "setpoints"):
             for canonical_name, value in config.get(role, {}).items():
                 dbc_name = value["signal"] if isinstance(value, dict) else value

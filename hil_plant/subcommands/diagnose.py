@@ -40,17 +40,17 @@ def add_subparser(subparsers: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from hil_plant.config import load_config, resolve_config
     from hil_plant.errors import ConfigError
-    from hil_plant.gap.config import load_diagnosis_config
     from hil_plant.gap.data import read_measured
     from hil_plant.gap.diagnosis import Options, diagnose
     from hil_plant.gap.plants import gap_plant
 
     if not 0.05 <= args.held_out_fraction <= 0.8:
         raise ConfigError("--held-out-fraction", f"must be within 0.05..0.8, got {args.held_out_fraction}")
-    config = load_diagnosis_config(args.config)
+    config = load_config(resolve_config(args.config))
     try:
-        plant = gap_plant(config.plant)
+        plant = gap_plant(config.rig.name)
     except KeyError as err:
         raise ConfigError(config.path, str(err.args[0])) from None
     model = config.model

@@ -22,14 +22,18 @@ def add_subparser(subparsers: Any) -> None:
         ),
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="folder to write (created if missing)")
-    parser.add_argument("--only", choices=("hst", "cylinder"), help="run the studies of one plant only")
+    parser.add_argument("--only", metavar="RIG", help="run the studies of one rig only (hst, cylinder)")
     parser.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     # imported here so that `hil-plant --help` does not load matplotlib and the models
+    from hil_plant.reproduce.papers import reproducible_rigs
     from hil_plant.reproduce.report import reproduce
 
+    if args.only is not None and args.only not in reproducible_rigs():
+        known = ", ".join(reproducible_rigs())
+        raise ConfigError("--only", f"rig {args.only!r} has no paper studies (rigs with studies: {known})")
     out_dir = Path(args.out)
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError("--out", f"{out_dir} exists and is not a folder")
