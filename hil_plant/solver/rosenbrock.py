@@ -373,9 +373,12 @@ class CompiledPlant:
 
 
 def _models_source_hash() -> str:
+    """A hash of the model components and the shipped rigs' equations (``_cached_copy``)."""
     digest = hashlib.sha256()
-    for path in sorted((Path(__file__).resolve().parent.parent / "models").glob("*.py")):
-        digest.update(path.name.encode())
+    package = Path(__file__).resolve().parent.parent
+    sources = [*(package / "models").glob("*.py"), *(package / "rigs").glob("**/*.py")]
+    for path in sorted(sources):
+        digest.update(str(path.relative_to(package)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
 
