@@ -180,9 +180,9 @@ def test_bench_kind_not_in_this_build_says_so(
 ) -> None:
     from hil_plant.subcommands.bench import BENCHMARKS, Benchmark
 
-    monkeypatch.setitem(BENCHMARKS, "later", Benchmark("hil_plant.bench_later", "run_later_bench", "not yet"))
+    monkeypatch.setitem(BENCHMARKS, "later", Benchmark("hil_plant.bench.later", "run_later_bench", "not yet"))
     assert main(["bench", "later"]) == 2
-    assert "needs hil_plant.bench_later, which this build does not have yet" in capsys.readouterr().err
+    assert "needs hil_plant.bench.later, which this build does not have yet" in capsys.readouterr().err
 
 
 def test_bad_bus_section_names_the_file_and_key_path(

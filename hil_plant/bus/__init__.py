@@ -13,7 +13,6 @@ module                  idea
 ``codec``               ``PlantCodec`` / ``ControllerCodec``: values <-> ``can.Message``, counters
 ``schedule``            which messages are due in each loop frame, by ``GenMsgCycleTime``
 ``open_bus``            a python-can bus from config or CLI values, failures as ``BusError``
-``bench``               encode/decode timing figures
 ======================  ==========================================================================
 """
 

@@ -7,14 +7,12 @@ module                  idea
 ``scheduler``           ``FixedRateScheduler``: absolute deadlines, lateness, overruns
 ``stats``               constant-memory duration histograms
 ``realtime``            ``apply_realtime``: SCHED_FIFO, mlockall, gc, timer slack
-``bench``               the empty-loop lateness baseline
 ``loop``                ``PlantLoop``: rx -> decode -> supervise -> hooks -> step -> encode -> tx
 ``hooks``               ``FrameHooks``: the loop's hook points (fault injection)
 ``supervision``         ``RxTimeoutSupervisor``: command overdue -> safe state
 ``settings``            ``LoopSettings``: the ``bus`` section of a plant config
 ``recorder``            ``RunRecorder``: frames.log (candump -L), signals.csv, summary.json
 ``status``              ``StatusLine``: the live one-line status on a terminal
-``loop_bench``          ``hil-plant bench loop``: plant loop vs empty loop, 1 and 2 kHz
 ======================  ==========================================================================
 
 Names are imported lazily (PEP 562): ``from hil_plant.runtime.clock import WallClock`` does not pull
@@ -37,7 +35,6 @@ _EXPORTS: dict[str, str] = {
     "RealtimeRequest": "realtime",
     "RealtimeReport": "realtime",
     "apply_realtime": "realtime",
-    "empty_loop_lateness": "bench",
     "PlantLoop": "loop",
     "FrameHooks": "hooks",
     "RxTimeoutSupervisor": "supervision",

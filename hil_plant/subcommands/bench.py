@@ -8,13 +8,13 @@ names a function here that adds them (``arguments``), so that building the parse
 heavy. ``gap`` is not timed: it runs a fixed set of generated cases, and takes ``--cases``,
 ``--seed``, ``--workers`` and ``--json FILE`` instead.
 
-====== ================================ ==============================================================
-kind   module                           measures
-====== ================================ ==============================================================
-loop   hil_plant.runtime.loop_bench     the plant loop against an empty deadline loop, 1 and 2 kHz
-solver hil_plant.bench_solver           the solver's cost per frame and accuracy
-gap    hil_plant.bench_gap              the blind sim-to-real gap benchmark
-====== ================================ ==============================================================
+====== ========================= =====================================================================
+kind   module                    measures
+====== ========================= =====================================================================
+loop   hil_plant.bench.loop      the plant loop against an empty deadline loop, 1 and 2 kHz
+solver hil_plant.bench.solver    the solver's cost per frame and accuracy
+gap    hil_plant.bench.gap       the blind sim-to-real gap benchmark
+====== ========================= =====================================================================
 """
 
 from __future__ import annotations
@@ -67,14 +67,14 @@ class Benchmark:
 
 BENCHMARKS: dict[str, Benchmark] = {
     "loop": Benchmark(
-        "hil_plant.runtime.loop_bench",
+        "hil_plant.bench.loop",
         "run_loop_bench",
         "plant loop (hst, virtual bus, reference controller) vs an empty deadline loop at 1 and 2 kHz",
         _loop_arguments,
     ),
-    "solver": Benchmark("hil_plant.bench_solver", "run_solver_bench", "solver cost per frame and accuracy"),
+    "solver": Benchmark("hil_plant.bench.solver", "run_solver_bench", "solver cost per frame and accuracy"),
     "gap": Benchmark(
-        "hil_plant.bench_gap", "run_gap_bench", "blind sim-to-real gap benchmark", _gap_arguments, timed=False
+        "hil_plant.bench.gap", "run_gap_bench", "blind sim-to-real gap benchmark", _gap_arguments, timed=False
     ),
 }
 

@@ -1,6 +1,6 @@
 """Encode/decode timing of the codec per frame, next to cantools' own encode/decode.
 
-``python -m hil_plant.bus.bench [--frames N]`` prints one JSON object on the last line. Timing on
+``python -m hil_plant.bench.codec [--frames N]`` prints one JSON object on the last line. Timing on
 shared machines is noisy: read the codec's figures against the cantools figures of the same run
 rather than as absolutes. The ``hil-plant bench`` command may call ``codec_timing()``.
 """

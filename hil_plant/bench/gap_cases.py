@@ -1,7 +1,7 @@
 """The blind benchmark of the gap diagnosis: cases from the truth simulator, diagnosed from their logs
 alone, scored against what was hidden.
 
-A case is a rig (``hil_plant.gap.truth``) whose nominal parameters are perturbed by up to +-3 %
+A case is a rig (``hil_plant.bench.gap_truth``) whose nominal parameters are perturbed by up to +-3 %
 (flow gain, displacements, friction, inertia, stiffnesses, leakages, supply, spool), with 0, 1 or 2
 hidden effects at a level from 0.25 (barely detectable) to 1 (strong) of each effect's strong
 magnitude (``STRONG``), recorded twice through noisy, quantised transducers: a fit run (current
@@ -39,12 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from hil_plant.gap.data import MeasuredRun
-from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
-from hil_plant.gap.effects import EFFECT_IDS
-from hil_plant.gap.metrics import combined_gap, nrmse
-from hil_plant.gap.plants import gap_plant
-from hil_plant.gap.truth import (
+from hil_plant.bench.gap_truth import (
     TABLE_STEP_S,
     SensorModel,
     TruthParams,
@@ -52,6 +47,11 @@ from hil_plant.gap.truth import (
     readings_of,
     simulate_truth,
 )
+from hil_plant.gap.data import MeasuredRun
+from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
+from hil_plant.gap.effects import EFFECT_IDS
+from hil_plant.gap.metrics import combined_gap, nrmse
+from hil_plant.gap.plants import gap_plant
 from hil_plant.models.base import FloatArray
 from hil_plant.models.hst_plant import HstParams
 
@@ -62,7 +62,7 @@ PERTURBED = ("kf", "Dm", "Rl", "Tst", "J", "Kpm", "Kpp", "Ripl", "Rlkg", "Psup",
 
 def _kinematic_fundamental() -> float:
     """Amplitude of the 18-per-revolution line of the 9-piston kinematic ripple (relative)."""
-    from hil_plant.gap.truth import _kinematic_ripple
+    from hil_plant.bench.gap_truth import _kinematic_ripple
 
     theta = np.linspace(0.0, 2.0 * math.pi, 4096, endpoint=False)
     values = np.array([_kinematic_ripple(float(t), 0.0) for t in theta]) - 1.0

@@ -9,7 +9,7 @@ import json
 
 import pytest
 
-from hil_plant.runtime.bench import empty_loop_lateness, main
+from hil_plant.bench.empty_loop import empty_loop_lateness, main
 from hil_plant.runtime.clock import SimulatedClock
 
 
@@ -43,7 +43,7 @@ def test_bench_main_prints_json_on_the_last_line(
     capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # Keep the command's plumbing under test without timing anything: a simulated clock stands in.
-    import hil_plant.runtime.bench as bench
+    import hil_plant.bench.empty_loop as bench
 
     monkeypatch.setattr(bench, "WallClock", SimulatedClock)
     assert main(["--rate-hz", "1000", "--duration-s", "0.05"]) == 0

@@ -1,6 +1,6 @@
 """``hil-plant bench gap``: the blind benchmark of the sim-to-real gap diagnosis.
 
-Cases come from the truth simulator (``hil_plant.gap.truth``: other formulations of every effect,
+Cases come from the truth simulator (``hil_plant.bench.gap_truth``: other formulations of every effect,
 explicit RK4 at 5 us, perturbed nominal parameters, noisy quantised transducers); the diagnosis sees
 only their logs. Prints one line per case and a summary table, and returns the figures that
 ``hil-plant bench`` prints as JSON on the last line: top-1 and top-3 accuracy on single-effect cases
@@ -8,8 +8,7 @@ above the detectability threshold, the false-alarm rate on clean rigs, the pairs
 parameter recovery error and the median gap closure relative to the oracle.
 
 Each case has a 16 s fit run and a 9.6 s held-out run (``FIT_RUN_S``, ``HELD_OUT_RUN_S``: the case
-set is defined with them, so they are not options). Options (``hil-plant bench gap`` and
-``python -m hil_plant.bench_gap`` take the same)::
+set is defined with them, so they are not options). Options of ``hil-plant bench gap``::
 
     --cases N      run every k-th default case so that about N are run (default: all)
     --seed K       seed of the case set (default 0)
@@ -27,8 +26,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from hil_plant.bench.gap_cases import CaseResult, default_cases, run_cases, summarise
 from hil_plant.errors import ConfigError
-from hil_plant.gap.benchmark import CaseResult, default_cases, run_cases, summarise
 
 FIT_RUN_S = 16.0
 HELD_OUT_RUN_S = 0.6 * FIT_RUN_S
@@ -96,19 +95,3 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
         document = {"summary": summary, "cases": [dataclasses.asdict(r) for r in results]}
         Path(json_path).write_text(json.dumps(document, indent=1, default=str) + "\n")
     return summary
-
-
-def main(argv: list[str] | None = None) -> int:
-    from hil_plant.subcommands.bench import BENCHMARKS
-
-    parser = argparse.ArgumentParser(prog="python -m hil_plant.bench_gap", description=__doc__)
-    arguments = BENCHMARKS["gap"].arguments
-    assert arguments is not None
-    arguments(parser)
-    result = run_gap_bench(parser.parse_args(argv))
-    sys.stdout.write(json.dumps(result, default=str) + "\n")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

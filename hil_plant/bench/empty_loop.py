@@ -4,7 +4,7 @@
 side by side: timing on a shared VM is noisy, so the plant loop's lateness means something only as a
 ratio to what the same machine does with no work at all.
 
-Run it alone with ``python -m hil_plant.runtime.bench --rate-hz 1000 --duration-s 5 [--realtime]``;
+Run it alone with ``python -m hil_plant.bench.empty_loop --rate-hz 1000 --duration-s 5 [--realtime]``;
 the last line printed is the JSON summary.
 """
 
@@ -44,7 +44,7 @@ def empty_loop_lateness(rate_hz: float, duration_s: float, clock: Clock | None =
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m hil_plant.runtime.bench", description=__doc__.splitlines()[0]
+        prog="python -m hil_plant.bench.empty_loop", description=__doc__.splitlines()[0]
     )
     parser.add_argument("--rate-hz", type=float, default=1000.0)
     parser.add_argument("--duration-s", type=float, default=5.0)

@@ -175,8 +175,8 @@ def frame_work_probe(period_s: float, samples: int = 2000) -> dict[str, float]:
 
 def run_loop_bench(args: argparse.Namespace) -> dict[str, Any]:
     """Both loops at every rate (module docstring); the JSON-ready result."""
+    from hil_plant.bench.empty_loop import empty_loop_lateness
     from hil_plant.errors import ConfigError
-    from hil_plant.runtime.bench import empty_loop_lateness
     from hil_plant.runtime.clock import WallClock
     from hil_plant.runtime.realtime import RealtimeRequest, apply_realtime
 
