@@ -5,7 +5,10 @@ function, under ``if TYPE_CHECKING:``. Rules:
 
 - the benchmarks (``hil_plant.bench``) are imported only by the CLI (``hil_plant.cli``,
   ``hil_plant.subcommands``) and by each other: the truth simulator stays apart from the library;
-- no module outside the CLI imports the CLI.
+- no module outside the CLI imports the CLI;
+- no import cycle among hil_plant's modules (a package's ``__init__`` counts as the package: importing
+  ``a.b`` does not count as importing ``a``, which Python runs first but which is free to import
+  ``a.b`` in turn).
 """
 
 from __future__ import annotations
@@ -59,6 +62,63 @@ def import_graph() -> dict[str, set[str]]:
     return {name: _imports_of(name, path, known) for name, path in modules.items()}
 
 
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Every strongly connected group of modules that import one another, each as one cycle through
+    it (``[a, b, a]``), found by Tarjan's algorithm."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    groups: list[set[str]] = []
+
+    def visit(module: str) -> None:
+        index[module] = low[module] = len(index)
+        stack.append(module)
+        on_stack.add(module)
+        for target in sorted(graph.get(module, ())):
+            if target not in index:
+                visit(target)
+                low[module] = min(low[module], low[target])
+            elif target in on_stack:
+                low[module] = min(low[module], index[target])
+        if low[module] == index[module]:
+            group = set()
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                group.add(member)
+                if member == module:
+                    break
+            if len(group) > 1 or module in graph.get(module, ()):
+                groups.append(group)
+
+    for module in sorted(graph):
+        if module not in index:
+            visit(module)
+    return [_cycle_through(group, graph) for group in groups]
+
+
+def _cycle_through(group: set[str], graph: dict[str, set[str]]) -> list[str]:
+    """One closed path inside ``group``, from its first module back to it (breadth first)."""
+    start = min(group)
+    came_from: dict[str, str] = {}
+    frontier = [start]
+    while frontier:
+        following = []
+        for module in frontier:
+            for target in sorted(graph[module] & group):
+                if target == start:
+                    path = [module]
+                    while path[-1] != start:
+                        path.append(came_from[path[-1]])
+                    return [start, *reversed(path[:-1]), start]
+                if target not in came_from:
+                    came_from[target] = module
+                    following.append(target)
+        frontier = following
+    raise AssertionError(f"{sorted(group)} is not strongly connected")
+
+
 def _within(module: str, prefixes: tuple[str, ...]) -> bool:
     return any(module == prefix or module.startswith(prefix + ".") for prefix in prefixes)
 
@@ -69,6 +129,17 @@ def test_the_graph_sees_imports_at_module_and_function_level() -> None:
     assert "hil_plant.errors" in graph["hil_plant.subcommands.bench"]
     assert "hil_plant.runtime.loop" in graph["hil_plant.bench.loop"]
     assert "hil_plant.bench.empty_loop" in graph["hil_plant.bench.loop"]
+
+
+def test_the_cycle_finder_finds_and_prints_a_cycle() -> None:
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a", "d"}, "d": set(), "e": {"e"}}
+    assert sorted(import_cycles(graph)) == [["a", "b", "c", "a"], ["e", "e"]]
+    assert import_cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_cycle() -> None:
+    cycles = import_cycles(import_graph())
+    assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(cycle) for cycle in cycles)
 
 
 def test_only_the_cli_imports_the_benchmarks() -> None:

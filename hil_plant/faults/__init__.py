@@ -9,7 +9,7 @@ the test bench's FaultTrigger frame) and an end. ``load_fault_script(path, confi
 ======================  ==========================================================================
 module                  idea
 ======================  ==========================================================================
-``script``              the YAML format, its checks, ``load_fault_script`` / ``parse_fault_script``
+``script``              the YAML format and its checks: ``FaultScript``
 ``expressions``         the safe condition grammar of ``when`` and ``until``
 ``registry``            ``KINDS``: kind name -> (module, class), imported lazily
 ``base``                ``FaultKind``, targets, parameters, the frame a kind acts in
@@ -20,14 +20,15 @@ module                  idea
                         load_change, relief_drift, param
 ``bus``                 frames: drop, silent, delay, reorder, corrupt, counter_freeze,
                         counter_jump, wrong_checksum, dlc, babble
-``injector``            ``FaultInjector``: the schedule and the ``FrameHooks`` of the loop
+``injector``            ``FaultInjector``: the schedule and the ``FrameHooks`` of the loop;
+                        ``load_fault_script`` / ``parse_fault_script``: a script to its injector
 ``batch``               the frame-by-frame batch run behind ``hil-plant simulate --faults``
 ======================  ==========================================================================
 """
 
-from hil_plant.faults.injector import FaultInjector
+from hil_plant.faults.injector import FaultInjector, load_fault_script, parse_fault_script
 from hil_plant.faults.registry import KINDS, get_kind
-from hil_plant.faults.script import FaultEntry, FaultScript, load_fault_script, parse_fault_script
+from hil_plant.faults.script import FaultEntry, FaultScript
 
 __all__ = [
     "KINDS",

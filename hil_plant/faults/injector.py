@@ -1,4 +1,5 @@
-"""``FaultInjector``: a fault script as the plant loop's ``FrameHooks``.
+"""``FaultInjector``: a fault script as the plant loop's ``FrameHooks``; ``load_fault_script`` and
+``parse_fault_script`` build one from a file or from data.
 
 Each frame, the first hook the loop calls (``on_rx_frames``; ``on_readings`` in a batch run) moves
 the schedule to the frame's time ``t``, in this order:
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import can
@@ -45,12 +47,13 @@ from hil_plant.faults.base import (
 )
 from hil_plant.faults.script import FaultEntry, FaultScript, condition_names
 from hil_plant.runtime.hooks import FrameHooks
+from hil_plant.yaml_io import load_yaml
 
 if TYPE_CHECKING:
     from hil_plant.config import PlantConfig
     from hil_plant.models.base import ModelParams
 
-__all__ = ["FaultInjector"]
+__all__ = ["FaultInjector", "load_fault_script", "parse_fault_script"]
 
 #: Plant-time tolerance of every comparison with the frame grid (t = index * period).
 TIME_EPS_S = 1.0e-9
@@ -537,3 +540,13 @@ class FaultInjector(FrameHooks):
             "bench_unknown": self.bench_unknown,
             "events": self.events(),
         }
+
+
+def parse_fault_script(data: Any, config: PlantConfig, where: str) -> FaultInjector:
+    """The hooks of an inline script (an acceptance plan's step); ``where`` names it in errors."""
+    return FaultInjector(FaultScript.from_data(data, config, where))
+
+
+def load_fault_script(path: str | Path, config: PlantConfig) -> FaultInjector:
+    """The hooks of a fault script file for ``config`` (``hil-plant run/simulate --faults F``)."""
+    return parse_fault_script(load_yaml(path), config, str(path))

@@ -64,18 +64,16 @@ import dataclasses
 import re
 from collections.abc import Collection
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from hil_plant.errors import ConfigError
 from hil_plant.faults.base import HOOK_PARAMS, STATUS_NAMES, BuildContext, EntrySection, FaultKind
 from hil_plant.faults.expressions import Condition, ExpressionError, parse_condition
 from hil_plant.faults.registry import KINDS, get_kind, kinds_by_family
-from hil_plant.yaml_io import Section, load_yaml
+from hil_plant.yaml_io import Section
 
 if TYPE_CHECKING:
     from hil_plant.config import PlantConfig
-    from hil_plant.faults.injector import FaultInjector
 
 __all__ = [
     "COMMON_KEYS",
@@ -84,8 +82,6 @@ __all__ = [
     "Repeat",
     "Trigger",
     "condition_names",
-    "load_fault_script",
-    "parse_fault_script",
 ]
 
 TOP_LEVEL_KEYS = frozenset({"description", "seed", "faults"})
@@ -407,15 +403,3 @@ def _check_after(entries: list[FaultEntry], where: str) -> None:
                 cycle = " -> ".join([*chain[chain.index(current.id) :], current.id])
                 raise ConfigError(where, f"{entry.label}: after: the after triggers form a cycle ({cycle})")
             chain.append(current.id)
-
-
-def parse_fault_script(data: Any, config: PlantConfig, where: str) -> FaultInjector:
-    """The hooks of an inline script (an acceptance plan's step); ``where`` names it in errors."""
-    from hil_plant.faults.injector import FaultInjector
-
-    return FaultInjector(FaultScript.from_data(data, config, where))
-
-
-def load_fault_script(path: str | Path, config: PlantConfig) -> FaultInjector:
-    """The hooks of a fault script file for ``config`` (``hil-plant run/simulate --faults F``)."""
-    return parse_fault_script(load_yaml(path), config, str(path))
