@@ -169,7 +169,7 @@ def test_reset_returns_to_the_initial_state_and_clears_a_fault() -> None:
         loop = rig.loop
         x0 = loop.x.copy()
         rig.run(0.3)
-        loop._enter_fault(loop.time_s, "test: forced")
+        loop.states.enter_fault(loop.time_s, "test: forced")
         rig.run(0.05)
         assert loop.state == PLANT_STATE_FAULT
         rig.send_bench("PlantControl", {"bench_command": BENCH_COMMAND_RESET})

@@ -319,7 +319,7 @@ def test_a_hanging_open_does_not_hold_the_loop_up() -> None:
         frames = loop.run(duration_s=3.0)  # the attempt starts at 1.6 s and hangs
         assert frames == 3000
         assert loop.reconnect_attempts == 1 and loop.bus_down
-        opening = loop._opening
+        opening = loop.link.opening
         assert opening is not None and not opening.done
         factory.release.set()
         assert opening.wait(60.0)  # the thread's open returns (a condition, no sleep)
@@ -337,7 +337,7 @@ def test_an_open_still_pending_at_the_end_is_shut_down_when_it_returns() -> None
     loop = rig.loop
     try:
         loop.run(duration_s=2.0)
-        opening = loop._opening
+        opening = loop.link.opening
         assert opening is not None
         summary = loop.close()
         factory.release.set()

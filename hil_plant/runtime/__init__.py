@@ -7,7 +7,11 @@ module                  idea
 ``scheduler``           ``FixedRateScheduler``: absolute deadlines, lateness, overruns
 ``stats``               constant-memory duration histograms
 ``realtime``            ``apply_realtime``: SCHED_FIFO, mlockall, gc, timer slack
-``loop``                ``PlantLoop``: rx -> decode -> supervise -> hooks -> step -> encode -> tx
+``loop``                ``PlantLoop``: the deadlines and the frames in order, composing the four below
+``pipeline``            ``FramePipeline``: one frame, rx -> decode -> supervise -> hooks -> step -> tx
+``link``                ``BusLink``: receive and send, the receive filter, bus loss, reconnection
+``plant_state``         ``PlantStateMachine``: Init, Running, Safe, Paused, Fault; bench commands
+``problems``            ``LoopProblems``: what failed without stopping the loop, counted
 ``hooks``               ``FrameHooks``: the loop's hook points (fault injection)
 ``supervision``         ``RxTimeoutSupervisor``: command overdue -> safe state
 ``settings``            ``LoopSettings``: the ``bus`` section of a plant config
@@ -36,6 +40,10 @@ _EXPORTS: dict[str, str] = {
     "RealtimeReport": "realtime",
     "apply_realtime": "realtime",
     "PlantLoop": "loop",
+    "FramePipeline": "pipeline",
+    "BusLink": "link",
+    "PlantStateMachine": "plant_state",
+    "LoopProblems": "problems",
     "FrameHooks": "hooks",
     "RxTimeoutSupervisor": "supervision",
     "LoopSettings": "settings",

@@ -34,7 +34,7 @@ While the bus is lost the supervised commands take their safe values and the pla
 whatever ``on_loss`` says: ``stop`` ends the run (``hil-plant run`` exits 3); ``continue`` keeps
 calling the same bus and resumes when a call works again (a transient failure; a SocketCAN socket
 whose interface was deleted never works again); ``reconnect`` stops using the lost bus and opens it
-anew on the backoff schedule, without holding up the loop (``hil_plant.runtime.loop``).
+anew on the backoff schedule, without holding up the loop (``hil_plant.runtime.link``).
 
 ``rx_filter: plant_ids`` (the default) sets receive filters (python-can ``can_filters``) on the
 plant's bus for exactly the IDs of the messages the plant receives (either ID length, so a command
