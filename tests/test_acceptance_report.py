@@ -12,6 +12,7 @@ from html.parser import HTMLParser
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 
@@ -133,14 +134,28 @@ def test_html_report_renders_with_its_plots(fault_report: Path) -> None:
 
 def test_markdown_results_and_trace(fault_report: Path) -> None:
     markdown = (fault_report / "report.md").read_text()
-    assert markdown.startswith("# Acceptance: hst_faults - PASS")
-    assert "| step | criterion | limit | value | verdict | note |" in markdown
+    results = json.loads((fault_report / "results.json").read_text())
+    total = results["criteria_total"]
+    # the answer first: right under the title, before the plan's description
+    assert markdown.startswith(
+        f"# Acceptance: hst_faults - PASS\n\n**No failures: {total} of {total} criteria passed.**\n"
+    )
+    assert "| step | criterion | watches | limit | value | verdict | note |" in markdown
+    # the plan narrows its pressure limit to the supply side: the row says so, and what it leaves out
+    (limit,) = [c for c in results["plan_criteria"] if c["criterion"] == "pressure_limit_bar"]
+    assert limit["signals"] == ["p_motor_in_bar", "p_pump_bar"]
+    assert limit["unwatched"] == ["p_motor_out_bar"]
+    assert (
+        "| plan | pressure_limit_bar | p_motor_in_bar, p_pump_bar; not p_motor_out_bar "
+        "| no pressure over 110 bar |"
+    ) in markdown
+    safe = next(c for c in results["steps"][0]["criteria"] if c["criterion"] == "time_to_safe_state_s")
+    assert safe["signals"] == ["plant_state"]
     for line in markdown.splitlines():
         if line.startswith("!["):
             assert (fault_report / line.split("(")[-1].rstrip(")")).exists()
     text = (fault_report / "results.json").read_text()
     assert "NaN" not in text and "Infinity" not in text
-    results = json.loads(text)
     assert results["verdict"] == "pass" and results["mode"]["simulated_time"] is True
     assert {e["event"] for e in results["fault_events"]} >= {"start", "end"}
     assert results["loop"]["supervision"]["safe_entries"] >= 1
@@ -174,6 +189,99 @@ def test_a_failing_controller_exits_1_with_junit_failures(
     results = json.loads((out / "results.json").read_text())
     assert results["verdict"] == "fail" and results["criteria_failed"] == len(failures)
     assert not (out / "plots").exists()
+    # the report leads with one line per failure, in the order of the verdict table, each linking
+    # to its step's section (no plot links without plots)
+    markdown = (out / "report.md").read_text()
+    head = markdown.split("\n\n")
+    assert head[0] == "# Acceptance: small - FAIL"
+    assert head[1] == f"## Failures: {len(failures)} of {results['criteria_total']} criteria"
+    lines = head[2].splitlines()
+    failed = [c for s in results["steps"] for c in s["criteria"] if not c["passed"]]
+    assert len(lines) == len(failed)
+    for line, criterion in zip(lines, failed, strict=True):
+        where = f"{criterion['step'] + 1}. {criterion['step_name']}"
+        assert line.startswith(f"- FAILED {where} :: {criterion['criterion']} - measured "), line
+        assert f"limit: {criterion['limit_text']} (watches " in line
+        anchor = f"step-{criterion['step'] + 1}"
+        assert line.endswith(f"([step](#{anchor}))") and f'<a id="{anchor}"></a>' in markdown
+        assert "[plot]" not in line
+
+
+def test_a_plan_wide_pressure_limit_watches_every_pressure_of_the_rig(tmp_path: Path) -> None:
+    plan = tmp_path / "small.yaml"
+    plan.write_text(
+        yaml.safe_dump(
+            {
+                **SMALL_PLAN,
+                "criteria": {"pressure_limit_bar": {"max": 99.0}},
+                "steps": [SMALL_PLAN["steps"][0]],
+            }
+        )
+    )
+    out = tmp_path / "report"
+    bad = "hil_plant.acceptance.testing_controllers:HighGainController"
+    assert (
+        main(["accept", str(plan), "--controller", bad, "--report", str(out), "--no-plots", "--quiet"]) == 1
+    )
+    results = json.loads((out / "results.json").read_text())
+    (limit,) = results["plan_criteria"]
+    # the high gain pumps the motor outlet (the return side) over the limit: watched, and caught
+    assert limit["signals"] == ["p_motor_in_bar", "p_motor_out_bar", "p_pump_bar"]
+    assert limit["unwatched"] == [] and not limit["passed"]
+    assert "(p_motor_out_bar)" in limit["detail"]
+    trace = (out / "trace.csv").read_text().splitlines()
+    header = trace[0].split(",")
+    column = header.index("p_motor_out_bar")
+    assert max(float(row.split(",")[column]) for row in trace[1:]) > 99.0
+
+
+def test_every_trace_of_a_plot_has_a_legend_entry_and_a_colour_of_its_own() -> None:
+    from matplotlib.colors import to_hex
+
+    from hil_plant.acceptance.report import Band, window_figure
+    from hil_plant.acceptance.session import Trace
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    columns = {
+        "time_s": t,
+        "frame_time_s": t,
+        "setpoint": np.where(t < 0.5, 50.0, 70.0),
+        "speed_rad_s": 50.0 + 20.0 * (t > 0.5),
+        "p_motor_in_bar": 60.0 + 0 * t,
+        "p_motor_out_bar": 5.0 + 0 * t,
+        "p_pump_bar": 30.0 + 0 * t,
+        "valve_current_mA": 4.0 + 0 * t,
+        "plant_state": np.where(t < 0.7, 1.0, 3.0),
+    }
+    bands = [Band("hline", "limit 99 bar", 0.0, 1.0, 99.0, axis="pressure")]
+    figure = window_figure(
+        Trace(columns), "speed_rad_s", "x", 0.0, 1.0, bands, "valve_current_mA", [(0.5, "1"), (1.0, "end")]
+    )
+    traces: dict[str, str] = {}
+    legend_texts: set[str] = set()
+    for ax in figure.axes:
+        legend = ax.get_legend()
+        if legend is not None:
+            legend_texts |= {text.get_text() for text in legend.get_texts()}
+        for line in ax.get_lines():
+            if np.size(line.get_xdata()) == t.size:  # a recorded trace, not a limit or a boundary
+                traces[str(line.get_label())] = to_hex(line.get_color())
+    expected = {
+        "setpoint (sent)", "speed_rad_s", "p_motor_in_bar", "p_motor_out_bar", "p_pump_bar",
+        "valve_current_mA", "plant state (right axis)",
+    }  # fmt: skip
+    assert set(traces) == expected
+    assert expected | {"step boundary", "limit 99 bar"} <= legend_texts
+    assert len(set(traces.values())) == len(traces), traces
+    # the step boundaries run through all three panels
+    panels = figure.axes[:3]
+    for ax in panels:
+        vertical = [
+            line
+            for line in ax.get_lines()
+            if np.asarray(line.get_xdata(), dtype=float).tolist() in ([0.5, 0.5], [1.0, 1.0])
+        ]
+        assert len(vertical) == 2
 
 
 def test_the_reference_passes_the_small_plan_quietly(

@@ -19,6 +19,7 @@
 from __future__ import annotations
 
 import html
+import itertools
 import json
 import math
 import re
@@ -32,6 +33,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
     from hil_plant.acceptance.runner import CriterionResult, PlanResult, StepResult
     from hil_plant.acceptance.session import Trace
 
@@ -44,6 +47,7 @@ __all__ = [
     "Band",
     "junit_document",
     "plot_window",
+    "window_figure",
     "write_plan_report",
 ]
 
@@ -204,6 +208,14 @@ class Band:
     colour: str = ""
 
 
+#: Traces take matplotlib's tab10 colours in turn, each its own, without its red (the limit lines'
+#: colour) and grey (the setpoint's); limits and bands take colours outside that cycle (a limit line
+#: must not read as one more trace), step boundaries black.
+TRACE_COLOURS: tuple[str, ...] = ("C0", "C1", "C2", "C4", "C9", "C6", "C8", "C5")
+BAND_COLOURS = {"response": "limegreen", "pressure": "darkred"}
+BOUNDARY_COLOUR = "black"
+
+
 def plot_window(
     trace: Trace,
     signal: str,
@@ -213,23 +225,45 @@ def plot_window(
     end_s: float,
     bands: Sequence[Band] = (),
     command: str | None = None,
+    boundaries: Sequence[tuple[float, str]] = (),
 ) -> Path:
-    """Setpoint and response, pressures, command and plant state over ``[start_s, end_s]``."""
+    """``window_figure`` written to ``path`` (PNG)."""
+    figure = window_figure(trace, signal, title, start_s, end_s, bands, command, boundaries)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    return path
+
+
+def window_figure(
+    trace: Trace,
+    signal: str,
+    title: str,
+    start_s: float,
+    end_s: float,
+    bands: Sequence[Band] = (),
+    command: str | None = None,
+    boundaries: Sequence[tuple[float, str]] = (),
+) -> Figure:
+    """Setpoint and response, pressures, command and plant state over ``[start_s, end_s]``.
+
+    ``boundaries`` are the instants where steps begin (and the last one ends), with a short label
+    (the step's number): a vertical line through every panel, the label at the top.
+    """
     from matplotlib.figure import Figure
 
     keep = (trace.time_s >= start_s - 1e-9) & (trace.time_s <= end_s + 1e-9)
     t = trace.time_s[keep]
     figure = Figure(figsize=(9.0, 6.4), dpi=90)
     response_ax, pressure_ax, command_ax = figure.subplots(3, 1, sharex=True, height_ratios=[3, 2, 1.4])
+    colours = itertools.cycle(TRACE_COLOURS)
     response_ax.plot(t, trace["setpoint"][keep], color="0.35", lw=1.2, ls="--", label="setpoint (sent)")
-    response_ax.plot(t, trace[signal][keep], color="C0", lw=1.5, label=signal)
+    response_ax.plot(t, trace[signal][keep], color=next(colours), lw=1.5, label=signal)
     pressures = [n for n in trace.columns if n.endswith("_bar")]
-    for k, name in enumerate(pressures):
-        pressure_ax.plot(t, trace[name][keep], lw=1.0, color=f"C{k + 1}", label=name)
-    colours = {"response": "C2", "pressure": "C3"}
+    for name in pressures:
+        pressure_ax.plot(t, trace[name][keep], lw=1.0, color=next(colours), label=name)
     for band in bands:
         ax = response_ax if band.axis == "response" else pressure_ax
-        colour = band.colour or colours.get(band.axis, "C2")
+        colour = band.colour or BAND_COLOURS.get(band.axis, "limegreen")
         if band.kind == "band":
             ax.fill_between(
                 [band.t0, band.t1], band.low, band.high, color=colour, alpha=0.15, lw=0, label=band.label
@@ -239,24 +273,57 @@ def plot_window(
         elif band.kind == "vline":
             ax.axvline(band.t0, color=colour, ls=":", lw=1.2, label=band.label)
     if command is not None and command in trace:
-        command_ax.plot(trace.frame_time_s[keep], trace[command][keep], color="C5", lw=1.0, label=command)
+        command_ax.plot(
+            trace.frame_time_s[keep], trace[command][keep], color=next(colours), lw=1.0, label=command
+        )
     state_ax = command_ax.twinx()
-    state_ax.step(trace.frame_time_s[keep], trace["plant_state"][keep], where="post", color="0.5", lw=0.8)
+    state_ax.step(
+        trace.frame_time_s[keep],
+        trace["plant_state"][keep],
+        where="post",
+        color=next(colours),
+        lw=0.9,
+        label="plant state (right axis)",
+    )
     state_ax.set_yticks(list(STATE_NAMES), list(STATE_NAMES.values()), fontsize=7)
     state_ax.set_ylim(-0.5, 4.5)
+    for k, (at_s, label) in enumerate(boundaries):
+        for ax in (response_ax, pressure_ax, command_ax):
+            ax.axvline(
+                at_s,
+                color=BOUNDARY_COLOUR,
+                lw=0.7,
+                ls="-",
+                alpha=0.6,
+                label="step boundary" if ax is response_ax and k == 0 else None,
+            )
+        if label:
+            response_ax.annotate(
+                label,
+                (at_s, 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(2, -2),
+                textcoords="offset points",
+                va="top",
+                fontsize=7,
+            )
+    response_ax.set_xlim(start_s, end_s)
     response_ax.set_title(title, fontsize=10)
     response_ax.set_ylabel(signal)
     pressure_ax.set_ylabel("pressure (bar)")
     command_ax.set_ylabel(command or "", fontsize=8)
     command_ax.set_xlabel("plant time (s)")
-    for ax in (response_ax, pressure_ax, command_ax):
+    for ax in (response_ax, pressure_ax):
         ax.grid(True, alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7, loc="best")
+    # the command and the plant state share a panel (two y axes): one legend for both
+    command_ax.grid(True, alpha=0.3)
+    handles, labels = command_ax.get_legend_handles_labels()
+    state_handles, state_labels = state_ax.get_legend_handles_labels()
+    command_ax.legend(handles + state_handles, labels + state_labels, fontsize=7, loc="best")
     figure.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path)
-    return path
+    return figure
 
 
 def step_bands(step: StepResult, result: PlanResult) -> list[Band]:
@@ -316,11 +383,7 @@ def step_bands(step: StepResult, result: PlanResult) -> list[Band]:
                     axis="pressure",
                 )
             )
-    for criterion in result.plan.criteria:
-        if criterion.name == "pressure_limit_bar":
-            on = f" ({', '.join(criterion.signals)})" if criterion.signals else ""
-            label = f"limit {criterion.limit:g} bar{on}"
-            bands.append(Band("hline", label, step.start_s, step.end_s, criterion.limit, axis="pressure"))
+    bands += plan_bands(result, step.start_s, step.end_s)
     if step.fault_start_s is not None and step.fault_end_s is not None:
         low, high = float(np.nanmin(y)), float(np.nanmax(y))
         bands.append(
@@ -329,13 +392,64 @@ def step_bands(step: StepResult, result: PlanResult) -> list[Band]:
     return bands
 
 
+def plan_bands(result: PlanResult, start_s: float, end_s: float) -> list[Band]:
+    """The plan-wide pressure limits over ``[start_s, end_s]``, each naming the pressures it watches."""
+    bands = []
+    for criterion in result.plan.criteria:
+        if criterion.name == "pressure_limit_bar":
+            on = ", ".join(criterion.signals) if criterion.signals else "every pressure"
+            label = f"pressure limit {criterion.limit:g} bar ({on})"
+            bands.append(
+                Band("hline", label, start_s, end_s, criterion.limit, axis="pressure", colour="0.15")
+            )
+    return bands
+
+
 # ------------------------------------------------------------------------------------------------
 # Markdown and HTML
 
 
-def _criterion_row(c: CriterionResult) -> tuple[str, str, str, str, str, str]:
-    where = "plan" if c.step_index is None else f"{c.step_index + 1}. {c.step_name}"
-    return (where, c.name, c.limit_text, _fmt(c.value, c.unit), "pass" if c.passed else "FAIL", c.detail)
+def _watches(c: CriterionResult) -> str:
+    """The signals a criterion reads, and the pressures its plan left out: a pass says what it saw."""
+    text = ", ".join(c.signals)
+    if c.unwatched:
+        text += f"; not {', '.join(c.unwatched)}"
+    return text
+
+
+def _where(c: CriterionResult) -> str:
+    return "plan" if c.step_index is None else f"{c.step_index + 1}. {c.step_name}"
+
+
+def _criterion_row(c: CriterionResult) -> tuple[str, str, str, str, str, str, str]:
+    return (
+        _where(c),
+        c.name,
+        _watches(c),
+        c.limit_text,
+        _fmt(c.value, c.unit),
+        "pass" if c.passed else "FAIL",
+        c.detail,
+    )
+
+
+VERDICT_HEADERS = ("step", "criterion", "watches", "limit", "value", "verdict", "note")
+
+
+def step_anchor(step_index: int | None) -> str:
+    """The id of a step's section (``step-3``); the whole run's for plan-wide criteria."""
+    return "whole-run" if step_index is None else f"step-{step_index + 1}"
+
+
+def plot_anchor(step_index: int | None) -> str:
+    return "plot-whole-run" if step_index is None else f"plot-step-{step_index + 1}"
+
+
+def failure_line(c: CriterionResult) -> str:
+    """One failing criterion as pytest's short summary has it: where, what, measured against limit."""
+    line = f"FAILED {_where(c)} :: {c.name} - measured {_fmt(c.value, c.unit)}, limit: {c.limit_text}"
+    line += f" (watches {_watches(c)})"
+    return line + (f"; {c.detail}" if c.detail else "")
 
 
 def _md_cell(text: str) -> str:
@@ -361,9 +475,8 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
     failed = len(result.failures)
     total = len(result.all_criteria)
     mode = result.mode
-    lines = [
-        f"# Acceptance: {plan.name} - {verdict}",
-        "",
+    lines = [f"# Acceptance: {plan.name} - {verdict}", "", *_markdown_failures(result, plots, overview)]
+    lines += [
         plan.description,
         "",
         f"- plan: `{plan.path}`; plant `{plan.plant}` (`{plan.config.path}`); "
@@ -380,15 +493,26 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
         "",
         "## Verdicts",
         "",
-        "| step | criterion | limit | value | verdict | note |",
-        "|---|---|---|---|---|---|",
+        "| " + " | ".join(VERDICT_HEADERS) + " |",
+        "|" + "---|" * len(VERDICT_HEADERS),
     ]
     lines += ["| " + " | ".join(_md_cell(x) for x in _criterion_row(c)) + " |" for c in result.all_criteria]
     if overview:
-        lines += ["", "## The whole run", "", f"![whole run]({overview})"]
+        lines += [
+            "",
+            f'<a id="{step_anchor(None)}"></a>',
+            "",
+            "## The whole run",
+            "",
+            f'<a id="{plot_anchor(None)}"></a>',
+            "",
+            f"![whole run]({overview})",
+        ]
     lines += ["", "## Steps", ""]
     for step in result.steps:
         lines += [
+            f'<a id="{step_anchor(step.spec.index)}"></a>',
+            "",
             f"### {step.spec.index + 1}. {step.spec.name} - {'pass' if step.passed else 'FAIL'}",
             "",
             f"{step.spec.describe_actions()}; t = {step.start_s:.3f} .. {step.end_s:.3f} s",
@@ -397,7 +521,12 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
         if step.spec.description:
             lines += [step.spec.description, ""]
         if step.spec.index in plots:
-            lines += [f"![{step.spec.name}]({plots[step.spec.index]})", ""]
+            lines += [
+                f'<a id="{plot_anchor(step.spec.index)}"></a>',
+                "",
+                f"![{step.spec.name}]({plots[step.spec.index]})",
+                "",
+            ]
     if result.fault_events:
         lines += [
             "## Fault events",
@@ -414,6 +543,22 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
     return "\n".join(lines) + "\n"
 
 
+def _markdown_failures(result: PlanResult, plots: dict[int, str], overview: str | None) -> list[str]:
+    """The failures first, one line each with links to the step and its plot (pytest's short test
+    summary info); one line saying so when there are none."""
+    failures = result.failures
+    total = len(result.all_criteria)
+    if not failures:
+        return [f"**No failures: {total} of {total} criteria passed.**", ""]
+    lines = [f"## Failures: {len(failures)} of {total} criteria", ""]
+    for c in failures:
+        links = [f"[{'step' if c.step_index is not None else 'whole run'}](#{step_anchor(c.step_index)})"]
+        if (c.step_index in plots) if c.step_index is not None else overview:
+            links.append(f"[plot](#{plot_anchor(c.step_index)})")
+        lines.append(f"- {_md_cell(failure_line(c))} ({', '.join(links)})")
+    return [*lines, ""]
+
+
 _CSS = """
 body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 70em; color: #222; }
 table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
@@ -425,6 +570,9 @@ tr.fail td.verdict { color: #a11; font-weight: bold; }
 .badge { display: inline-block; padding: 0.1em 0.6em; border-radius: 0.3em; color: #fff; }
 .badge.pass { background: #2a8a43; } .badge.fail { background: #b3261e; }
 img { max-width: 100%; border: 1px solid #ddd; }
+ul.failures { border-left: 0.3em solid #b3261e; background: #fdf3f2; padding: 0.5em 0.5em 0.5em 2em; }
+ul.failures li { margin: 0.2em 0; font-family: ui-monospace, monospace; font-size: 0.9em; }
+p.no-failures { border-left: 0.3em solid #2a8a43; background: #f1f8f3; padding: 0.5em 1em; }
 """
 
 
@@ -452,6 +600,27 @@ def html_table(headers: Sequence[str], rows: Sequence[Sequence[str]], classes: S
     return "\n".join(out)
 
 
+def _html_failures(result: PlanResult, plots: dict[int, str], overview: str | None) -> list[str]:
+    """``_markdown_failures`` as HTML: a list with links to each failing step and its plot."""
+    failures = result.failures
+    total = len(result.all_criteria)
+    if not failures:
+        return [f'<p class="no-failures" id="failures">No failures: {total} of {total} criteria passed.</p>']
+    items = []
+    for c in failures:
+        here = "step" if c.step_index is not None else "whole run"
+        links = [f'<a href="#{step_anchor(c.step_index)}">{here}</a>']
+        if (c.step_index in plots) if c.step_index is not None else overview:
+            links.append(f'<a href="#{plot_anchor(c.step_index)}">plot</a>')
+        items.append(f"<li>{html.escape(failure_line(c))} ({', '.join(links)})</li>")
+    return [
+        f'<h2 id="failures">Failures: {len(failures)} of {total} criteria</h2>',
+        '<ul class="failures">',
+        *items,
+        "</ul>",
+    ]
+
+
 def render_html(result: PlanResult, plots: dict[int, str], overview: str | None) -> str:
     plan = result.plan
     verdict = "pass" if result.passed else "fail"
@@ -466,6 +635,7 @@ def render_html(result: PlanResult, plots: dict[int, str], overview: str | None)
     body = [
         f"<h1>Acceptance: {html.escape(plan.name)} "
         f'<span class="badge {verdict}">{verdict.upper()}</span></h1>',
+        *_html_failures(result, plots, overview),
         f"<p>{html.escape(plan.description)}</p>",
         "<ul>",
         f"<li>plan <code>{html.escape(plan.path)}</code>, plant <code>{html.escape(plan.plant)}</code>, "
@@ -478,19 +648,22 @@ def render_html(result: PlanResult, plots: dict[int, str], overview: str | None)
         "</ul>",
         "<h2>Verdicts</h2>",
         html_table(
-            ("step", "criterion", "limit", "value", "verdict", "note"),
+            VERDICT_HEADERS,
             [_criterion_row(c) for c in result.all_criteria],
             ["pass" if c.passed else "fail" for c in result.all_criteria],
         ),
     ]
     if overview:
-        body += ["<h2>The whole run</h2>", f'<img src="{html.escape(overview)}" alt="whole run">']
+        body += [
+            f'<h2 id="{step_anchor(None)}">The whole run</h2>',
+            f'<img id="{plot_anchor(None)}" src="{html.escape(overview)}" alt="whole run">',
+        ]
     body.append("<h2>Steps</h2>")
     for step in result.steps:
         state = "pass" if step.passed else "fail"
         body.append(
-            f"<h3>{step.spec.index + 1}. {html.escape(step.spec.name)} "
-            f'<span class="badge {state}">{state}</span></h3>'
+            f'<h3 id="{step_anchor(step.spec.index)}">{step.spec.index + 1}. '
+            f'{html.escape(step.spec.name)} <span class="badge {state}">{state}</span></h3>'
         )
         body.append(
             f"<p>{html.escape(step.spec.describe_actions())}; "
@@ -500,7 +673,8 @@ def render_html(result: PlanResult, plots: dict[int, str], overview: str | None)
             body.append(f"<p>{html.escape(step.spec.description)}</p>")
         if step.spec.index in plots:
             body.append(
-                f'<img src="{html.escape(plots[step.spec.index])}" alt="{html.escape(step.spec.name)}">'
+                f'<img id="{plot_anchor(step.spec.index)}" src="{html.escape(plots[step.spec.index])}" '
+                f'alt="{html.escape(step.spec.name)}">'
             )
     if result.fault_events:
         body.append("<h2>Fault events</h2>")
@@ -529,20 +703,26 @@ def write_plan_report(result: PlanResult, out_dir: str | Path, plots: bool = Tru
     overview: str | None = None
     written: dict[str, Path] = {}
     if plots:
+        # where each step begins, by its number, and where the last one ends
+        boundaries = [(step.start_s, str(step.spec.index + 1)) for step in result.steps]
+        if result.steps:
+            boundaries.append((result.steps[-1].end_s, "end"))
         for step in result.steps:
             name = f"{PLOTS_DIR}/step_{step.spec.index + 1:02d}_{_slug(step.spec.name)}.png"
             lead = min(0.1, step.end_s - step.start_s)
+            shown = [b for b in boundaries if step.start_s - lead - 1e-9 <= b[0] <= step.end_s + 1e-9]
             plot_window(
                 result.trace, plan.signal, out / name,
                 f"{step.spec.index + 1}. {step.spec.name} ({'pass' if step.passed else 'FAIL'})",
-                step.start_s - lead, step.end_s, step_bands(step, result), command,
+                step.start_s - lead, step.end_s, step_bands(step, result), command, shown,
             )  # fmt: skip
             step_plots[step.spec.index] = name
         overview = f"{PLOTS_DIR}/overview.png"
         end = result.steps[-1].end_s if result.steps else float(result.trace.time_s[-1])
         plot_window(
-            result.trace, plan.signal, out / overview, f"{plan.name}: the whole run", 0.0, end, (), command
-        )
+            result.trace, plan.signal, out / overview, f"{plan.name}: the whole run", 0.0, end,
+            plan_bands(result, 0.0, end), command, boundaries,
+        )  # fmt: skip
     written[JUNIT_XML] = out / JUNIT_XML
     written[JUNIT_XML].write_text(junit_document([plan_suite(result)]), encoding="utf-8")
     written[REPORT_MD] = out / REPORT_MD

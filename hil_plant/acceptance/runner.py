@@ -22,7 +22,7 @@ from hil_plant.acceptance.metrics import disturbance_metrics, first_time, integr
 from hil_plant.acceptance.plan import CriterionSpec, Plan, StepSpec, criterion_unit, signal_unit
 from hil_plant.acceptance.session import HilSession, Ramp, Trace
 
-__all__ = ["CriterionResult", "PlanResult", "StepResult", "evaluate_plan", "run_plan"]
+__all__ = ["CriterionResult", "PlanResult", "StepResult", "evaluate_plan", "run_plan", "watched_signals"]
 
 #: A response that starts closer than this to its target (fraction of the target's magnitude, or
 #: of 1 for a zero target) has no step to read rise, overshoot and settling from.
@@ -44,11 +44,17 @@ class CriterionResult:
     step_index: int | None = None
     step_name: str = "plan"
     duration_s: float = 0.0
+    #: the recorded signals the criterion reads (``watched_signals``)
+    signals: tuple[str, ...] = ()
+    #: readings of the same kind the plan's ``signals`` list leaves out (pressures not watched)
+    unwatched: tuple[str, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         return {
             "criterion": self.name,
             "path": self.path,
+            "signals": list(self.signals),
+            "unwatched": list(self.unwatched),
             "limit": self.limit,
             "limit_text": self.limit_text,
             "value": self.value if math.isfinite(self.value) else None,
@@ -281,10 +287,29 @@ def _verdict(
     return _result(criterion, step, unit, value, value <= criterion.limit + 1e-12, detail)
 
 
-def _pressure_names(criterion: CriterionSpec, plan: Plan) -> tuple[str, ...]:
-    if criterion.signals:
-        return criterion.signals
+def _all_pressures(plan: Plan) -> tuple[str, ...]:
+    """Every pressure the rig reads: the plant's readings whose canonical name ends in ``_bar``."""
     return tuple(n for n in plan.config.model.output_names if n.endswith("_bar"))
+
+
+def _pressure_names(criterion: CriterionSpec, plan: Plan) -> tuple[str, ...]:
+    return criterion.signals or _all_pressures(plan)
+
+
+def watched_signals(criterion: CriterionSpec, plan: Plan) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(the recorded signals a criterion reads, the pressures its plan's ``signals`` list leaves out).
+
+    A report row names them: a pressure limit that passes on the supply side says so, and says
+    which pressures it did not look at.
+    """
+    if criterion.name in ("peak_pressure_bar", "pressure_limit_bar"):
+        names = _pressure_names(criterion, plan)
+        return names, tuple(n for n in _all_pressures(plan) if n not in names)
+    if criterion.name == "time_to_safe_state_s":
+        return ("plant_state",), ()
+    if criterion.name == "no_rx_timeout":
+        return ("rx_timeout",), ()
+    return (plan.signal, "setpoint"), ()
 
 
 def _segments(step: StepResult, trace: Trace, plan: Plan) -> list[tuple[float, float, float]]:
@@ -301,6 +326,14 @@ def _segments(step: StepResult, trace: Trace, plan: Plan) -> list[tuple[float, f
 
 def judge(criterion: CriterionSpec, step: StepResult, plan: Plan, trace: Trace, unit: str) -> CriterionResult:
     """The verdict of one criterion on one step (or on the whole run, for plan-wide criteria)."""
+    result = _judge(criterion, step, plan, trace, unit)
+    result.signals, result.unwatched = watched_signals(criterion, plan)
+    return result
+
+
+def _judge(
+    criterion: CriterionSpec, step: StepResult, plan: Plan, trace: Trace, unit: str
+) -> CriterionResult:
     name = criterion.name
     time_s = trace.time_s
     in_step = (time_s >= step.start_s - 1e-9) & (time_s <= step.end_s + 1e-9)
