@@ -190,3 +190,74 @@ def test_shipped_real_data_matches_its_readme() -> None:
     assert run.n == 59100
     assert run.readings["force_N"].min() == pytest.approx(-2072.1, abs=1.0)
     assert run.readings["force_N"].max() == pytest.approx(1677.9, abs=1.0)
+
+
+MTS_READINGS = ("position_mm", "force_N")
+
+
+def _mts_rows(n: int = 200) -> np.ndarray:
+    t = np.arange(n) * 1e-3
+    return np.column_stack([t, np.sin(t), np.sin(t) + 0.01, 100.0 * np.cos(t)])
+
+
+def test_a_renamed_reading_is_not_compared_and_the_run_says_which_column_it_may_be(tmp_path: Path) -> None:
+    path = _write(
+        tmp_path / "run.csv", ["time_s", "position_cmd_mm", "position_mm", "load_force"], _mts_rows()
+    )
+    run = read_measured(path, ("position_cmd_mm",), {}, ("position_cmd_mm",), MTS_READINGS)
+    assert set(run.readings) == {"position_mm"}
+    assert run.missing_readings == {
+        "force_N": "no column 'force_N'; if 'load_force' holds it, name that column 'force_N'"
+    }
+    # a column of no known name and no likeness is listed, so the user can tell what was read
+    path = _write(tmp_path / "other.csv", ["time_s", "position_cmd_mm", "position_mm", "cell_2"], _mts_rows())
+    run = read_measured(path, ("position_cmd_mm",), {}, ("position_cmd_mm",), MTS_READINGS)
+    assert run.missing_readings == {"force_N": "no column 'force_N' (columns not known here: cell_2)"}
+    # the force in another unit keeps its error: a unit mix-up is never a missing reading
+    path = _write(tmp_path / "kn.csv", ["time_s", "position_cmd_mm", "position_mm", "force_kN"], _mts_rows())
+    with pytest.raises(DataError) as info:
+        read_measured(path, ("position_cmd_mm",), {}, ("position_cmd_mm",), MTS_READINGS)
+    assert info.value.what.startswith(
+        "column 'force_kN': wrong unit in the name; the canonical signal is 'force_N'"
+    )
+
+
+def test_diagnose_notes_on_stderr_each_reading_it_will_not_compare(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import hil_plant.gap.diagnosis as diagnosis
+
+    def stop(*args: object, **kwargs: object) -> None:
+        raise DataError("diagnose", "stopped by the test")  # the notes come before any fit
+
+    monkeypatch.setattr(diagnosis, "diagnose", stop)
+    path = _write(
+        tmp_path / "run.csv", ["time_s", "position_cmd_mm", "position_mm", "load_force"], _mts_rows()
+    )
+    config = str(ROOT / "configs" / "mts_press_mr_damper.yaml")
+    assert main(["diagnose", config, "--measured", str(path), "--quiet"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == (
+        f"note: {path}: force_N is not compared: no column 'force_N'; "
+        "if 'load_force' holds it, name that column 'force_N'"
+    )
+    assert err[1] == "error: diagnose: stopped by the test"
+
+
+def test_not_compared_says_why_for_each_reading_left_out(tmp_path: Path) -> None:
+    from hil_plant.gap.diagnosis import Options, not_compared
+    from hil_plant.gap.plants import gap_plant
+
+    path = _write(
+        tmp_path / "run.csv", ["time_s", "position_cmd_mm", "position_mm", "load_force"], _mts_rows()
+    )
+    run = read_measured(path, ("position_cmd_mm",), {}, ("position_cmd_mm",), MTS_READINGS)
+    plant = gap_plant("mts_press")
+    why = not_compared(plant, [run], ["position_mm"], Options())
+    assert why == {"force_N": f"{run.missing_readings['force_N']} in {path}"}
+    hst = gap_plant("hst")
+    full = _read(_write(tmp_path / "hst.csv", HEADER, _good_rows()))
+    why = not_compared(hst, [full], ["speed_rad_s"], Options(exclude_signals=("p_motor_in_bar",)))
+    assert why["p_motor_in_bar"] == "withheld (--withhold)"
+    assert why["angle_rad"].startswith("no column 'angle_rad'")
+    assert set(why) == set(READINGS) - {"speed_rad_s"}

@@ -72,7 +72,20 @@ def test_the_report_is_written(with_force: Diagnosis, tmp_path: Path) -> None:
     assert data["ranking"][0]["effect"] == "load_friction"
     assert set(data["ranking"][0]) >= {"effect", "params", "params_ci", "gap_after", "shrink_pct", "held_out"}
     assert {"signal", "regime", "t_start_s", "t_end_s", "share_of_gap"} <= set(data["where"][0])
-    assert "load_friction" in (tmp_path / "report.md").read_text()
+    markdown = (tmp_path / "report.md").read_text()
+    assert "load_friction" in markdown
+    # the answer first, then one table per signal
+    assert markdown.startswith(
+        "# Sim-to-real gap diagnosis: mts_press\n\n**Verdict: explained.** **load_friction**"
+    )
+    assert "### position_mm\n" in markdown and "### force_N\n" in markdown
+    # the re-fit makes the displacement worse on held-out data here (1.61 -> 1.88 % at the
+    # command's budget): the report says so, with the fit windows' figures
+    worse = with_force.gap_nominal_refit["position_mm"] > with_force.gap_before["position_mm"]
+    assert ("The nominal re-fit makes position_mm worse" in markdown) == worse
+    for signal, shares in data["by_regime_exclusive"].items():
+        assert sum(r["time_fraction"] for r in shares.values()) == pytest.approx(1.0, abs=1e-6), signal
+    assert sum(data["regime_time"].values()) > 1.0  # the tags overlap: why the partition is shown
     assert "data:image/png;base64," in (tmp_path / "report.html").read_text()
     assert paths["where.png" if "where.png" in paths else "where"].exists()
 

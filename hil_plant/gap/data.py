@@ -3,7 +3,9 @@
 A recorded run is a CSV (optionally gzip-compressed, ``.csv.gz``) with a header of canonical signal
 names, ``time_s`` first (architecture: "Every time series starts with time_s"), one row per sample.
 The commands logged are the model's inputs; the readings present are compared with the model;
-other columns are ignored. Every problem ends in a :class:`~hil_plant.errors.DataError` naming the
+other columns are ignored. A reading of the model that the file lacks is not compared, and the run
+says so (``MeasuredRun.missing_readings``: why, and which unknown column may be it, e.g. force_N
+logged as ``load_force``). Every problem ends in a :class:`~hil_plant.errors.DataError` naming the
 file and the column (and the row where there is one):
 
 - a missing ``time_s`` or required command column, or no reading to compare;
@@ -22,6 +24,7 @@ displacement in mm. :func:`convert_mts_raw` writes the canonical CSV
 
 from __future__ import annotations
 
+import difflib
 import gzip
 import io
 import math
@@ -137,6 +140,8 @@ class MeasuredRun:
     readings: dict[str, FloatArray]  # the readings the run carries
     defaulted_inputs: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    #: readings of the model the file has no column for, each with why it is not compared
+    missing_readings: dict[str, str] = field(default_factory=dict)
 
     @property
     def dt_s(self) -> float:
@@ -158,6 +163,7 @@ class MeasuredRun:
             {k: v[start:stop].copy() for k, v in self.readings.items()},
             dict(self.defaulted_inputs),
             list(self.notes),
+            dict(self.missing_readings),
         )
 
 
@@ -241,8 +247,13 @@ def read_measured(
         if name not in header:
             raise DataError(where, f"column {name!r}: missing (the command {name} drives the model)")
     present = [name for name in reading_names if name in header]
+    unknown = [column for column in header if column not in canonical]
     if not present:
-        raise DataError(where, f"no reading to compare: expected at least one of {', '.join(reading_names)}")
+        extra = f" (unknown columns: {', '.join(unknown)})" if unknown else ""
+        raise DataError(
+            where, f"no reading to compare: expected at least one of {', '.join(reading_names)}{extra}"
+        )
+    missing = {name: missing_reading(name, unknown) for name in reading_names if name not in header}
     if len(rows) < 50:
         raise DataError(where, f"only {len(rows)} rows: a run needs at least 50 samples")
     time_s = _column_values(where, "time_s", header.index("time_s"), rows)
@@ -262,12 +273,26 @@ def read_measured(
             defaulted[name] = float(input_defaults.get(name, 0.0))
             columns[name] = np.full(len(rows), defaulted[name])
     readings = {name: _column_values(where, name, header.index(name), rows) for name in present}
-    run = MeasuredRun(where, time_s, columns, readings, defaulted)
+    run = MeasuredRun(where, time_s, columns, readings, defaulted, missing_readings=missing)
     if defaulted:
         run.notes.append(
             "not logged, held constant: " + ", ".join(f"{k} = {v:g}" for k, v in defaulted.items())
         )
     return _uniform(run)
+
+
+def missing_reading(name: str, unknown: Sequence[str]) -> str:
+    """Why a reading is not compared: no column of its name, and the unknown column that may hold it
+    (by spelling, or one that carries the reading's stem: ``load_force`` for ``force_N``)."""
+    stem = canonical_signal(name).stem.lower()
+    near = difflib.get_close_matches(name, unknown, n=1, cutoff=0.6)
+    near += [c for c in unknown if c not in near and stem and stem in c.lower()]
+    text = f"no column {name!r}"
+    if near:
+        text += f"; if {near[0]!r} holds it, name that column {name!r}"
+    elif unknown:
+        text += f" (columns not known here: {', '.join(unknown)})"
+    return text
 
 
 def _uniform(run: MeasuredRun) -> MeasuredRun:
@@ -282,7 +307,9 @@ def _uniform(run: MeasuredRun) -> MeasuredRun:
     resample = {k: np.interp(grid, run.time_s, v) for k, v in run.inputs.items()}
     readings = {k: np.interp(grid, run.time_s, v) for k, v in run.readings.items()}
     run.notes.append(f"irregular sample times: resampled to a uniform {dt * 1e3:g} ms grid")
-    return MeasuredRun(run.path, grid, resample, readings, run.defaulted_inputs, run.notes)
+    return MeasuredRun(
+        run.path, grid, resample, readings, run.defaulted_inputs, run.notes, run.missing_readings
+    )
 
 
 def read_mts_raw(path: str | Path) -> dict[str, FloatArray]:

@@ -52,7 +52,7 @@ from hil_plant.gap.rank import (
     ranking_order,
     verdict,
 )
-from hil_plant.gap.regimes import BoolArray, tag_regimes
+from hil_plant.gap.regimes import BoolArray, exclusive_regimes, tag_regimes
 from hil_plant.gap.screen import Candidate, screen
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.progress import Stage
@@ -116,6 +116,15 @@ class Diagnosis:
     notes: list[str] = field(default_factory=list)
     frames_simulated: int = 0
     withheld: list[str] = field(default_factory=list)
+    # the config model's and the re-fit's gap on the fit windows: the data the re-fit was fitted on
+    # (the held-out figures above are where it is judged)
+    gap_fit_before: dict[str, float] = field(default_factory=dict)
+    gap_fit_refit: dict[str, float] = field(default_factory=dict)
+    fit_windows_s: float = 0.0
+    # readings of the model left out of the comparison, and why (not in a file, withheld, integrating)
+    not_compared: dict[str, str] = field(default_factory=dict)
+    regime_time_exclusive: dict[str, float] = field(default_factory=dict)
+    nominal_config: dict[str, float] = field(default_factory=dict)  # the re-fitted parameters' config values
 
     def to_json(self) -> dict[str, Any]:
         def num(x: float) -> float | None:
@@ -131,8 +140,15 @@ class Diagnosis:
             "gap_before": {s: num(v) for s, v in self.gap_before.items()},
             "gap_before_all_data": {s: num(v) for s, v in self.gap_before_all.items()},
             "nominal_refit": {k: num(v) for k, v in self.nominal_refit.items()},
+            "nominal_config": {k: num(v) for k, v in self.nominal_config.items()},
             "gap_nominal_refit": {s: num(v) for s, v in self.gap_nominal_refit.items()},
             "noise_floor": {s: num(v) for s, v in self.floors.items()},
+            "fit_windows": {
+                "seconds": num(self.fit_windows_s),
+                "gap_before": {s: num(v) for s, v in self.gap_fit_before.items()},
+                "gap_nominal_refit": {s: num(v) for s, v in self.gap_fit_refit.items()},
+            },
+            "not_compared": dict(self.not_compared),
             "where": [
                 {
                     "signal": w["signal"],
@@ -169,6 +185,20 @@ class Diagnosis:
                 }
                 for loc in self.locations
             },
+            # the same over the exclusive partition of the regimes: time shares add up to 1
+            "by_regime_exclusive": {
+                loc.signal: {
+                    r.regime: {
+                        "time_fraction": num(r.time_fraction),
+                        "share_of_gap": num(r.share_of_gap),
+                        "nrmse": num(r.nrmse),
+                    }
+                    for r in loc.partition
+                }
+                for loc in self.locations
+            },
+            "regime_time": {k: num(v) for k, v in self.regime_time.items()},
+            "regime_time_exclusive": {k: num(v) for k, v in self.regime_time_exclusive.items()},
             "spectrum": {
                 loc.signal: {
                     "peaks_hz": [num(f) for f in loc.spectrum.peaks_hz],
@@ -228,6 +258,27 @@ def compared_signals(plant: GapPlant, runs: Sequence[MeasuredRun], options: Opti
     if options.signals is not None:
         names = [s for s in names if s in options.signals]
     return names
+
+
+def not_compared(
+    plant: GapPlant, runs: Sequence[MeasuredRun], signals: Sequence[str], options: Options
+) -> dict[str, str]:
+    """Each reading of the model that is not compared, and why: the user sees what was left out."""
+    why: dict[str, str] = {}
+    for name in plant.model.output_names:
+        if name in signals:
+            continue
+        lacking = [run for run in runs if name in run.missing_readings]
+        if lacking:
+            where = ", ".join(run.path for run in lacking)
+            why[name] = f"{lacking[0].missing_readings[name]} in {where}"
+        elif name in options.exclude_signals:
+            why[name] = "withheld (--withhold)"
+        elif name in plant.not_compared:
+            why[name] = "an integral of another reading: a small error in that one grows without bound here"
+        else:
+            why[name] = "not among the signals asked for"
+    return why
 
 
 def split(runs: Sequence[MeasuredRun], fraction: float) -> tuple[list[Segment], list[Segment], str]:
@@ -352,6 +403,9 @@ def diagnose(
         bar.advance()
     nominal_values = {**_nominal_values(nominal_params), **refit.values}
     refit_readings = evaluator.set_reference(nominal_values)
+    fit_data = [Segment(w.run, w.start, w.stop) for w in windows]
+    gap_fit_before = _segment_gaps(runs, nominal_readings, fit_data, signals)
+    gap_fit_refit = _segment_gaps(runs, refit_readings, fit_data, signals)
     refit_energy = _energy(runs, refit_readings, signals)
     # the screen looks where the re-fitted gap is and where the config's was (half each): an effect
     # the re-fit half-absorbed is still seen where it first showed; the fits keep the re-fit's
@@ -531,6 +585,11 @@ def diagnose(
         regime: sum(int(np.count_nonzero(tags[regime])) for tags in regimes) / n_total
         for regime in regimes[0]
     }
+    partition = [exclusive_regimes(tags) for tags in regimes]
+    regime_time_exclusive = {
+        regime: sum(int(np.count_nonzero(tags[regime])) for tags in partition) / n_total
+        for regime in partition[0]
+    }
     notes = [note for run in runs for note in run.notes]
     return Diagnosis(
         plant=plant.name,
@@ -558,6 +617,12 @@ def diagnose(
         notes=notes,
         frames_simulated=evaluator.simulations,
         withheld=[s for s in options.exclude_signals if all(s in run.readings for run in runs)],
+        gap_fit_before=gap_fit_before,
+        gap_fit_refit=gap_fit_refit,
+        fit_windows_s=sum(w.stop - w.start for w in windows) * runs[0].dt_s,
+        not_compared=not_compared(plant, runs, signals, options),
+        regime_time_exclusive=regime_time_exclusive,
+        nominal_config=_nominal_values(nominal_params),
     )
 
 

@@ -5,7 +5,8 @@ known parameters is not counted):
 
 - by regime: the share of the signal's squared residual that falls in each regime's samples, the
   regime's share of time, and their ratio (enrichment: 1 = the gap is spread evenly, 3 = it is three
-  times denser there);
+  times denser there); the regimes overlap, so the same again over their exclusive partition
+  (``partition``: each sample in one regime, shares that add up to 100 %);
 - in time: the contiguous stretches of each regime, ranked by their share of the squared residual
   (the ``where`` list of the diagnosis);
 - in frequency: the residual's power spectrum (Welch, 1 s segments), its strongest lines, its
@@ -25,7 +26,7 @@ import numpy as np
 from scipy.signal import coherence, find_peaks, welch
 
 from hil_plant.gap.data import MeasuredRun
-from hil_plant.gap.regimes import REGIMES, BoolArray, intervals
+from hil_plant.gap.regimes import REGIMES, BoolArray, exclusive_regimes, intervals
 from hil_plant.models.base import FloatArray
 
 BANDS_HZ: tuple[tuple[float, float], ...] = ((0.0, 1.0), (1.0, 10.0), (10.0, 100.0), (100.0, math.inf))
@@ -58,6 +59,8 @@ class SignalLocation:
     regimes: list[RegimeShare]
     spectrum: Spectrum | None
     stretches: list[dict[str, Any]] = field(default_factory=list)
+    #: the regime shares over the exclusive partition (``hil_plant.gap.regimes.exclusive_regimes``)
+    partition: list[RegimeShare] = field(default_factory=list)
 
 
 def _band_name(low: float, high: float) -> str:
@@ -91,6 +94,37 @@ def residual_spectrum(residual: FloatArray, inputs: dict[str, FloatArray], dt_s:
     return Spectrum(freq, power, [float(freq[k]) for k in ranked], band_share, coh)
 
 
+def residuals(
+    runs: Sequence[MeasuredRun], model: Sequence[dict[str, FloatArray]], signal: str
+) -> list[FloatArray]:
+    """Per run, the range-normalised residual of ``signal`` (non-finite model values count as 0)."""
+    found = []
+    for run, readings in zip(runs, model, strict=True):
+        span = float(np.ptp(run.readings[signal])) or 1.0
+        e = (run.readings[signal] - readings[signal]) / span
+        found.append(np.where(np.isfinite(e), e, 0.0))
+    return found
+
+
+def regime_shares(
+    per_run_residual: Sequence[FloatArray], regimes: Sequence[dict[str, BoolArray]]
+) -> list[RegimeShare]:
+    """Each regime's share of time and of the squared residual, and the NRMSE within it."""
+    energy_total = sum(float(np.sum(e * e)) for e in per_run_residual) or 1.0
+    n_total = sum(e.size for e in per_run_residual)
+    shares = []
+    for regime in REGIMES:
+        energy = 0.0
+        count = 0
+        for e, tags in zip(per_run_residual, regimes, strict=True):
+            mask = tags[regime]
+            energy += float(np.sum(e[mask] ** 2))
+            count += int(np.count_nonzero(mask))
+        nrmse = math.sqrt(energy / count) if count else math.nan
+        shares.append(RegimeShare(regime, count / n_total, energy / energy_total, nrmse))
+    return shares
+
+
 def localise(
     runs: Sequence[MeasuredRun],
     model: Sequence[dict[str, FloatArray]],
@@ -101,27 +135,11 @@ def localise(
 ) -> list[SignalLocation]:
     """Localise each signal's residual (module docstring) over all runs together."""
     found = []
+    exclusive = [exclusive_regimes(tags) for tags in regimes]
     for signal in signals:
-        energy_total = 0.0
-        per_run_residual = []
-        for run, readings in zip(runs, model, strict=True):
-            span = float(np.ptp(run.readings[signal])) or 1.0
-            e = (run.readings[signal] - readings[signal]) / span
-            e = np.where(np.isfinite(e), e, 0.0)
-            per_run_residual.append(e)
-            energy_total += float(np.sum(e * e))
-        energy_total = energy_total or 1.0
-        n_total = sum(run.n for run in runs)
-        shares = []
-        for regime in REGIMES:
-            energy = 0.0
-            count = 0
-            for e, tags in zip(per_run_residual, regimes, strict=True):
-                mask = tags[regime]
-                energy += float(np.sum(e[mask] ** 2))
-                count += int(np.count_nonzero(mask))
-            nrmse = math.sqrt(energy / count) if count else math.nan
-            shares.append(RegimeShare(regime, count / n_total, energy / energy_total, nrmse))
+        per_run_residual = residuals(runs, model, signal)
+        energy_total = sum(float(np.sum(e * e)) for e in per_run_residual) or 1.0
+        shares = regime_shares(per_run_residual, regimes)
         stretches: list[dict[str, Any]] = []
         for r, (run, e, tags) in enumerate(zip(runs, per_run_residual, regimes, strict=True)):
             for regime in REGIMES:
@@ -146,5 +164,6 @@ def localise(
             {name: runs[longest].inputs[name] for name in input_names if name in runs[longest].inputs},
             runs[longest].dt_s,
         )
-        found.append(SignalLocation(signal, shares, spectrum, stretches[:max_stretches]))
+        partition = regime_shares(per_run_residual, exclusive)
+        found.append(SignalLocation(signal, shares, spectrum, stretches[:max_stretches], partition))
     return found

@@ -13,6 +13,11 @@ Regimes (a sample may carry several)::
     steady      none of the above and |v'| < 0.5 v_98 per second: the drive is running steadily
     dynamic     none of the above: moving, not at rest, not settling after a step
 
+The first four overlap (a reversal passes through low speed; a step can drive a command to its
+limit), so their time shares add up to more than 100 %. ``exclusive_regimes`` gives each sample one
+regime, the first it carries in ``PARTITION_ORDER`` (the most specific first): a partition whose
+shares add up to 100 %.
+
 v is the measured speed (hst: ``speed_rad_s``), or the derivative of the measured position
 (a Savitzky-Golay cubic over 51 samples, the smoothing the MTS data checks use). It is smoothed
 over 5 ms before the tags so that sensor noise does not flicker them.
@@ -29,6 +34,9 @@ from hil_plant.gap.plants import RegimeSpec
 from hil_plant.models.base import FloatArray
 
 REGIMES: tuple[str, ...] = ("low_speed", "reversal", "transient", "saturation", "steady", "dynamic")
+#: precedence of the exclusive partition: a limit hit, then a step's settling, then a reversal, then
+#: low speed; steady and dynamic never overlap the others
+PARTITION_ORDER: tuple[str, ...] = ("saturation", "transient", "reversal", "low_speed", "steady", "dynamic")
 BoolArray = NDArray[np.bool_]
 REVERSAL_S = 0.03
 STEP_FRACTION = 0.05
@@ -136,6 +144,17 @@ def tag_regimes(run: MeasuredRun, spec: RegimeSpec) -> dict[str, BoolArray]:
         "steady": steady,
         "dynamic": dynamic,
     }
+
+
+def exclusive_regimes(tags: dict[str, BoolArray]) -> dict[str, BoolArray]:
+    """The regimes as a partition: each sample in the first regime of ``PARTITION_ORDER`` it carries."""
+    taken: BoolArray | None = None
+    found: dict[str, BoolArray] = {}
+    for regime in PARTITION_ORDER:
+        mask = tags[regime] if taken is None else tags[regime] & ~taken
+        found[regime] = mask
+        taken = mask.copy() if taken is None else taken | mask
+    return {regime: found[regime] for regime in REGIMES}
 
 
 def intervals(mask: BoolArray) -> list[tuple[int, int]]:

@@ -1,11 +1,18 @@
 """The diagnosis report: ``report.md``, ``report.html`` (self-contained, plots embedded) and
 ``diagnosis.json`` in one folder.
 
+The report leads with the answer: the verdict, and per signal how much of the held-out gap remains
+above its noise floor; then one table per signal (config model, nominal re-fit, with the effect,
+noise floor), with a line wherever the re-fit made a signal worse and why (it is fitted on the fit
+windows and judged on held-out data: both sets of numbers are shown). Every gap is NRMSE and says
+so; shares of time and of the squared gap are shares, and say that. Regime time shares are given
+over the exclusive partition (they add up to 100 %) next to the overlapping tags.
+
 Figures (PNG beside the reports, matplotlib's Agg backend so no display is needed):
 
 - ``where.png``: the residual-by-regime picture: for each signal, the share of its squared gap in
-  each regime against the regime's share of time (a bar above its time mark means the gap is
-  concentrated there);
+  each regime of the exclusive partition against the regime's share of time (a bar above its time
+  mark means the gap is concentrated there);
 - ``traces.png``: held-out traces, measured vs the config's model vs the re-fitted nominal vs the
   model corrected by the best-ranked effect, over the stretch where the gap is largest;
 - ``spectrum.png``: the residual's power spectrum per signal;
@@ -25,13 +32,94 @@ import numpy as np
 
 from hil_plant.gap.diagnosis import Diagnosis
 from hil_plant.gap.effects import describe
-from hil_plant.gap.regimes import REGIMES
+from hil_plant.gap.metrics import excess
+from hil_plant.gap.rank import Entry
+from hil_plant.gap.regimes import PARTITION_ORDER, REGIMES
 
 
 def _pct(value: float | None) -> str:
+    """A fraction as a percentage (a share, or an NRMSE in a column that says NRMSE)."""
     if value is None or not math.isfinite(value):
         return "-"
     return f"{100.0 * value:.2f} %"
+
+
+def _nrmse(value: float | None) -> str:
+    """An NRMSE where no column header names it: the unit goes with the number."""
+    text = _pct(value)
+    return text if text == "-" else f"{text} NRMSE"
+
+
+def best_entry(diagnosis: Diagnosis) -> Entry | None:
+    """The explanation (the best entry that qualifies), else the best-ranked candidate, else None."""
+    return next(
+        (e for e in diagnosis.ranking if e.qualifies), diagnosis.ranking[0] if diagnosis.ranking else None
+    )
+
+
+def remaining_lines(diagnosis: Diagnosis) -> list[str]:
+    """Per signal, what remains above the noise floor with the best entry (or after the re-fit)."""
+    best = best_entry(diagnosis)
+    lines = []
+    for s in diagnosis.signals:
+        gap = best.held_out.per_signal[s] if best is not None else diagnosis.gap_nominal_refit[s]
+        floor = diagnosis.floors[s]
+        above = excess(gap, floor)
+        times = f", {gap / floor:.1f}x the floor" if floor > 0 and math.isfinite(gap) else ""
+        lines.append(
+            f"{s}: {_nrmse(gap)} against a noise floor of {_nrmse(floor)}: {_nrmse(above)} above it{times}"
+        )
+    return lines
+
+
+def _largest_move(diagnosis: Diagnosis) -> str:
+    """``, most of all damping_Ns_m (4551 -> 2.452e+04, x5.39)``: the re-fit's largest relative move."""
+    moves = {
+        k: v / diagnosis.nominal_config[k]
+        for k, v in diagnosis.nominal_refit.items()
+        if diagnosis.nominal_config.get(k, 0.0) > 0.0 and v > 0.0
+    }
+    if not moves:
+        return ""
+    name = max(moves, key=lambda k: abs(math.log(moves[k])))
+    config, refit = diagnosis.nominal_config[name], diagnosis.nominal_refit[name]
+    return f", most of all {name} ({config:.4g} -> {refit:.4g}, x{moves[name]:.3g})"
+
+
+def refit_worse_lines(diagnosis: Diagnosis) -> dict[str, str]:
+    """Per signal the nominal re-fit made worse on the held-out data, a line saying why."""
+    found: dict[str, str] = {}
+    before, after = diagnosis.gap_fit_before, diagnosis.gap_fit_refit
+    for s in diagnosis.signals:
+        held_before, held_after = diagnosis.gap_before[s], diagnosis.gap_nominal_refit[s]
+        if not held_after > held_before:
+            continue
+        text = (
+            f"The nominal re-fit makes {s} worse on the held-out data ({_pct(held_before)} -> "
+            f"{_pct(held_after)} NRMSE). It is fitted on {diagnosis.fit_windows_s:.1f} s of fit windows "
+            f"(never on the held-out data) and judged on the held-out data. "
+        )
+        if s in before and s in after:
+            fit_text = f"On the fit windows {s} went {_pct(before[s])} -> {_pct(after[s])} NRMSE"
+            gains = [
+                o for o in diagnosis.signals if o != s and o in before and o in after and after[o] < before[o]
+            ]
+            if after[s] > before[s] and gains:
+                others = ", ".join(f"{o} {_pct(before[o])} -> {_pct(after[o])}" for o in gains)
+                text += (
+                    f"{fit_text}, while {others} NRMSE: the re-fit weighs all signals together and "
+                    f"traded some of {s} for the larger gain there."
+                )
+            elif after[s] <= before[s]:
+                text += (
+                    f"{fit_text}: what the re-fit learnt there does not carry over to the held-out "
+                    "data (another stretch of the run), a sign that its parameters took up part of "
+                    f"a missing effect{_largest_move(diagnosis)}."
+                )
+            else:
+                text += f"{fit_text}: the fit did not find a better point for it."
+        found[s] = text
+    return found
 
 
 def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
@@ -46,15 +134,20 @@ def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
 
     fig, axes = plt.subplots(n, 1, figsize=(8, 1.8 + 1.6 * n), squeeze=False)
     for ax, loc in zip(axes[:, 0], diagnosis.locations, strict=True):
-        shares = [r.share_of_gap for r in loc.regimes]
-        times = [r.time_fraction for r in loc.regimes]
+        regimes = loc.partition or loc.regimes
+        shares = [r.share_of_gap for r in regimes]
+        times = [r.time_fraction for r in regimes]
         x = np.arange(len(REGIMES))
         ax.bar(x, shares, color="tab:red", alpha=0.75, label="share of squared gap")
         ax.scatter(x, times, color="black", marker="_", s=400, label="share of time")
-        ax.set_xticks(x, REGIMES)
+        ax.set_xticks(x, [r.regime for r in regimes])
         ax.set_ylim(0, 1)
         gap = diagnosis.gap_nominal_refit.get(loc.signal, math.nan)
-        ax.set_title(f"{loc.signal}: held-out gap {100 * gap:.2f} % NRMSE; where it lives", fontsize=9)
+        ax.set_title(
+            f"{loc.signal}: held-out gap {100 * gap:.2f} % NRMSE after the re-fit; where it lives "
+            "(each sample in one regime)",
+            fontsize=9,
+        )
     axes[0, 0].legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     paths["where"] = folder / "where.png"
@@ -99,7 +192,8 @@ def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
             ax.semilogy(loc.spectrum.frequency_hz, loc.spectrum.power + 1e-30, lw=0.8, label=loc.signal)
     ax.set_xlabel("frequency, Hz")
     ax.set_ylabel("residual PSD (range-normalised)")
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
     fig.tight_layout()
     paths["spectrum"] = folder / "spectrum.png"
     fig.savefig(paths["spectrum"], dpi=90)
@@ -121,66 +215,114 @@ def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
     return paths
 
 
+def verdict_lines(diagnosis: Diagnosis) -> list[str]:
+    """The answer, first: the verdict in words and what remains above the noise floor per signal."""
+    best = best_entry(diagnosis)
+    if diagnosis.verdict == "explained" and best is not None:
+        head = (
+            f"**Verdict: explained.** **{best.name}** ({'; '.join(describe(x) for x in best.effects)}) "
+            f"closes {best.closed_excess_pct:.1f} % of the held-out gap above the noise floor "
+            f"({best.shrink_pct:.1f} % of the whole held-out gap, combined NRMSE). "
+            f"What remains above the noise floor with it (held-out):"
+        )
+    elif diagnosis.verdict == "no_gap":
+        head = (
+            "**Verdict: no gap.** No signal's held-out gap after the nominal re-fit stands above its "
+            "noise floor by more than the model-form tolerance (0.6 % NRMSE): the model is as good as "
+            "this data can tell. What remains above the noise floor after the re-fit (held-out):"
+        )
+    else:
+        head = (
+            "**Verdict: unexplained.** There is a gap, but no effect of the library (alone or in "
+            "pairs) closes enough of it on held-out data: the cause is probably outside the library. "
+            + (
+                f"The best candidate, {best.name}, closes {best.closed_excess_pct:.1f} % of the part "
+                "above the noise floor. What remains above the noise floor with it (held-out):"
+                if best is not None
+                else "What remains above the noise floor after the nominal re-fit (held-out):"
+            )
+        )
+    return [head, "", *(f"- {line}" for line in remaining_lines(diagnosis)), ""]
+
+
+def signal_table(diagnosis: Diagnosis, signal: str) -> list[str]:
+    """One signal's held-out NRMSE at each stage, its excess over the noise floor, and the floor."""
+    best = best_entry(diagnosis)
+    floor = diagnosis.floors[signal]
+    rows = [
+        ("config model", diagnosis.gap_before[signal]),
+        ("after the nominal re-fit", diagnosis.gap_nominal_refit[signal]),
+    ]
+    if best is not None:
+        label = f"with {best.name}" + ("" if best.qualifies else " (best candidate, does not qualify)")
+        rows.append((label, best.held_out.per_signal[signal]))
+    lines = [
+        f"### {signal}",
+        "",
+        "| model | held-out NRMSE | above the noise floor, NRMSE |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {name} | {_pct(gap)} | {_pct(excess(gap, floor))} |" for name, gap in rows]
+    lines += [f"| noise floor | {_pct(floor)} | - |", ""]
+    worse = refit_worse_lines(diagnosis).get(signal)
+    if worse:
+        lines += [worse, ""]
+    return lines
+
+
 def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Path]) -> str:
     lines = [f"# Sim-to-real gap diagnosis: {diagnosis.plant}", ""]
+    lines += verdict_lines(diagnosis)
     lines += [
         f"- config: `{diagnosis.config}`",
         f"- runs: {', '.join(f'`{r}`' for r in diagnosis.runs)}",
         f"- held out: {diagnosis.held_out}",
         f"- compared signals: {', '.join(diagnosis.signals)}",
-        f"- **verdict: {diagnosis.verdict}**",
-        "",
     ]
+    lines += [f"- not compared: {name}: {why}" for name, why in diagnosis.not_compared.items()]
+    lines.append("")
     if diagnosis.withheld:
         lines += [
             f"Withheld on purpose: {', '.join(diagnosis.withheld)} (logged, but not shown to the "
             "diagnosis): the figures below are what the remaining signals alone reveal.",
             "",
         ]
-    if diagnosis.verdict == "no_gap":
-        lines += [
-            "No signal's held-out gap after the nominal re-fit stands above its noise floor by more "
-            "than the model-form tolerance: the model is as good as this data can tell.",
-            "",
-        ]
-    elif diagnosis.verdict == "unexplained":
-        lines += [
-            "There is a gap, but no effect of the library (alone or in pairs) closes enough of it on "
-            "held-out data: the cause is probably outside the library. The ranking below says what "
-            "came closest.",
-            "",
-        ]
-    if diagnosis.ranking and diagnosis.verdict == "explained":
-        best = next(e for e in diagnosis.ranking if e.qualifies)
-        lines += [
-            f"The gap is best explained by **{best.name}** ({'; '.join(describe(x) for x in best.effects)}): "
-            f"it closes {best.shrink_pct:.1f} % of the held-out gap ({best.closed_excess_pct:.1f} % of "
-            "the part above the noise floor).",
-            "",
-        ]
-    lines += ["## How big the gap is (held-out data)", ""]
-    lines += ["| signal | config model | nominal re-fit | noise floor |", "|---|---|---|---|"]
+    lines += ["## The gap, signal by signal (held-out data, NRMSE)", ""]
     for s in diagnosis.signals:
-        lines.append(
-            f"| {s} | {_pct(diagnosis.gap_before[s])} | {_pct(diagnosis.gap_nominal_refit[s])} "
-            f"| {_pct(diagnosis.floors[s])} |"
-        )
+        lines += signal_table(diagnosis, s)
     lines += ["", "Nominal re-fit (drift of known parameters, not a missing effect):", ""]
-    lines += [f"- `{k}` = {v:.6g}" for k, v in diagnosis.nominal_refit.items()]
+    lines += [
+        f"- `{k}` = {v:.6g}"
+        + (f" (config {diagnosis.nominal_config[k]:.6g})" if k in diagnosis.nominal_config else "")
+        for k, v in diagnosis.nominal_refit.items()
+    ]
     lines += ["", "## Where the gap lives", ""]
     if "where" in figures:
         lines += [f"![where]({figures['where'].name})", ""]
-    lines += ["| signal | regime | time share | gap share | NRMSE in regime |", "|---|---|---|---|---|"]
+    tagged = ", ".join(f"{k} {100 * v:.1f} %" for k, v in diagnosis.regime_time.items() if v > 0)
+    total = 100 * sum(diagnosis.regime_time.values())
+    lines += [
+        f"The regimes as tagged overlap (a reversal passes through low speed): their time shares, "
+        f"{tagged}, add up to {total:.1f} %. The table gives each sample one regime, the first it "
+        f"carries of {', '.join(PARTITION_ORDER)}: time shares that add up to 100 %. Shares and "
+        "NRMSE over all the data, after the nominal re-fit.",
+        "",
+        "| signal | regime | share of time | share of time, as tagged | share of squared gap "
+        "| NRMSE in regime |",
+        "|---|---|---|---|---|---|",
+    ]
     for loc in diagnosis.locations:
-        for r in sorted(loc.regimes, key=lambda r: -r.share_of_gap):
+        overlapping = {r.regime: r.time_fraction for r in loc.regimes}
+        for r in sorted(loc.partition or loc.regimes, key=lambda r: -r.share_of_gap):
             if r.time_fraction <= 0:
                 continue
             lines.append(
-                f"| {loc.signal} | {r.regime} | {100 * r.time_fraction:.1f} % | {100 * r.share_of_gap:.1f} % "
+                f"| {loc.signal} | {r.regime} | {100 * r.time_fraction:.1f} % "
+                f"| {100 * overlapping.get(r.regime, math.nan):.1f} % | {100 * r.share_of_gap:.1f} % "
                 f"| {_pct(r.nrmse)} |"
             )
     lines += ["", "Contiguous stretches carrying the largest shares of the gap:", ""]
-    lines += ["| signal | regime | from, s | to, s | share |", "|---|---|---|---|---|"]
+    lines += ["| signal | regime | from, s | to, s | share of squared gap |", "|---|---|---|---|---|"]
     for w in diagnosis.stretches:
         lines.append(
             f"| {w['signal']} | {w['regime']} | {w['t_start_s']:.3f} | {w['t_end_s']:.3f} "
@@ -197,7 +339,7 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
     if "spectrum" in figures:
         lines += ["", f"![spectrum]({figures['spectrum'].name})"]
     lines += ["", "## Which effect", "", "Screen (linearised, share of the fit windows' squared gap):", ""]
-    lines += ["| effect | explained | what it is |", "|---|---|---|"]
+    lines += ["| effect | share of squared gap explained | what it is |", "|---|---|---|"]
     for c in diagnosis.screen:
         lines.append(f"| {c.effect_id} | {100 * c.explained:.1f} % | {describe(c.effect_id)} |")
     if diagnosis.not_applicable:
@@ -209,7 +351,9 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
     lines += ["", "Fitted candidates, ranked on held-out data:", ""]
     if diagnosis.ranking:
         header = (
-            "| rank | effect | " + " | ".join(diagnosis.signals) + " | shrink | excess closed | qualifies |"
+            "| rank | effect | "
+            + " | ".join(f"{s} NRMSE" for s in diagnosis.signals)
+            + " | shrink of the gap | of the excess closed | qualifies |"
         )
         lines += [header, "|" + "---|" * (5 + len(diagnosis.signals))]
         for i, e in enumerate(diagnosis.ranking, 1):
@@ -240,7 +384,7 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
         lines += [
             f"Best: **{best.name}**",
             "",
-            "| signal | regime | nominal re-fit | with the effect |",
+            "| signal | regime | nominal re-fit, NRMSE | with the effect, NRMSE |",
             "|---|---|---|---|",
         ]
         for s in diagnosis.signals:
@@ -301,6 +445,8 @@ def _html(markdown: str, figures: dict[str, Path]) -> str:
             out.append(f"<h1>{_inline(line[2:])}</h1>")
         elif line.startswith("## "):
             out.append(f"<h2>{_inline(line[3:])}</h2>")
+        elif line.startswith("### "):
+            out.append(f"<h3>{_inline(line[4:])}</h3>")
         elif line.strip():
             out.append(f"<p>{_inline(line)}</p>")
     if in_table:

@@ -60,6 +60,10 @@ def _run(args: argparse.Namespace) -> int:
         )
         for path in args.measured
     ]
+    for run in runs:
+        for name, why in run.missing_readings.items():
+            # a reading left out must not pass unnoticed: a renamed column is not a missing sensor
+            sys.stderr.write(f"note: {run.path}: {name} is not compared: {why}\n")
     started = time.perf_counter()
     options = Options(
         held_out_fraction=args.held_out_fraction, exclude_signals=tuple(args.withhold), quiet=args.quiet
@@ -91,9 +95,11 @@ def _summary(data: dict[str, Any]) -> list[str]:
     lines = [f"verdict: {data['verdict']}"]
     for s, v in data["gap_before"].items():
         refit = data["gap_nominal_refit"].get(s)
-        lines.append(f"  {s}: gap {100 * (v or 0):.2f} %, after nominal re-fit {100 * (refit or 0):.2f} %")
+        lines.append(
+            f"  {s}: gap {100 * (v or 0):.2f} % NRMSE, after nominal re-fit {100 * (refit or 0):.2f} % NRMSE"
+        )
     for i, entry in enumerate(data["ranking"][:3], 1):
-        gaps = ", ".join(f"{s} {100 * (v or 0):.2f} %" for s, v in entry["gap_after"].items())
+        gaps = ", ".join(f"{s} {100 * (v or 0):.2f} % NRMSE" for s, v in entry["gap_after"].items())
         lines.append(f"  {i}. {entry['effect']}: {gaps} (shrink {entry['shrink_pct']:.1f} %)")
     if data["indistinguishable"]:
         lines.append("  indistinguishable: " + "; ".join(" / ".join(p) for p in data["indistinguishable"]))
