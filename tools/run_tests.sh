@@ -11,6 +11,14 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e ".[test]"
+# Headless Chromium for the reports' browser tests. In CI a failure here fails the run (and the
+# browser tests fail rather than skip there); elsewhere they are reported as skipped instead.
+if ! bash tools/install_test_deps.sh; then
+    if [ "${CI:-}" = "true" ]; then
+        exit 1
+    fi
+    echo "warning: chromium missing; the report browser tests will be skipped" >&2
+fi
 # QEMU, a kernel with vcan, busybox, can-utils and virtme-ng for the vcan VM. In CI a failure here
 # fails the run; elsewhere (no root, no apt) the vcan tests are reported as skipped instead.
 if ! bash tools/install_vm_deps.sh; then
