@@ -24,9 +24,16 @@
 #   after saturation          valve at its 15 mA limit for 1 s (68 of 85 rad/s); when the load
 #                             goes back the speed surges by 17.7 rad/s before the PI takes it
 #                             back (the valve is still wide open): within 2 % after 0.22 s
-# The supply-side pressures stay below the 100 bar supply (peak 96 bar); the motor outlet
-# pressure spikes to about 420 bar when the valve closes on a fast deceleration (the 80 -> 40
-# edge: the motor pumps against a closed port), which is physics, not a defect: it is limited only
+# The plan-wide pressure limit is a supply-side limit: it watches p_motor_in_bar and p_pump_bar,
+# which stay below the 100 bar supply (peak 96 bar), and the report's row says it does not watch
+# p_motor_out_bar. The motor outlet is the return side only while the motor is driven: when the
+# controller brakes, the spool passes through its closed centre (critically lapped, 100 Hz) while
+# the shaft still turns, the motor pumps into the closed outlet port at about Kpm Dm w = 130 bar
+# per ms and the return side becomes the pressure side until the reversed spool vents it to
+# supply. Watching every pressure at 99 bar, the reference fails on 17 frames: 417 bar at
+# t = 6.011 s (the square wave's 80 -> 40 edge), 154 bar at t = 2.009 s (the 70 -> 50 step). That is
+# the model's physics, with no cross-port relief valve (the paper models none): a rig without port
+# reliefs sees such peaks in its return lines under this controller. The outlet is limited only
 # where the setpoint is smooth (the ramp).
 name: hst_speed
 description: Dasgupta 2006 situations under closed-loop speed control (Rpl steps, square wave, ramp)
