@@ -13,7 +13,10 @@
 #    28 % overshoot (14 rad/s), within 5 % after 0.21 s and within 2 % after 0.26 s. A controller
 #    that integrates on while Safe (testing_controllers.IgnoresSafeStateController) comes back with
 #    a wound-up integral: overshoot 53 %. The limits: 40 %, 0.4 s, 0.45 s. The valve closing at
-#    full speed spikes the motor inlet pressure to 106 bar, above the supply: the limit is 110 bar.
+#    full speed spikes the motor inlet pressure to 106 bar, above the supply: the limit is 110 bar,
+#    on the supply side (p_motor_in_bar, p_pump_bar). The closed valve also traps the motor outlet,
+#    which the still turning motor pumps to 338 bar (t = 1.106 s, 19 frames over 110 bar): the safe
+#    state stops the flow, not the shaft, and the model has no port relief valve to cap it.
 # 2. The supply pressure sags to 40 % for 1 s (configs/faults/hst_supply_drop.yaml, at_s counted
 #    from the step). A PI needs about twice the current and its integral overshoots by 14 rad/s
 #    when the pressure returns: limits allow 25 rad/s, and require recovery within 0.5 s of the

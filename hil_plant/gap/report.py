@@ -73,15 +73,18 @@ def remaining_lines(diagnosis: Diagnosis) -> list[str]:
 
 
 def _largest_move(diagnosis: Diagnosis) -> str:
-    """``, most of all damping_Ns_m (4551 -> 2.452e+04, x5.39)``: the re-fit's largest relative move."""
+    """``, most of all damping_Ns_m (4551 -> 2.452e+04, x5.39)``: the re-fit's largest relative move
+    (of the parameters that kept their sign), when it moved one by more than 10 %."""
     moves = {
         k: v / diagnosis.nominal_config[k]
         for k, v in diagnosis.nominal_refit.items()
-        if diagnosis.nominal_config.get(k, 0.0) > 0.0 and v > 0.0
+        if diagnosis.nominal_config.get(k, 0.0) * v > 0.0
     }
     if not moves:
         return ""
     name = max(moves, key=lambda k: abs(math.log(moves[k])))
+    if abs(math.log(moves[name])) < math.log(1.1):
+        return ""
     config, refit = diagnosis.nominal_config[name], diagnosis.nominal_refit[name]
     return f", most of all {name} ({config:.4g} -> {refit:.4g}, x{moves[name]:.3g})"
 
