@@ -40,7 +40,7 @@ from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.effects import FitParam, PlantEffect, output_effect
 from hil_plant.gap.evaluate import Evaluator, Segment, Window
 from hil_plant.gap.fit import FitResult, fit
-from hil_plant.gap.localise import SignalLocation, localise
+from hil_plant.gap.localise import RegimeShare, SignalLocation, localise
 from hil_plant.gap.metrics import combined_gap, excess, noise_floor, nrmse
 from hil_plant.gap.plants import GapPlant
 from hil_plant.gap.rank import (
@@ -130,6 +130,16 @@ class Diagnosis:
         def num(x: float) -> float | None:
             return round(float(x), 6) if math.isfinite(x) else None
 
+        def shares(regimes: Sequence[RegimeShare]) -> dict[str, dict[str, float | None]]:
+            return {
+                r.regime: {
+                    "time_fraction": num(r.time_fraction),
+                    "share_of_gap": num(r.share_of_gap),
+                    "nrmse": num(r.nrmse),
+                }
+                for r in regimes
+            }
+
         return {
             "plant": self.plant,
             "config": self.config,
@@ -174,29 +184,9 @@ class Diagnosis:
                 }
                 for w in self.stretches
             ],
-            "by_regime": {
-                loc.signal: {
-                    r.regime: {
-                        "time_fraction": num(r.time_fraction),
-                        "share_of_gap": num(r.share_of_gap),
-                        "nrmse": num(r.nrmse),
-                    }
-                    for r in loc.regimes
-                }
-                for loc in self.locations
-            },
+            "by_regime": {loc.signal: shares(loc.regimes) for loc in self.locations},
             # the same over the exclusive partition of the regimes: time shares add up to 1
-            "by_regime_exclusive": {
-                loc.signal: {
-                    r.regime: {
-                        "time_fraction": num(r.time_fraction),
-                        "share_of_gap": num(r.share_of_gap),
-                        "nrmse": num(r.nrmse),
-                    }
-                    for r in loc.partition
-                }
-                for loc in self.locations
-            },
+            "by_regime_exclusive": {loc.signal: shares(loc.partition) for loc in self.locations},
             "regime_time": {k: num(v) for k, v in self.regime_time.items()},
             "regime_time_exclusive": {k: num(v) for k, v in self.regime_time_exclusive.items()},
             "spectrum": {
