@@ -18,6 +18,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import itertools
 import json
@@ -214,6 +215,12 @@ class Band:
 TRACE_COLOURS: tuple[str, ...] = ("C0", "C1", "C2", "C4", "C9", "C6", "C8", "C5")
 BAND_COLOURS = {"response": "limegreen", "pressure": "darkred"}
 BOUNDARY_COLOUR = "black"
+CRITERION_COLOURS = {
+    "rise_time_s": "darkgoldenrod",
+    "overshoot_pct": "darkmagenta",
+    "settling_time_s": "forestgreen",
+    "recovery_time_s": "teal",
+}
 
 
 def plot_window(
@@ -338,14 +345,15 @@ def step_bands(step: StepResult, result: PlanResult) -> list[Band]:
     y = trace[result.plan.signal]
     for criterion in step.spec.criteria:
         name = criterion.name
+        first = len(bands)
         for k, (t0, t1, target) in enumerate(
             segments if name in ("settling_time_s", "overshoot_pct", "rise_time_s") else []
         ):
             size = abs(target - float(np.interp(t0, trace.time_s, y)))
-            label = None if k else name
             if name == "settling_time_s":
                 half = criterion.band_pct / 100.0 * size
-                bands.append(Band("band", label or "", t0, t1, target - half, target + half))
+                label = "" if k else f"settling band {criterion.band_pct:g} %"
+                bands.append(Band("band", label, t0, t1, target - half, target + half))
                 bands.append(
                     Band(
                         "vline",
@@ -383,6 +391,9 @@ def step_bands(step: StepResult, result: PlanResult) -> list[Band]:
                     axis="pressure",
                 )
             )
+        # each criterion's lines in a colour of their own: a rise limit must not pass for a settling one
+        colour = CRITERION_COLOURS.get(name, "")
+        bands[first:] = [dataclasses.replace(b, colour=b.colour or colour) for b in bands[first:]]
     bands += plan_bands(result, step.start_s, step.end_s)
     if step.fault_start_s is not None and step.fault_end_s is not None:
         low, high = float(np.nanmin(y)), float(np.nanmax(y))
