@@ -186,6 +186,8 @@ def test_a_failing_controller_exits_1_with_junit_failures(
     failures = [case for case in suite["testcase"] if "failure" in case]
     assert int(suite["@failures"]) == len(failures) > 0
     assert all(case["failure"]["@message"] for case in failures)
+    # a CI reader sees what each failing criterion watched
+    assert all(case["failure"]["$"].splitlines()[-1].startswith("watches ") for case in failures)
     results = json.loads((out / "results.json").read_text())
     assert results["verdict"] == "fail" and results["criteria_failed"] == len(failures)
     assert not (out / "plots").exists()
@@ -229,6 +231,11 @@ def test_a_plan_wide_pressure_limit_watches_every_pressure_of_the_rig(tmp_path: 
     assert limit["signals"] == ["p_motor_in_bar", "p_motor_out_bar", "p_pump_bar"]
     assert limit["unwatched"] == [] and not limit["passed"]
     assert "(p_motor_out_bar)" in limit["detail"]
+    # its failure line links to the verdict table (no plots: no whole-run section)
+    markdown = (out / "report.md").read_text()
+    (line,) = [line for line in markdown.splitlines() if line.startswith("- FAILED plan :: ")]
+    assert line.endswith("([verdicts](#verdicts))") and '<a id="verdicts"></a>' in markdown
+    assert 'href="#verdicts"' in (out / "report.html").read_text()
     trace = (out / "trace.csv").read_text().splitlines()
     header = trace[0].split(",")
     column = header.index("p_motor_out_bar")

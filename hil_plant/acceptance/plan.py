@@ -39,7 +39,8 @@ steady_state_error       |mean e| over the last ``window_s`` (default 0.1 s) of 
 iae, ise                 integral of |e| and of e^2 over the step
 max_deviation            max |e| over the step from ``after_s`` (default 0) on
 peak_pressure_bar        max of ``signals`` (default: every ``*_bar`` reading) over the step
-pressure_limit_bar       no frame with a pressure over the limit (plan-wide: the whole run)
+pressure_limit_bar       no frame with a pressure of ``signals`` (default: every ``*_bar``
+                         reading) over the limit (plan-wide: the whole run)
 recovery_time_s          after the step's load change or the end of its fault: last exit from
                          the band (``band`` in the signal's unit, or ``band_pct`` % of |r|), s
 time_to_safe_state_s     from the first fault start of the step to the first frame whose plant

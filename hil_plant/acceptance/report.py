@@ -179,8 +179,10 @@ def plan_suite(result: PlanResult) -> JunitSuite:
         value = _fmt(criterion.value, criterion.unit)
         if not criterion.passed:
             case.message = f"{criterion.name} = {value}, limit {criterion.limit_text}"
-            case.failure = f"{criterion.path}: {case.message}" + (
-                f"\n{criterion.detail}" if criterion.detail else ""
+            case.failure = (
+                f"{criterion.path}: {case.message}"
+                + (f"\n{criterion.detail}" if criterion.detail else "")
+                + f"\nwatches {_watches(criterion)}"
             )
         suite.cases.append(case)
     suite.system_out = "\n".join(
@@ -456,6 +458,20 @@ def plot_anchor(step_index: int | None) -> str:
     return "plot-whole-run" if step_index is None else f"plot-step-{step_index + 1}"
 
 
+def _section(c: CriterionResult, overview: str | None) -> str:
+    """Where a failure's link goes: its step's section; a plan-wide one's, the whole run's plot
+    section, or the verdict table when there are no plots."""
+    if c.step_index is None and not overview:
+        return "verdicts"
+    return step_anchor(c.step_index)
+
+
+def _section_name(c: CriterionResult, overview: str | None) -> str:
+    if c.step_index is not None:
+        return "step"
+    return "whole run" if overview else "verdicts"
+
+
 def failure_line(c: CriterionResult) -> str:
     """One failing criterion as pytest's short summary has it: where, what, measured against limit."""
     line = f"FAILED {_where(c)} :: {c.name} - measured {_fmt(c.value, c.unit)}, limit: {c.limit_text}"
@@ -501,6 +517,8 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
         f"- started {result.started_at}, {result.wall_s:.1f} s wall, {plan.duration_s:g} s plant time",
         f"- {loop_line(result.summary)}",
         f"- **{total - failed} of {total} criteria passed**" + (f", {failed} failed" if failed else ""),
+        "",
+        '<a id="verdicts"></a>',
         "",
         "## Verdicts",
         "",
@@ -563,7 +581,7 @@ def _markdown_failures(result: PlanResult, plots: dict[int, str], overview: str 
         return [f"**No failures: {total} of {total} criteria passed.**", ""]
     lines = [f"## Failures: {len(failures)} of {total} criteria", ""]
     for c in failures:
-        links = [f"[{'step' if c.step_index is not None else 'whole run'}](#{step_anchor(c.step_index)})"]
+        links = [f"[{_section_name(c, overview)}](#{_section(c, overview)})"]
         if (c.step_index in plots) if c.step_index is not None else overview:
             links.append(f"[plot](#{plot_anchor(c.step_index)})")
         lines.append(f"- {_md_cell(failure_line(c))} ({', '.join(links)})")
@@ -619,8 +637,7 @@ def _html_failures(result: PlanResult, plots: dict[int, str], overview: str | No
         return [f'<p class="no-failures" id="failures">No failures: {total} of {total} criteria passed.</p>']
     items = []
     for c in failures:
-        here = "step" if c.step_index is not None else "whole run"
-        links = [f'<a href="#{step_anchor(c.step_index)}">{here}</a>']
+        links = [f'<a href="#{_section(c, overview)}">{_section_name(c, overview)}</a>']
         if (c.step_index in plots) if c.step_index is not None else overview:
             links.append(f'<a href="#{plot_anchor(c.step_index)}">plot</a>')
         items.append(f"<li>{html.escape(failure_line(c))} ({', '.join(links)})</li>")
@@ -657,7 +674,7 @@ def render_html(result: PlanResult, plots: dict[int, str], overview: str | None)
         f"<li>{html.escape(loop_line(result.summary))}</li>",
         f"<li><strong>{total - failed} of {total} criteria passed</strong></li>",
         "</ul>",
-        "<h2>Verdicts</h2>",
+        '<h2 id="verdicts">Verdicts</h2>',
         html_table(
             VERDICT_HEADERS,
             [_criterion_row(c) for c in result.all_criteria],
