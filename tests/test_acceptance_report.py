@@ -8,6 +8,7 @@ import csv
 import io
 import json
 import math
+import re
 from html.parser import HTMLParser
 from pathlib import Path
 from typing import Any
@@ -145,6 +146,8 @@ def test_markdown_results_and_trace(fault_report: Path) -> None:
     (limit,) = [c for c in results["plan_criteria"] if c["criterion"] == "pressure_limit_bar"]
     assert limit["signals"] == ["p_motor_in_bar", "p_pump_bar"]
     assert limit["unwatched"] == ["p_motor_out_bar"]
+    # and what the unwatched pressure did: its peak, said but not judged
+    assert re.search(r"; not watched, peak p_motor_out_bar [0-9]+\.[0-9] bar$", limit["detail"]), limit
     assert (
         "| plan | pressure_limit_bar | p_motor_in_bar, p_pump_bar; not p_motor_out_bar "
         "| no pressure over 110 bar |"

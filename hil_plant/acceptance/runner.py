@@ -328,6 +328,11 @@ def judge(criterion: CriterionSpec, step: StepResult, plan: Plan, trace: Trace, 
     """The verdict of one criterion on one step (or on the whole run, for plan-wide criteria)."""
     result = _judge(criterion, step, plan, trace, unit)
     result.signals, result.unwatched = watched_signals(criterion, plan)
+    in_step = (trace.time_s >= step.start_s - 1e-9) & (trace.time_s <= step.end_s + 1e-9)
+    if result.unwatched and np.any(in_step):
+        # a pass on the supply side must not hide what the other side did: its peaks, unjudged
+        peaks = ", ".join(f"{n} {float(np.max(trace[n][in_step])):.1f} bar" for n in result.unwatched)
+        result.detail = "; ".join(filter(None, (result.detail, f"not watched, peak {peaks}")))
     return result
 
 
