@@ -60,10 +60,12 @@ def _run(args: argparse.Namespace) -> int:
         )
         for path in args.measured
     ]
+    from sys import stderr
+
     for run in runs:
         for name, why in run.missing_readings.items():
             # a reading left out must not pass unnoticed: a renamed column is not a missing sensor
-            sys.stderr.write(f"note: {run.path}: {name} is not compared: {why}\n")
+            stderr.write(f"note: {run.path}: {name} is not compared: {why}\n")
     started = time.perf_counter()
     options = Options(
         held_out_fraction=args.held_out_fraction, exclude_signals=tuple(args.withhold), quiet=args.quiet
