@@ -83,45 +83,46 @@ class Case:
     seed: int
 
 
-# the strong magnitude of each effect in the truth's own form (module docstring)
-def _strong(effect_id: str, level: float, p: TruthParams, s: SensorModel) -> tuple[TruthParams, SensorModel]:
-    r = dataclasses.replace
-    if effect_id == "valve_dead_band":
-        return r(p, overlap_mA=2.0 * level), s
-    if effect_id == "friction_stiction":
-        return r(p, lugre_excess_Nm=5.0 * level), s
-    if effect_id == "load_valve_nonlinear":
-        return r(p, knee_Pa=10.0e5 * level), s
-    if effect_id == "piston_ripple":
-        return r(p, ripple_scale=4.0 * level), s
-    if effect_id == "bulk_modulus":
-        return r(p, air_fraction=0.02 * level, hose_ratio=1.0 - 0.4 * level), s
-    if effect_id == "line_dynamics":
-        return r(p, line_inertance=5.0e8 * level), s
-    if effect_id == "valve_dynamics":
-        return r(p, pilot_tau_s=8.0e-3 * level, spool_slew_mA_s=600.0 / level), s
-    if effect_id == "sensor_delay":
-        delay = {"speed_rad_s": round(100 * level), "flow_in_lpm": round(60 * level)}
-        return p, r(s, delay_samples=delay, lag_s={"p_motor_in_bar": 0.8e-3 * level})
-    if effect_id == "sensor_bias_gain":
-        return p, r(
+Strength = Callable[[float, TruthParams, SensorModel], tuple[TruthParams, SensorModel]]
+_r = dataclasses.replace
+
+#: How the truth makes each hidden effect at a level (1: its strong magnitude), in the truth's own
+#: form (module docstring): effect id -> (level, rig, sensors) -> (rig, sensors).
+STRONG: dict[str, Strength] = {
+    "valve_dead_band": lambda level, p, s: (_r(p, overlap_mA=2.0 * level), s),
+    "friction_stiction": lambda level, p, s: (_r(p, lugre_excess_Nm=5.0 * level), s),
+    "load_valve_nonlinear": lambda level, p, s: (_r(p, knee_Pa=10.0e5 * level), s),
+    "piston_ripple": lambda level, p, s: (_r(p, ripple_scale=4.0 * level), s),
+    "bulk_modulus": lambda level, p, s: (_r(p, air_fraction=0.02 * level, hose_ratio=1.0 - 0.4 * level), s),
+    "line_dynamics": lambda level, p, s: (_r(p, line_inertance=5.0e8 * level), s),
+    "valve_dynamics": lambda level, p, s: (
+        _r(p, pilot_tau_s=8.0e-3 * level, spool_slew_mA_s=600.0 / level),
+        s,
+    ),
+    "sensor_delay": lambda level, p, s: (
+        p,
+        _r(
+            s,
+            delay_samples={"speed_rad_s": round(100 * level), "flow_in_lpm": round(60 * level)},
+            lag_s={"p_motor_in_bar": 0.8e-3 * level},
+        ),
+    ),
+    "sensor_bias_gain": lambda level, p, s: (
+        p,
+        _r(
             s,
             gain={"p_motor_in_bar": 1.0 + 0.05 * level},
             bias={"p_motor_in_bar": 2.0 * level},
             quadratic={"p_motor_in_bar": 0.005},
-        )
-    if effect_id == "supply_pressure_droop":
-        return r(p, comp_droop_Pa=30.0e5 * level), s
-    if effect_id == "leakage_change":
-        return r(p, leak_factor=1.0 + 5.0 * level), s
-    if effect_id == "drive_current_noise":
-        return r(p, mains_mA=0.5 * level, noise_mA=0.05 * level), s
-    if effect_id == "load_friction":
-        return r(p, load_yield_Nm=3.0 * level), s
-    if effect_id == "spool_travel_stop":
-        # outside the library: a jammed spool stops at 4.5 mA of opening (6 mA at level 0)
-        return r(p, spool_stop_mA=6.0 - 1.5 * level), s
-    raise KeyError(effect_id)
+        ),
+    ),
+    "supply_pressure_droop": lambda level, p, s: (_r(p, comp_droop_Pa=30.0e5 * level), s),
+    "leakage_change": lambda level, p, s: (_r(p, leak_factor=1.0 + 5.0 * level), s),
+    "drive_current_noise": lambda level, p, s: (_r(p, mains_mA=0.5 * level, noise_mA=0.05 * level), s),
+    "load_friction": lambda level, p, s: (_r(p, load_yield_Nm=3.0 * level), s),
+    # outside the library: a jammed spool stops at 4.5 mA of opening (6 mA at level 0)
+    "spool_travel_stop": lambda level, p, s: (_r(p, spool_stop_mA=6.0 - 1.5 * level), s),
+}
 
 
 # (library parameter, truth value) of the parameter both formulations share
@@ -307,7 +308,7 @@ def run_case(
     rig = _perturbed(case.seed)
     sensors = SensorModel()
     for hidden in case.hidden:
-        rig, sensors = _strong(hidden.effect_id, hidden.level, rig, sensors)
+        rig, sensors = STRONG[hidden.effect_id](hidden.level, rig, sensors)
     fit_exc = _controller_output(_fit_excitation(fit_s, case.seed))
     held_exc = _controller_output(_held_excitation(held_s, case.seed))
     run_a = _run(f"{case.name}/fit", rig, sensors, fit_exc, fit_s, case.seed)
