@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from typing import Any
 
 import numpy as np
 import pytest
@@ -23,12 +24,19 @@ from hil_plant.models.effects import (
     poppet_opening,
     stribeck_excess,
 )
-from hil_plant.models.hst_gap_plant import HST_GAP, HstGapParams
+from hil_plant.rigs.hst.effects import library
 from hil_plant.rigs.hst.equations import HST, HstParams
 from hil_plant.rigs.mts_press.equations import MTS_PRESS, PressParams
 from hil_plant.solver.simulate import Solver, steady_state
 
 DT = 1.0e-3
+# the hst rig with every effect of its library attached (hil_plant.rigs.hst.effects)
+HST_GAP = library().model
+
+
+def HstGapParams(**changes: Any) -> ModelParams:
+    """The library model's parameters: the effects at their null values, with ``changes``."""
+    return dataclasses.replace(HST_GAP.params_type(), **changes)
 
 
 def _run(model: PlantModel, params: ModelParams, inputs: np.ndarray) -> np.ndarray:
@@ -71,7 +79,7 @@ def test_null_effects_give_the_nominal_hst_exactly(nominal_hst: np.ndarray) -> N
 
 
 def _with(**changes: float) -> np.ndarray:
-    params = dataclasses.replace(HstGapParams(), **changes)  # type: ignore[arg-type]
+    params = HstGapParams(**changes)
     return _run(HST_GAP, params, _hst_inputs(STEP))
 
 
@@ -87,7 +95,7 @@ def test_stiction_acts_only_at_low_speed(nominal_hst: np.ndarray) -> None:
     assert abs(high[-1, SPEED] - nominal_hst[-1, SPEED]) < 0.01
     slow_inputs = _hst_inputs(np.full(1000, 0.4))
     base = _run(HST_GAP, HstGapParams(), slow_inputs)
-    sticky = _run(HST_GAP, dataclasses.replace(HstGapParams(), gap_stiction_excess_Nm=3.0), slow_inputs)
+    sticky = _run(HST_GAP, HstGapParams(gap_stiction_excess_Nm=3.0), slow_inputs)
     assert abs(sticky[-1, SPEED]) < abs(base[-1, SPEED])
 
 
@@ -110,7 +118,7 @@ def test_poppet_loading_valve_opens_with_the_pressure(nominal_hst: np.ndarray) -
     p_full = 40e5
     out = _with(gap_load_full_open_Pa=p_full, gap_load_stop_sharpness=2.0)
     assert out[-1, PPUMP] > nominal_hst[-1, PPUMP] + 1.0
-    params = HstGapParams()
+    params = HstParams()  # the rig's own parameters, which the library keeps
     dp_Pa = out[-1, PPUMP] * 1e5 - params.Pbp_Pa
     passed = dp_Pa / 5e9 * poppet_opening(dp_Pa, p_full, 2.0)
     assert passed == pytest.approx(params.Dp_m3_rad * out[-1, SPEED], rel=0.01)
@@ -118,9 +126,7 @@ def test_poppet_loading_valve_opens_with_the_pressure(nominal_hst: np.ndarray) -
 
 def test_piston_ripple_is_a_line_at_the_piston_order() -> None:
     n = 2000
-    out = _run(
-        HST_GAP, dataclasses.replace(HstGapParams(), gap_ripple_cos=0.02), _hst_inputs(np.full(n, 5.0))
-    )
+    out = _run(HST_GAP, HstGapParams(gap_ripple_cos=0.02), _hst_inputs(np.full(n, 5.0)))
     speed = out[500:, SPEED]
     pressure = out[500:, PMI] - out[500:, PMI].mean()
     spectrum = np.abs(np.fft.rfft(pressure))
@@ -164,7 +170,7 @@ def test_supply_droop_and_leakage_cost_speed(nominal_hst: np.ndarray) -> None:
 
 def test_drive_current_ripple_is_a_line_at_its_frequency() -> None:
     n = 2000
-    params = dataclasses.replace(HstGapParams(), gap_current_sin_mA=0.3, gap_current_freq_Hz=50.0)
+    params = HstGapParams(gap_current_sin_mA=0.3, gap_current_freq_Hz=50.0)
     out = _run(HST_GAP, params, _hst_inputs(np.full(n, 5.0)))
     spool = out[500:, 0] - out[500:, 0].mean()
     freq = np.fft.rfftfreq(spool.size, DT)
@@ -295,7 +301,7 @@ def test_a_strong_drive_ripple_simulates_at_one_substep_as_the_fits_do() -> None
     t = np.arange(3000) * DT
     current = 4.0 * np.cos(2.0 * np.pi * 0.5 * t)
     u = _hst_inputs(current, 2e10)
-    params = dataclasses.replace(HstGapParams(), gap_current_sin_mA=0.5, gap_current_freq_Hz=50.0)
+    params = HstGapParams(gap_current_sin_mA=0.5, gap_current_freq_Hz=50.0)
     x0 = steady_state(model, params, u[0])
     runs = {}
     refined = {}

@@ -20,11 +20,12 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from hil_plant.gap.effects import FitParam, PlantEffect
+from hil_plant.gap.effects import EFFECT_IDS, FitParam, PlantEffect
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
+from hil_plant.models.compose import Attachment
 from hil_plant.rigs import get_rig
 from hil_plant.rigs.spec import DiagnosisSpec, NominalParam, RegimeSpec, Rig
 
@@ -93,140 +94,47 @@ def _with_phase_columns(model: PlantModel, columns: dict[str, tuple[int, ...]]) 
     return dataclasses.replace(model, jacobian_rows=tuple(rows))
 
 
+def plant_effects(attachments: Sequence[Attachment]) -> dict[str, PlantEffect]:
+    """The gap library's view of a rig's attached effects: their fitted parameters, in the
+    library's order (``hil_plant.gap.effects.EFFECT_IDS``)."""
+    found = {}
+    for attachment in sorted(attachments, key=lambda a: EFFECT_IDS.index(a.effect_id)):
+        params = tuple(
+            FitParam(
+                param.name,
+                param.unit,
+                param.null,
+                param.low if param.fit_low is None else param.fit_low,
+                param.high if param.fit_high is None else param.fit_high,
+                probes=param.probes,
+                start=param.start,
+                log=param.log,
+                magnitude=param.magnitude,
+                tolerance=param.tolerance,
+            )
+            for param in attachment.params
+            if param.fitted
+        )
+        found[attachment.effect_id] = PlantEffect(
+            attachment.effect_id, params, screen=attachment.screen, alternatives=attachment.alternatives
+        )
+    return found
+
+
 def hst_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
-    from hil_plant.models.hst_gap_plant import HST_GAP, HstGapParams, prepare_state
+    """The hst rig with every effect of ``hil_plant.rigs.hst.effects`` attached."""
+    from hil_plant.rigs.hst.effects import library
 
-    # The fits simulate the plant with the ripples on, where its phase states are not a non-stiff
-    # forcing: the drive current ripple reaches the spool through wn^2 (4e5 1/s^2 at 100 Hz) and
-    # the piston ripple the port pressures through the oil stiffness. With their Jacobian columns
-    # left out (the model's choice for real time, where the ripples are off) the W-method's error
-    # estimate fails on nearly every frame at one sub-step and a 0.5 mA, 50 Hz ripple diverges,
-    # so a fit sees a cliff where the effect should grow. With them in, the ripple runs at the
-    # nominal cost (refined frames as without it). angle -> ports, shaft (the ripple's phase);
-    # time -> spool rate (current ripple), ports and shaft (ripple phased by the logged angle).
-    model = _with_phase_columns(HST_GAP, {"angle_rad": (2, 3, 4), "time_s": (1, 2, 3, 4)})
-
-    effects = {
-        "valve_dead_band": PlantEffect(
-            "valve_dead_band",
-            (FitParam("gap_dead_band_mA", "mA", 0.0, 0.0, 10.0, probes=(0.3, 1.0, 2.5), tolerance=0.05),),
-        ),
-        "friction_stiction": PlantEffect(
-            "friction_stiction",
-            (
-                FitParam("gap_stiction_excess_Nm", "N m", 0.0, 0.0, 30.0, probes=(1.0, 4.0), tolerance=0.2),
-                FitParam(
-                    "gap_stribeck_speed_rad_s",
-                    "rad/s",
-                    1.0,
-                    0.05,
-                    30.0,
-                    probes=(0.7, 1.5, 3.0),
-                    start=3.0,
-                    log=True,
-                    magnitude=False,
-                ),
-            ),
-        ),
-        "load_valve_nonlinear": PlantEffect(
-            "load_valve_nonlinear",
-            (
-                FitParam("gap_load_crack_Pa", "Pa", 0.0, 0.0, 5.0e6, probes=(2e5, 8e5), tolerance=2.0e4),
-                FitParam("gap_load_full_open_Pa", "Pa", 0.0, 0.0, 5.0e6, probes=(3e5, 10e5), tolerance=2.0e4),
-                FitParam(
-                    "gap_load_stop_sharpness", "1", 3.0, 1.0, 10.0, start=3.0, log=True, magnitude=False
-                ),
-            ),
-            alternatives=True,
-        ),
-        "piston_ripple": PlantEffect(
-            "piston_ripple",
-            (
-                FitParam("gap_ripple_cos", "1", 0.0, -0.2, 0.2, probes=(0.01,), tolerance=0.002),
-                FitParam("gap_ripple_sin", "1", 0.0, -0.2, 0.2, probes=(0.01,), tolerance=0.002),
-            ),
-            screen="linear",
-        ),
-        "bulk_modulus": PlantEffect(
-            "bulk_modulus",
-            (
-                FitParam("gap_air_fraction", "1", 0.0, 0.0, 0.05, probes=(3e-4, 3e-3), tolerance=2e-5),
-                FitParam("gap_stiffness_ratio", "1", 1.0, 0.02, 3.0, probes=(0.3,), log=True, tolerance=0.15),
-            ),
-        ),
-        "line_dynamics": PlantEffect(
-            "line_dynamics",
-            (
-                FitParam(
-                    "gap_line_inertance_kg_m4",
-                    "kg/m^4",
-                    0.0,
-                    1.0e6,
-                    1.0e10,
-                    probes=(3e7, 3e8),
-                    log=True,
-                    tolerance=2.0e6,
-                ),
-            ),
-        ),
-        "valve_dynamics": PlantEffect(
-            "valve_dynamics",
-            (
-                FitParam(
-                    "gap_spool_wn_ratio", "1", 1.0, 0.05, 5.0, probes=(0.4, 2.5), log=True, tolerance=0.15
-                ),
-                FitParam(
-                    "gap_spool_zeta_ratio", "1", 1.0, 0.1, 10.0, probes=(0.3, 2.5), log=True, tolerance=0.15
-                ),
-            ),
-        ),
-        "supply_pressure_droop": PlantEffect(
-            "supply_pressure_droop",
-            (
-                FitParam(
-                    "gap_supply_droop_Pa_s_m3", "Pa s/m^3", 0.0, 0.0, 5e11, probes=(1e10, 4e10), tolerance=1e9
-                ),
-            ),
-        ),
-        "leakage_change": PlantEffect(
-            "leakage_change",
-            (
-                FitParam(
-                    "gap_cross_leak_factor", "1", 1.0, 0.05, 100.0, probes=(4.0,), log=True, tolerance=0.3
-                ),
-                FitParam(
-                    "gap_external_leak_factor", "1", 1.0, 0.05, 100.0, probes=(4.0,), log=True, tolerance=0.3
-                ),
-            ),
-        ),
-        "drive_current_noise": PlantEffect(
-            "drive_current_noise",
-            (
-                FitParam("gap_current_sin_mA", "mA", 0.0, -5.0, 5.0, probes=(0.2,), tolerance=0.02),
-                FitParam("gap_current_cos_mA", "mA", 0.0, -5.0, 5.0, probes=(0.2,), tolerance=0.02),
-                FitParam("gap_current_freq_Hz", "Hz", 0.0, 0.5, 450.0, start=50.0, magnitude=False),
-            ),
-            screen="linear",
-        ),
-        "load_friction": PlantEffect(
-            "load_friction",
-            (
-                FitParam("gap_load_yield_Nm", "N m", 0.0, 0.0, 30.0, probes=(0.7, 2.5), tolerance=0.1),
-                FitParam(
-                    "gap_load_yield_angle_rad", "rad", 0.05, 1e-3, 3.0, start=0.05, log=True, magnitude=False
-                ),
-            ),
-        ),
-    }
+    composed = library()
     return GapPlant(
         name=rig.name,
-        model=model,
-        make_params=_augment(HstGapParams),
+        model=composed.model,
+        make_params=_augment(composed.model.params_type),
         required_inputs=spec.required_inputs,
         nominal=spec.nominal,
-        effects=effects,
+        effects=plant_effects(composed.attachments),
         regimes=spec.regimes,
-        prepare_state=prepare_state,
+        prepare_state=composed.prepare_state,
         not_compared=("angle_rad",),
         # the ripple is locked to the real shaft: the model's angle drifts from it by the integral
         # of any speed error (1 % of 25 rad/s is 4 rad over a 16 s run, many periods of an

@@ -49,9 +49,9 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from numba import njit
 
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
+from hil_plant.models.compose import Site, Template, compose
 from hil_plant.models.fluid import pressure_rate
 from hil_plant.models.friction import friction_force
 from hil_plant.models.motor import displacement_torque, motor_leakages
@@ -151,44 +151,152 @@ _NL_ON = HstParams.index("load_valve_nonlinear")
 _CRACK = HstParams.index("load_valve_crack_Pa")
 
 
-@njit(cache=False)
-def _valve_flows(x: FloatArray, p: FloatArray) -> tuple[float, float]:
+# ------------------------------------------------------------------------------------------------
+# The sites where effects attach (hil_plant.models.compose): each identity is the paper's equation.
+# A site's arguments are what an effect there needs; numba inlines the identities.
+
+
+def _drive_command(current_mA: float, x: FloatArray, u: FloatArray, p: FloatArray) -> float:
+    """site drive_command: the current the amplifier drives into the valve coil, mA."""
+    return current_mA
+
+
+def _spool_dynamics(wn_rad_s: float, zeta: float, p: FloatArray) -> tuple[float, float]:
+    """site spool_dynamics: the spool's natural frequency and damping (eq. 3.3)."""
+    return wn_rad_s, zeta
+
+
+def _valve_opening(opening_mA: float, p: FloatArray) -> float:
+    """site valve_opening: the spool opening the metering edges see, mA."""
+    return opening_mA
+
+
+def _valve_port_pressures(x: FloatArray, p: FloatArray) -> tuple[float, float]:
+    """site valve_port_pressures: the pressures at the valve's ports A and B (the motor's ports)."""
+    return x[2], x[3]
+
+
+def _supply_pressure(
+    p_supply_Pa: float, conductance: float, p_fed_Pa: float, dp_lam_Pa: float, p: FloatArray
+) -> float:
+    """site supply_pressure: the pressure the valve's supply port sees (Psupl, eq. 3.1)."""
+    return p_supply_Pa
+
+
+def _leakage(p_in_Pa: float, p_out_Pa: float, p: FloatArray) -> tuple[float, float, float]:
+    """site leakage: external (inlet, outlet) and cross-port leakage of the motor (eqs. 3.4-3.5)."""
+    return motor_leakages(p_in_Pa, p_out_Pa, p[_RLKG], p[_RIPL])
+
+
+def _displacement(displacement_m3_rad: float, x: FloatArray, u: FloatArray, p: FloatArray) -> float:
+    """site displacement: the motor's displacement at the shaft's angle, m^3/rad."""
+    return displacement_m3_rad
+
+
+def _port_stiffness(stiffness_Nm5: float, p_gauge_Pa: float, p: FloatArray) -> float:
+    """site port_stiffness: the oil column's stiffness (Kpm, Kpp) at a pressure, N/m^5."""
+    return stiffness_Nm5
+
+
+def _port_flows(
+    x: FloatArray, p: FloatArray, q_in: float, q_out: float, dxdt: FloatArray
+) -> tuple[float, float, float]:
+    """site port_flows: the flows into the motor's inlet and out of its outlet volume, and the
+    share of the port volume they charge (1: the whole lumped volume of eqs. 3.4-3.5)."""
+    return q_in, q_out, 1.0
+
+
+def _friction_excess(omega_rad_s: float, p: FloatArray) -> float:
+    """site friction_excess: friction torque beyond Coulomb and viscous (eq. 3.6), N m."""
+    return 0.0
+
+
+def _load_reaction(x: FloatArray, p: FloatArray) -> float:
+    """site load_reaction: a torque of the driven load beyond the pump's, N m."""
+    return 0.0
+
+
+def _load_flow(
+    dp_Pa: float, resistance_Nsm5: float, nonlinear: bool, crack_Pa: float, p: FloatArray
+) -> float:
+    """site load_flow: the loading valve's flow at its pressure drop (eq. 5.2)."""
+    return loading_valve_flow(dp_Pa, resistance_Nsm5, nonlinear, crack_Pa)
+
+
+def _effect_states(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
+    """site effect_states: the derivatives of the states effects add (none on the bare rig)."""
+
+
+# the templates call the sites by these names; compose() binds each to an effect's form or to the
+# identity above
+site_drive_command = _drive_command
+site_spool_dynamics = _spool_dynamics
+site_valve_opening = _valve_opening
+site_valve_port_pressures = _valve_port_pressures
+site_supply_pressure = _supply_pressure
+site_leakage = _leakage
+site_displacement = _displacement
+site_port_stiffness = _port_stiffness
+site_port_flows = _port_flows
+site_friction_excess = _friction_excess
+site_load_reaction = _load_reaction
+site_load_flow = _load_flow
+site_effect_states = _effect_states
+
+
+def valve_port_flows(x: FloatArray, p: FloatArray) -> tuple[float, float]:
+    """(V1, V2) of eqs. 3.1-3.2 at the valve's ports, m^3/s."""
     opening = x[0]
     if p[_DB_ON] > 0.5:
         opening = dead_band(opening, p[_DB])
-    return four_way_flows(opening, p[_KF], p[_PSUP], p[_PTANK], x[2], x[3], p[_DPLAM])
+    opening = site_valve_opening(opening, p)
+    p_a, p_b = site_valve_port_pressures(x, p)
+    # the supply feeds port A for x >= 0, port B for x < 0 (Dasgupta eqs. 3.1-3.2 crossed)
+    p_fed = p_a if opening >= 0.0 else p_b
+    p_supply = site_supply_pressure(p[_PSUP], abs(opening) * p[_KF], p_fed, p[_DPLAM], p)
+    return four_way_flows(opening, p[_KF], p_supply, p[_PTANK], p_a, p_b, p[_DPLAM])
 
 
-@njit(cache=False)
 def hst_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
     """dx/dt of the hst plant into ``dxdt`` (module docstring)."""
-    wn = p[_WN]
-    current_mA = clip(u[0], -p[_IRATED], p[_IRATED])
+    wn, zeta = site_spool_dynamics(p[_WN], p[_ZETA], p)
+    current_mA = site_drive_command(u[0], x, u, p)
+    current_mA = clip(current_mA, -p[_IRATED], p[_IRATED])
     dxdt[0] = x[1]
-    dxdt[1] = wn * wn * (current_mA - x[0]) - 2.0 * p[_ZETA] * wn * x[1]
+    dxdt[1] = wn * wn * (current_mA - x[0]) - 2.0 * zeta * wn * x[1]
 
     p_in, p_out, omega, p_pump = x[2], x[3], x[4], x[6]
-    q_in, q_out = _valve_flows(x, p)
-    leak_in, leak_out, leak_cross = motor_leakages(p_in, p_out, p[_RLKG], p[_RIPL])
-    displacement_flow = p[_DM] * omega
-    dxdt[2] = pressure_rate(p[_KPM], p_in, p[_PCAV], q_in - leak_in - leak_cross - displacement_flow)
-    dxdt[3] = pressure_rate(p[_KPM], p_out, p[_PCAV], leak_cross + displacement_flow - leak_out - q_out)
+    q_in, q_out = valve_port_flows(x, p)
+    leak_in, leak_out, leak_cross = site_leakage(p_in, p_out, p)
+    displacement = site_displacement(p[_DM], x, u, p)
+    displacement_flow = displacement * omega
+    k_in = site_port_stiffness(p[_KPM], p_in, p)
+    k_out = site_port_stiffness(p[_KPM], p_out, p)
+    pcav = p[_PCAV]
+    q_port_in, q_port_out, share = site_port_flows(x, p, q_in, q_out, dxdt)
+    dxdt[2] = pressure_rate(share * k_in, p_in, pcav, q_port_in - leak_in - leak_cross - displacement_flow)
+    dxdt[3] = pressure_rate(
+        share * k_out, p_out, pcav, leak_cross + displacement_flow - leak_out - q_port_out
+    )
 
     torque = (
-        displacement_torque(p_in, p_out, p[_DM])
+        displacement_torque(p_in, p_out, displacement)
         - friction_force(omega, p[_TST], p[_RL], p[_VREG], 0.0, 0.0)
+        - site_friction_excess(omega, p)
         - displacement_torque(p_pump, p[_PBP], p[_DP])
+        - site_load_reaction(x, p)
     )
     dxdt[4] = torque / p[_J]
     dxdt[5] = omega
-    q_load = loading_valve_flow(p_pump - p[_PBP], u[1], p[_NL_ON] > 0.5, p[_CRACK])
-    dxdt[6] = pressure_rate(p[_KPP], p_pump, p[_PCAV], p[_DP] * omega - q_load)
+    q_load = site_load_flow(p_pump - p[_PBP], u[1], p[_NL_ON] > 0.5, p[_CRACK], p)
+    k_pump = site_port_stiffness(p[_KPP], p_pump, p)
+    dxdt[6] = pressure_rate(k_pump, p_pump, pcav, p[_DP] * omega - q_load)
+    site_effect_states(x, u, p, dxdt)
 
 
-@njit(cache=False)
 def hst_outputs(x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray) -> None:
     """Canonical readings of the hst plant into ``y`` (order of HST.output_names)."""
-    q_in, q_out = _valve_flows(x, p)
+    q_in, q_out = valve_port_flows(x, p)
     y[0] = x[0]
     y[1] = x[2] / PA_PER_BAR
     y[2] = x[3] / PA_PER_BAR
@@ -200,6 +308,32 @@ def hst_outputs(x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray) -> N
     y[8] = displacement_torque(x[6], p[_PBP], p[_DP])
 
 
+SITES = (
+    Site("drive_command", _drive_command),
+    Site("spool_dynamics", _spool_dynamics),
+    Site("valve_opening", _valve_opening),
+    Site(
+        "valve_port_pressures",
+        _valve_port_pressures,
+        states={"PORT_A_STATE": "Pmi_Pa", "PORT_B_STATE": "Pmo_Pa"},
+    ),
+    Site("supply_pressure", _supply_pressure),
+    Site("leakage", _leakage, params={"R_EXTERNAL": "Rlkg_Nsm5", "R_CROSS": "Ripl_Nsm5"}),
+    Site("displacement", _displacement, states={"ANGLE_STATE": "angle_rad"}),
+    Site("port_stiffness", _port_stiffness),
+    Site(
+        "port_flows",
+        _port_flows,
+        params={"PORT_STIFFNESS": "Kpm_Nm5", "P_CAVITATION": "p_cavitation_Pa"},
+        states={"PORT_A_STATE": "Pmi_Pa", "PORT_B_STATE": "Pmo_Pa"},
+    ),
+    Site("friction_excess", _friction_excess, params={"V_REG": "friction_v_reg_rad_s"}),
+    Site("load_reaction", _load_reaction),
+    Site("load_flow", _load_flow),
+    Site("effect_states", _effect_states, states={"SPEED_STATE": "omega_rad_s"}, chain=True),
+)
+
+
 def _hst_initial_guess(params: ModelParams, u: FloatArray) -> FloatArray:
     assert isinstance(params, HstParams)
     current = float(np.clip(u[0], -params.rated_current_mA, params.rated_current_mA))
@@ -207,7 +341,7 @@ def _hst_initial_guess(params: ModelParams, u: FloatArray) -> FloatArray:
     return np.array([current, 0.0, half, half, 0.0, 0.0, params.Pbp_Pa], dtype=np.float64)
 
 
-HST = PlantModel(
+_BASE = PlantModel(
     name="hst",
     paper="Dasgupta, Watton, Pan (2006), Mechanism and Machine Theory 41, 262-282",
     params_type=HstParams,
@@ -235,8 +369,8 @@ HST = PlantModel(
         "flow_out_lpm",
         "torque_load_Nm",
     ),
-    derivative=hst_derivative,
-    outputs=hst_outputs,
+    derivative=None,  # compiled by compose() from the templates above
+    outputs=None,
     initial_guess=_hst_initial_guess,
     steady_free=(True, True, True, True, True, False, True),
     # spool -> rate, both port pressures; rate -> spool; Pmi, Pmo -> ports, shaft; shaft -> ports,
@@ -252,3 +386,14 @@ HST = PlantModel(
         -CAVITATION_FLOOR_PA,
     ),
 )
+
+#: The hst equations as templates over their sites: the bare rig and every model with effects
+#: attached (hil_plant.rigs.hst.effects) are composed from it.
+TEMPLATE = Template(
+    base=_BASE,
+    sites=SITES,
+    functions={"valve_port_flows": valve_port_flows, "derivative": hst_derivative, "outputs": hst_outputs},
+)
+
+#: The bare hst rig: every site at its identity.
+HST = compose(TEMPLATE).model

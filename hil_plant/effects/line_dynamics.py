@@ -1,0 +1,76 @@
+"""``line_dynamics``: fluid inertia in the lines between the valve and the actuator's ports.
+
+Each port volume is split in two halves joined by a line of inertance L = rho l / A (kg/m^4) and
+laminar resistance R::
+
+    p_A' = 2K (V1 - q_a),   Pmi' = 2K (q_a - ...),   q_a' = (p_A - Pmi - R q_a) / L
+    p_B' = 2K (q_b - V2),   Pmo' = 2K (... - q_b),   q_b' = (Pmo - p_B - R q_b) / L
+
+L = LINE_INERTANCE, R = LINE_RESISTANCE; p_A, q_a, p_B, q_b the states LINE_PA, LINE_QA, LINE_PB,
+LINE_QB it adds; K the port stiffness at each volume's pressure (the rig's site port_stiffness,
+from PORT_STIFFNESS). The valve then meters against the valve-side pressures. The option changes the
+structure, so it is switched on by L > 0 (null: L = 0, the lines' states frozen).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from hil_plant.models.base import FloatArray
+from hil_plant.models.effects import line_flow_rate
+from hil_plant.models.fluid import pressure_rate
+
+LINE_INERTANCE = 0  # bound by hil_plant.models.compose
+LINE_RESISTANCE = 0
+LINE_PA = 0
+LINE_QA = 0
+LINE_PB = 0
+LINE_QB = 0
+PORT_A_STATE = 0
+PORT_B_STATE = 0
+PORT_STIFFNESS = 0
+P_CAVITATION = 0
+site_port_stiffness: Any = None
+
+
+def valve_port_pressures(x: FloatArray, p: FloatArray) -> tuple[float, float]:
+    """Form at site valve_port_pressures: the valve-side pressures when the lines are on."""
+    if p[LINE_INERTANCE] > 0.0:
+        return x[LINE_PA], x[LINE_PB]
+    return x[PORT_A_STATE], x[PORT_B_STATE]
+
+
+def port_flows(
+    x: FloatArray, p: FloatArray, q_in: float, q_out: float, dxdt: FloatArray
+) -> tuple[float, float, float]:
+    """Form at site port_flows: the line flows into the ports, which hold half their volume."""
+    if p[LINE_INERTANCE] <= 0.0:
+        dxdt[LINE_PA] = 0.0
+        dxdt[LINE_QA] = 0.0
+        dxdt[LINE_PB] = 0.0
+        dxdt[LINE_QB] = 0.0
+        return q_in, q_out, 1.0
+    p_va, q_a, p_vb, q_b = x[LINE_PA], x[LINE_QA], x[LINE_PB], x[LINE_QB]
+    k_va = site_port_stiffness(2.0 * p[PORT_STIFFNESS], p_va, p)
+    k_vb = site_port_stiffness(2.0 * p[PORT_STIFFNESS], p_vb, p)
+    pcav = p[P_CAVITATION]
+    dxdt[LINE_PA] = pressure_rate(k_va, p_va, pcav, q_in - q_a)
+    dxdt[LINE_QA] = line_flow_rate(p_va, x[PORT_A_STATE], q_a, p[LINE_INERTANCE], p[LINE_RESISTANCE])
+    dxdt[LINE_PB] = pressure_rate(k_vb, p_vb, pcav, q_b - q_out)
+    dxdt[LINE_QB] = line_flow_rate(x[PORT_B_STATE], p_vb, q_b, p[LINE_INERTANCE], p[LINE_RESISTANCE])
+    return q_a, q_b, 2.0
+
+
+def prepare(
+    x: FloatArray,
+    p: FloatArray,
+    index: Mapping[str, int],
+    valve_flows: Callable[[FloatArray, FloatArray], Any],
+) -> None:
+    """At a window's start the lines carry what the valve passes, at the ports' pressures."""
+    x[index["LINE_PA"]] = x[index["PORT_A_STATE"]]
+    x[index["LINE_PB"]] = x[index["PORT_B_STATE"]]
+    q_in, q_out = valve_flows(x, p)
+    x[index["LINE_QA"]] = q_in
+    x[index["LINE_QB"]] = q_out

@@ -1,0 +1,20 @@
+"""``valve_dead_band``: the ports stay shut until the spool passes its lap (Dasgupta 2006 sec. 5.3.5).
+
+    x_eff = sign(x) max(|x| - x_db, 0)      x_db = DB_WIDTH, the lap's half-width in the spool's unit
+
+Null: x_db = 0.
+"""
+
+from __future__ import annotations
+
+from hil_plant.models.base import FloatArray
+from hil_plant.models.valve import dead_band
+
+DB_WIDTH = 0  # bound by hil_plant.models.compose
+
+
+def valve_opening(opening: float, p: FloatArray) -> float:
+    """Form at site valve_opening."""
+    if p[DB_WIDTH] > 0.0:
+        return dead_band(opening, p[DB_WIDTH])
+    return opening

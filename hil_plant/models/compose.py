@@ -1,0 +1,360 @@
+"""A model from a rig's equations and the effects attached to them.
+
+A rig writes its derivative and outputs once, as plain Python templates that call its *sites* by
+name: ``opening = site_valve_opening(opening, p)``, ``k = site_port_stiffness(k, p_in, p)``. A site
+is a place in the equations where an unmodelled effect may act (valve opening, supply pressure, port
+stiffness, leakage, friction, load flow, ...); the rig gives each site its identity form, the
+equations as the paper writes them. :func:`compose` binds every site to the form of the effect
+attached there, or to its identity, and compiles the copies with numba (the mechanism the solver
+uses to bind a model into its step, ``hil_plant.solver.rosenbrock``): the bare rig is the templates
+with identities, which numba inlines, so it costs what hand-written equations cost.
+
+An effect's form is a template too (``hil_plant.effects``). It reads its own parameters and states
+through global names that :func:`compose` binds to their positions: an effect's parameters are
+appended after the rig's (a parameter dataclass made here, subclassing the rig's), its states after
+the rig's (the rig's own state indices never move), its extra inputs after the rig's inputs. A site's
+rig-specific quantities (the parameter index of a resistance the form scales, the state index of a
+speed) are bound the same way, from the rig's :class:`Site` declaration.
+
+Every effect parameter has a null value at which the effect is absent; composed at their null
+values, a model gives the bare rig's trajectory (tests hold every effect to it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import types
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from hil_plant.models.base import FloatArray, ModelParams, PlantModel
+
+__all__ = [
+    "Attachment",
+    "EffectInput",
+    "EffectParam",
+    "EffectState",
+    "Site",
+    "Template",
+    "compose",
+    "copy_function",
+]
+
+
+def copy_function(template: Any, name: str, bindings: Mapping[str, Any]) -> Any:
+    """A copy of the plain function ``template`` named ``name``, whose globals are the template's
+    module globals with ``bindings`` on top (numba freezes them as compile-time constants)."""
+    code = template.__code__.replace(co_name=name, co_qualname=name)
+    namespace = dict(template.__globals__)
+    namespace.update(bindings)
+    function = types.FunctionType(code, namespace, name, template.__defaults__)
+    function.__qualname__ = name
+    function.__module__ = template.__module__
+    function.__doc__ = template.__doc__
+    return function
+
+
+@dataclass(frozen=True)
+class EffectParam:
+    """One parameter of an effect, declared once: its physical range and how the diagnosis fits it.
+
+    ``role`` is the global name the effect's form reads it by; ``name`` the field of the composed
+    parameters (SI unit or the rig's unit in the name). ``null``: the effect is absent. ``low``/
+    ``high``: the physically meaningful range (config and fault values are checked against it);
+    ``fit_low``/``fit_high``: the range the diagnosis searches (default: the physical range).
+    ``probes``, ``start``, ``log``, ``magnitude``, ``tolerance``: see ``hil_plant.gap.effects.FitParam``.
+    ``fitted=False``: a switch or constant of the form, never fitted (a piston count, a flag).
+    """
+
+    role: str
+    name: str
+    unit: str
+    null: float
+    low: float
+    high: float
+    fit_low: float | None = None
+    fit_high: float | None = None
+    probes: tuple[float, ...] = ()
+    start: float | None = None
+    log: bool = False
+    magnitude: bool = True
+    tolerance: float = 0.0
+    fitted: bool = True
+    boolean: bool = False
+
+
+@dataclass(frozen=True)
+class EffectState:
+    """A state an effect adds: its name, typical magnitude, lower bound, whether steady_state solves
+    for it, and its value at the start (a constant, or a rig state it starts equal to)."""
+
+    role: str
+    name: str
+    scale: float
+    lower: float = -math.inf
+    steady_free: bool = True
+    initial: float = 0.0
+    initial_from: str | None = None  # a rig state's name: start at its value
+
+
+@dataclass(frozen=True)
+class EffectInput:
+    """An input an effect adds (a logged reference signal): name, default and accepted range."""
+
+    role: str
+    name: str
+    default: float
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class Attachment:
+    """One effect attached to one rig: its form at each site it replaces, its parameters, states
+    and inputs, and what the diagnosis needs of it.
+
+    ``forms``: site name -> the effect's template for that site (same signature as the site).
+    ``jacobian``: column (a state name) -> the derivatives (state names) that may depend on it, added
+    to the rig's declared sparsity. ``clock``: the form reads the shared time state (``CLOCK``),
+    added once for every attachment that asks. ``prepare``: makes the effect's states consistent
+    with the rig's at the start of a fit window, ``prepare(x, p, index)`` with ``index`` mapping the
+    roles to positions.
+    """
+
+    effect_id: str
+    forms: Mapping[str, Callable[..., Any]]
+    params: tuple[EffectParam, ...] = ()
+    states: tuple[EffectState, ...] = ()
+    inputs: tuple[EffectInput, ...] = ()
+    jacobian: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    clock: bool = False
+    prepare: Callable[[FloatArray, FloatArray, Mapping[str, int]], None] | None = None
+    # how the diagnosis screens it: "grid" simulates each probe on its own (an effect non-linear in
+    # its magnitude); "linear" superposes the probes' changes (ripples: a cos + b sin)
+    screen: str = "grid"
+    # the magnitudes are alternative mechanisms, fitted one at a time (hil_plant.gap.effects)
+    alternatives: bool = False
+
+
+@dataclass(frozen=True)
+class Site:
+    """A place in a rig's equations where an effect may act: its identity form and the rig's
+    quantities an effect's form there may read (global name -> the rig parameter's or state's name)."""
+
+    name: str
+    identity: Callable[..., Any]
+    params: Mapping[str, str] = field(default_factory=dict)
+    states: Mapping[str, str] = field(default_factory=dict)
+    # a chained site takes any number of effects (each writes its own states' derivatives); every
+    # other site takes one
+    chain: bool = False
+
+
+def _chain_template(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
+    chain_first(x, u, p, dxdt)
+    chain_rest(x, u, p, dxdt)
+
+
+def _clock_template(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
+    dxdt[CLOCK] = 1.0
+
+
+# bound per composition (copy_function): the two halves of a chain, the clock's state index
+chain_first: Any = None
+chain_rest: Any = None
+CLOCK = 0
+
+
+@dataclass(frozen=True)
+class Template:
+    """A rig's equations as templates over its sites, with the rest of its model description.
+
+    ``base`` is the rig's PlantModel minus the compiled functions (its names, scales, sparsity and
+    initial guess); ``functions`` the templates to compile (``derivative``, ``outputs`` and any
+    helper the effects' ``prepare`` may call), each calling sites and one another by name.
+    """
+
+    base: PlantModel
+    sites: tuple[Site, ...]
+    functions: Mapping[str, Callable[..., Any]]
+    # the bindings of the rig's own constants the templates read (parameter indices and the like)
+    constants: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ComposedModel:
+    """A composed model and what was bound to build it."""
+
+    model: PlantModel
+    attachments: tuple[Attachment, ...]
+    # role -> parameter, state or input position, of the effects' and the sites' rig quantities
+    index: Mapping[str, int]
+    functions: Mapping[str, Any]  # the compiled templates by name
+    prepare_state: Callable[[FloatArray, FloatArray], None]
+
+
+def _signature(name: str, attachments: Sequence[Attachment]) -> str:
+    digest = hashlib.sha256(name.encode())
+    for attachment in attachments:
+        digest.update(attachment.effect_id.encode())
+    return digest.hexdigest()[:10]
+
+
+def _params_type(base: type[ModelParams], params: Sequence[EffectParam], name: str) -> type[ModelParams]:
+    if not params:
+        return base
+    fields = [
+        (param.name, bool if param.boolean else float, bool(param.null) if param.boolean else param.null)
+        for param in params
+    ]
+    bounds = {**base.BOUNDS, **{p.name: (p.low, p.high) for p in params if not p.boolean}}
+    made = dataclasses.make_dataclass(name, fields, bases=(base,), frozen=True, namespace={"BOUNDS": bounds})
+    made.__module__ = base.__module__
+    made.__doc__ = f"{base.__name__} plus the parameters of the effects attached (every default is null)."
+    return made
+
+
+def _chained(forms: Sequence[Any], name: str, bindings: Mapping[str, Any]) -> Any:
+    """One form, or a template that calls each of ``forms`` in order (a chained site)."""
+    if len(forms) == 1:
+        return forms[0]
+    first = njit(cache=False)(copy_function(forms[0], f"{name}_0", bindings))
+    rest = njit(cache=False)(copy_function(_chained(forms[1:], f"{name}_r", bindings), f"{name}_r", bindings))
+    return copy_function(_chain_template, name, {"chain_first": first, "chain_rest": rest})
+
+
+def compose(
+    template: Template, attachments: Sequence[Attachment] = (), name: str | None = None
+) -> ComposedModel:
+    """The model of ``template``'s rig with ``attachments`` bound to its sites (module docstring)."""
+    base = template.base
+    model_name = name or base.name
+    attachments = tuple(attachments)
+    sites = {site.name: site for site in template.sites}
+    taken: dict[str, str] = {}
+    for attachment in attachments:
+        for site_name in attachment.forms:
+            if site_name not in sites:
+                raise ValueError(f"effect {attachment.effect_id}: rig {base.name} has no site {site_name!r}")
+            if site_name in taken and not sites[site_name].chain:
+                raise ValueError(
+                    f"site {site_name!r} of rig {base.name} takes one effect: "
+                    f"{taken[site_name]} and {attachment.effect_id} both attach there"
+                )
+            taken[site_name] = attachment.effect_id
+
+    field_names = base.params_type.field_names()
+    index: dict[str, int] = {}
+    effect_params = [param for attachment in attachments for param in attachment.params]
+    for k, param in enumerate(effect_params):
+        index[param.role] = len(field_names) + k
+    state_names = list(base.state_names)
+    scales = list(base.state_scales)
+    lower = list(base.state_lower_bounds) or [-math.inf] * len(state_names)
+    steady_free = list(base.steady_free)
+    initial: list[tuple[float, int | None]] = []
+    for attachment in attachments:
+        if attachment.clock and "CLOCK" not in index:
+            index["CLOCK"] = len(state_names)
+            state_names.append("time_s")
+            scales.append(1.0)
+            lower.append(-math.inf)
+            steady_free.append(False)
+            initial.append((0.0, None))
+        for state in attachment.states:
+            index[state.role] = len(state_names)
+            state_names.append(state.name)
+            scales.append(state.scale)
+            lower.append(state.lower)
+            steady_free.append(state.steady_free)
+            source = base.state_names.index(state.initial_from) if state.initial_from else None
+            initial.append((state.initial, source))
+    input_names = list(base.input_names)
+    defaults = list(base.input_defaults)
+    limits = list(base.input_limits)
+    for attachment in attachments:
+        for extra in attachment.inputs:
+            index[extra.role] = len(input_names)
+            input_names.append(extra.name)
+            defaults.append(extra.default)
+            limits.append((extra.low, extra.high))
+
+    rows = [set(r) for r in base.jacobian_rows] or [set(range(len(base.state_names)))] * len(base.state_names)
+    rows += [set() for _ in range(len(state_names) - len(rows))]
+    for attachment in attachments:
+        for column, depends in attachment.jacobian.items():
+            rows[state_names.index(column)] |= {state_names.index(d) for d in depends}
+
+    tag = _signature(model_name, attachments)
+    # the rig's own constants, then each site's rig quantities by the global names its forms use
+    rig_bindings: dict[str, Any] = dict(template.constants)
+    for site in template.sites:
+        for role, param_name in site.params.items():
+            rig_bindings[role] = field_names.index(param_name)
+        for role, state_name in site.states.items():
+            rig_bindings[role] = base.state_names.index(state_name)
+    bindings: dict[str, Any] = {**rig_bindings, **index}
+    site_functions: dict[str, Any] = {}
+    chained: list[Any] = [_clock_template] if "CLOCK" in index else []
+    for site in template.sites:
+        forms = [a.forms[site.name] for a in attachments if site.name in a.forms]
+        if site.chain:
+            forms = chained + forms
+        site_functions[site.name] = (
+            _chained(forms, f"{site.name}__{tag}", bindings) if forms else site.identity
+        )
+    # every copy sees every site and function by name: a form may call another site (a line's
+    # valve-side volume has the port's stiffness), numba resolves them at its first compile
+    copies = {
+        site_name: copy_function(form, f"{site_name}__{tag}", bindings)
+        for site_name, form in site_functions.items()
+    }
+    for function_name, function in template.functions.items():
+        copies[function_name] = copy_function(function, f"{function_name}__{tag}", bindings)
+    dispatchers = {name_: njit(cache=False)(copy) for name_, copy in copies.items()}
+    # the templates call a site as ``site_<name>`` and a helper by its own name
+    callable_names = {
+        (f"site_{name_}" if name_ in site_functions else name_): dispatcher
+        for name_, dispatcher in dispatchers.items()
+    }
+    for copy in copies.values():
+        copy.__globals__.update(callable_names)
+    compiled = {name_: dispatchers[name_] for name_ in template.functions}
+
+    params_type = _params_type(base.params_type, effect_params, f"{base.params_type.__name__}_{tag}")
+    n_base_states = len(base.state_names)
+
+    def initial_guess(params: ModelParams, u: FloatArray) -> FloatArray:
+        x_base = base.initial_guess(params, u[: len(base.input_names)])
+        extra = [x_base[source] if source is not None else value for value, source in initial]
+        return np.concatenate([x_base, np.asarray(extra, dtype=np.float64)])
+
+    preparers = [a.prepare for a in attachments if a.prepare is not None]
+
+    def prepare_state(x: FloatArray, p: FloatArray) -> None:
+        for prepare in preparers:
+            prepare(x, p, bindings)
+
+    model = dataclasses.replace(
+        base,
+        name=model_name,
+        params_type=params_type,
+        state_names=tuple(state_names),
+        state_scales=tuple(scales),
+        input_names=tuple(input_names),
+        input_defaults=tuple(defaults),
+        input_limits=tuple(limits),
+        derivative=compiled["derivative"],
+        outputs=compiled["outputs"],
+        initial_guess=initial_guess if len(state_names) > n_base_states else base.initial_guess,
+        steady_free=tuple(steady_free),
+        state_lower_bounds=tuple(lower),
+        jacobian_rows=tuple(tuple(sorted(r)) for r in rows),
+    )
+    return ComposedModel(model, attachments, bindings, compiled, prepare_state)

@@ -1,0 +1,438 @@
+"""The effects the hst rig carries: each attached at its sites, its parameters declared once.
+
+Every parameter is written here and nowhere else: its field name, unit, null value (the effect
+absent), physical bounds (configs and faults are checked against them) and how the diagnosis fits it
+(search range, probe magnitudes for the screen, the tolerance that ordinary spread explains). The
+forms are in ``hil_plant.effects``; ``library()`` composes the rig with all of them (the diagnosis's
+model), ``attach(ids)`` with some (a fault script's).
+
+Numbers are physical scales of this rig class, not tuned to any test case: probes are clearly
+visible magnitudes (a dead band of 0.3 / 1 / 2.5 mA for a 15 mA valve), tolerances what an ordinary
+datasheet spread gives (leakage within about 30 %, stiffness within 15 %).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from functools import cache, partial
+
+from hil_plant.effects import (
+    bulk_modulus,
+    drive_current_noise,
+    friction_stiction,
+    leakage_change,
+    line_dynamics,
+    load_friction,
+    load_valve_nonlinear,
+    piston_ripple,
+    supply_pressure_droop,
+    valve_dead_band,
+    valve_dynamics,
+)
+from hil_plant.models.base import FloatArray
+from hil_plant.models.compose import Attachment, ComposedModel, EffectInput, EffectParam, EffectState, compose
+from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
+
+__all__ = ["ATTACHMENTS", "attach", "library"]
+
+
+def _prepare_lines(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:
+    line_dynamics.prepare(x, p, index, library().functions["valve_port_flows"])
+
+
+_A = Attachment
+_P = EffectParam
+
+#: In state order: the load's hysteresis state, then the clock (the ripples' phase), then the lines.
+ATTACHMENTS: tuple[Attachment, ...] = (
+    _A(
+        "load_friction",
+        forms={"load_reaction": load_friction.load_reaction, "effect_states": load_friction.effect_states},
+        params=(
+            _P(
+                "LOAD_YIELD",
+                "gap_load_yield_Nm",
+                "N m",
+                0.0,
+                0.0,
+                100.0,
+                0.0,
+                30.0,
+                probes=(0.7, 2.5),
+                tolerance=0.1,
+            ),
+            _P(
+                "LOAD_TRAVEL",
+                "gap_load_yield_angle_rad",
+                "rad",
+                0.05,
+                1e-5,
+                10.0,
+                1e-3,
+                3.0,
+                start=0.05,
+                log=True,
+                magnitude=False,
+            ),
+            _P("LOAD_SHAPE", "gap_load_shape_n", "1", 1.0, 0.5, 5.0, fitted=False),
+            _P("LOAD_BETA", "gap_load_beta", "1", 0.5, 0.0, 1.0, fitted=False),
+        ),
+        states=(EffectState("LOAD_Z", "load_z", 1.0, lower=-1.0),),
+        jacobian={"omega_rad_s": ("load_z",), "load_z": ("omega_rad_s", "load_z")},
+        prepare=partial(load_friction.prepare, sliding_speed=0.5),
+    ),
+    _A(
+        "piston_ripple",
+        forms={"displacement": piston_ripple.displacement},
+        params=(
+            _P(
+                "RIPPLE_COS",
+                "gap_ripple_cos",
+                "1",
+                0.0,
+                -0.5,
+                0.5,
+                -0.2,
+                0.2,
+                probes=(0.01,),
+                tolerance=0.002,
+            ),
+            _P(
+                "RIPPLE_SIN",
+                "gap_ripple_sin",
+                "1",
+                0.0,
+                -0.5,
+                0.5,
+                -0.2,
+                0.2,
+                probes=(0.01,),
+                tolerance=0.002,
+            ),
+            _P("RIPPLE_PISTONS", "gap_ripple_pistons", "1", 9.0, 1.0, 31.0, fitted=False),
+            _P("RIPPLE_ANGLE_REF", "gap_ripple_angle_ref", "1", 0.0, 0.0, 1.0, fitted=False, boolean=True),
+        ),
+        # the logged shaft angle and speed at the start of each frame and the frame's start time
+        inputs=(
+            EffectInput("REF_ANGLE", "ref_angle_rad", 0.0, -1e12, 1e12),
+            EffectInput("REF_SPEED", "ref_speed_rad_s", 0.0, -1e6, 1e6),
+            EffectInput("REF_TIME", "ref_time_s", 0.0, 0.0, 1e9),
+        ),
+        # the ripple's phase (the angle, or the clock with the logged angle) reaches the ports and
+        # the shaft through the oil stiffness: a stiff forcing whose columns the W-method needs
+        jacobian={
+            "angle_rad": ("Pmi_Pa", "Pmo_Pa", "omega_rad_s"),
+            "time_s": ("Pmi_Pa", "Pmo_Pa", "omega_rad_s"),
+        },
+        clock=True,
+        screen="linear",
+    ),
+    _A(
+        "line_dynamics",
+        forms={
+            "valve_port_pressures": line_dynamics.valve_port_pressures,
+            "port_flows": line_dynamics.port_flows,
+        },
+        params=(
+            _P(
+                "LINE_INERTANCE",
+                "gap_line_inertance_kg_m4",
+                "kg/m^4",
+                0.0,
+                0.0,
+                1e12,
+                1.0e6,
+                1.0e10,
+                probes=(3e7, 3e8),
+                log=True,
+                tolerance=2.0e6,
+            ),
+            _P("LINE_RESISTANCE", "gap_line_resistance_Nsm5", "N s/m^5", 1.0e9, 0.0, 1e13, fitted=False),
+        ),
+        states=(
+            EffectState("LINE_PA", "p_valve_a_Pa", 1.0e6, lower=-CAVITATION_FLOOR_PA, initial_from="Pmi_Pa"),
+            EffectState("LINE_QA", "q_line_a_m3_s", 1.0e-5),
+            EffectState("LINE_PB", "p_valve_b_Pa", 1.0e6, lower=-CAVITATION_FLOOR_PA, initial_from="Pmo_Pa"),
+            EffectState("LINE_QB", "q_line_b_m3_s", 1.0e-5),
+        ),
+        jacobian={
+            "spool_mA": ("p_valve_a_Pa", "p_valve_b_Pa"),
+            "Pmi_Pa": ("p_valve_a_Pa", "q_line_a_m3_s", "p_valve_b_Pa"),
+            "Pmo_Pa": ("p_valve_a_Pa", "p_valve_b_Pa", "q_line_b_m3_s"),
+            "p_valve_a_Pa": ("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "q_line_a_m3_s", "p_valve_b_Pa"),
+            "q_line_a_m3_s": ("Pmi_Pa", "p_valve_a_Pa", "q_line_a_m3_s"),
+            "p_valve_b_Pa": ("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa", "q_line_b_m3_s"),
+            "q_line_b_m3_s": ("Pmo_Pa", "p_valve_b_Pa", "q_line_b_m3_s"),
+        },
+        prepare=_prepare_lines,
+    ),
+    _A(
+        "valve_dead_band",
+        forms={"valve_opening": valve_dead_band.valve_opening},
+        params=(
+            _P(
+                "DB_WIDTH",
+                "gap_dead_band_mA",
+                "mA",
+                0.0,
+                0.0,
+                15.0,
+                0.0,
+                10.0,
+                probes=(0.3, 1.0, 2.5),
+                tolerance=0.05,
+            ),
+        ),
+    ),
+    _A(
+        "friction_stiction",
+        forms={"friction_excess": friction_stiction.friction_excess},
+        params=(
+            _P(
+                "STIC_EXCESS",
+                "gap_stiction_excess_Nm",
+                "N m",
+                0.0,
+                0.0,
+                100.0,
+                0.0,
+                30.0,
+                probes=(1.0, 4.0),
+                tolerance=0.2,
+            ),
+            _P(
+                "STIC_SPEED",
+                "gap_stribeck_speed_rad_s",
+                "rad/s",
+                1.0,
+                1e-3,
+                100.0,
+                0.05,
+                30.0,
+                probes=(0.7, 1.5, 3.0),
+                start=3.0,
+                log=True,
+                magnitude=False,
+            ),
+        ),
+    ),
+    _A(
+        "load_valve_nonlinear",
+        forms={"load_flow": load_valve_nonlinear.load_flow},
+        params=(
+            _P(
+                "LV_CRACK",
+                "gap_load_crack_Pa",
+                "Pa",
+                0.0,
+                0.0,
+                5e7,
+                0.0,
+                5.0e6,
+                probes=(2e5, 8e5),
+                tolerance=2.0e4,
+            ),
+            _P(
+                "LV_FULL_OPEN",
+                "gap_load_full_open_Pa",
+                "Pa",
+                0.0,
+                0.0,
+                5e7,
+                0.0,
+                5.0e6,
+                probes=(3e5, 10e5),
+                tolerance=2.0e4,
+            ),
+            _P(
+                "LV_SHARPNESS",
+                "gap_load_stop_sharpness",
+                "1",
+                3.0,
+                1.0,
+                10.0,
+                start=3.0,
+                log=True,
+                magnitude=False,
+            ),
+        ),
+        alternatives=True,
+    ),
+    _A(
+        "bulk_modulus",
+        forms={"port_stiffness": bulk_modulus.port_stiffness},
+        params=(
+            _P(
+                "BULK_AIR",
+                "gap_air_fraction",
+                "1",
+                0.0,
+                0.0,
+                0.2,
+                0.0,
+                0.05,
+                probes=(3e-4, 3e-3),
+                tolerance=2e-5,
+            ),
+            _P(
+                "BULK_RATIO",
+                "gap_stiffness_ratio",
+                "1",
+                1.0,
+                0.01,
+                10.0,
+                0.02,
+                3.0,
+                probes=(0.3,),
+                log=True,
+                tolerance=0.15,
+            ),
+            _P("BULK_OIL", "gap_oil_bulk_modulus_Pa", "Pa", 1.5e9, 1e8, 1e10, fitted=False),
+        ),
+    ),
+    _A(
+        "valve_dynamics",
+        forms={"spool_dynamics": valve_dynamics.spool_dynamics},
+        params=(
+            _P(
+                "SPOOL_WN_RATIO",
+                "gap_spool_wn_ratio",
+                "1",
+                1.0,
+                0.01,
+                10.0,
+                0.05,
+                5.0,
+                probes=(0.4, 2.5),
+                log=True,
+                tolerance=0.15,
+            ),
+            _P(
+                "SPOOL_ZETA_RATIO",
+                "gap_spool_zeta_ratio",
+                "1",
+                1.0,
+                0.05,
+                20.0,
+                0.1,
+                10.0,
+                probes=(0.3, 2.5),
+                log=True,
+                tolerance=0.15,
+            ),
+        ),
+    ),
+    _A(
+        "supply_pressure_droop",
+        forms={"supply_pressure": supply_pressure_droop.supply_pressure},
+        params=(
+            _P(
+                "SUPPLY_DROOP",
+                "gap_supply_droop_Pa_s_m3",
+                "Pa s/m^3",
+                0.0,
+                0.0,
+                1e13,
+                0.0,
+                5e11,
+                probes=(1e10, 4e10),
+                tolerance=1e9,
+            ),
+        ),
+    ),
+    _A(
+        "leakage_change",
+        forms={"leakage": leakage_change.leakage},
+        params=(
+            _P(
+                "LEAK_CROSS_FACTOR",
+                "gap_cross_leak_factor",
+                "1",
+                1.0,
+                0.0,
+                1000.0,
+                0.05,
+                100.0,
+                probes=(4.0,),
+                log=True,
+                tolerance=0.3,
+            ),
+            _P(
+                "LEAK_EXTERNAL_FACTOR",
+                "gap_external_leak_factor",
+                "1",
+                1.0,
+                0.0,
+                1000.0,
+                0.05,
+                100.0,
+                probes=(4.0,),
+                log=True,
+                tolerance=0.3,
+            ),
+        ),
+    ),
+    _A(
+        "drive_current_noise",
+        forms={"drive_command": drive_current_noise.drive_command},
+        params=(
+            _P(
+                "DRIVE_SIN",
+                "gap_current_sin_mA",
+                "mA",
+                0.0,
+                -20.0,
+                20.0,
+                -5.0,
+                5.0,
+                probes=(0.2,),
+                tolerance=0.02,
+            ),
+            _P(
+                "DRIVE_COS",
+                "gap_current_cos_mA",
+                "mA",
+                0.0,
+                -20.0,
+                20.0,
+                -5.0,
+                5.0,
+                probes=(0.2,),
+                tolerance=0.02,
+            ),
+            _P(
+                "DRIVE_FREQ",
+                "gap_current_freq_Hz",
+                "Hz",
+                0.0,
+                0.0,
+                500.0,
+                0.5,
+                450.0,
+                start=50.0,
+                magnitude=False,
+            ),
+        ),
+        # the ripple's phase drives the spool through wn^2
+        jacobian={"time_s": ("spool_rate_mA_s",)},
+        clock=True,
+        screen="linear",
+    ),
+)
+
+_BY_ID = {attachment.effect_id: attachment for attachment in ATTACHMENTS}
+
+
+@cache
+def library() -> ComposedModel:
+    """The hst rig with every effect attached, all at their null values: the diagnosis's model."""
+    return compose(TEMPLATE, ATTACHMENTS, name="hst_gap")
+
+
+def attach(effect_ids: Sequence[str]) -> ComposedModel:
+    """The hst rig with the named effects attached (in the library's order)."""
+    unknown = [e for e in effect_ids if e not in _BY_ID]
+    if unknown:
+        raise KeyError(f"the hst rig carries no effect {unknown[0]!r}; it carries {', '.join(_BY_ID)}")
+    chosen = tuple(a for a in ATTACHMENTS if a.effect_id in effect_ids)
+    return compose(TEMPLATE, chosen, name="hst+" + "+".join(a.effect_id for a in chosen))
