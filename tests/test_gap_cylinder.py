@@ -14,12 +14,16 @@ import pytest
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
 from hil_plant.gap.plants import gap_plant
-from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP, CylinderGapParams
+from hil_plant.models.base import ModelParams
+from hil_plant.rigs.cylinder.effects import library
 from hil_plant.rigs.cylinder.equations import CylinderParams
 from hil_plant.solver.simulate import Solver, steady_state
 
 DT_S = 1.0e-3
 NOISE = {"position_mm": 0.01, "velocity_mm_s": 0.5}  # others: 0.05 (bar, % of spool stroke)
+
+# the cylinder rig with every effect of its library attached (hil_plant.rigs.cylinder.effects)
+CYLINDER_GAP = library().model
 
 
 def _command(n: int, kind: str, rng: np.random.Generator) -> np.ndarray:
@@ -35,7 +39,7 @@ def _command(n: int, kind: str, rng: np.random.Generator) -> np.ndarray:
     return 2.5 * np.sin(2.0 * np.pi * (0.5 * t + 1.5 / t[-1] * t * t))
 
 
-def _run(kind: str, n: int, params: CylinderGapParams, seed: int) -> MeasuredRun:
+def _run(kind: str, n: int, params: ModelParams, seed: int) -> MeasuredRun:
     rng = np.random.default_rng(seed)
     u = np.zeros((n, len(CYLINDER_GAP.input_names)))
     u[:, CYLINDER_GAP.input_names.index("valve_cmd_pct")] = _command(n, kind, rng)
@@ -53,7 +57,7 @@ def _run(kind: str, n: int, params: CylinderGapParams, seed: int) -> MeasuredRun
 
 
 def _diagnose(**changes: float) -> Diagnosis:
-    rig = dataclasses.replace(CylinderGapParams(), **changes)  # type: ignore[arg-type]
+    rig = dataclasses.replace(CYLINDER_GAP.params_type(), **changes)
     runs = [_run("steps", 12000, rig, 1), _run("sweep", 8000, rig, 2)]
     position = runs[0].readings["position_mm"]
     assert position.min() > 20.0 and position.max() < 180.0  # off the end stops

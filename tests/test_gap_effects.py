@@ -14,7 +14,6 @@ import pytest
 from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.plants import gap_plant
 from hil_plant.models.base import ModelParams, PlantModel
-from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP
 from hil_plant.models.effects import (
     air_stiffness_factor,
     bouc_wen_rate,
@@ -24,6 +23,7 @@ from hil_plant.models.effects import (
     poppet_opening,
     stribeck_excess,
 )
+from hil_plant.rigs.cylinder.effects import library as cylinder_library
 from hil_plant.rigs.hst.effects import library
 from hil_plant.rigs.hst.equations import HST, HstParams
 from hil_plant.rigs.mts_press.equations import MTS_PRESS, PressParams
@@ -32,6 +32,7 @@ from hil_plant.solver.simulate import Solver, steady_state
 DT = 1.0e-3
 # the hst rig with every effect of its library attached (hil_plant.rigs.hst.effects)
 HST_GAP = library().model
+CYLINDER_GAP = cylinder_library().model
 
 
 def HstGapParams(**changes: Any) -> ModelParams:
@@ -247,7 +248,6 @@ def test_declared_jacobian_sparsity_covers_the_dependencies(model: PlantModel) -
 
 
 def test_null_effects_give_the_nominal_cylinder_exactly() -> None:
-    from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP, CylinderGapParams
     from hil_plant.rigs.cylinder.equations import CYLINDER, CylinderParams
 
     n = 600
@@ -255,9 +255,9 @@ def test_null_effects_give_the_nominal_cylinder_exactly() -> None:
     u = np.tile(CYLINDER.input_vector({"load_mass_kg": 10.0}), (n, 1))
     u[:, 0] = 30.0 * np.sign(np.sin(2 * np.pi * 2.0 * t))
     nominal = _run(CYLINDER, CylinderParams(), u)
-    augmented = _run(CYLINDER_GAP, CylinderGapParams(), u)
+    augmented = _run(CYLINDER_GAP, CYLINDER_GAP.params_type(), u)
     np.testing.assert_allclose(augmented, nominal, rtol=0, atol=1e-9)
-    db = _run(CYLINDER_GAP, dataclasses.replace(CylinderGapParams(), gap_dead_band_frac=0.1), u)
+    db = _run(CYLINDER_GAP, dataclasses.replace(CYLINDER_GAP.params_type(), **{"gap_dead_band_frac": 0.1}), u)
     velocity = CYLINDER.output_names.index("velocity_mm_s")
     assert np.max(np.abs(db[:, velocity])) < np.max(np.abs(nominal[:, velocity]))
 

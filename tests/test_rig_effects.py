@@ -101,3 +101,24 @@ def test_effect_states_come_after_the_rig_states_with_their_scales() -> None:
     assert added == ("load_z", "time_s", "p_valve_a_Pa", "q_line_a_m3_s", "p_valve_b_Pa", "q_line_b_m3_s")
     assert model.input_names[: HST.n_inputs] == HST.input_names
     assert model.state_lower_bounds[HST.n_states] == -1.0 and math.isinf(model.state_lower_bounds[-1])
+
+
+def test_the_cylinder_library_at_null_values_is_the_bare_cylinder_bit_for_bit() -> None:
+    from hil_plant.rigs.cylinder.effects import library as cylinder_library
+    from hil_plant.rigs.cylinder.equations import CYLINDER, CylinderParams
+
+    n = 1500
+    t = np.arange(n) * DT
+    model = cylinder_library().model
+    runs = []
+    for m in (CYLINDER, model):
+        u = np.tile(np.asarray(m.input_defaults, dtype=np.float64), (n, 1))
+        u[:, 0] = 30.0 * np.sign(np.sin(2 * np.pi * 1.5 * t)) + 10.0 * np.sin(2 * np.pi * 7.0 * t)
+        u[:, 1] = 10.0 + 20.0 * (t > 0.8)
+        u[:, 2] = 200.0 * (t > 1.1)
+        params = m.params_type(**vars(CylinderParams(pid_enabled=False)))
+        x0 = steady_state(m, params, u[0], frame_s=DT, substeps=3)
+        states, readings, done = Solver(m, params, DT, 3).run(x0, u)
+        assert done == n
+        runs.append(np.hstack([readings, states[:, : CYLINDER.n_states]]))
+    np.testing.assert_array_equal(runs[1], runs[0])

@@ -3,7 +3,10 @@
     Q_cross = f_cross (p_in - p_out) / R_cross,   Q_ext = f_ext p / R_ext          f = 1 nominal
 
 f_cross = LEAK_CROSS_FACTOR, f_ext = LEAK_EXTERNAL_FACTOR; R_cross, R_ext the rig's resistances
-(R_CROSS, R_EXTERNAL). Null: both factors 1.
+(R_CROSS, R_EXTERNAL). Null: both factors 1. As conductances (a valve's null leakage g, a piston's
+cross-port leakage k)::
+
+    g_eff = f_null g,   k_eff = k + k_added          f_null = LEAK_NULL_FACTOR, k_added = LEAK_CROSS_ADDED
 """
 
 from __future__ import annotations
@@ -22,3 +25,13 @@ def leakage(p_in_Pa: float, p_out_Pa: float, p: FloatArray) -> tuple[float, floa
     leak_out = p[LEAK_EXTERNAL_FACTOR] * p_out_Pa / p[R_EXTERNAL]
     leak_cross = p[LEAK_CROSS_FACTOR] * (p_in_Pa - p_out_Pa) / p[R_CROSS]
     return leak_in, leak_out, leak_cross
+
+
+LEAK_NULL_FACTOR = 0  # bound by hil_plant.models.compose
+LEAK_CROSS_ADDED = 0
+
+
+def leakage_conductances(g_null_m3_s_Pa: float, k_cross_m3_s_Pa: float, p: FloatArray) -> tuple[float, float]:
+    """Form at site leakage_conductances (a valve's null leakage and a piston's cross-port
+    leakage as conductances): g_eff = f_null g, k_eff = k + k_added."""
+    return g_null_m3_s_Pa * p[LEAK_NULL_FACTOR], k_cross_m3_s_Pa + p[LEAK_CROSS_ADDED]

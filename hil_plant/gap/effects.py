@@ -82,8 +82,10 @@ class PlantEffect:
 
     effect_id: str
     params: tuple[FitParam, ...]
-    # "grid": each probe is simulated on its own (an effect non-linear in its magnitude);
-    # "linear": the probes' changes superpose (ripples: a cos + b sin), one least-squares solve
+    # how the screen scores it (hil_plant.gap.screen): "grid": each probe is simulated on its own
+    # (an effect non-linear in its magnitude); "linear": the probes' changes superpose (ripples:
+    # a cos + b sin), one least-squares solve; "calibration": each transducer's gain and offset
+    # alone, as columns of the readings; "delay": a grid of delays per signal, no simulation
     screen: str = "grid"
     fixed: dict[str, float] = field(default_factory=dict)  # parameters set whenever it is on
     # the magnitudes are alternative mechanisms (a loading valve's cracking offset, or its poppet's
@@ -113,7 +115,7 @@ def output_effect(
             FitParam(f"delay:{s}", "s", 0.0, 0.0, 0.05, probes=(0.002,), tolerance=0.25 * dt_s)
             for s in signals
         )
-        return PlantEffect(effect_id, params, screen="linear")
+        return PlantEffect(effect_id, params, screen="delay")
     if effect_id == "sensor_bias_gain":
         found: list[FitParam] = []
         for s in signals:
@@ -130,7 +132,7 @@ def output_effect(
                     tolerance=0.01 * span,
                 )
             )
-        return PlantEffect(effect_id, tuple(found), screen="linear")
+        return PlantEffect(effect_id, tuple(found), screen="calibration")
     raise KeyError(f"{effect_id!r} is not a readings effect")
 
 

@@ -85,15 +85,6 @@ def _augment(params_type: type[ModelParams]) -> Callable[[ModelParams], ModelPar
     return make
 
 
-def _with_phase_columns(model: PlantModel, columns: dict[str, tuple[int, ...]]) -> PlantModel:
-    """The model with the Jacobian columns of its phase states declared (see ``_hst``)."""
-    rows = list(model.jacobian_rows)
-    for state, depends in columns.items():
-        j = model.state_names.index(state)
-        rows[j] = tuple(sorted(set(rows[j]) | set(depends)))
-    return dataclasses.replace(model, jacobian_rows=tuple(rows))
-
-
 def plant_effects(attachments: Sequence[Attachment]) -> dict[str, PlantEffect]:
     """The gap library's view of a rig's attached effects: their fitted parameters, in the
     library's order (``hil_plant.gap.effects.EFFECT_IDS``)."""
@@ -205,83 +196,21 @@ def press_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
 
 
 def cylinder_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
-    from hil_plant.models.cylinder_gap_plant import CYLINDER_GAP, CylinderGapParams, prepare_state
+    """The cylinder rig with every effect of ``hil_plant.rigs.cylinder.effects`` attached."""
+    from hil_plant.rigs.cylinder.effects import library
 
-    # the command ripple's phase drives the spool (as for the hst plant, see ``_hst``)
-    model = _with_phase_columns(CYLINDER_GAP, {"time_s": (0,)})
-
-    effects = {
-        "valve_dead_band": PlantEffect(
-            "valve_dead_band",
-            (FitParam("gap_dead_band_frac", "1", 0.0, 0.0, 0.3, probes=(0.02, 0.06, 0.15), tolerance=0.003),),
-        ),
-        "friction_stiction": PlantEffect(
-            "friction_stiction",
-            (
-                FitParam("gap_stiction_excess_N", "N", 0.0, 0.0, 2000.0, probes=(20.0, 80.0), tolerance=2.0),
-                FitParam(
-                    "gap_stribeck_speed_m_s", "m/s", 0.01, 1e-4, 0.5, start=0.01, log=True, magnitude=False
-                ),
-            ),
-        ),
-        "bulk_modulus": PlantEffect(
-            "bulk_modulus",
-            (
-                FitParam("gap_air_fraction", "1", 0.0, 0.0, 0.05, probes=(3e-4, 3e-3), tolerance=2e-5),
-                FitParam("gap_stiffness_ratio", "1", 1.0, 0.02, 3.0, probes=(0.3,), log=True, tolerance=0.15),
-            ),
-        ),
-        "valve_dynamics": PlantEffect(
-            "valve_dynamics",
-            (FitParam("gap_tau_ratio", "1", 1.0, 0.05, 20.0, probes=(0.4, 3.0), log=True, tolerance=0.15),),
-        ),
-        "supply_pressure_droop": PlantEffect(
-            "supply_pressure_droop",
-            (FitParam("gap_pump_flow_ratio", "1", 1.0, 0.05, 2.0, probes=(0.6,), log=True, tolerance=0.05),),
-        ),
-        "leakage_change": PlantEffect(
-            "leakage_change",
-            (
-                FitParam(
-                    "gap_cross_leak_m3_s_Pa",
-                    "m^3/(s Pa)",
-                    0.0,
-                    0.0,
-                    1e-9,
-                    probes=(2e-12, 2e-11),
-                    tolerance=1e-13,
-                ),
-                FitParam("gap_null_leak_factor", "1", 1.0, 0.0, 1000.0, probes=(10.0,), tolerance=0.5),
-            ),
-        ),
-        "drive_current_noise": PlantEffect(
-            "drive_current_noise",
-            (
-                FitParam("gap_cmd_sin_pct", "%", 0.0, -50.0, 50.0, probes=(1.0,), tolerance=0.1),
-                FitParam("gap_cmd_cos_pct", "%", 0.0, -50.0, 50.0, probes=(1.0,), tolerance=0.1),
-                FitParam("gap_cmd_freq_Hz", "Hz", 0.0, 0.5, 450.0, start=50.0, magnitude=False),
-            ),
-            screen="linear",
-        ),
-        "load_friction": PlantEffect(
-            "load_friction",
-            (
-                FitParam("gap_load_yield_N", "N", 0.0, 0.0, 5000.0, probes=(20.0, 80.0), tolerance=2.0),
-                FitParam(
-                    "gap_load_yield_travel_m", "m", 2e-4, 1e-6, 1e-2, start=2e-4, log=True, magnitude=False
-                ),
-            ),
-        ),
-    }
+    composed = library()
+    model = composed.model
+    effects = plant_effects(composed.attachments)
     return GapPlant(
         name=rig.name,
         model=model,
-        make_params=_augment(CylinderGapParams),
+        make_params=_augment(model.params_type),
         required_inputs=spec.required_inputs,
         nominal=spec.nominal,
         effects=effects,
         regimes=spec.regimes,
-        prepare_state=prepare_state,
+        prepare_state=composed.prepare_state,
         not_applicable={
             "line_dynamics": "the rig's lines are lumped into the chamber volumes V01, V02 (as in the paper)",
             "piston_ripple": "the pump is a constant-flow source, the actuator a cylinder",

@@ -232,17 +232,11 @@ def screen(
     lines: list[float] | None = None
     found = []
     for effect in effects:
-        if effect.effect_id == "sensor_bias_gain":
-            candidate = _screen_bias_gain(evaluator, windows, weights, nominal_values, r0, n_cols)
-            # the re-fit may hide a transducer's calibration error in drift (a supply pressure
-            # raised to read a pressure high), and then the fit windows cannot tell that transducer
-            # from another: the one with the largest gap before the re-fit is fitted too
-            config = {**nominal_values, **{p.name: p.null for p in nominal}}
-            first = _largest_gap(evaluator, windows, config)
-            only = (f"gain:{first}", f"bias:{first}")
-            if candidate.only and only != candidate.only:
-                candidate.variants.append((only, {only[0]: 1.0, only[1]: 0.0}))
-        elif effect.effect_id == "sensor_delay":
+        # the effect carries how it is screened (PlantEffect.screen): a transducer's calibration
+        # and a transport delay act on the readings and are screened without simulating
+        if effect.screen == "calibration":
+            candidate = _screen_calibration(evaluator, windows, weights, nominal, nominal_values, r0, n_cols)
+        elif effect.screen == "delay":
             candidate = _screen_delay(evaluator, windows, weights, nominal_values, r0, n_cols)
         else:
             frequency = [p for p in effect.params if p.unit == "Hz" and not p.magnitude]
@@ -251,6 +245,7 @@ def screen(
             candidate = _screen_plant_effect(
                 evaluator, windows, weights, nominal_values, effect, r0, n_cols, lines or []
             )
+        candidate.effect_id = effect.effect_id
         candidate.explained = max(base_left - candidate.left, 0.0) / total
         found.append(candidate)
         if advance is not None:
@@ -360,6 +355,27 @@ def _largest_gap(evaluator: Evaluator, windows: Sequence[Window], values: Mappin
         error = measured - simulated
         found[s] = float(np.sqrt(np.mean(error * error))) / span if np.all(np.isfinite(error)) else 0.0
     return max(found, key=lambda s: found[s])
+
+
+def _screen_calibration(
+    evaluator: Evaluator,
+    windows: Sequence[Window],
+    weights: Mapping[str, float],
+    nominal: Sequence[FitParam],
+    nominal_values: Mapping[str, float],
+    r0: FloatArray,
+    n_cols: Directions,
+) -> Candidate:
+    candidate = _screen_bias_gain(evaluator, windows, weights, nominal_values, r0, n_cols)
+    # the re-fit may hide a transducer's calibration error in drift (a supply pressure raised to
+    # read a pressure high), and then the fit windows cannot tell that transducer from another: the
+    # one with the largest gap before the re-fit is fitted too
+    config = {**nominal_values, **{p.name: p.null for p in nominal}}
+    first = _largest_gap(evaluator, windows, config)
+    only = (f"gain:{first}", f"bias:{first}")
+    if candidate.only and only != candidate.only:
+        candidate.variants.append((only, {only[0]: 1.0, only[1]: 0.0}))
+    return candidate
 
 
 def _screen_bias_gain(

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,6 +42,7 @@ import numpy as np
 from numba import njit
 
 from hil_plant.models.base import FloatArray, PlantModel
+from hil_plant.models.compose import copy_function
 
 
 def _transformed_tableau() -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -373,25 +373,14 @@ class CompiledPlant:
 
 
 def _models_source_hash() -> str:
-    """A hash of the model components and the shipped rigs' equations (``_cached_copy``)."""
+    """A hash of the model components, the effects' forms and the shipped rigs' equations."""
     digest = hashlib.sha256()
     package = Path(__file__).resolve().parent.parent
-    sources = [*(package / "models").glob("*.py"), *(package / "rigs").glob("**/*.py")]
-    for path in sorted(sources):
+    sources = [(package / folder).glob("**/*.py") for folder in ("models", "effects", "rigs")]
+    for path in sorted(path for found in sources for path in found):
         digest.update(str(path.relative_to(package)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
-
-
-def _copy_function(template: Any, name: str, bindings: dict[str, Any]) -> Any:
-    code = template.__code__.replace(co_name=name, co_qualname=name)
-    namespace = dict(template.__globals__)
-    namespace.update(bindings)
-    function = types.FunctionType(code, namespace, name, template.__defaults__)
-    function.__qualname__ = name
-    function.__module__ = template.__module__
-    function.__doc__ = template.__doc__
-    return function
 
 
 def _cached_copy(function: Any, name: str) -> Any:
@@ -403,7 +392,7 @@ def _cached_copy(function: Any, name: str) -> Any:
     any component compiles afresh, and an unchanged model loads from the cache in any process.
     """
     python_function = getattr(function, "py_func", function)
-    return njit(cache=True)(_copy_function(python_function, name, {}))
+    return njit(cache=True)(copy_function(python_function, name, {}))
 
 
 def specialise(plant_name: str, plant_derivative: Any, plant_outputs: Any) -> CompiledPlant:
@@ -412,8 +401,8 @@ def specialise(plant_name: str, plant_derivative: Any, plant_outputs: Any) -> Co
     cached_derivative = _cached_copy(plant_derivative, f"derivative__{tag}")
     cached_outputs = _cached_copy(plant_outputs, f"outputs__{tag}")
     bindings = {"derivative": cached_derivative, "outputs": cached_outputs}
-    bindings["advance"] = njit(cache=True)(_copy_function(advance_template, f"advance__{tag}", bindings))
-    step = njit(cache=True)(_copy_function(step_frame_template, f"step_frame__{tag}", bindings))
+    bindings["advance"] = njit(cache=True)(copy_function(advance_template, f"advance__{tag}", bindings))
+    step = njit(cache=True)(copy_function(step_frame_template, f"step_frame__{tag}", bindings))
     bindings["step_frame"] = step
-    batch = njit(cache=True)(_copy_function(simulate_frames_template, f"simulate_frames__{tag}", bindings))
+    batch = njit(cache=True)(copy_function(simulate_frames_template, f"simulate_frames__{tag}", bindings))
     return CompiledPlant(step, batch, cached_derivative, cached_outputs)

@@ -48,6 +48,7 @@ import numpy as np
 from numba import njit
 
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
+from hil_plant.models.compose import Site, Template, compose
 from hil_plant.models.cylinder import chamber_volumes, end_stop_force
 from hil_plant.models.fluid import pressure_rate
 from hil_plant.models.friction import friction_force
@@ -206,7 +207,69 @@ def built_in_pid(
     return command_pct, error_mm + windup, rate_mm_s
 
 
-@njit(cache=False)
+# ------------------------------------------------------------------------------------------------
+# The sites where effects attach (hil_plant.models.compose): each identity is the paper's equation.
+
+
+def _drive_command(command_pct: float, x: FloatArray, u: FloatArray, p: FloatArray) -> float:
+    """site drive_command: the valve command the drive electronics pass on, %."""
+    return command_pct
+
+
+def _spool_lag(tau_s: float, p: FloatArray) -> float:
+    """site spool_lag: the spool's first-order time constant, s."""
+    return tau_s
+
+
+def _valve_opening(opening_frac: float, p: FloatArray) -> float:
+    """site valve_opening: the spool opening the metering edges see, fraction of full travel."""
+    return opening_frac
+
+
+def _leakage_conductances(
+    g_null_m3_s_Pa: float, k_cross_m3_s_Pa: float, p: FloatArray
+) -> tuple[float, float]:
+    """site leakage_conductances: the valve's null leakage and the piston's cross-port leakage."""
+    return g_null_m3_s_Pa, k_cross_m3_s_Pa
+
+
+def _port_stiffness(stiffness_Pa: float, p_gauge_Pa: float, p: FloatArray) -> float:
+    """site port_stiffness: the oil's bulk modulus at a pressure, Pa."""
+    return stiffness_Pa
+
+
+def _pump_flow(q_m3_s: float, p: FloatArray) -> float:
+    """site pump_flow: the flow the pump delivers into the supply volume, m^3/s."""
+    return q_m3_s
+
+
+def _friction_excess(velocity_m_s: float, p: FloatArray) -> float:
+    """site friction_excess: friction force beyond Coulomb and viscous, N."""
+    return 0.0
+
+
+def _load_reaction(x: FloatArray, p: FloatArray) -> float:
+    """site load_reaction: a force of the driven load beyond the commanded one, N."""
+    return 0.0
+
+
+def _effect_states(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
+    """site effect_states: the derivatives of the states effects add (none on the bare rig)."""
+
+
+# the templates call the sites by these names; compose() binds each to an effect's form or to the
+# identity above
+site_drive_command = _drive_command
+site_spool_lag = _spool_lag
+site_valve_opening = _valve_opening
+site_leakage_conductances = _leakage_conductances
+site_port_stiffness = _port_stiffness
+site_pump_flow = _pump_flow
+site_friction_excess = _friction_excess
+site_load_reaction = _load_reaction
+site_effect_states = _effect_states
+
+
 def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
     """dx/dt of the cylinder plant into ``dxdt`` (module docstring)."""
     spool, y, v, p1, p2, ps = x[0], x[1], x[2], x[3], x[4], x[5]
@@ -220,35 +283,42 @@ def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: Float
     else:
         dxdt[6] = 0.0
         dxdt[7] = 0.0
-    dxdt[0] = (clip(command_pct, -100.0, 100.0) / 100.0 - spool) / p[_TAU]
+    command_pct = site_drive_command(command_pct, x, u, p)
+    dxdt[0] = (clip(command_pct, -100.0, 100.0) / 100.0 - spool) / site_spool_lag(p[_TAU], p)
 
-    opening = clip(spool, -1.0, 1.0)
+    opening = site_valve_opening(clip(spool, -1.0, 1.0), p)
     coefficient = _valve_coefficient(p)
     q_a, q_b = four_way_flows(opening, coefficient, ps, p[_PT], p1, p2, p[_DPLAM])
-    g_leak = p[_GLEAK]
+    g_leak, k_cross = site_leakage_conductances(p[_GLEAK], p[_K1], p)
     leak_a = g_leak * (ps - p1) - g_leak * (p1 - p[_PT])
     leak_b = g_leak * (ps - p2) - g_leak * (p2 - p[_PT])
     q_from_supply = supply_flow(opening, coefficient, ps, p1, p2, p[_DPLAM]) + g_leak * (2.0 * ps - p1 - p2)
-    cross_leak = p[_K1] * (p1 - p2)
+    cross_leak = k_cross * (p1 - p2)
     vol_1, vol_2 = chamber_volumes(y, p[_V01], p[_V02], p[_A1], p[_A2], p[_STROKE])
-    beta = p[_BETA]
-    dxdt[3] = pressure_rate(beta / vol_1, p1, p[_PCAV], q_a + leak_a - p[_A1] * v - cross_leak)
-    dxdt[4] = pressure_rate(beta / vol_2, p2, p[_PCAV], -q_b + leak_b + p[_A2] * v + cross_leak)
+    beta_1 = site_port_stiffness(p[_BETA], p1, p)
+    beta_2 = site_port_stiffness(p[_BETA], p2, p)
+    beta_s = site_port_stiffness(p[_BETA], ps, p)
+    dxdt[3] = pressure_rate(beta_1 / vol_1, p1, p[_PCAV], q_a + leak_a - p[_A1] * v - cross_leak)
+    dxdt[4] = pressure_rate(beta_2 / vol_2, p2, p[_PCAV], -q_b + leak_b + p[_A2] * v + cross_leak)
     q_relief = relief_flow(ps, p[_CRACK], p[_OVERRIDE], p[_QS])
-    dxdt[5] = pressure_rate(beta / p[_VS], ps, p[_PCAV], p[_QS] - q_relief - q_from_supply)
+    dxdt[5] = pressure_rate(
+        beta_s / p[_VS], ps, p[_PCAV], site_pump_flow(p[_QS], p) - q_relief - q_from_supply
+    )
 
     force = (
         p1 * p[_A1]
         - p2 * p[_A2]
         - friction_force(v, p[_FC], p[_VISC], p[_VREG], 0.0, 0.0)
+        - site_friction_excess(v, p)
+        - site_load_reaction(x, p)
         - u[2]
         + end_stop_force(y, v, p[_STROKE], p[_KSTOP], p[_DSTOP], p[_WSTOP])
     )
     dxdt[1] = v
     dxdt[2] = force / u[1]
+    site_effect_states(x, u, p, dxdt)
 
 
-@njit(cache=False)
 def cylinder_outputs(x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray) -> None:
     """Canonical readings of the cylinder plant into ``y`` (order of CYLINDER.output_names)."""
     y[0] = 100.0 * x[0]
@@ -257,6 +327,19 @@ def cylinder_outputs(x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray)
     y[3] = x[5] / PA_PER_BAR
     y[4] = 1000.0 * x[1]
     y[5] = 1000.0 * x[2]
+
+
+SITES = (
+    Site("drive_command", _drive_command),
+    Site("spool_lag", _spool_lag),
+    Site("valve_opening", _valve_opening),
+    Site("leakage_conductances", _leakage_conductances),
+    Site("port_stiffness", _port_stiffness, params={"BULK_OIL": "bulk_modulus_Pa"}),
+    Site("pump_flow", _pump_flow),
+    Site("friction_excess", _friction_excess, params={"V_REG": "friction_v_reg_m_s"}),
+    Site("load_reaction", _load_reaction),
+    Site("effect_states", _effect_states, states={"SPEED_STATE": "velocity_m_s"}, chain=True),
+)
 
 
 def _cylinder_initial_guess(params: ModelParams, u: FloatArray) -> FloatArray:
@@ -270,7 +353,7 @@ def _cylinder_initial_guess(params: ModelParams, u: FloatArray) -> FloatArray:
     return np.array([spool, y0, 0.0, p1, p2, ps, 0.0, 1000.0 * y0], dtype=np.float64)
 
 
-CYLINDER = PlantModel(
+_BASE = PlantModel(
     name="cylinder",
     paper="Hancu, Maties, Balan (2005), COMEC 2005, Brasov",
     params_type=CylinderParams,
@@ -289,8 +372,8 @@ CYLINDER = PlantModel(
     input_defaults=(0.0, 1.0, 0.0, 100.0),
     input_limits=((-100.0, 100.0), (0.01, 1.0e4), (-1.0e6, 1.0e6), (-1.0e4, 1.0e4)),
     output_names=("spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "position_mm", "velocity_mm_s"),
-    derivative=cylinder_derivative,
-    outputs=cylinder_outputs,
+    derivative=None,  # compiled by compose() from the templates above
+    outputs=None,
     initial_guess=_cylinder_initial_guess,
     steady_free=(True, False, True, True, True, True, False, False),
     jacobian_rows=(
@@ -314,3 +397,14 @@ CYLINDER = PlantModel(
         -math.inf,
     ),
 )
+
+#: The cylinder equations as templates over their sites: the bare rig and every model with effects
+#: attached (hil_plant.rigs.cylinder.effects) are composed from it.
+TEMPLATE = Template(
+    base=_BASE,
+    sites=SITES,
+    functions={"derivative": cylinder_derivative, "outputs": cylinder_outputs},
+)
+
+#: The bare cylinder rig: every site at its identity.
+CYLINDER = compose(TEMPLATE).model

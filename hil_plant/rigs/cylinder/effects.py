@@ -1,0 +1,282 @@
+"""The effects the cylinder rig carries: each attached at its sites, its parameters declared once.
+
+As for the hst rig (``hil_plant.rigs.hst.effects``): every parameter's field name, unit, null value,
+physical bounds and fit ranges are written here and nowhere else; the forms are in
+``hil_plant.effects``. Probes are clearly visible magnitudes for a +-100 % valve on a 200 mm stroke
+(a dead band of 2 / 6 / 15 % of the spool travel), tolerances what an ordinary datasheet spread gives.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import cache, partial
+
+from hil_plant.effects import (
+    bulk_modulus,
+    drive_current_noise,
+    friction_stiction,
+    leakage_change,
+    load_friction,
+    supply_pressure_droop,
+    valve_dead_band,
+    valve_dynamics,
+)
+from hil_plant.models.compose import Attachment, ComposedModel, EffectParam, EffectState, compose
+from hil_plant.rigs.cylinder.equations import TEMPLATE
+
+__all__ = ["ATTACHMENTS", "attach", "library"]
+
+_A = Attachment
+_P = EffectParam
+
+#: In state order: the clock (the command ripple's phase), then the load's hysteresis state.
+ATTACHMENTS: tuple[Attachment, ...] = (
+    _A(
+        "drive_current_noise",
+        forms={"drive_command": drive_current_noise.drive_command},
+        params=(
+            _P(
+                "DRIVE_SIN",
+                "gap_cmd_sin_pct",
+                "%",
+                0.0,
+                -100.0,
+                100.0,
+                -50.0,
+                50.0,
+                probes=(1.0,),
+                tolerance=0.1,
+            ),
+            _P(
+                "DRIVE_COS",
+                "gap_cmd_cos_pct",
+                "%",
+                0.0,
+                -100.0,
+                100.0,
+                -50.0,
+                50.0,
+                probes=(1.0,),
+                tolerance=0.1,
+            ),
+            _P(
+                "DRIVE_FREQ",
+                "gap_cmd_freq_Hz",
+                "Hz",
+                0.0,
+                0.0,
+                500.0,
+                0.5,
+                450.0,
+                start=50.0,
+                magnitude=False,
+            ),
+        ),
+        # the command ripple's phase drives the spool
+        jacobian={"time_s": ("spool_frac",)},
+        clock=True,
+        screen="linear",
+    ),
+    _A(
+        "load_friction",
+        forms={"load_reaction": load_friction.load_reaction, "effect_states": load_friction.effect_states},
+        params=(
+            _P(
+                "LOAD_YIELD",
+                "gap_load_yield_N",
+                "N",
+                0.0,
+                0.0,
+                1e6,
+                0.0,
+                5000.0,
+                probes=(20.0, 80.0),
+                tolerance=2.0,
+            ),
+            _P(
+                "LOAD_TRAVEL",
+                "gap_load_yield_travel_m",
+                "m",
+                2.0e-4,
+                1e-7,
+                1.0,
+                1e-6,
+                1e-2,
+                start=2e-4,
+                log=True,
+                magnitude=False,
+            ),
+            _P("LOAD_SHAPE", "gap_load_shape_n", "1", 1.0, 0.5, 5.0, fitted=False),
+            _P("LOAD_BETA", "gap_load_beta", "1", 0.5, 0.0, 1.0, fitted=False),
+        ),
+        states=(EffectState("LOAD_Z", "load_z", 1.0, lower=-1.0),),
+        jacobian={"velocity_m_s": ("load_z",), "load_z": ("velocity_m_s", "load_z")},
+        prepare=partial(load_friction.prepare, sliding_speed=1.0e-3),
+    ),
+    _A(
+        "valve_dead_band",
+        forms={"valve_opening": valve_dead_band.valve_opening},
+        params=(
+            _P(
+                "DB_WIDTH",
+                "gap_dead_band_frac",
+                "1",
+                0.0,
+                0.0,
+                0.5,
+                0.0,
+                0.3,
+                probes=(0.02, 0.06, 0.15),
+                tolerance=0.003,
+            ),
+        ),
+    ),
+    _A(
+        "friction_stiction",
+        forms={"friction_excess": friction_stiction.friction_excess},
+        params=(
+            _P(
+                "STIC_EXCESS",
+                "gap_stiction_excess_N",
+                "N",
+                0.0,
+                0.0,
+                1e5,
+                0.0,
+                2000.0,
+                probes=(20.0, 80.0),
+                tolerance=2.0,
+            ),
+            _P(
+                "STIC_SPEED",
+                "gap_stribeck_speed_m_s",
+                "m/s",
+                0.01,
+                1e-6,
+                10.0,
+                1e-4,
+                0.5,
+                start=0.01,
+                log=True,
+                magnitude=False,
+            ),
+        ),
+    ),
+    _A(
+        "bulk_modulus",
+        # the air's law uses the rig's own oil bulk modulus (the port_stiffness site binds BULK_OIL)
+        forms={"port_stiffness": bulk_modulus.port_stiffness},
+        params=(
+            _P(
+                "BULK_AIR",
+                "gap_air_fraction",
+                "1",
+                0.0,
+                0.0,
+                0.2,
+                0.0,
+                0.05,
+                probes=(3e-4, 3e-3),
+                tolerance=2e-5,
+            ),
+            _P(
+                "BULK_RATIO",
+                "gap_stiffness_ratio",
+                "1",
+                1.0,
+                0.01,
+                10.0,
+                0.02,
+                3.0,
+                probes=(0.3,),
+                log=True,
+                tolerance=0.15,
+            ),
+        ),
+    ),
+    _A(
+        "valve_dynamics",
+        forms={"spool_lag": valve_dynamics.spool_lag},
+        params=(
+            _P(
+                "SPOOL_TAU_RATIO",
+                "gap_tau_ratio",
+                "1",
+                1.0,
+                0.01,
+                100.0,
+                0.05,
+                20.0,
+                probes=(0.4, 3.0),
+                log=True,
+                tolerance=0.15,
+            ),
+        ),
+    ),
+    _A(
+        "supply_pressure_droop",
+        forms={"pump_flow": supply_pressure_droop.pump_flow},
+        params=(
+            _P(
+                "PUMP_FLOW_RATIO",
+                "gap_pump_flow_ratio",
+                "1",
+                1.0,
+                0.0,
+                10.0,
+                0.05,
+                2.0,
+                probes=(0.6,),
+                log=True,
+                tolerance=0.05,
+            ),
+        ),
+    ),
+    _A(
+        "leakage_change",
+        forms={"leakage_conductances": leakage_change.leakage_conductances},
+        params=(
+            _P(
+                "LEAK_CROSS_ADDED",
+                "gap_cross_leak_m3_s_Pa",
+                "m^3/(s Pa)",
+                0.0,
+                0.0,
+                1e-8,
+                0.0,
+                1e-9,
+                probes=(2e-12, 2e-11),
+                tolerance=1e-13,
+            ),
+            _P(
+                "LEAK_NULL_FACTOR",
+                "gap_null_leak_factor",
+                "1",
+                1.0,
+                0.0,
+                1e4,
+                0.0,
+                1000.0,
+                probes=(10.0,),
+                tolerance=0.5,
+            ),
+        ),
+    ),
+)
+
+_BY_ID = {attachment.effect_id: attachment for attachment in ATTACHMENTS}
+
+
+@cache
+def library() -> ComposedModel:
+    """The cylinder rig with every effect attached, all at their null values: the diagnosis's model."""
+    return compose(TEMPLATE, ATTACHMENTS, name="cylinder_gap")
+
+
+def attach(effect_ids: Sequence[str]) -> ComposedModel:
+    """The cylinder rig with the named effects attached (in the library's order)."""
+    unknown = [e for e in effect_ids if e not in _BY_ID]
+    if unknown:
+        raise KeyError(f"the cylinder rig carries no effect {unknown[0]!r}; it carries {', '.join(_BY_ID)}")
+    chosen = tuple(a for a in ATTACHMENTS if a.effect_id in effect_ids)
+    return compose(TEMPLATE, chosen, name="cylinder+" + "+".join(a.effect_id for a in chosen))
