@@ -1,19 +1,17 @@
-"""The plants the gap diagnosis knows: the augmented model, nominal drift parameters, effects, regimes.
+"""What the gap diagnosis needs of a rig: its model with the effects attached, the drift parameters,
+the effects' fit parameters, the regimes.
 
-For every plant the diagnosis needs (a table, like python-can's backends, imported lazily):
+For every rig that declares a diagnosis (``Rig.diagnosis``; imported lazily by ``gap_plant``):
 
-- the augmented model that carries the effects as parameters (``hil_plant.models.hst_gap_plant``,
-  ``hil_plant.rigs.mts_press.equations``), and how to build its parameters from the plant config's;
+- the model that carries the effects as parameters: the rig composed with every effect it carries
+  (``hil_plant.rigs.hst.effects``, ``hil_plant.rigs.cylinder.effects``; the press's equations carry
+  theirs, ``hil_plant.rigs.mts_press.equations``), and how to build its parameters from the config's;
 - the nominal parameters that drift in service and are re-fitted before any effect is blamed
-  (valve flow gain, friction levels): a gap those explain is not a missing effect;
-- the effects it carries (``hil_plant.gap.effects``), each with its parameters' null values, probe
-  magnitudes for the screen and bounds;
-- how to tag operating regimes from the measured signals (which signal is the speed, which inputs
-  are commands whose steps start transients, where the plant saturates).
-
-Numbers here are physical scales of the plant class, not tuned to any test case: probes are "clearly
-visible" magnitudes (a dead band of 0.3 / 1 / 2.5 mA for a 15 mA valve), tolerances are what an
-ordinary datasheet spread gives (leakage within +-25 %, stiffness within +-15 %).
+  (valve flow gain, friction levels; ``DiagnosisSpec.nominal``): a gap those explain is not a
+  missing effect;
+- the effects it carries (``hil_plant.gap.effects.PlantEffect``), their fit parameters taken from
+  the one declaration of each effect parameter (``hil_plant.models.compose.EffectParam``);
+- how to tag operating regimes from the measured signals (``DiagnosisSpec.regimes``).
 """
 
 from __future__ import annotations

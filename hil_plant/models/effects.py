@@ -1,10 +1,10 @@
 """Switchable unmodelled effects: the physical forms of the sim-to-real gap library.
 
-Each function below is the equation of one effect, written for the augmented plants
-(``hil_plant.models.hst_gap_plant``, ``hil_plant.rigs.mts_press.equations``) that add the effects to the
-nominal models of the papers. The gap diagnosis (``hil_plant.gap``) fits their parameters. Every
-effect has a null value of its parameters at which the nominal model is recovered exactly. The
-effect ids are those of ``hil_plant.gap.effects.EFFECTS``.
+Each function below is the equation of one effect; the effects' forms at a rig's sites
+(``hil_plant.effects``) and the press's equations (``hil_plant.rigs.mts_press.equations``) call them
+to add the effects to the nominal models of the papers. The gap diagnosis (``hil_plant.gap``) fits
+their parameters. Every effect has a null value of its parameters at which the nominal model is
+recovered exactly. The effect ids are those of ``hil_plant.gap.effects.EFFECT_IDS``.
 
 ``valve_dead_band`` (Dasgupta 2006 sec. 5.3.5)::
 
