@@ -14,6 +14,8 @@ Every error names the file and the key path: ``error: configs/x.yaml: params.J_k
 from __future__ import annotations
 
 import dataclasses
+import importlib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,16 +50,48 @@ class PlantConfig:
     initial_inputs: dict[str, float]
     bus: dict[str, Any] = field(default_factory=dict)
     description: str = ""
+    # effects attached to the rig's equations (``Rig.effects``), by id; their parameters are fields
+    # of ``params`` at their null values until a fault or the plan moves them
+    effects: tuple[str, ...] = ()
 
     @property
     def model(self) -> PlantModel:
-        return self.rig.model
+        """The rig's model, composed with the attached effects when there are any."""
+        if not self.effects:
+            return self.rig.model
+        return rig_effects(self.rig, self.path).attach(self.effects).model
+
+    def with_effects(self, effect_ids: Sequence[str], where: str) -> PlantConfig:
+        """A copy with ``effect_ids`` attached too (a fault script's or a plan's); ``where`` names
+        the source in errors."""
+        wanted = tuple(dict.fromkeys((*self.effects, *effect_ids)))
+        if wanted == self.effects:
+            return self
+        module = rig_effects(self.rig, where)
+        carried = [a.effect_id for a in module.ATTACHMENTS]
+        for effect_id in wanted:
+            if effect_id not in carried:
+                raise ConfigError(
+                    where,
+                    f"rig {self.rig.name} carries no effect {effect_id!r} (it carries: {', '.join(carried)})",
+                )
+        ordered = tuple(e for e in carried if e in wanted)
+        composed = module.attach(ordered).model
+        params = composed.params_type(**vars(self.params))
+        return dataclasses.replace(self, effects=ordered, params=params)
 
     def with_params(self, overrides: dict[str, Any], where: str) -> PlantConfig:
         """A copy with parameters replaced; ``where`` names the source in errors."""
         return dataclasses.replace(
             self, params=build_params(self.model, overrides, where, "params", self.params)
         )
+
+
+def rig_effects(rig: Rig, where: str) -> Any:
+    """The module of the effects ``rig`` carries (``Rig.effects``); a ConfigError when it has none."""
+    if rig.effects is None:
+        raise ConfigError(where, f"rig {rig.name} carries no effects that can be attached at run time")
+    return importlib.import_module(rig.effects)
 
 
 def _parse_param_value(current: Any, value: Any, error: Any, key: str) -> Any:

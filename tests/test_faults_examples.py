@@ -176,3 +176,20 @@ def test_an_example_through_hil_plant_run(tmp_path: Path, capsys: pytest.Capture
     assert json.loads((tmp_path / "summary.json").read_text())["fault_events"] == summary["fault_events"]
     header = (tmp_path / "signals.csv").read_text().splitlines()[0].split(",")
     assert "active_faults" in header
+
+
+HST_LOAD_STEP = ((2.0, "HstLoadSetpoint", {"load_resistance_Nsm5": 2.0e10}),)
+
+
+def test_an_effect_of_the_rig_library_switched_on_by_a_script_makes_the_speed_loop_ring() -> None:
+    """``kind: effect``: the valve_dynamics effect (the gap library's form) attached for the run and
+    ramped in; before it starts the run is the fault-free one bit for bit."""
+    run = example("hst_valve_dynamics_effect", 3.0, bench=HST_LOAD_STEP)
+    clean = run_loop(None, 3.0, bench=HST_LOAD_STEP)
+    assert run.summary["effects"] == ["valve_dynamics"]
+    speed, reference = series(run, SPEED), series(clean, SPEED)
+    np.testing.assert_array_equal(speed[:1000], reference[:1000])
+    assert reference[2000:].min() > 48.0
+    assert speed[2000:2500].min() < 40.0
+    pressure = series(run, "p_motor_in_bar")
+    assert np.ptp(pressure[2000:2500]) > 5 * np.ptp(series(clean, "p_motor_in_bar")[2000:2500])

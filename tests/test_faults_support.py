@@ -246,7 +246,8 @@ def run_loop(
 ) -> LoopRun:
     """The plant loop in simulated time with ``hooks`` under a probe; the bench sends ``bench``
     (plant time, message, values) and captures every frame it sees on the bus."""
-    config = plant_config(plant)
+    # a script that switches on an effect of the rig's library runs the rig with it attached
+    config = getattr(hooks, "config", None) or plant_config(plant)
     settings = LoopSettings.from_config(config)
     if rx_timeout_cycles is not None or not controller:
         # Without a controller the config's initial valve command must hold: no timeout.

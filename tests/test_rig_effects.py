@@ -52,14 +52,14 @@ def test_every_effect_at_its_null_value_gives_the_bare_rig_bit_for_bit(bare: np.
 
 @pytest.mark.parametrize("effect_id", ["valve_dead_band", "line_dynamics"])
 def test_one_effect_attached_at_its_null_value_is_the_bare_rig(bare: np.ndarray, effect_id: str) -> None:
-    composed = hst_effects.attach([effect_id])
+    composed = hst_effects.attach((effect_id,))
     model = composed.model
     params = model.params_type(**vars(HstParams(dead_band_enabled=True, load_valve_nonlinear=True)))
     np.testing.assert_array_equal(_readings(model, params), bare)
 
 
 def test_an_effect_away_from_null_changes_the_trajectory(bare: np.ndarray) -> None:
-    model = hst_effects.attach(["valve_dead_band"]).model
+    model = hst_effects.attach(("valve_dead_band",)).model
     values = {**vars(HstParams(dead_band_enabled=True, load_valve_nonlinear=True)), "gap_dead_band_mA": 1.0}
     params = model.params_type(**values)
     moved = _readings(model, params)

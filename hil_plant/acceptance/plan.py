@@ -5,6 +5,7 @@
     name: hst_speed                         # default: the file's stem
     description: Dasgupta 2006 situations under closed-loop speed control
     config: hst                             # plant config: 'hst', 'cylinder' or a path (from the plan)
+    effects: [valve_dead_band]              # effects of the rig's library a step's faults may ramp (optional)
     signal: speed_rad_s                     # the controlled reading (default: the plant's)
     initial:                                # sent by the bench from the start
       setpoint: 50.0                        # the controller's setpoint, in the signal's unit
@@ -78,7 +79,7 @@ __all__ = [
 ]
 
 TOP_LEVEL_KEYS = frozenset(
-    {"name", "description", "config", "signal", "initial", "settle_s", "criteria", "steps"}
+    {"name", "description", "config", "effects", "signal", "initial", "settle_s", "criteria", "steps"}
 )
 STEP_KEYS = frozenset({"name", "description", "duration_s", "setpoint", "load", "faults", "criteria"})
 PLANT_STATES = {"Init": 0, "Running": 1, "Paused": 2, "Safe": 3, "Fault": 4}
@@ -206,7 +207,7 @@ class Plan:
 
     @property
     def plant(self) -> str:
-        return self.config.model.name
+        return self.config.rig.name
 
     @property
     def duration_s(self) -> float:
@@ -373,6 +374,12 @@ def parse_plan(data: Any, file: str, plan_dir: Path | None = None) -> Plan:
     root.check_keys(TOP_LEVEL_KEYS, required={"config", "initial", "steps"})
     config_text = root.string("config")
     config = load_config(_resolve_config(config_text, plan_dir))
+    # effects of the rig's library attached as disturbances: the steps' fault scripts ramp them
+    effects = root.data.get("effects") or []
+    if not isinstance(effects, list) or not all(isinstance(e, str) for e in effects):
+        raise root.error("effects", f"must be a list of effect ids, got {effects!r}")
+    if effects:
+        config = config.with_effects(effects, f"{file}: effects")
     model = config.model
     outputs = tuple(model.output_names)
     rig = config.rig

@@ -560,7 +560,7 @@ class HilSession:
         else:
             self.config = load_config(resolve_config(str(config)))
         model = self.config.model
-        self.plant = model.name
+        self.plant = self.config.rig.name
         rig = self.config.rig
         self.signal = signal or rig.acceptance_signal
         if self.signal not in model.output_names:
@@ -700,6 +700,12 @@ class HilSession:
         """Attach a fault script from the next frame, on its own clock (0 = now): a path, or the
         script's YAML data (a mapping with ``faults``, or a list of entries)."""
         hooks = fault_hooks(script, self.config, where)
+        needed = [e for e in getattr(hooks, "config", self.config).effects if e not in self.config.effects]
+        if needed:
+            # the run's model is built at the start: an effect a step switches on is attached there
+            raise ConfigError(
+                where, f"attach {', '.join(needed)} for the whole run first (a plan's effects: [...])"
+            )
         self.hooks.attach(hooks, self.now_s, label or where)
         return self
 

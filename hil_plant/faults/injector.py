@@ -363,12 +363,22 @@ class FaultInjector(FrameHooks):
     # ------------------------------------------------------------------------------ FrameHooks
 
     def on_start(self, config: PlantConfig, rate_hz: float) -> None:
-        if config.model.name != self.config.model.name:
+        if config.rig.name != self.config.rig.name:
             self._reset_run()
             self._problem(
                 None,
                 "on_start",
-                f"the script is for plant {self.config.model.name}, the loop runs {config.model.name}",
+                f"the script is for plant {self.config.rig.name}, the loop runs {config.rig.name}",
+            )
+            return
+        missing = [e for e in self.config.effects if e not in config.effects]
+        if missing:
+            self._reset_run()
+            self._problem(
+                None,
+                "on_start",
+                f"the script switches on {', '.join(missing)}: the loop must run the script's config "
+                "(FaultInjector.config), which has them attached",
             )
             return
         self.config = config

@@ -23,6 +23,9 @@ load_change   J_kgm2 (hst); the command            factor | offset | value; on l
 relief_drift  relief_crack_Pa (cylinder),          rate_Pa_s (signed), [max_change_Pa]: the setting walks
               load_valve_crack_Pa (hst)            away at that rate while the fault is active
 param         any numeric parameter                factor | offset | value
+effect        an effect of the rig's library       set: {parameter: value at full magnitude}; the effect
+              (``Rig.effects``: valve_dead_band,   is attached to the rig's equations for the run and
+              bulk_modulus, line_dynamics, ...)    its parameters ramp from their null values
 ============  ===================================  =======================================================
 
 A faulted value outside the parameter's physical bounds, or one that breaks a relation (supply
@@ -35,6 +38,7 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
+from hil_plant.config import rig_effects
 from hil_plant.faults.base import (
     HOOK_COMMANDS,
     HOOK_PARAMS,
@@ -49,7 +53,16 @@ from hil_plant.faults.base import (
 )
 from hil_plant.models.base import ModelParams
 
-__all__ = ["AirInOil", "Friction", "Leakage", "LoadChange", "ParamChange", "ReliefDrift", "SupplyDrop"]
+__all__ = [
+    "AirInOil",
+    "EffectFault",
+    "Friction",
+    "Leakage",
+    "LoadChange",
+    "ParamChange",
+    "ReliefDrift",
+    "SupplyDrop",
+]
 
 _CHANGE_PARAMS: dict[str, Param] = {
     "factor": Param(low=0.0, low_inclusive=False, high=1.0e6, help="multiplies the parameter"),
@@ -228,3 +241,48 @@ class ReliefDrift(PlantKind):
         self.apply_params(values, base, frame)
         self.affected = 0
         return values
+
+
+class EffectFault(PlantKind):
+    """An effect of the rig's library (``Rig.effects``) switched on and ramped at run time.
+
+    ``target`` is the effect's id; ``set`` maps its parameters (the names the rig declares, e.g.
+    ``gap_dead_band_mA``) to their values at full magnitude; each moves from its null value, linearly
+    over ``ramp_s``. The script attaches the effect to the rig's equations before the run starts
+    (``FaultScript.effects``): the same form and parameters the gap diagnosis fits.
+    """
+
+    NAME = "effect"
+    SUMMARY = "an effect of the rig's library (dead band, air in oil, line dynamics, ...) switched on"
+    EXTRA_KEYS: ClassVar[frozenset[str]] = frozenset({"set"})
+
+    @classmethod
+    def resolve_target(cls, text: str, ctx: BuildContext) -> Target:
+        if text not in ctx.config.effects:
+            attached = ", ".join(ctx.config.effects) or "none"
+            raise ValueError(f"effect {text!r} is not attached to this run (attached: {attached})")
+        return Target(text, "param", text)
+
+    def __init__(
+        self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
+    ) -> None:
+        super().__init__(target, values, entry, ctx)
+        self.name = target.name
+        module = rig_effects(ctx.config.rig, ctx.where)
+        attachment = next(a for a in module.ATTACHMENTS if a.effect_id == target.name)
+        declared = {param.name: param for param in attachment.params if not param.boolean}
+        section = entry.section("set")
+        section.check_keys(set(declared))
+        if not section.data:
+            raise entry.error("set", f"give the effect's parameters to change ({', '.join(declared)})")
+        self.nulls: dict[str, float] = {}
+        for key in section.data:
+            param = declared[key]
+            values[key] = section.number(key, low=param.low, high=param.high)
+            self.nulls[key] = float(param.null)
+        self.values = values
+
+    def apply_params(self, values: dict[str, Any], base: ModelParams, frame: FaultFrame) -> None:
+        for key, null in self.nulls.items():
+            values[key] = interpolate(null, self.values[key], frame.level)
+        self.affected += 1

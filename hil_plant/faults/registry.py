@@ -32,6 +32,7 @@ KINDS: dict[str, tuple[str, str]] = {
     "drive_noise": ("hil_plant.faults.actuator", "DriveNoise"),
     # plant: parameters changed at run time
     "leakage": ("hil_plant.faults.plant", "Leakage"),
+    "effect": ("hil_plant.faults.plant", "EffectFault"),
     "supply_drop": ("hil_plant.faults.plant", "SupplyDrop"),
     "air_in_oil": ("hil_plant.faults.plant", "AirInOil"),
     "friction": ("hil_plant.faults.plant", "Friction"),

@@ -210,6 +210,14 @@ class FaultScript:
             raw_entries = []
         if not isinstance(raw_entries, list):
             raise root.error("faults", f"must be a list of fault entries, got {type(raw_entries).__name__}")
+        # an ``effect`` entry needs its effect attached to the rig's equations before the run starts
+        effects = [
+            raw["target"]
+            for raw in raw_entries
+            if isinstance(raw, dict) and raw.get("kind") == "effect" and isinstance(raw.get("target"), str)
+        ]
+        if effects:
+            config = config.with_effects(effects, where)
         ctx = BuildContext(config, where)
         names = condition_names(config)
         entries: list[FaultEntry] = []

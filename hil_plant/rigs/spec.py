@@ -23,8 +23,8 @@ A new rig must provide (the extension contract; ``hil_plant.rigs`` lists how to 
    signals (``PlantStatus``, ``PlantControl``, ``FaultTrigger``) are added by the bus layer when the
    rig's map leaves them out and its DBC carries them.
 5. Optional, each with a safe default: ``reference_loop`` (no in-process controller without it),
-   ``status_fields``, ``substeps``, ``fault_targets``, ``diagnosis``, ``bench_scenarios``,
-   ``reproduce``.
+   ``status_fields``, ``substeps``, ``fault_targets``, ``diagnosis``, ``effects``,
+   ``bench_scenarios``, ``reproduce``.
 """
 
 from __future__ import annotations
@@ -165,6 +165,9 @@ class Rig:
     # fault kind (hil_plant.faults) -> the parameters it may change on this rig
     fault_targets: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     diagnosis: DiagnosisSpec | None = None
+    # the module of the effects the rig carries (``ATTACHMENTS``, ``attach(ids)``, ``library()``;
+    # hil_plant.rigs.hst.effects): what fault scripts and acceptance plans may attach at run time
+    effects: str | None = None
     # scenario files under configs/scenarios (or absolute) that ``hil-plant bench solver`` times:
     # a piecewise-constant command and one that changes every frame
     bench_scenarios: tuple[str, ...] = ()

@@ -450,7 +450,8 @@ class PlantLoop:
         states = self.states
         plant_s = (pipeline.next_index - pipeline.lost_frames) * self.period_s
         summary: dict[str, Any] = {
-            "plant": self.model.name,
+            "plant": self.config.rig.name,
+            **({"effects": list(self.config.effects)} if self.config.effects else {}),
             "config": self.config.path,
             "rate_hz": self.rate_hz,
             "frames": stats.frames,

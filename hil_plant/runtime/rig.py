@@ -75,7 +75,7 @@ class VirtualRig:
         self.controller_enabled = True
         if controller:
             self.controller = ReferenceController(
-                config.model.name,
+                config.rig.name,
                 self._open(),
                 setpoint=setpoint,
                 spec=controller_spec,

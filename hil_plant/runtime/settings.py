@@ -199,7 +199,7 @@ class LoopSettings:
         dbc = _load_section_dbc(section, file, config.rig.dbc)
         map_config = data.get("signals")
         if map_config is None:
-            map_config = default_signal_map_config(config.model.name)
+            map_config = default_signal_map_config(config.rig.name)
         try:
             signal_map = SignalMap.from_config(map_config, dbc, where="bus.signals")
         except ConfigError as err:

@@ -122,8 +122,8 @@ def accept_command(args: argparse.Namespace) -> int:
         from hil_plant.config import load_config, resolve_config
 
         config = load_config(resolve_config(args.config))
-        if config.model.name != plan.plant:
-            raise ConfigError("--config", f"is a {config.model.name} config; the plan is for {plan.plant}")
+        if config.rig.name != plan.plant:
+            raise ConfigError("--config", f"is a {config.rig.name} config; the plan is for {plan.plant}")
         plan = dataclasses.replace(plan, config=config)
     simulated = args.controller is not None
     realtime = None

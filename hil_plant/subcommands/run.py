@@ -202,6 +202,8 @@ def run_command(args: argparse.Namespace) -> int:
     if with_controller is False and args.setpoint is not None:
         raise ConfigError("--setpoint", "is the in-process controller's setpoint: drop --no-controller")
     hooks = load_fault_hooks(args.faults, config) if args.faults else None
+    # a fault script that switches on an effect runs the rig with that effect attached
+    config = getattr(hooks, "config", config)
 
     clock: Clock = SimulatedClock() if args.simulated_time else WallClock()
     recorder = RunRecorder(args.log, csv_header(config.model), channel=str(channel)) if args.log else None
@@ -226,7 +228,7 @@ def run_command(args: argparse.Namespace) -> int:
             buses.append(controller_bus)
             peers.append(
                 ReferenceController(
-                    config.model.name,
+                    config.rig.name,
                     controller_bus,
                     setpoint=args.setpoint,
                     signal_map=settings.signal_map,

@@ -99,6 +99,13 @@ def _run_with_faults(args: argparse.Namespace, config: PlantConfig, inputs: np.n
     from hil_plant.faults.batch import simulate_with_faults
 
     injector = load_fault_script(args.faults, config)
+    # an ``effect`` entry attaches its effect to the rig's equations: the run uses that model, and
+    # any input the effect adds (a logged reference) stays at its default
+    config = injector.config
+    extra = config.model.n_inputs - inputs.shape[1]
+    if extra > 0:
+        defaults = np.asarray(config.model.input_defaults[-extra:], dtype=np.float64)
+        inputs = np.hstack([inputs, np.tile(defaults, (inputs.shape[0], 1))])
     for entry, reason in injector.script.not_applicable_without_bus():
         sys.stderr.write(f"warning: {args.faults}: {entry.label}: not applicable in simulate: {reason}\n")
     started = time.perf_counter()
@@ -107,7 +114,7 @@ def _run_with_faults(args: argparse.Namespace, config: PlantConfig, inputs: np.n
     write_csv(args.out, result.header, result.rows)
     frame_s = config.solver.frame_s
     summary: dict[str, Any] = {
-        "plant": config.model.name,
+        "plant": config.rig.name,
         "frames": int(result.frames_done),
         "simulated_s": round(result.frames_done * frame_s, 6),
         "wall_s": round(wall_s, 3),

@@ -79,6 +79,7 @@ RIG = Rig(
         "load_change": ("load_mass_kg",),
         "slow_spool": ("valve_tau_s",),
     },
+    effects="hil_plant.rigs.cylinder.effects",
     diagnosis=DiagnosisSpec(
         library="hil_plant.gap.plants:cylinder_library",
         required_inputs=("valve_cmd_pct",),

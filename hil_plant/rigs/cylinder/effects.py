@@ -8,7 +8,6 @@ physical bounds and fit ranges are written here and nowhere else; the forms are 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from functools import cache, partial
 
 from hil_plant.effects import (
@@ -273,7 +272,8 @@ def library() -> ComposedModel:
     return compose(TEMPLATE, ATTACHMENTS, name="cylinder_gap")
 
 
-def attach(effect_ids: Sequence[str]) -> ComposedModel:
+@cache
+def attach(effect_ids: tuple[str, ...]) -> ComposedModel:
     """The cylinder rig with the named effects attached (in the library's order)."""
     unknown = [e for e in effect_ids if e not in _BY_ID]
     if unknown:

@@ -75,6 +75,7 @@ RIG = Rig(
         "dead_band": ("dead_band_mA",),
         "slow_spool": ("spool_wn_rad_s",),
     },
+    effects="hil_plant.rigs.hst.effects",
     diagnosis=DiagnosisSpec(
         library="hil_plant.gap.plants:hst_library",
         required_inputs=("valve_current_mA",),

@@ -13,7 +13,7 @@ datasheet spread gives (leakage within about 30 %, stiffness within 15 %).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from functools import cache, partial
 
 from hil_plant.effects import (
@@ -429,7 +429,8 @@ def library() -> ComposedModel:
     return compose(TEMPLATE, ATTACHMENTS, name="hst_gap")
 
 
-def attach(effect_ids: Sequence[str]) -> ComposedModel:
+@cache
+def attach(effect_ids: tuple[str, ...]) -> ComposedModel:
     """The hst rig with the named effects attached (in the library's order)."""
     unknown = [e for e in effect_ids if e not in _BY_ID]
     if unknown:
