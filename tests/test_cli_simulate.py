@@ -36,6 +36,7 @@ def test_issue_example_scenario(tmp_path: Path, capsys: pytest.CaptureFixture[st
         [
             "simulate",
             str(ROOT / "configs/hst_dasgupta2006.yaml"),
+            "--json",
             "--scenario",
             str(scenario),
             "--out",

@@ -156,6 +156,7 @@ def test_an_example_through_hil_plant_run(tmp_path: Path, capsys: pytest.Capture
     status = main(
         [
             "run",
+            "--json",
             "--interface",
             "virtual",
             "--channel",

@@ -27,7 +27,7 @@ def simulate(
     tmp_path: Path, name: str, faults: list[dict[str, Any]] | None, capsys: pytest.CaptureFixture[str]
 ) -> tuple[int, list[str], np.ndarray, dict[str, Any], str]:
     out = tmp_path / f"{name}.csv"
-    args = ["simulate", "hst", "--scenario", str(STEP), "--duration", "1.0", "--out", str(out)]
+    args = ["simulate", "hst", "--json", "--scenario", str(STEP), "--duration", "1.0", "--out", str(out)]
     if faults is not None:
         script = tmp_path / f"{name}.yaml"
         script.write_text(yaml.safe_dump({"seed": 1, "faults": faults}))

@@ -30,6 +30,7 @@ def test_run_simulated_time_with_logs(tmp_path: Path, capsys: pytest.CaptureFixt
     status = main(
         [
             "run",
+            "--json",
             "--interface",
             "virtual",
             "--channel",
@@ -62,7 +63,7 @@ def test_run_simulated_time_with_logs(tmp_path: Path, capsys: pytest.CaptureFixt
 def test_quick_start_defaults_close_the_loop_at_50_rad_s(capsys: pytest.CaptureFixture[str]) -> None:
     # `hil-plant run` with no arguments: hst, virtual bus, in-process controller, 5 s. Simulated
     # time here so that the test never sleeps.
-    assert main(["run", "--channel", channel(), "--simulated-time"]) == 0
+    assert main(["run", "--json", "--channel", channel(), "--simulated-time"]) == 0
     summary = last_json(capsys.readouterr().out)
     assert summary["plant"] == "hst"
     assert summary["plant_time_s"] == pytest.approx(5.0)
@@ -77,6 +78,7 @@ def test_run_cylinder_with_setpoint(capsys: pytest.CaptureFixture[str]) -> None:
     args = [
         "run",
         "cylinder",
+        "--json",
         "--channel",
         channel(),
         "--simulated-time",
@@ -93,7 +95,16 @@ def test_run_cylinder_with_setpoint(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_run_without_controller_ends_safe(capsys: pytest.CaptureFixture[str]) -> None:
-    args = ["run", "--channel", channel(), "--simulated-time", "--duration", "0.1", "--no-controller"]
+    args = [
+        "run",
+        "--json",
+        "--channel",
+        channel(),
+        "--simulated-time",
+        "--duration",
+        "0.1",
+        "--no-controller",
+    ]
     assert main(args) == 0
     summary = last_json(capsys.readouterr().out)
     assert summary["state"] == "Safe"
@@ -165,7 +176,8 @@ def test_fault_script_reaches_the_loop_hooks(tmp_path: Path, capsys: pytest.Capt
     script.write_text(
         "faults:\n  - {id: cut, kind: silent, target: HstValveCmd, at_s: 0.5, duration_s: 0.2}\n"
     )
-    args = ["run", "--faults", str(script), "--simulated-time", "--duration", "1.5", "--channel", channel()]
+    args = ["run", "--json", "--faults", str(script), "--simulated-time", "--duration", "1.5"]
+    args += ["--channel", channel()]
     assert main(args) == 0
     summary = last_json(capsys.readouterr().out)
     supervision = summary["supervision"]
@@ -227,6 +239,7 @@ def test_sigint_stops_a_wall_clock_run_cleanly_with_logs_flushed(tmp_path: Path)
             "-m",
             "hil_plant.cli",
             "run",
+            "--json",
             "--duration",
             "0",
             "--channel",
@@ -296,7 +309,7 @@ def test_lost_bus_at_the_cli(
             return result
 
     monkeypatch.setattr(open_bus_module, "open_bus", lambda config: FailingAfter(channel=config.channel))
-    args = ["run", "--simulated-time", "--duration", "3", "--no-controller", "--channel", channel()]
+    args = ["run", "--json", "--simulated-time", "--duration", "3", "--no-controller", "--channel", channel()]
     assert main([*args, "--on-bus-loss", on_loss]) == status
     captured = capsys.readouterr()
     assert said in captured.err

@@ -111,6 +111,7 @@ def test_a_log_that_cannot_be_written_is_counted_and_the_loop_runs_on(tmp_path: 
     recorder = RunRecorder(tmp_path, csv_header(config.model), channel="vcan0")
     with VirtualRig(config, recorder=recorder, initial_state=x0) as rig:
         rig.run(0.01)
+        assert recorder._csv is not None
         recorder._csv.close()  # the disk went away under the run
         rig.run(0.1)
         summary = rig.close()

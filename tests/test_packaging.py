@@ -153,7 +153,7 @@ def test_installed_cli_uses_the_installed_package_and_files(
     assert listing.returncode == 0, listing.stdout + listing.stderr
 
     # `run` with its defaults: the hst config and the DBC, on python-can's virtual bus
-    loop = _run([hil_plant, "run", "--simulated-time", "--duration", "0.2"], tmp_path, env)
+    loop = _run([hil_plant, "run", "--json", "--simulated-time", "--duration", "0.2"], tmp_path, env)
     assert loop.returncode == 0, loop.stdout + loop.stderr
     summary = json.loads(loop.stdout.splitlines()[-1])
     assert summary["config"] == str(venv / DATA_PREFIX / "configs" / "hst_dasgupta2006.yaml")

@@ -414,7 +414,7 @@ def test_reconnect_at_the_cli(monkeypatch: pytest.MonkeyPatch, capsys: pytest.Ca
 
     monkeypatch.setattr(open_bus_module, "open_bus", fake_open_bus)
     channel = f"hil_plant_bus_loss_cli_{next(_channels)}"
-    argv = ["run", "--simulated-time", "--duration", "3", "--no-controller", "--channel", channel]
+    argv = ["run", "--json", "--simulated-time", "--duration", "3", "--no-controller", "--channel", channel]
     assert main([*argv, "--on-bus-loss", "reconnect"]) == 0
     captured = capsys.readouterr()
     summary = json.loads(captured.out.strip().splitlines()[-1])

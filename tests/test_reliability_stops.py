@@ -32,7 +32,18 @@ STOP_TIMEOUT_S = 30.0
 
 
 def _start(log_dir: Path) -> subprocess.Popen[bytes]:
-    argv = [sys.executable, "-m", "hil_plant.cli", "run", "hst", "--duration", "0", "--log", str(log_dir)]
+    argv = [
+        sys.executable,
+        "-m",
+        "hil_plant.cli",
+        "run",
+        "hst",
+        "--json",
+        "--duration",
+        "0",
+        "--log",
+        str(log_dir),
+    ]
     return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 

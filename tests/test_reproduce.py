@@ -319,7 +319,7 @@ def test_cli_writes_figures_report_and_rows(cylinder_cli: Path, capsys: pytest.C
 
 
 def test_cli_progress_lines(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["reproduce", "--out", str(tmp_path / "o"), "--only", "cylinder"]) == 0
+    assert main(["reproduce", "--json", "--out", str(tmp_path / "o"), "--only", "cylinder"]) == 0
     captured = capsys.readouterr()
     assert "[1/2] Fig. 5" in captured.err and "[2/2] Fig. 6" in captured.err
     summary = json.loads(captured.out.strip().splitlines()[-1])

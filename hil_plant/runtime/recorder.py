@@ -3,10 +3,13 @@
 ``DIR/frames.log``
     Every frame the plant received and sent, in the order it handled them, in the candump ``-L``
     format (python-can's ``CanutilsLogWriter``: ``(1712.000123) vcan0 180#0A1B... T``; ``R``
-    received, ``T`` sent). ``can.LogReader`` reads it back; ``canplayer`` replays it. Timestamps are
-    the loop's clock when it handled the frame: Unix time on the wall clock, seconds since the start
-    in simulated time (so a simulated run gives the same file every time). Every frame is logged
-    under the one channel name given (the bus's: ``vcan0``, ``can0``).
+    received, ``T`` sent). ``can.LogReader`` reads it back; ``canplayer`` replays it. With
+    ``frame_format`` (``--log-format``) it is ``frames.blf``, ``.asc``, ``.mf4`` or ``.csv``
+    instead, written by python-can's writers (``hil_plant.runtime.frame_log``); ``frames_path``
+    (``--frames FILE``) puts it anywhere, its extension choosing the format, with or without the
+    folder. Timestamps are the loop's clock when it handled the frame: Unix time on the wall clock,
+    seconds since the start in simulated time (so a simulated run gives the same file every time).
+    Every frame is logged under the one channel name given (the bus's: ``vcan0``, ``can0``).
 ``DIR/signals.csv``
     One row per loop frame: ``time_s``, the plant's inputs (commands) as the step applied them, the
     readings at ``time_s`` (before the step, the layout of ``hil-plant simulate``: replaying the
@@ -32,6 +35,7 @@ from typing import IO, Any
 import can
 
 from hil_plant.errors import ConfigError
+from hil_plant.runtime.frame_log import FRAME_LOG_FILES, FrameLog, frame_log_format
 
 __all__ = ["FRAMES_LOG", "SIGNALS_CSV", "SUMMARY_JSON", "RunRecorder", "write_json_atomic"]
 
@@ -52,27 +56,38 @@ class RunRecorder:
 
     def __init__(
         self,
-        folder: str | Path,
+        folder: str | Path | None,
         header: Sequence[str],
         channel: str = "vcan0",
         flush_interval_s: float = 0.5,
+        frame_format: str = "candump",
+        frames_path: str | Path | None = None,
     ) -> None:
-        self.folder = Path(folder)
+        self.folder = Path(folder) if folder is not None else None
+        if frames_path is not None:
+            frame_format = frame_log_format(frames_path)
+        elif self.folder is not None:
+            frames_path = self.folder / FRAME_LOG_FILES.get(frame_format, FRAMES_LOG)
+        self._csv: IO[str] | None = None
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            # Open for the whole run, closed by close(): a with-block cannot span the loop's frames.
-            self._csv: IO[str] = open(  # noqa: SIM115
-                self.folder / SIGNALS_CSV, "w", encoding="utf-8", newline=""
-            )
+            if self.folder is not None:
+                self.folder.mkdir(parents=True, exist_ok=True)
+                # Open for the whole run, closed by close(): a with-block cannot span the loop's frames.
+                self._csv = open(  # noqa: SIM115
+                    self.folder / SIGNALS_CSV, "w", encoding="utf-8", newline=""
+                )
+            elif frames_path is not None:
+                Path(frames_path).parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise ConfigError(str(folder), f"cannot write the run's logs: {err.strerror or err}") from err
         self.header = tuple(header)
-        self._csv.write(",".join(self.header) + "\n")
+        if self._csv is not None:
+            self._csv.write(",".join(self.header) + "\n")
         self._row_format = ",".join(["%.10g"] * len(self.header)) + "\n"
         self.channel = channel
-        self._frames = can.CanutilsLogWriter(self.folder / FRAMES_LOG, channel=channel)
-        # The channel as CanutilsLogWriter writes it: a number n becomes can<n>.
-        self._log_channel = f"can{channel}" if str(channel).isdigit() else channel
+        self._frames = FrameLog(frames_path, frame_format, channel) if frames_path is not None else None
+        self.frames_path = Path(frames_path) if frames_path is not None else None
+        self.frame_format = frame_format
         self.flush_interval_s = flush_interval_s
         self._next_flush_s = time.monotonic() + flush_interval_s
         self.rows = 0
@@ -88,46 +103,16 @@ class RunRecorder:
 
     def frames(self, frames: Iterable[can.Message]) -> None:
         """Log frames (already stamped with the loop's time)."""
-        if not self._open:
+        if not self._open or self._frames is None:
             return
-        writer = self._frames
-        channel = self.channel
-        write = writer.file.write
-        log_channel = self._log_channel
         try:
-            for frame in frames:
-                # One bus, one interface name: frames received on a virtual bus carry its channel
-                # object, frames sent carry none.
-                frame.channel = channel
-                data = frame.data
-                if (
-                    frame.is_error_frame
-                    or frame.is_remote_frame
-                    or frame.is_fd
-                    or not isinstance(data, bytes | bytearray)
-                ):
-                    writer.on_message_received(frame)
-                else:
-                    # CanutilsLogWriter.on_message_received's line for a classic data frame, the
-                    # same bytes at a third of the cost: a timestamp before the first frame's is
-                    # written as the first frame's (python-can keeps only the first).
-                    first = writer.last_timestamp
-                    timestamp = frame.timestamp
-                    if first is None:
-                        first = writer.last_timestamp = timestamp or 0.0
-                    if timestamp is None or timestamp < first:
-                        timestamp = first
-                    frame_id = frame.arbitration_id
-                    id_text = f"{frame_id:08X}" if frame.is_extended_id else f"{frame_id:03X}"
-                    eol = " R\n" if frame.is_rx else " T\n"
-                    write(f"({timestamp:f}) {log_channel} {id_text}#{data.hex().upper()}{eol}")
-                self.frames_logged += 1
+            self.frames_logged += self._frames.write(frames)
         except (OSError, ValueError) as err:
             self._fail(err)
 
     def row(self, values: Sequence[float]) -> None:
         """One CSV row in header order."""
-        if not self._open:
+        if not self._open or self._csv is None:
             return
         try:
             self._csv.write(self._row_format % tuple(values))
@@ -146,21 +131,24 @@ class RunRecorder:
         if not self._open:
             return
         try:
-            self._csv.flush()
-            self._frames.file.flush()
+            if self._csv is not None:
+                self._csv.flush()
+            if self._frames is not None:
+                self._frames.flush()
         except (OSError, ValueError) as err:
             self._fail(err)
 
     def close(self, summary: dict[str, Any] | None = None) -> None:
         """Flush and close the files and write ``summary.json``; safe to call twice."""
         self.flush()
-        for close in (self._csv.close, self._frames.stop):
+        closers = [f.close for f in (self._csv, self._frames) if f is not None]
+        for close in closers:
             try:
                 close()
             except (OSError, ValueError) as err:
                 self._fail(err)
         self._open = False
-        if summary is not None:
+        if summary is not None and self.folder is not None:
             try:
                 write_json_atomic(self.folder / SUMMARY_JSON, summary)
             except (OSError, TypeError, ValueError) as err:
@@ -169,7 +157,9 @@ class RunRecorder:
 
     def as_dict(self) -> dict[str, Any]:
         return {
-            "folder": str(self.folder),
+            "folder": str(self.folder) if self.folder is not None else None,
+            "frames": str(self.frames_path) if self.frames_path is not None else None,
+            "frame_format": self.frame_format,
             "rows": self.rows,
             "frames_logged": self.frames_logged,
             "errors": self.errors,

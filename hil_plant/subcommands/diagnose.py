@@ -4,10 +4,10 @@ it, and how far the gap shrinks once that effect is added (``hil_plant.gap``).""
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import time
 from typing import Any
+
+from hil_plant.subcommands.human import add_json_option, report
 
 
 def add_subparser(subparsers: Any) -> None:
@@ -36,6 +36,7 @@ def add_subparser(subparsers: Any) -> None:
         "--held-out-fraction", type=float, default=0.4, help="share of a single run held out (default 0.4)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_json_option(parser)
     parser.set_defaults(func=_run)
 
 
@@ -72,8 +73,6 @@ def _run(args: argparse.Namespace) -> int:
         write_report(diagnosis, args.report)
     data = diagnosis.to_json()
     best = data["ranking"][0] if data["ranking"] else None
-    for line in _summary(data):
-        sys.stdout.write(line + "\n")
     summary = {
         "verdict": data["verdict"],
         "effect": best["effect"] if best else None,
@@ -83,7 +82,8 @@ def _run(args: argparse.Namespace) -> int:
         "wall_s": round(wall_s, 2),
         "report": args.report,
     }
-    print(json.dumps(summary))
+    where = [f"  report: {args.report}"] if args.report else []
+    report(args, summary, lambda _: [*_summary(data), f"  wall: {wall_s:.1f} s", *where])
     return 0
 
 

@@ -4,11 +4,11 @@ next to the model's (``DIR/report.md``, ``DIR/rows.json``, one PNG per figure)."
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 from hil_plant.errors import ConfigError
+from hil_plant.subcommands.human import add_json_option, report, reproduce_lines
 
 
 def add_subparser(subparsers: Any) -> None:
@@ -23,6 +23,7 @@ def add_subparser(subparsers: Any) -> None:
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="folder to write (created if missing)")
     parser.add_argument("--only", choices=("hst", "cylinder"), help="run the studies of one plant only")
+    add_json_option(parser)
     parser.set_defaults(func=_run)
 
 
@@ -47,5 +48,5 @@ def _run(args: argparse.Namespace) -> int:
         **counts,
         "wall_s": round(result.elapsed_s, 2),
     }
-    print(json.dumps(summary))
+    report(args, summary, reproduce_lines)
     return 0

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import sys
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from hil_plant.errors import ConfigError
+from hil_plant.subcommands.human import add_json_option, report, run_lines, run_warnings
+from hil_plant.subcommands.log_options import add_frame_log_options, frame_log_kwargs
 
 if TYPE_CHECKING:
     from hil_plant.config import PlantConfig
@@ -65,6 +66,8 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument(
         "--log", metavar="DIR", help="write DIR/frames.log, DIR/signals.csv, DIR/summary.json"
     )
+    add_frame_log_options(parser)
+    add_json_option(parser)
     parser.add_argument("--faults", metavar="F", help="fault script (needs hil_plant.faults)")
     controller = parser.add_mutually_exclusive_group()
     controller.add_argument(
@@ -204,7 +207,12 @@ def run_command(args: argparse.Namespace) -> int:
     hooks = load_fault_hooks(args.faults, config) if args.faults else None
 
     clock: Clock = SimulatedClock() if args.simulated_time else WallClock()
-    recorder = RunRecorder(args.log, csv_header(config.model), channel=str(channel)) if args.log else None
+    log_kwargs = frame_log_kwargs(args)
+    recorder = (
+        RunRecorder(args.log, csv_header(config.model), channel=str(channel), **log_kwargs)
+        if args.log or args.frames
+        else None
+    )
     realtime = apply_realtime(RealtimeRequest()) if args.realtime else None
     if realtime is not None:
         sys.stderr.write(realtime.summary() + "\n")
@@ -272,8 +280,7 @@ def run_command(args: argparse.Namespace) -> int:
 
         # Rewritten with the run's own section, which only this command knows.
         write_json_atomic(Path(args.log) / SUMMARY_JSON, summary)
-    sys.stdout.write(json.dumps(summary) + "\n")
-    sys.stdout.flush()
+    report(args, summary, run_lines, run_warnings)
     bus_summary = summary["bus"]
     if bus_summary["lost"]:
         if settings.on_loss == "stop":

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from typing import Any
@@ -14,6 +13,7 @@ from hil_plant.config import PlantConfig, load_config, resolve_config
 from hil_plant.csv_io import write_csv
 from hil_plant.scenario import Scenario, apply_set_options, load_scenario
 from hil_plant.solver import simulate
+from hil_plant.subcommands.human import add_json_option, report, simulate_lines, simulate_warnings
 
 
 def add_subparser(subparsers: Any) -> None:
@@ -39,6 +39,7 @@ def add_subparser(subparsers: Any) -> None:
         help="fault script: run frame by frame with its sensor, actuator and plant faults "
         "(bus faults and bench triggers do not apply without a bus)",
     )
+    add_json_option(parser)
     parser.set_defaults(func=_run)
 
 
@@ -87,9 +88,9 @@ def _run(args: argparse.Namespace) -> int:
             f"t = {result.frames_done * config.solver.frame_s:.4f} s;"
             f" rows up to there written to {args.out}\n"
         )
-        print(json.dumps(summary))
+        report(args, summary, simulate_lines, simulate_warnings)
         return 1
-    print(json.dumps(summary))
+    report(args, summary, simulate_lines, simulate_warnings)
     return 0
 
 
@@ -127,7 +128,7 @@ def _run_with_faults(args: argparse.Namespace, config: PlantConfig, inputs: np.n
             f"t = {result.frames_done * frame_s:.4f} s;"
             f" rows up to there written to {args.out}\n"
         )
-        print(json.dumps(summary))
+        report(args, summary, simulate_lines, simulate_warnings)
         return 1
-    print(json.dumps(summary))
+    report(args, summary, simulate_lines, simulate_warnings)
     return 0

@@ -149,7 +149,7 @@ def test_a_fault_trigger_from_cansend_switches_a_fault_in_the_running_plant(tmp_
     dump_path = tmp_path / "candump.out"
     dump = Child([candump, "-L", CHANNEL], tmp_path, "candump", env)
     plant_command = [
-        sys.executable, "-m", "hil_plant.cli", "run", "hst",
+        sys.executable, "-m", "hil_plant.cli", "run", "hst", "--json",
         "--interface", "socketcan", "--channel", CHANNEL, "--no-controller", "--duration", "0",
         "--rx-timeout-cycles", "1000000", "--log", str(tmp_path / "plant"), "--faults", str(script),
     ]  # fmt: skip

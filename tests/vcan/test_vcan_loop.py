@@ -140,7 +140,7 @@ def plant_command(log_dir: Path, *extra: str) -> list[str]:
     # several, so the guest cannot run the 1 kHz default in real time; at 50 Hz it can, and the
     # function is the same (commands still come every 1 ms, the newest one wins).
     return [
-        sys.executable, "-m", "hil_plant.cli", "run", "hst",
+        sys.executable, "-m", "hil_plant.cli", "run", "hst", "--json",
         "--interface", "socketcan", "--channel", CHANNEL, "--rate-hz", str(PLANT_RATE_HZ),
         "--no-controller", "--duration", "0", "--log", str(log_dir), *extra,
     ]  # fmt: skip
