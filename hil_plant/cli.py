@@ -70,6 +70,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.debug:
             raise
         sys.stderr.write(f"error: bus: {err}\n")
+        if err.advice:
+            sys.stderr.write(err.advice + "\n")
         return 3
     except HilPlantError as err:
         if args.debug:

@@ -6,7 +6,8 @@ A config file (YAML)::
     params: {J_kgm2: 0.014, ...}    # overrides of the plant's parameter dataclass, SI units in names
     solver: {frame_s: 0.001, substeps: 3, jacobian: per_substep}
     initial: {valve_current_mA: 3.0, load_resistance_Nsm5: 5.0e9}   # inputs before the first frame
-    bus: {...}                      # the DBC signal map, read by hil_plant.bus (only by `run`)
+    bus: {...}                      # the DBC signal map, read by hil_plant.bus (only by `run`);
+                                    # its key names are checked here for every command
 
 Every error names the file and the key path: ``error: configs/x.yaml: params.J_kgm2: must be finite``.
 """
@@ -22,9 +23,30 @@ from hil_plant.errors import ConfigError
 from hil_plant.models.base import ModelParams, PlantModel
 from hil_plant.models.registry import PLANTS, get_plant
 from hil_plant.shipped import shipped_dir
+from hil_plant.suggest import closest
 from hil_plant.yaml_io import Section, as_number, load_yaml
 
 TOP_LEVEL_KEYS = frozenset({"plant", "description", "params", "solver", "initial", "bus"})
+#: The keys of the ``bus`` section. hil_plant.runtime.settings reads their values (it needs the bus
+#: layer and the DBC); their names are checked here, at load, so that every command that reads a
+#: config (``simulate`` too, which never opens a bus) rejects a misspelt one the same way.
+BUS_SECTION_KEYS = frozenset(
+    {
+        "interface",
+        "channel",
+        "bitrate",
+        "options",
+        "rx_timeout_cycles",
+        "safe_values",
+        "dbc",
+        "signals",
+        "on_loss",
+        "loss_timeout_s",
+        "reconnect",
+        "rx_filter",
+    }
+)
+BUS_RECONNECT_KEYS = frozenset({"initial_backoff_s", "factor", "max_backoff_s", "max_attempts"})
 SOLVER_KEYS = frozenset({"frame_s", "substeps", "jacobian"})
 DEFAULT_SUBSTEPS = {"hst": 2, "cylinder": 3}
 
@@ -122,6 +144,10 @@ def load_config(path: str | Path) -> PlantConfig:
     bus = root.data.get("bus") or {}
     if not isinstance(bus, dict):
         raise root.error("bus", "must be a mapping")
+    bus_section = root.section("bus")
+    bus_section.check_keys(BUS_SECTION_KEYS)
+    if isinstance(bus.get("reconnect"), dict):
+        bus_section.section("reconnect").check_keys(BUS_RECONNECT_KEYS)
     description = root.data.get("description", "")
     if not isinstance(description, str):
         raise root.error("description", "must be a string")
@@ -133,12 +159,39 @@ def config_dir() -> Path:
     return shipped_dir("configs")
 
 
+SHIPPED_NAMES = {"hst": "hst_dasgupta2006.yaml", "cylinder": "cylinder_festo_tp511.yaml"}
+
+
 def resolve_config(name_or_path: str) -> Path:
-    """A config path; a bare plant name ('hst', 'cylinder') means its shipped default config."""
-    defaults = {"hst": "hst_dasgupta2006.yaml", "cylinder": "cylinder_festo_tp511.yaml"}
-    if name_or_path in defaults:
-        return config_dir() / defaults[name_or_path]
-    return Path(name_or_path)
+    """A config path; a bare plant name ('hst', 'cylinder') means its shipped default config.
+
+    A path (with a folder part or an extension) is taken as given, unlooked at. A bare word that is
+    neither a shipped name nor a file is a shipped name misspelt: the error lists the shipped
+    configs and the closest of them (``hil-plant run hts``: did you mean `hst`?).
+    """
+    if name_or_path in SHIPPED_NAMES:
+        return config_dir() / SHIPPED_NAMES[name_or_path]
+    path = Path(name_or_path)
+    if path.suffix or len(path.parts) != 1 or path.exists():
+        return path
+    raise ConfigError(name_or_path, f"no such file, nor a shipped config ({_shipped_hint(name_or_path)})")
+
+
+def _shipped_hint(name: str) -> str:
+    """``did you mean `hst`? shipped: hst, cylinder, or a file of <configs>: a.yaml, ...``"""
+    try:
+        folder: Path | None = config_dir()
+    except ConfigError:
+        folder = None  # an installation without its configs: the names are all there is
+    files = {p.name: p for p in sorted(folder.glob("*.yaml"))} if folder is not None else {}
+    candidates: dict[str, str] = {name: name for name in SHIPPED_NAMES}
+    candidates.update({key: str(p) for p in files.values() for key in (p.name, p.stem)})
+    match = closest(name, candidates)
+    said = f"did you mean `{candidates[match]}`? " if match is not None else ""
+    listed = ", ".join(SHIPPED_NAMES)
+    if files:
+        listed += f", or a file of {folder}: {', '.join(files)}"
+    return f"{said}shipped: {listed}"
 
 
 def default_config_path() -> Path:

@@ -43,4 +43,12 @@ class DbcError(InputError):
 
 
 class BusError(HilPlantError):
-    """The CAN bus could not be opened, or it disappeared while running."""
+    """The CAN bus could not be opened, or it disappeared while running.
+
+    ``advice`` is what to try (lines of shell commands), printed by the CLI after the error; it is
+    kept out of the message so that a summary's ``last_open_error`` stays one line.
+    """
+
+    def __init__(self, message: str, advice: str = "") -> None:
+        super().__init__(message)
+        self.advice = advice

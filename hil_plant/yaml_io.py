@@ -1,7 +1,8 @@
 """Strict reading of YAML files at the boundary: every error names the file and the key path.
 
 The YAML loader rejects duplicate keys (a silent overwrite in a config is a lost setting) and the
-helpers below check types, finiteness and known keys, raising ``ConfigError("<file>", "<path>: <what>")``.
+helpers below check types, finiteness and known keys, raising ``ConfigError("<file>", "<path>: <what>")``;
+an unknown key gets the closest known one (``hil_plant.suggest``).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from typing import Any
 import yaml
 
 from hil_plant.errors import ConfigError
+from hil_plant.suggest import closest, hint
 
 
 class _StrictLoader(yaml.SafeLoader):
@@ -77,7 +79,7 @@ class Section:
             if not isinstance(key, str):
                 raise self.error(str(key), "keys must be strings")
             if key not in allowed:
-                raise self.error(key, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+                raise self.error(key, f"unknown key ({hint(key, allowed)})")
         for key in sorted(required):
             if key not in self.data:
                 raise self.error(key, "missing required key")
@@ -120,7 +122,9 @@ class Section:
         if not isinstance(value, str):
             raise self.error(key, f"must be a string, got {value!r}")
         if choices is not None and value not in choices:
-            raise self.error(key, f"{value!r} is not one of {', '.join(choices)}")
+            match = closest(value, choices)
+            also = f"; did you mean `{match}`?" if match is not None else ""
+            raise self.error(key, f"{value!r} is not one of {', '.join(choices)}{also}")
         return value
 
 

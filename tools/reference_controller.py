@@ -122,7 +122,7 @@ def main(argv: Sequence[str] | None = None, clock: Clock | None = None) -> int:
         sys.stderr.write(f"error: {err}\n")
         return 2
     except BusError as err:
-        sys.stderr.write(f"error: bus: {err}\n")
+        sys.stderr.write(f"error: bus: {err}\n" + (f"{err.advice}\n" if err.advice else ""))
         return 3
     realtime = None
     try:

@@ -222,11 +222,12 @@ class Plan:
 def _resolve_config(text: str, plan_dir: Path) -> Path:
     from hil_plant.config import resolve_config
 
-    resolved = resolve_config(text)
-    if resolved.is_absolute() or text in ("hst", "cylinder"):
-        return resolved
-    beside = plan_dir / text
-    return beside if beside.exists() else resolved
+    if text not in ("hst", "cylinder") and not Path(text).is_absolute():
+        beside = plan_dir / text
+        if beside.exists():
+            return beside
+    # a shipped name, or a path from the working folder (else an error naming the shipped ones)
+    return resolve_config(text)
 
 
 def _load_values(

@@ -19,6 +19,9 @@ to open is re-raised as ``BusError`` naming the interface and channel; a malform
 
 from __future__ import annotations
 
+import errno
+import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -27,6 +30,7 @@ import can
 
 from hil_plant.bus.virtual import VirtualBus
 from hil_plant.errors import BusError, ConfigError
+from hil_plant.suggest import hint
 
 DEFAULT_BITRATE_BIT_S = 500_000
 _CONFIG_KEYS = frozenset(("interface", "channel", "bitrate", "options"))
@@ -48,7 +52,7 @@ class BusConfig:
             raise ConfigError(where, "expected a mapping with interface, channel, bitrate, options")
         unknown = sorted(str(k) for k in set(config) - _CONFIG_KEYS)
         if unknown:
-            raise ConfigError(f"{where}.{unknown[0]}", "unknown key")
+            raise ConfigError(f"{where}.{unknown[0]}", f"unknown key ({hint(unknown[0], _CONFIG_KEYS)})")
         interface = config.get("interface")
         if not isinstance(interface, str) or not interface:
             raise ConfigError(f"{where}.interface", "expected a python-can interface name")
@@ -96,7 +100,56 @@ def open_bus(config: BusConfig) -> can.BusABC:
         return can.Bus(interface=config.interface, channel=config.channel, **kwargs)
     except Exception as err:  # backends raise CanError, OSError, ImportError, TypeError, ValueError
         what = " ".join(str(err).split()) or type(err).__name__
+        number = _errno_of(err)
+        if number is not None:
+            name = errno.errorcode.get(number, "?")
+            what = f"{os.strerror(number)} ({name}, errno {number})"
+        if config.interface == "socketcan":
+            cause = _SOCKETCAN_CAUSES.get(number or 0)
+            what = f"{what}: {cause}" if cause else what
+            raise BusError(
+                f"cannot open {where}: {what}", advice=socketcan_advice(str(config.channel))
+            ) from err
         raise BusError(f"cannot open {where}: {what}") from err
+
+
+def _errno_of(err: BaseException) -> int | None:
+    """The errno behind a backend's error: its own, its cause's, or ``[Errno N]`` in its text."""
+    seen: BaseException | None = err
+    while seen is not None:
+        for value in (getattr(seen, "errno", None), getattr(seen, "error_code", None)):
+            if isinstance(value, int) and value > 0:
+                return value
+        match = re.search(r"\[Errno (\d+)\]|\[Error Code (\d+)\]", str(seen))
+        if match:
+            return int(match.group(1) or match.group(2))
+        seen = seen.__cause__ or seen.__context__
+    return None
+
+
+#: errno -> what it means for a SocketCAN channel
+_SOCKETCAN_CAUSES: dict[int, str] = {
+    errno.ENODEV: "there is no interface of that name",
+    errno.EAFNOSUPPORT: "this kernel offers no SocketCAN (the can module is not loaded, or a container)",
+    errno.ENETDOWN: "the interface exists but is down",
+    errno.EPERM: "not permitted",
+    errno.EACCES: "not permitted",
+}
+
+
+def socketcan_advice(channel: str) -> str:
+    """The lines to try after a SocketCAN open failed: see what exists, create a vcan, bring it up."""
+    virtual = channel if channel.startswith("vcan") else "vcan0"
+    lines = [
+        "try:",
+        "    ip link show                    # which CAN interfaces exist, and whether they are UP",
+        "    sudo modprobe vcan              # the kernel's virtual CAN module",
+        f"    sudo ip link add dev {virtual} type vcan",
+        f"    sudo ip link set up {virtual}",
+    ]
+    if not channel.startswith("vcan"):
+        lines.append(f"or, for a real adapter: sudo ip link set {channel} up type can bitrate 500000")
+    return "\n".join(lines)
 
 
 def open_bus_from_values(

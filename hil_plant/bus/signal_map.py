@@ -38,6 +38,7 @@ from cantools.database.can import Message, Signal
 
 from hil_plant.bus.dbc import Dbc, e2e_data_id
 from hil_plant.errors import ConfigError, DbcError
+from hil_plant.suggest import hint
 
 #: The roles a mapped message can have, as seen from the plant.
 ROLES: tuple[str, ...] = ("commands", "readings", "setpoints")
@@ -143,7 +144,9 @@ def _parse_e2e(raw: Any, where: str) -> E2EConfig:
         raise ConfigError(path, "expected a mapping of crc_signal, counter_signal, max_counter_jump")
     unknown = sorted(set(raw) - _E2E_KEYS)
     if unknown:
-        raise ConfigError(_key_path(path, str(unknown[0])), "unknown key")
+        raise ConfigError(
+            _key_path(path, str(unknown[0])), f"unknown key ({hint(str(unknown[0]), _E2E_KEYS)})"
+        )
     names: dict[str, str | None] = {}
     for key, default in (
         ("crc_signal", DEFAULT_CRC_SIGNAL),
@@ -169,7 +172,8 @@ def _parse_entry(value: Any, path: str) -> tuple[str, str, float | None, str]:
     if isinstance(value, Mapping):
         unknown = sorted(set(value) - {"signal", "wrap_period"})
         if unknown:
-            raise ConfigError(_key_path(path, str(unknown[0])), "unknown key")
+            what = f"unknown key ({hint(str(unknown[0]), ('signal', 'wrap_period'))})"
+            raise ConfigError(_key_path(path, str(unknown[0])), what)
         if "wrap_period" in value and value["wrap_period"] is not None:
             period = value["wrap_period"]
             if isinstance(period, bool) or not isinstance(period, int | float):
@@ -256,7 +260,7 @@ def _build(config: Mapping[str, Any], dbc: Dbc, where: str) -> SignalMap:
         raise ConfigError(where, "expected a mapping with commands and readings")
     unknown = sorted(str(k) for k in set(config) - _CONFIG_KEYS)
     if unknown:
-        raise ConfigError(_key_path(where, unknown[0]), f"unknown key (expected {', '.join(ROLES)}, e2e)")
+        raise ConfigError(_key_path(where, unknown[0]), f"unknown key ({hint(unknown[0], _CONFIG_KEYS)})")
     e2e = _parse_e2e(config.get("e2e"), where)
     e2e_names = {e2e.crc_signal, e2e.counter_signal} - {None}
 

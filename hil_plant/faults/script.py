@@ -71,6 +71,7 @@ from hil_plant.errors import ConfigError
 from hil_plant.faults.base import HOOK_PARAMS, STATUS_NAMES, BuildContext, EntrySection, FaultKind
 from hil_plant.faults.expressions import Condition, ExpressionError, parse_condition
 from hil_plant.faults.registry import KINDS, get_kind, kinds_by_family
+from hil_plant.suggest import closest
 from hil_plant.yaml_io import Section, load_yaml
 
 if TYPE_CHECKING:
@@ -270,8 +271,10 @@ def _parse_entry(index: int, raw: Any, ctx: BuildContext, names: Collection[str]
     allowed = COMMON_KEYS | kind_class.allowed_keys()
     for key in data:
         if not isinstance(key, str) or key not in allowed:
+            match = closest(str(key), allowed)
             own = ", ".join(sorted(kind_class.allowed_keys())) or "none"
-            raise entry.error(str(key), f"unknown key for kind {kind_name} (its parameters: {own})")
+            said = f"did you mean `{match}`?" if match is not None else f"its parameters: {own}"
+            raise entry.error(str(key), f"unknown key for kind {kind_name} ({said})")
 
     kind = kind_class.build(entry, ctx)
     trigger = _parse_trigger(entry, names)

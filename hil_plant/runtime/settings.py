@@ -62,7 +62,7 @@ from hil_plant.bus.dbc import Dbc, load_dbc
 from hil_plant.bus.open_bus import DEFAULT_BITRATE_BIT_S, BusConfig
 from hil_plant.bus.plant_maps import default_signal_map_config
 from hil_plant.bus.signal_map import SignalMap
-from hil_plant.config import PlantConfig
+from hil_plant.config import BUS_RECONNECT_KEYS, BUS_SECTION_KEYS, PlantConfig
 from hil_plant.errors import ConfigError
 from hil_plant.yaml_io import Section, as_number
 
@@ -76,26 +76,11 @@ __all__ = [
     "default_channel",
 ]
 
-BUS_SECTION_KEYS = frozenset(
-    {
-        "interface",
-        "channel",
-        "bitrate",
-        "options",
-        "rx_timeout_cycles",
-        "safe_values",
-        "dbc",
-        "signals",
-        "on_loss",
-        "loss_timeout_s",
-        "reconnect",
-        "rx_filter",
-    }
-)
 #: What the loop does when the bus is lost: stop the run (and say so), keep counting errors on the
 #: same bus, or open the bus again with backoff.
 ON_LOSS_CHOICES = ("stop", "continue", "reconnect")
-RECONNECT_KEYS = frozenset({"initial_backoff_s", "factor", "max_backoff_s", "max_attempts"})
+# The key names live in hil_plant.config, which checks them at load for every command.
+RECONNECT_KEYS = BUS_RECONNECT_KEYS
 DEFAULT_LOSS_TIMEOUT_S = 1.0
 # Keep running by default (the plant goes to its safe state and every failed call is counted);
 # a bench that wants the run to end when its bus disappears sets stop.
