@@ -25,6 +25,7 @@ SUBCOMMANDS: dict[str, str] = {
     "diagnose": "diagnose",
     "bench": "bench",
     "dbc": "dbc",
+    "plot": "plot",
 }
 
 
