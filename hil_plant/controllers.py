@@ -335,6 +335,10 @@ class ReferenceController:
 
     __call__ = step
 
+    def setpoints(self) -> dict[str, float]:
+        """The setpoint it follows, by the reading it is for (the plant loop's status line shows it)."""
+        return {self.spec.measurement_name: float(self.setpoint)}
+
     def summary(self) -> dict[str, Any]:
         """JSON-ready counters and the last values."""
         return {

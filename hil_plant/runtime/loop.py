@@ -105,7 +105,7 @@ from hil_plant.runtime.recorder import RunRecorder
 from hil_plant.runtime.scheduler import FixedRateScheduler, Frame
 from hil_plant.runtime.settings import LoopSettings, describe_bus
 from hil_plant.runtime.stats import DurationHistogram
-from hil_plant.runtime.status import KEY_SIGNALS, StatusLine
+from hil_plant.runtime.status import KEY_SIGNALS, StatusLine, format_fields
 from hil_plant.runtime.supervision import RxTimeoutSupervisor
 from hil_plant.solver.simulate import Solver, steady_state
 
@@ -1047,8 +1047,12 @@ class PlantLoop:
         if self.bus_down:
             rx = f"BUS LOST | {rx}"
         values = {**self.commands, **self._last_readings}
-        keys = KEY_SIGNALS.get(self.model.name, ())
-        shown = " ".join(f"{label} {float(values[name]):.2f}" for name, label in keys if name in values)
+        # a peer that follows setpoints (ReferenceController.setpoints) says which reading each is for
+        setpoints: dict[str, float] = {}
+        for peer in self.peers:
+            if callable(peer_setpoints := getattr(peer, "setpoints", None)):
+                setpoints.update(peer_setpoints())
+        shown = format_fields(KEY_SIGNALS.get(self.model.name, ()), values, setpoints)
         return (
             f"t {self.time_s:8.2f} s | {rate_hz:6.0f} Hz | late p99 "
             f"{stats.lateness.percentile_us(99):6.1f} us | overruns {stats.overruns} | {rx} | "

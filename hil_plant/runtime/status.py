@@ -2,23 +2,64 @@
 
 About four times a second (wall time) the line is rewritten in place (carriage return, erase to the
 end of the line) with what an engineer at the bench looks at: plant time, the frame rate actually
-achieved, lateness p99, overruns, the RX state and the key readings. Nothing is written when the
+achieved, lateness p99, overruns, the RX state and the key readings with their names, units and
+the setpoint (``KEY_SIGNALS``): ``t 12.30 s | 1000 Hz | ... | speed 49.99 rad/s (set 50.00) | valve
+4.18 mA | p_motor_in 58.4 bar``. Nothing is written when the
 stream is not a terminal, so a log file or a pipe to ``jq`` sees only the JSON summary on stdout.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import TextIO
 
-__all__ = ["KEY_SIGNALS", "StatusLine"]
+__all__ = ["KEY_SIGNALS", "StatusField", "StatusLine", "format_fields"]
 
-#: Per plant: the command and readings the status line shows, with their short label.
-KEY_SIGNALS: dict[str, tuple[tuple[str, str], ...]] = {
-    "hst": (("speed_rad_s", "w"), ("valve_current_mA", "i"), ("p_motor_in_bar", "Pmi")),
-    "cylinder": (("position_mm", "y"), ("valve_cmd_pct", "u"), ("p_a_bar", "pA")),
+
+@dataclass(frozen=True)
+class StatusField:
+    """One reading or command on the status line: its canonical name, the label shown, its unit."""
+
+    signal: str
+    label: str
+    unit: str
+    digits: int = 2
+
+
+#: Per plant: the readings and commands the status line shows, in order. A data table: the rig
+#: declaration can carry it.
+KEY_SIGNALS: dict[str, tuple[StatusField, ...]] = {
+    "hst": (
+        StatusField("speed_rad_s", "speed", "rad/s"),
+        StatusField("valve_current_mA", "valve", "mA"),
+        StatusField("p_motor_in_bar", "p_motor_in", "bar", 1),
+        StatusField("p_motor_out_bar", "p_motor_out", "bar", 1),
+    ),
+    "cylinder": (
+        StatusField("position_mm", "position", "mm"),
+        StatusField("valve_cmd_pct", "valve", "%"),
+        StatusField("p_a_bar", "p_a", "bar", 1),
+        StatusField("p_b_bar", "p_b", "bar", 1),
+    ),
 }
+
+
+def format_fields(
+    fields: Sequence[StatusField], values: Mapping[str, float], setpoints: Mapping[str, float]
+) -> str:
+    """``speed 49.99 rad/s (set 50.00) | valve 4.18 mA | ...``: each field present in ``values``,
+    with the setpoint where a controller follows one for that signal."""
+    parts = []
+    for field in fields:
+        if field.signal not in values:
+            continue
+        text = f"{field.label} {float(values[field.signal]):.{field.digits}f} {field.unit}"
+        if field.signal in setpoints:
+            text += f" (set {float(setpoints[field.signal]):.{field.digits}f})"
+        parts.append(text)
+    return " | ".join(parts)
 
 
 class StatusLine:

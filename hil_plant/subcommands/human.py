@@ -196,7 +196,7 @@ def simulate_lines(summary: dict[str, Any]) -> list[str]:
     frames = int(summary.get("frames", 0))
     simulated_s = float(summary.get("simulated_s", 0.0))
     wall_s = float(summary.get("wall_s", 0.0))
-    speed = f", {simulated_s / wall_s:.0f}x real time" if wall_s > 0 else ""
+    speed = f", {simulated_s / wall_s:.3g}x real time" if wall_s > 0 else ""
     lines = [
         f"{summary.get('plant')}: {frames} frames, {simulated_s:g} s simulated in {wall_s:.2f} s wall{speed}",
         f"  refined frames (redone with more sub-steps): {summary.get('refined_frames', 0)}",

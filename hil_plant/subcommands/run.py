@@ -156,6 +156,7 @@ def run_command(args: argparse.Namespace) -> int:
     from hil_plant.runtime.settings import LoopSettings, default_channel
     from hil_plant.runtime.signals import stop_on_signals
     from hil_plant.runtime.status import StatusLine
+    from hil_plant.solver.first_run import compile_with_notice
 
     _check_args(args)
     config = load_config(resolve_config(args.config))
@@ -224,6 +225,17 @@ def run_command(args: argparse.Namespace) -> int:
         sys.stderr.write(("\r\x1b[K" if status_line.enabled else "") + f"warning: {line}\n")
         sys.stderr.flush()
 
+    def say(line: str) -> None:
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+
+    if status_line.enabled:
+        # a person at a terminal: a word before the first status line (the model loads, the bus opens)
+        until = f"for {duration_s:g} s" if duration_s is not None else "until Ctrl-C"
+        by = "the in-process controller" if with_controller else "an external controller on the bus"
+        rate_hz = 1.0 / config.solver.frame_s
+        say(f"starting {config.model.name} at {rate_hz:g} Hz on {interface} {channel}, {by}, {until}")
+    compile_with_notice(config.model, say)
     loop: PlantLoop | None = None
     try:
         plant_bus = open_bus(bus_config)

@@ -13,6 +13,7 @@ from hil_plant.config import PlantConfig, load_config, resolve_config
 from hil_plant.csv_io import write_csv
 from hil_plant.scenario import Scenario, apply_set_options, load_scenario
 from hil_plant.solver import simulate
+from hil_plant.solver.first_run import compile_with_notice
 from hil_plant.subcommands.human import add_json_option, report, simulate_lines, simulate_warnings
 
 
@@ -63,6 +64,11 @@ def _run(args: argparse.Namespace) -> int:
     if set_params:
         config = config.with_params(set_params, "--set")
     inputs = scenario.input_matrix(model, config.solver.frame_s, config.initial_inputs)
+    # compiled (first run) or loaded before the clock starts, so wall_s is the run's alone
+    frame_s, substeps = config.solver.frame_s, config.solver.substeps
+    compile_with_notice(
+        model, _say, lambda: simulate(model, config.params, inputs[:1], frame_s=frame_s, substeps=substeps)
+    )
     if args.faults:
         return _run_with_faults(args, config, inputs)
     started = time.perf_counter()
@@ -92,6 +98,11 @@ def _run(args: argparse.Namespace) -> int:
         return 1
     report(args, summary, simulate_lines, simulate_warnings)
     return 0
+
+
+def _say(line: str) -> None:
+    sys.stderr.write(line + "\n")
+    sys.stderr.flush()
 
 
 def _run_with_faults(args: argparse.Namespace, config: PlantConfig, inputs: np.ndarray) -> int:
