@@ -170,19 +170,10 @@ def run_warnings(summary: dict[str, Any]) -> list[str]:
         warnings.append(f"codec: signals saturated at their DBC range: {listed}")
     rejected = int(codec.get("rejected", 0))
     if rejected:
-        reasons = (
-            "unknown_id",
-            "id_type_mismatch",
-            "wrong_length",
-            "bad_crc",
-            "stale_counter",
-            "counter_jump",
-            "out_of_range",
-            "undecodable",
-            "remote_frame",
-            "error_frame",
-            "fd_frame",
-        )
+        from hil_plant.bus.codec import CodecCounters
+
+        # the counters that make up "rejected": every RX outcome but accepted and unknown_id
+        reasons = [r for r in CodecCounters.RX_FIELDS if r not in ("accepted", "unknown_id")]
         why = ", ".join(f"{r} {codec[r]}" for r in reasons if codec.get(r))
         warnings.append(f"codec: {rejected} received frames rejected ({why})")
     log = summary.get("log") or {}
