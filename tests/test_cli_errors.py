@@ -42,7 +42,7 @@ def test_unknown_param_gets_the_closest_name_not_the_list(
 def test_unknown_config_name_lists_the_shipped_ones(capsys: pytest.CaptureFixture[str]) -> None:
     err = _error(["run", "hts", "--simulated-time", "--duration", "0.01"], capsys)
     assert err.startswith("error: hts: no such file, nor a shipped config (did you mean `hst`? ")
-    assert "shipped: hst, cylinder, or a file of " in err and "hst_dasgupta2006.yaml" in err
+    assert "shipped: cylinder, hst, mts_press, or a file of " in err and "hst_dasgupta2006.yaml" in err
 
 
 def test_a_misspelt_bus_key_is_refused_alike_by_every_command(

@@ -14,11 +14,13 @@ import pytest
 from hil_plant.bus.open_bus import BusConfig, open_bus
 from hil_plant.config import load_config, resolve_config
 from hil_plant.controllers import ReferenceController
+from hil_plant.rigs import get_rig
+from hil_plant.rigs.spec import StatusField
 from hil_plant.runtime.clock import SimulatedClock
 from hil_plant.runtime.loop import PlantLoop
 from hil_plant.runtime.rig import VirtualRig
 from hil_plant.runtime.settings import LoopSettings
-from hil_plant.runtime.status import KEY_SIGNALS, StatusField, format_fields
+from hil_plant.runtime.status import format_fields
 from hil_plant.solver.first_run import cache_dir, compile_with_notice
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,11 +49,12 @@ def test_the_loops_status_line(plant: str, setpoint: float) -> None:
     finally:
         plant_bus.shutdown()
         controller_bus.shutdown()
-    first = KEY_SIGNALS[plant][0]
+    fields = get_rig(plant).status_fields
+    first = fields[0]
     assert re.search(rf"\| {first.label} -?\d+\.\d\d {re.escape(first.unit)} \(set {setpoint:.2f}\)", text), (
         text
     )
-    for field in KEY_SIGNALS[plant][1:]:
+    for field in fields[1:]:
         assert re.search(rf"\| {field.label} -?\d+\.\d+ {re.escape(field.unit)}( \||$)", text), text
     assert text.startswith("t     0.20 s | ")
 

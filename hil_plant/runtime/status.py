@@ -3,47 +3,23 @@
 About four times a second (wall time) the line is rewritten in place (carriage return, erase to the
 end of the line) with what an engineer at the bench looks at: plant time, the frame rate actually
 achieved, lateness p99, overruns, the RX state and the key readings with their names, units and
-the setpoint (``KEY_SIGNALS``): ``t 12.30 s | 1000 Hz | ... | speed 49.99 rad/s (set 50.00) | valve
-4.18 mA | p_motor_in 58.4 bar``. Nothing is written when the
-stream is not a terminal, so a log file or a pipe to ``jq`` sees only the JSON summary on stdout.
+setpoint (the rig's ``status_fields``): ``t 12.30 s | 1000 Hz | ... | speed 49.99 rad/s (set
+50.00) | valve 4.18 mA | p_motor_in 58.4 bar``. Nothing is written when the stream is not a
+terminal, so a log file or a pipe to ``jq`` sees only the summary on stdout.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
-__all__ = ["KEY_SIGNALS", "StatusField", "StatusLine", "format_fields"]
+if TYPE_CHECKING:
+    from hil_plant.rigs.spec import StatusField
 
+__all__ = ["StatusLine", "format_fields"]
 
-@dataclass(frozen=True)
-class StatusField:
-    """One reading or command on the status line: its canonical name, the label shown, its unit."""
-
-    signal: str
-    label: str
-    unit: str
-    digits: int = 2
-
-
-#: Per plant: the readings and commands the status line shows, in order. A data table: the rig
-#: declaration can carry it.
-KEY_SIGNALS: dict[str, tuple[StatusField, ...]] = {
-    "hst": (
-        StatusField("speed_rad_s", "speed", "rad/s"),
-        StatusField("valve_current_mA", "valve", "mA"),
-        StatusField("p_motor_in_bar", "p_motor_in", "bar", 1),
-        StatusField("p_motor_out_bar", "p_motor_out", "bar", 1),
-    ),
-    "cylinder": (
-        StatusField("position_mm", "position", "mm"),
-        StatusField("valve_cmd_pct", "valve", "%"),
-        StatusField("p_a_bar", "p_a", "bar", 1),
-        StatusField("p_b_bar", "p_b", "bar", 1),
-    ),
-}
+# The fields shown per rig are its declaration's ``status_fields`` (hil_plant.rigs.spec.Rig).
 
 
 def format_fields(
@@ -53,11 +29,11 @@ def format_fields(
     with the setpoint where a controller follows one for that signal."""
     parts = []
     for field in fields:
-        if field.signal not in values:
+        if field.name not in values:
             continue
-        text = f"{field.label} {float(values[field.signal]):.{field.digits}f} {field.unit}"
-        if field.signal in setpoints:
-            text += f" (set {float(setpoints[field.signal]):.{field.digits}f})"
+        text = f"{field.label} {float(values[field.name]):.{field.digits}f} {field.unit}"
+        if field.name in setpoints:
+            text += f" (set {float(setpoints[field.name]):.{field.digits}f})"
         parts.append(text)
     return " | ".join(parts)
 
