@@ -99,3 +99,21 @@ def test_bad_frame_log_options(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert "give --log DIR too" in capsys.readouterr().err
     assert main([*argv, "--frames", str(tmp_path / "x.blf"), "--log-format", "asc"]) == 2
     assert "one of the two" in capsys.readouterr().err
+
+
+def test_accept_writes_its_frame_log_in_the_format_asked(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plan = tmp_path / "short.yaml"
+    plan.write_text(
+        "name: short\nconfig: hst\nsignal: speed_rad_s\ninitial: {setpoint: 50.0}\nsettle_s: 0.2\n"
+        "steps:\n  - {name: step, duration_s: 0.3, setpoint: 60.0, criteria: {rise_time_s: 0.2}}\n"
+    )
+    log = tmp_path / "log"
+    argv = ["accept", str(plan), "--controller", "reference", "--quiet", "--log", str(log)]
+    assert main([*argv, "--log-format", "blf"]) == 0
+    assert capsys.readouterr().out == "short: PASS: 1 of 1 criteria passed\n"
+    frames = _frames(log / "frames.blf", "blf")
+    assert len(frames) > 500 and not (log / "frames.log").exists()
+    assert {m.arbitration_id for m in frames} >= {0x100, 0x180, 0x1A0}  # command, feedback, status
+    assert all(b.timestamp >= a.timestamp for a, b in itertools.pairwise(frames))

@@ -546,6 +546,7 @@ class HilSession:
         signal: str | None = None,
         rx_timeout_cycles: int | None = None,
         log_dir: str | Path | None = None,
+        log_options: Mapping[str, Any] | None = None,
         peers: Sequence[Peer] = (),
     ) -> None:
         from hil_plant.bus.open_bus import BusConfig, open_bus
@@ -627,7 +628,9 @@ class HilSession:
             peer_list.extend(peers)
             clock: Clock = SimulatedClock() if simulated_time else WallClock()
             recorder = (
-                RunRecorder(log_dir, csv_header(model), channel=str(channel)) if log_dir is not None else None
+                RunRecorder(log_dir, csv_header(model), channel=str(channel), **(log_options or {}))
+                if log_dir is not None or (log_options or {}).get("frames_path")
+                else None
             )
             self.loop: PlantLoop = PlantLoop(
                 self.config, plant_bus, clock, settings=self.settings, hooks=self.hooks, peers=peer_list,

@@ -24,11 +24,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
-
-import can
+from typing import TYPE_CHECKING, Any
 
 from hil_plant.errors import ConfigError
+
+if TYPE_CHECKING:
+    import can
 
 __all__ = ["FRAME_LOG_FILES", "FRAME_LOG_FORMATS", "FrameLog", "frame_log_format"]
 
@@ -55,6 +56,10 @@ def frame_log_format(path: str | Path) -> str:
 
 
 def _open_writer(path: Path, fmt: str, channel: str) -> Any:
+    # python-can is imported here, not at the top: the CLI reads this module's tables to build
+    # its options, and `hil-plant --help` should not pay for python-can
+    import can
+
     if fmt == "candump":
         return can.CanutilsLogWriter(path, channel=channel)
     if fmt == "mf4":

@@ -24,6 +24,7 @@ import sys
 from typing import Any
 
 from hil_plant.errors import ConfigError
+from hil_plant.subcommands.log_options import add_frame_log_options, frame_log_kwargs
 
 
 def add_subparser(subparsers: Any) -> None:
@@ -51,6 +52,7 @@ def add_subparser(subparsers: Any) -> None:
         "--report", metavar="DIR", help="write junit.xml, report.md/.html, results.json, trace.csv"
     )
     parser.add_argument("--log", metavar="DIR", help="the plant loop's frame log, signals CSV and summary")
+    add_frame_log_options(parser)
     parser.add_argument("--no-plots", action="store_true", help="reports without the PNG plots (faster)")
     parser.add_argument(
         "--rx-timeout-cycles",
@@ -144,6 +146,7 @@ def accept_command(args: argparse.Namespace) -> int:
             signal=plan.signal,
             rx_timeout_cycles=args.rx_timeout_cycles,
             log_dir=args.log,
+            log_options=frame_log_kwargs(args),
         ) as session:
             result = run_plan(plan, session, progress)
             summary = session.close()
