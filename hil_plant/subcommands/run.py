@@ -235,11 +235,13 @@ def run_command(args: argparse.Namespace) -> int:
         by = "the in-process controller" if with_controller else "an external controller on the bus"
         rate_hz = 1.0 / config.solver.frame_s
         say(f"starting {config.model.name} at {rate_hz:g} Hz on {interface} {channel}, {by}, {until}")
-    compile_with_notice(config.model, say)
     loop: PlantLoop | None = None
     try:
         plant_bus = open_bus(bus_config)
         buses.append(plant_bus)
+        # after the bus opened (a bus that will not open fails before a first run's long compile),
+        # before the loop's frames start
+        compile_with_notice(config.model, say)
         peers = []
         if with_controller:
             controller_bus = open_bus(bus_config)
