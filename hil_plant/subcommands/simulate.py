@@ -64,13 +64,9 @@ def _run(args: argparse.Namespace) -> int:
     if set_params:
         config = config.with_params(set_params, "--set")
     inputs = scenario.input_matrix(model, config.solver.frame_s, config.initial_inputs)
-    # compiled (first run) or loaded before the clock starts, so wall_s is the run's alone
-    frame_s, substeps = config.solver.frame_s, config.solver.substeps
-    compile_with_notice(
-        model, _say, lambda: simulate(model, config.params, inputs[:1], frame_s=frame_s, substeps=substeps)
-    )
     if args.faults:
         return _run_with_faults(args, config, inputs)
+    _compile(config, inputs, batch=True)
     started = time.perf_counter()
     result = simulate(
         model, config.params, inputs, frame_s=config.solver.frame_s, substeps=config.solver.substeps
@@ -100,6 +96,17 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compile(config: PlantConfig, inputs: np.ndarray, batch: bool) -> None:
+    """Compile (first run) or load the model once the input is known good, before the clock starts,
+    so that wall_s is the run's alone; with ``batch`` the batch loop too, by a one-frame run."""
+    model, frame_s, substeps = config.model, config.solver.frame_s, config.solver.substeps
+
+    def warm_batch() -> object:
+        return simulate(model, config.params, inputs[:1], frame_s=frame_s, substeps=substeps)
+
+    compile_with_notice(model, _say, warm_batch if batch else None)
+
+
 def _say(line: str) -> None:
     sys.stderr.write(line + "\n")
     sys.stderr.flush()
@@ -111,6 +118,7 @@ def _run_with_faults(args: argparse.Namespace, config: PlantConfig, inputs: np.n
     from hil_plant.faults.batch import simulate_with_faults
 
     injector = load_fault_script(args.faults, config)
+    _compile(config, inputs, batch=False)  # frame by frame: the batch loop is not used
     for entry, reason in injector.script.not_applicable_without_bus():
         sys.stderr.write(f"warning: {args.faults}: {entry.label}: not applicable in simulate: {reason}\n")
     started = time.perf_counter()
