@@ -88,3 +88,17 @@ def test_simulate_human_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert main([*argv, "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["frames"] == 200 and summary["out"] == str(out)
+
+
+def test_accept_says_the_loops_warnings(capsys: pytest.CaptureFixture[str]) -> None:
+    # the fault plan corrupts a command frame and the motor outlet spikes past its DBC range
+    plan = ROOT / "configs" / "acceptance" / "hst_faults.yaml"
+    assert main(["accept", str(plan), "--controller", "reference", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.startswith("hst_faults: PASS: ")
+    warnings = captured.err.splitlines()
+    assert any(
+        w.startswith("warning: codec: signals saturated at their DBC range: p_motor_out_bar ")
+        for w in warnings
+    )
+    assert any(w.startswith("warning: codec: ") and "received frames rejected" in w for w in warnings)

@@ -160,6 +160,11 @@ def accept_command(args: argparse.Namespace) -> int:
         from hil_plant.acceptance.report import write_plan_report
 
         write_plan_report(result, args.report, plots=not args.no_plots)
+    if isinstance(result.summary, dict):
+        from hil_plant.subcommands.human import run_warnings, write_warnings
+
+        # the plant loop's own warnings (overruns, rejected frames, saturations), as run says them
+        write_warnings(run_warnings(result.summary))
     failed = len(result.failures)
     total = len(result.all_criteria)
     if not args.quiet:

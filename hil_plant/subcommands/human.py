@@ -27,6 +27,7 @@ __all__ = [
     "run_warnings",
     "simulate_lines",
     "simulate_warnings",
+    "write_warnings",
 ]
 
 #: Overruns above this share of the frames are worth a warning (below, the p99 lateness says enough).
@@ -51,15 +52,20 @@ def report(
 ) -> None:
     """Warnings on ``err``, one line each; then the summary on ``out``: ``lines``, or JSON with ``--json``."""
     out = out if out is not None else sys.stdout
-    err = err if err is not None else sys.stderr
-    for warning in warnings(summary) if warnings is not None else ():
-        err.write(f"warning: {warning}\n")
-    err.flush()
+    write_warnings(warnings(summary) if warnings is not None else (), err)
     if getattr(args, "json", False):
         out.write(json.dumps(summary) + "\n")
     else:
         out.write("".join(f"{line}\n" for line in lines(summary)))
     out.flush()
+
+
+def write_warnings(warnings: Sequence[str], err: TextIO | None = None) -> None:
+    """Each warning as a ``warning:`` line of its own on ``err`` (stderr)."""
+    err = err if err is not None else sys.stderr
+    for warning in warnings:
+        err.write(f"warning: {warning}\n")
+    err.flush()
 
 
 def _number(value: Any, digits: int = 2) -> str:
