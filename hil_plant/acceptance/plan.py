@@ -225,11 +225,12 @@ def _resolve_config(text: str, plan_dir: Path) -> Path:
     from hil_plant.config import resolve_config
     from hil_plant.rigs import rig_names
 
-    resolved = resolve_config(text)
-    if resolved.is_absolute() or text in rig_names():
-        return resolved
-    beside = plan_dir / text
-    return beside if beside.exists() else resolved
+    if text not in rig_names() and not Path(text).is_absolute():
+        beside = plan_dir / text
+        if beside.exists():
+            return beside
+    # a rig name, or a path from the working folder (else an error naming the shipped configs)
+    return resolve_config(text)
 
 
 def _load_values(

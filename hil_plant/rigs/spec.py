@@ -92,11 +92,13 @@ class ControlLoopSpec:
 
 @dataclass(frozen=True)
 class StatusField:
-    """One field of the live status line: a command or reading by canonical name, its label and unit."""
+    """One field of the live status line: a command or reading by canonical name, its label and unit,
+    and the decimals it is shown with (``speed 49.99 rad/s``)."""
 
     name: str
     label: str
     unit: str
+    digits: int = 2
 
 
 @dataclass(frozen=True)

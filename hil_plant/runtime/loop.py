@@ -82,7 +82,7 @@ from hil_plant.runtime.recorder import RunRecorder
 from hil_plant.runtime.scheduler import FixedRateScheduler, Frame
 from hil_plant.runtime.settings import LoopSettings
 from hil_plant.runtime.stats import DurationHistogram
-from hil_plant.runtime.status import StatusLine
+from hil_plant.runtime.status import StatusLine, format_fields
 from hil_plant.runtime.supervision import RxTimeoutSupervisor
 from hil_plant.solver.simulate import Solver
 
@@ -435,8 +435,12 @@ class PlantLoop:
         if self.bus_down:
             rx = f"BUS LOST | {rx}"
         values = {**self.commands, **self._last_readings}
-        fields = self.config.rig.status_fields
-        shown = " ".join(f"{f.label} {float(values[f.name]):.2f}" for f in fields if f.name in values)
+        # a peer that follows setpoints (ReferenceController.setpoints) says which reading each is for
+        setpoints: dict[str, float] = {}
+        for peer in self.peers:
+            if callable(peer_setpoints := getattr(peer, "setpoints", None)):
+                setpoints.update(peer_setpoints())
+        shown = format_fields(self.config.rig.status_fields, values, setpoints)
         return (
             f"t {self.time_s:8.2f} s | {rate_hz:6.0f} Hz | late p99 "
             f"{stats.lateness.percentile_us(99):6.1f} us | overruns {stats.overruns} | {rx} | "

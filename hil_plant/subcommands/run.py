@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import sys
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from hil_plant.errors import ConfigError
+from hil_plant.subcommands.human import add_json_option, report, run_lines, run_warnings
+from hil_plant.subcommands.log_options import add_frame_log_options, frame_log_kwargs
 
 if TYPE_CHECKING:
     from hil_plant.config import PlantConfig
@@ -65,6 +66,8 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument(
         "--log", metavar="DIR", help="write DIR/frames.log, DIR/signals.csv, DIR/summary.json"
     )
+    add_frame_log_options(parser)
+    add_json_option(parser)
     parser.add_argument("--faults", metavar="F", help="fault script (needs hil_plant.faults)")
     controller = parser.add_mutually_exclusive_group()
     controller.add_argument(
@@ -153,6 +156,7 @@ def run_command(args: argparse.Namespace) -> int:
     from hil_plant.runtime.settings import LoopSettings, default_channel
     from hil_plant.runtime.signals import stop_on_signals
     from hil_plant.runtime.status import StatusLine
+    from hil_plant.solver.first_run import compile_with_notice
 
     _check_args(args)
     config = load_config(resolve_config(args.config))
@@ -206,7 +210,12 @@ def run_command(args: argparse.Namespace) -> int:
     config = getattr(hooks, "config", config)
 
     clock: Clock = SimulatedClock() if args.simulated_time else WallClock()
-    recorder = RunRecorder(args.log, csv_header(config.model), channel=str(channel)) if args.log else None
+    log_kwargs = frame_log_kwargs(args)
+    recorder = (
+        RunRecorder(args.log, csv_header(config.model), channel=str(channel), **log_kwargs)
+        if args.log or args.frames
+        else None
+    )
     realtime = apply_realtime(RealtimeRequest()) if args.realtime else None
     if realtime is not None:
         sys.stderr.write(realtime.summary() + "\n")
@@ -218,10 +227,23 @@ def run_command(args: argparse.Namespace) -> int:
         sys.stderr.write(("\r\x1b[K" if status_line.enabled else "") + f"warning: {line}\n")
         sys.stderr.flush()
 
+    def say(line: str) -> None:
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+
+    if status_line.enabled:
+        # a person at a terminal: a word before the first status line (the model loads, the bus opens)
+        until = f"for {duration_s:g} s" if duration_s is not None else "until Ctrl-C"
+        by = "the in-process controller" if with_controller else "an external controller on the bus"
+        rate_hz = 1.0 / config.solver.frame_s
+        say(f"starting {config.model.name} at {rate_hz:g} Hz on {interface} {channel}, {by}, {until}")
     loop: PlantLoop | None = None
     try:
         plant_bus = open_bus(bus_config)
         buses.append(plant_bus)
+        # after the bus opened (a bus that will not open fails before a first run's long compile),
+        # before the loop's frames start
+        compile_with_notice(config.model, say)
         peers = []
         if with_controller:
             controller_bus = open_bus(bus_config)
@@ -274,8 +296,7 @@ def run_command(args: argparse.Namespace) -> int:
 
         # Rewritten with the run's own section, which only this command knows.
         write_json_atomic(Path(args.log) / SUMMARY_JSON, summary)
-    sys.stdout.write(json.dumps(summary) + "\n")
-    sys.stdout.flush()
+    report(args, summary, run_lines, run_warnings)
     bus_summary = summary["bus"]
     if bus_summary["lost"]:
         if settings.on_loss == "stop":

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from typing import Any
@@ -14,6 +13,8 @@ from hil_plant.config import PlantConfig, load_config, resolve_config
 from hil_plant.csv_io import write_csv
 from hil_plant.scenario import Scenario, apply_set_options, load_scenario
 from hil_plant.solver import simulate
+from hil_plant.solver.first_run import compile_with_notice
+from hil_plant.subcommands.human import add_json_option, report, simulate_lines, simulate_warnings
 
 
 def add_subparser(subparsers: Any) -> None:
@@ -39,6 +40,7 @@ def add_subparser(subparsers: Any) -> None:
         help="fault script: run frame by frame with its sensor, actuator and plant faults "
         "(bus faults and bench triggers do not apply without a bus)",
     )
+    add_json_option(parser)
     parser.set_defaults(func=_run)
 
 
@@ -64,6 +66,7 @@ def _run(args: argparse.Namespace) -> int:
     inputs = scenario.input_matrix(model, config.solver.frame_s, config.initial_inputs)
     if args.faults:
         return _run_with_faults(args, config, inputs)
+    _compile(config, inputs, batch=True)
     started = time.perf_counter()
     result = simulate(
         model, config.params, inputs, frame_s=config.solver.frame_s, substeps=config.solver.substeps
@@ -87,10 +90,26 @@ def _run(args: argparse.Namespace) -> int:
             f"t = {result.frames_done * config.solver.frame_s:.4f} s;"
             f" rows up to there written to {args.out}\n"
         )
-        print(json.dumps(summary))
+        report(args, summary, simulate_lines, simulate_warnings)
         return 1
-    print(json.dumps(summary))
+    report(args, summary, simulate_lines, simulate_warnings)
     return 0
+
+
+def _compile(config: PlantConfig, inputs: np.ndarray, batch: bool) -> None:
+    """Compile (first run) or load the model once the input is known good, before the clock starts,
+    so that wall_s is the run's alone; with ``batch`` the batch loop too, by a one-frame run."""
+    model, frame_s, substeps = config.model, config.solver.frame_s, config.solver.substeps
+
+    def warm_batch() -> object:
+        return simulate(model, config.params, inputs[:1], frame_s=frame_s, substeps=substeps)
+
+    compile_with_notice(model, _say, warm_batch if batch else None)
+
+
+def _say(line: str) -> None:
+    sys.stderr.write(line + "\n")
+    sys.stderr.flush()
 
 
 def _run_with_faults(args: argparse.Namespace, config: PlantConfig, inputs: np.ndarray) -> int:
@@ -106,6 +125,7 @@ def _run_with_faults(args: argparse.Namespace, config: PlantConfig, inputs: np.n
     if extra > 0:
         defaults = np.asarray(config.model.input_defaults[-extra:], dtype=np.float64)
         inputs = np.hstack([inputs, np.tile(defaults, (inputs.shape[0], 1))])
+    _compile(config, inputs, batch=False)  # frame by frame: the batch loop is not used
     for entry, reason in injector.script.not_applicable_without_bus():
         sys.stderr.write(f"warning: {args.faults}: {entry.label}: not applicable in simulate: {reason}\n")
     started = time.perf_counter()
@@ -134,7 +154,7 @@ def _run_with_faults(args: argparse.Namespace, config: PlantConfig, inputs: np.n
             f"t = {result.frames_done * frame_s:.4f} s;"
             f" rows up to there written to {args.out}\n"
         )
-        print(json.dumps(summary))
+        report(args, summary, simulate_lines, simulate_warnings)
         return 1
-    print(json.dumps(summary))
+    report(args, summary, simulate_lines, simulate_warnings)
     return 0

@@ -60,9 +60,10 @@ RIG = Rig(
         gains=PidGains(kp=0.2, ki=4.0, kd=0.0, output_min=-15.0, output_max=15.0, tracking_s=0.05),
     ),
     status_fields=(
-        StatusField("speed_rad_s", "w", "rad/s"),
-        StatusField("valve_current_mA", "i", "mA"),
-        StatusField("p_motor_in_bar", "Pmi", "bar"),
+        StatusField("speed_rad_s", "speed", "rad/s"),
+        StatusField("valve_current_mA", "valve", "mA"),
+        StatusField("p_motor_in_bar", "p_motor_in", "bar", 1),
+        StatusField("p_motor_out_bar", "p_motor_out", "bar", 1),
     ),
     substeps=2,
     fault_targets={

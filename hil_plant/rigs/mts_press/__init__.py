@@ -19,9 +19,9 @@ RIG = Rig(
     config="mts_press_mr_damper.yaml",
     signal_map={},
     status_fields=(
-        StatusField("position_mm", "x", "mm"),
-        StatusField("position_cmd_mm", "cmd", "mm"),
-        StatusField("force_N", "F", "N"),
+        StatusField("position_mm", "position", "mm"),
+        StatusField("position_cmd_mm", "position_cmd", "mm"),
+        StatusField("force_N", "force", "N", 1),
     ),
     # a linear 3-state loop: one ROS34PW2 step per millisecond is exact enough
     substeps=1,
