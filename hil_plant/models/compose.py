@@ -38,6 +38,7 @@ from hil_plant.models.base import FloatArray, ModelParams, PlantModel
 __all__ = [
     "Attachment",
     "EffectInput",
+    "EffectLibrary",
     "EffectParam",
     "EffectState",
     "Site",
@@ -358,3 +359,37 @@ def compose(
         jacobian_rows=tuple(tuple(sorted(r)) for r in rows),
     )
     return ComposedModel(model, attachments, bindings, compiled, prepare_state)
+
+
+class EffectLibrary:
+    """The effects one rig carries, and the models composed from them, each built once.
+
+    ``library()`` is the rig with every effect attached (the gap diagnosis's model, named
+    ``<rig>_gap``); ``attach(ids)`` the rig with some of them (a fault script's, named
+    ``<rig>+<id>+...``), in the library's order, so that the effects' states keep their order.
+    """
+
+    def __init__(self, rig_name: str, template: Template, attachments: Sequence[Attachment]) -> None:
+        self.rig_name = rig_name
+        self.template = template
+        self.attachments = tuple(attachments)
+        self._by_id = {a.effect_id: a for a in self.attachments}
+        self._built: dict[tuple[str, ...] | None, ComposedModel] = {}
+
+    def library(self) -> ComposedModel:
+        """The rig with every effect attached, all at their null values."""
+        if None not in self._built:
+            self._built[None] = compose(self.template, self.attachments, name=f"{self.rig_name}_gap")
+        return self._built[None]
+
+    def attach(self, effect_ids: Sequence[str]) -> ComposedModel:
+        """The rig with the named effects attached; a KeyError names the effects it carries."""
+        unknown = [e for e in effect_ids if e not in self._by_id]
+        if unknown:
+            carried = ", ".join(self._by_id)
+            raise KeyError(f"the {self.rig_name} rig carries no effect {unknown[0]!r}; it carries {carried}")
+        chosen = tuple(a for a in self.attachments if a.effect_id in effect_ids)
+        key = tuple(a.effect_id for a in chosen)
+        if key not in self._built:
+            self._built[key] = compose(self.template, chosen, name="+".join((self.rig_name, *key)))
+        return self._built[key]

@@ -8,7 +8,7 @@ physical bounds and fit ranges are written here and nowhere else; the forms are 
 
 from __future__ import annotations
 
-from functools import cache, partial
+from functools import partial
 
 from hil_plant.effects import (
     bulk_modulus,
@@ -20,7 +20,7 @@ from hil_plant.effects import (
     valve_dead_band,
     valve_dynamics,
 )
-from hil_plant.models.compose import Attachment, ComposedModel, EffectParam, EffectState, compose
+from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState
 from hil_plant.rigs.cylinder.equations import TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -263,20 +263,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     ),
 )
 
-_BY_ID = {attachment.effect_id: attachment for attachment in ATTACHMENTS}
-
-
-@cache
-def library() -> ComposedModel:
-    """The cylinder rig with every effect attached, all at their null values: the diagnosis's model."""
-    return compose(TEMPLATE, ATTACHMENTS, name="cylinder_gap")
-
-
-@cache
-def attach(effect_ids: tuple[str, ...]) -> ComposedModel:
-    """The cylinder rig with the named effects attached (in the library's order)."""
-    unknown = [e for e in effect_ids if e not in _BY_ID]
-    if unknown:
-        raise KeyError(f"the cylinder rig carries no effect {unknown[0]!r}; it carries {', '.join(_BY_ID)}")
-    chosen = tuple(a for a in ATTACHMENTS if a.effect_id in effect_ids)
-    return compose(TEMPLATE, chosen, name="cylinder+" + "+".join(a.effect_id for a in chosen))
+_LIBRARY = EffectLibrary("cylinder", TEMPLATE, ATTACHMENTS)
+#: the cylinder rig with every effect attached (the diagnosis's model), and with some of them
+library = _LIBRARY.library
+attach = _LIBRARY.attach

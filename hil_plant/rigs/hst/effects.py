@@ -14,7 +14,7 @@ datasheet spread gives (leakage within about 30 %, stiffness within 15 %).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from functools import cache, partial
+from functools import partial
 
 from hil_plant.effects import (
     bulk_modulus,
@@ -30,7 +30,7 @@ from hil_plant.effects import (
     valve_dynamics,
 )
 from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import Attachment, ComposedModel, EffectInput, EffectParam, EffectState, compose
+from hil_plant.models.compose import Attachment, EffectInput, EffectLibrary, EffectParam, EffectState
 from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -420,20 +420,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     ),
 )
 
-_BY_ID = {attachment.effect_id: attachment for attachment in ATTACHMENTS}
-
-
-@cache
-def library() -> ComposedModel:
-    """The hst rig with every effect attached, all at their null values: the diagnosis's model."""
-    return compose(TEMPLATE, ATTACHMENTS, name="hst_gap")
-
-
-@cache
-def attach(effect_ids: tuple[str, ...]) -> ComposedModel:
-    """The hst rig with the named effects attached (in the library's order)."""
-    unknown = [e for e in effect_ids if e not in _BY_ID]
-    if unknown:
-        raise KeyError(f"the hst rig carries no effect {unknown[0]!r}; it carries {', '.join(_BY_ID)}")
-    chosen = tuple(a for a in ATTACHMENTS if a.effect_id in effect_ids)
-    return compose(TEMPLATE, chosen, name="hst+" + "+".join(a.effect_id for a in chosen))
+_LIBRARY = EffectLibrary("hst", TEMPLATE, ATTACHMENTS)
+#: the hst rig with every effect attached (the diagnosis's model), and with some of them
+library = _LIBRARY.library
+attach = _LIBRARY.attach
