@@ -184,8 +184,6 @@ class Template:
     base: PlantModel
     sites: tuple[Site, ...]
     functions: Mapping[str, Callable[..., Any]]
-    # the bindings of the rig's own constants the templates read (parameter indices and the like)
-    constants: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -286,15 +284,16 @@ def compose(
             defaults.append(extra.default)
             limits.append((extra.low, extra.high))
 
-    rows = [set(r) for r in base.jacobian_rows] or [set(range(len(base.state_names)))] * len(base.state_names)
+    n_base = len(base.state_names)
+    rows = [set(r) for r in base.jacobian_rows] or [set(range(n_base)) for _ in range(n_base)]
     rows += [set() for _ in range(len(state_names) - len(rows))]
     for attachment in attachments:
         for column, depends in attachment.jacobian.items():
             rows[state_names.index(column)] |= {state_names.index(d) for d in depends}
 
     tag = _signature(model_name, attachments)
-    # the rig's own constants, then each site's rig quantities by the global names its forms use
-    rig_bindings: dict[str, Any] = dict(template.constants)
+    # each site's rig quantities by the global names its forms use, then the effects' own positions
+    rig_bindings: dict[str, Any] = {}
     for site in template.sites:
         for role, param_name in site.params.items():
             rig_bindings[role] = field_names.index(param_name)
@@ -303,6 +302,8 @@ def compose(
     bindings: dict[str, Any] = {**rig_bindings, **index}
     site_functions: dict[str, Any] = {}
     chained: list[Any] = [_clock_template] if "CLOCK" in index else []
+    if chained and not any(site.chain for site in template.sites):
+        raise ValueError(f"rig {base.name} has no chained site to integrate the clock its effects read")
     for site in template.sites:
         forms = [a.forms[site.name] for a in attachments if site.name in a.forms]
         if site.chain:
