@@ -9,6 +9,7 @@ beta_oil = BULK_OIL (``effects.air_stiffness_factor``). Null: x_air = 0, r = 1.
 from __future__ import annotations
 
 from hil_plant.models.base import FloatArray
+from hil_plant.models.compose import EffectParam
 from hil_plant.models.effects import air_stiffness_factor
 
 BULK_AIR = 0  # bound by hil_plant.models.compose
@@ -19,3 +20,24 @@ BULK_OIL = 0
 def port_stiffness(stiffness_Nm5: float, p_gauge_Pa: float, p: FloatArray) -> float:
     """Form at site port_stiffness."""
     return stiffness_Nm5 * p[BULK_RATIO] * air_stiffness_factor(p_gauge_Pa, p[BULK_AIR], p[BULK_OIL])
+
+
+#: The effect's dimensionless parameters, the same on every rig: free air up to 20 % (searched up
+#: to 5 %; 2e-5 is within what dissolved air and a datasheet modulus explain), hoses 0.01..10 times
+#: as stiff as the oil column (15 % is an ordinary spread).
+AIR_FRACTION = EffectParam(
+    "BULK_AIR", "gap_air_fraction", "1", 0.0, 0.0, 0.2, 0.0, 0.05, probes=(3e-4, 3e-3), tolerance=2e-5
+)
+STIFFNESS_RATIO = EffectParam(
+    "BULK_RATIO",
+    "gap_stiffness_ratio",
+    "1",
+    1.0,
+    0.01,
+    10.0,
+    0.02,
+    3.0,
+    probes=(0.3,),
+    log=True,
+    tolerance=0.15,
+)

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from hil_plant.models.base import FloatArray
+from hil_plant.models.compose import EffectParam
 from hil_plant.models.effects import bouc_wen_rate
 
 LOAD_YIELD = 0  # bound by hil_plant.models.compose
@@ -41,3 +42,8 @@ def prepare(x: FloatArray, p: FloatArray, index: Mapping[str, int], sliding_spee
     """A load that has been moving is sliding at a window's start: z sits at sign(speed)."""
     z, speed = index["LOAD_Z"], index["SPEED_STATE"]
     x[z] = float(np.tanh(x[speed] / sliding_speed)) if p[index["LOAD_YIELD"]] > 0.0 else 0.0
+
+
+#: The Bouc-Wen shape, the same on every rig and not fitted: n = 1 (Dahl-like yield), beta 0.5.
+SHAPE = EffectParam("LOAD_SHAPE", "gap_load_shape_n", "1", 1.0, 0.5, 5.0, fitted=False)
+BETA = EffectParam("LOAD_BETA", "gap_load_beta", "1", 0.5, 0.0, 1.0, fitted=False)

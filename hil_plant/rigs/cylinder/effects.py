@@ -1,7 +1,8 @@
 """The effects the cylinder rig carries: each attached at its sites, its parameters declared once.
 
 As for the hst rig (``hil_plant.rigs.hst.effects``): every parameter's field name, unit, null value,
-physical bounds and fit ranges are written here and nowhere else; the forms are in
+physical bounds and fit ranges are written once, here or in the effect's module when the same on
+every rig; the forms are in
 ``hil_plant.effects``. Probes are clearly visible magnitudes for a +-100 % valve on a 200 mm stroke
 (a dead band of 2 / 6 / 15 % of the spool travel), tolerances what an ordinary datasheet spread gives.
 """
@@ -105,8 +106,8 @@ ATTACHMENTS: tuple[Attachment, ...] = (
                 log=True,
                 magnitude=False,
             ),
-            _P("LOAD_SHAPE", "gap_load_shape_n", "1", 1.0, 0.5, 5.0, fitted=False),
-            _P("LOAD_BETA", "gap_load_beta", "1", 0.5, 0.0, 1.0, fitted=False),
+            load_friction.SHAPE,
+            load_friction.BETA,
         ),
         states=(EffectState("LOAD_Z", "load_z", 1.0, lower=-1.0),),
         jacobian={"velocity_m_s": ("load_z",), "load_z": ("velocity_m_s", "load_z")},
@@ -166,31 +167,8 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         # the air's law uses the rig's own oil bulk modulus (the port_stiffness site binds BULK_OIL)
         forms={"port_stiffness": bulk_modulus.port_stiffness},
         params=(
-            _P(
-                "BULK_AIR",
-                "gap_air_fraction",
-                "1",
-                0.0,
-                0.0,
-                0.2,
-                0.0,
-                0.05,
-                probes=(3e-4, 3e-3),
-                tolerance=2e-5,
-            ),
-            _P(
-                "BULK_RATIO",
-                "gap_stiffness_ratio",
-                "1",
-                1.0,
-                0.01,
-                10.0,
-                0.02,
-                3.0,
-                probes=(0.3,),
-                log=True,
-                tolerance=0.15,
-            ),
+            bulk_modulus.AIR_FRACTION,
+            bulk_modulus.STIFFNESS_RATIO,
         ),
     ),
     _A(

@@ -1,8 +1,10 @@
 """The effects the hst rig carries: each attached at its sites, its parameters declared once.
 
-Every parameter is written here and nowhere else: its field name, unit, null value (the effect
-absent), physical bounds (configs and faults are checked against them) and how the diagnosis fits it
-(search range, probe magnitudes for the screen, the tolerance that ordinary spread explains). The
+Every parameter is written once: here, or in the effect's module where it is the same on every rig
+(the dimensionless air fraction and hose stiffness ratio, the Bouc-Wen shape): its field name, unit,
+null value (the effect absent), physical bounds (configs and faults are checked against them) and how
+the diagnosis fits it (search range, probe magnitudes for the screen, the tolerance that ordinary
+spread explains). The
 forms are in ``hil_plant.effects``; ``library()`` composes the rig with all of them (the diagnosis's
 model), ``attach(ids)`` with some (a fault script's).
 
@@ -74,8 +76,8 @@ ATTACHMENTS: tuple[Attachment, ...] = (
                 log=True,
                 magnitude=False,
             ),
-            _P("LOAD_SHAPE", "gap_load_shape_n", "1", 1.0, 0.5, 5.0, fitted=False),
-            _P("LOAD_BETA", "gap_load_beta", "1", 0.5, 0.0, 1.0, fitted=False),
+            load_friction.SHAPE,
+            load_friction.BETA,
         ),
         states=(EffectState("LOAD_Z", "load_z", 1.0, lower=-1.0),),
         jacobian={"omega_rad_s": ("load_z",), "load_z": ("omega_rad_s", "load_z")},
@@ -262,31 +264,8 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         "bulk_modulus",
         forms={"port_stiffness": bulk_modulus.port_stiffness},
         params=(
-            _P(
-                "BULK_AIR",
-                "gap_air_fraction",
-                "1",
-                0.0,
-                0.0,
-                0.2,
-                0.0,
-                0.05,
-                probes=(3e-4, 3e-3),
-                tolerance=2e-5,
-            ),
-            _P(
-                "BULK_RATIO",
-                "gap_stiffness_ratio",
-                "1",
-                1.0,
-                0.01,
-                10.0,
-                0.02,
-                3.0,
-                probes=(0.3,),
-                log=True,
-                tolerance=0.15,
-            ),
+            bulk_modulus.AIR_FRACTION,
+            bulk_modulus.STIFFNESS_RATIO,
             _P("BULK_OIL", "gap_oil_bulk_modulus_Pa", "Pa", 1.5e9, 1e8, 1e10, fitted=False),
         ),
     ),
