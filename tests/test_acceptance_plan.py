@@ -94,12 +94,28 @@ def test_criterion_shorthand_and_options() -> None:
         ({"steps": []}, "plans/p.yaml: steps: must be a non-empty list of steps"),
         ({"steps": [{"setpoint": 60}]}, "plans/p.yaml: steps[0].duration_s: missing required key"),
         (
-            {"steps": [{"duration_s": 1, "setpoint": {"sine": 3}}]},
-            "plans/p.yaml: steps[0].setpoint.sine: unknown setpoint kind",
+            {"steps": [{"duration_s": 1, "setpoint": {"chirp": 3}}]},
+            "plans/p.yaml: steps[0].setpoint.chirp: unknown setpoint kind",
         ),
         (
             {"steps": [{"duration_s": 1, "setpoint": {"ramp": {"to": 3}}}]},
             "plans/p.yaml: steps[0].setpoint.ramp.over_s: missing required key",
+        ),
+        (
+            {"steps": [{"duration_s": 1, "setpoint": {"sine": {"amplitude": 3}}}]},
+            "plans/p.yaml: steps[0].setpoint.sine.period_s: missing required key",
+        ),
+        (
+            {
+                "steps": [
+                    {
+                        "duration_s": 1,
+                        "setpoint": {"sine": {"amplitude": 3, "period_s": 0.5}},
+                        "criteria": {"overshoot_pct": 5},
+                    }
+                ]
+            },
+            "plans/p.yaml: steps[0].criteria.overshoot_pct: needs a setpoint step or square wave",
         ),
         (
             {"steps": [{"duration_s": 1, "criteria": {"overshoot_pct": 5}}]},

@@ -17,7 +17,9 @@
       - name: speed step 50 -> 70 rad/s
         duration_s: 1.0
         setpoint: 70.0                      # or {step: 70}, {ramp: {to, over_s}},
-                                            # {square: {low, high, period_s, [first: high|low]}}
+                                            # {square: {low, high, period_s, [first: high|low]}},
+                                            # {sine: {amplitude, period_s}} (about the setpoint
+                                            # in force: a tracking test, no edges)
         load: {load_resistance_Nsm5: 6.0e10}    # optional, at the step's start
         faults: ../faults/x.yaml            # optional: a fault script file (from the plan's folder)
                                             # or inline: {faults: [...]} or a list of entries
@@ -59,7 +61,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hil_plant.acceptance.session import Ramp, SetpointProgram, Square, Step
+from hil_plant.acceptance.session import Ramp, SetpointProgram, Sine, Square, Step
 from hil_plant.yaml_io import Section, as_number, key_path, load_yaml
 
 if TYPE_CHECKING:
@@ -250,7 +252,9 @@ def _setpoint(raw: Any, section: Section, key: str) -> SetpointProgram:
         return Step(as_number(raw, section.error, key))
     spec = section.section(key)
     if len(spec.data) != 1:
-        raise section.error(key, "a number, or one of {step: ...}, {ramp: {...}}, {square: {...}}")
+        raise section.error(
+            key, "a number, or one of {step: ...}, {ramp: {...}}, {square: {...}}, {sine: {...}}"
+        )
     ((kind, _),) = spec.data.items()
     if kind == "step":
         return Step(spec.number("step"))
@@ -268,7 +272,14 @@ def _setpoint(raw: Any, section: Section, key: str) -> SetpointProgram:
             raise square.error("high", f"must be above low ({low:g})")
         period = square.number("period_s", low=0.0, high=MAX_DURATION_S, low_inclusive=False)
         return Square(low, high, period, square.string("first", "high", choices=("high", "low")))
-    raise spec.error(str(kind), "unknown setpoint kind (step, ramp, square)")
+    if kind == "sine":
+        sine = spec.section("sine")
+        sine.check_keys({"amplitude", "period_s"}, {"amplitude", "period_s"})
+        return Sine(
+            sine.number("amplitude", low=0.0, low_inclusive=False),
+            sine.number("period_s", low=0.0, high=MAX_DURATION_S, low_inclusive=False),
+        )
+    raise spec.error(str(kind), "unknown setpoint kind (step, ramp, square, sine)")
 
 
 def _criterion(section: Section, name: str, plant_outputs: tuple[str, ...]) -> CriterionSpec:
@@ -329,7 +340,7 @@ def _criteria(parent: Section, outputs: tuple[str, ...], step: StepSpec | None) 
         criterion = _criterion(section, str(name), outputs)
         needs = criterion.definition.needs
         if step is not None:
-            has_edges = step.setpoint is not None and not isinstance(step.setpoint, Ramp)
+            has_edges = step.setpoint is not None and step.setpoint.edge_s(0) is not None
             disturbed = bool(step.load) or step.faults is not None
             if needs == "response" and not (has_edges or disturbed):
                 raise section.error(

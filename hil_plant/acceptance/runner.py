@@ -20,7 +20,7 @@ import numpy as np
 
 from hil_plant.acceptance.metrics import disturbance_metrics, first_time, integral_errors, response_metrics
 from hil_plant.acceptance.plan import CriterionSpec, Plan, StepSpec, criterion_unit, signal_unit
-from hil_plant.acceptance.session import HilSession, Ramp, Trace
+from hil_plant.acceptance.session import HilSession, Trace
 
 __all__ = ["CriterionResult", "PlanResult", "StepResult", "evaluate_plan", "run_plan"]
 
@@ -219,7 +219,7 @@ def _locate(result: StepResult, session: HilSession, events: list[dict[str, Any]
     step = result.spec
     start, end = result.start_s, result.end_s
     log = session.bench.setpoint_log
-    if step.setpoint is not None and not isinstance(step.setpoint, Ramp):
+    if step.setpoint is not None and step.setpoint.edge_s(0) is not None:
         previous = None
         sends = []
         for t, value in log:

@@ -22,7 +22,7 @@ The test bench is a peer of the loop with its own bus: it sends the setpoint mes
 / ``CylSetpoint``) to the controller and the load message (``HstLoadSetpoint`` / ``CylLoadSetpoint``)
 to the plant, cyclically at their ``GenMsgCycleTime`` and at once when a value jumps (a step, a
 square wave's edge), so a step reaches the controller without waiting for the next cycle. A ramp
-goes out at the cycle, as a staircase; the recorded setpoint is what was sent.
+or a sine goes out at the cycle, as a staircase; the recorded setpoint is what was sent.
 
 A controller object (``module:object``) is called as ``factory(plant, bus, signal_map=signal_map)``
 and must return a peer: an object with ``step(t_s)`` or a callable of ``t_s``, run once per plant
@@ -76,6 +76,7 @@ __all__ = [
     "PlanHooks",
     "Ramp",
     "SetpointProgram",
+    "Sine",
     "Square",
     "Step",
     "Trace",
@@ -174,6 +175,21 @@ class Ramp(SetpointProgram):
 
     def describe(self) -> str:
         return f"ramp to {self.target:g} over {self.over_s:g} s"
+
+
+@dataclass(frozen=True)
+class Sine(SetpointProgram):
+    """A sine of ``amplitude`` and ``period_s`` about the setpoint in force at the step's start,
+    starting at its zero crossing (no jump); a tracking test, judged by its error, not by edges."""
+
+    amplitude: float
+    period_s: float
+
+    def value(self, t_s: float, start: float) -> float:
+        return start + self.amplitude * math.sin(2.0 * math.pi * t_s / self.period_s)
+
+    def describe(self) -> str:
+        return f"sine of amplitude {self.amplitude:g}, period {self.period_s:g} s"
 
 
 @dataclass(frozen=True)
@@ -679,6 +695,9 @@ class HilSession:
 
     def square(self, low: float, high: float, period_s: float, duration_s: float = math.inf) -> HilSession:
         return self.program(Square(float(low), float(high), float(period_s)), duration_s)
+
+    def sine(self, amplitude: float, period_s: float, duration_s: float = math.inf) -> HilSession:
+        return self.program(Sine(float(amplitude), float(period_s)), duration_s)
 
     def program(self, program: SetpointProgram, duration_s: float = math.inf) -> HilSession:
         self.bench.set_setpoint(program, self.now_s, duration_s)
