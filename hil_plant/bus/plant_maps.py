@@ -63,7 +63,9 @@ def default_signal_map_config(plant: str) -> dict[str, Any]:
         raise ConfigError("plant", f"rig {plant!r} declares no DBC signal map: it cannot run on a bus")
     config = copy.deepcopy(dict(rig.signal_map))
     for role, shared in (("commands", _BENCH_COMMANDS), ("readings", _STATUS_READINGS)):
-        config[role] = {**shared, **config.get(role, {})}
+        # the rig's own signals first (the order of the messages follows), the shared ones after
+        own = config.get(role, {})
+        config[role] = {**own, **{name: value for name, value in shared.items() if name not in own}}
     return config
 
 
