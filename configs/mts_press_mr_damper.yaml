@@ -30,3 +30,30 @@ solver:
 
 initial:
   position_cmd_mm: 0.0
+
+bus:
+  interface: virtual               # python-can's in-process virtual bus
+  channel: hil_plant               # with another --interface the default is that interface's (vcan0)
+  bitrate: 500000                  # the DBC's Baudrate
+  # MtsPositionCmd cycles (1 ms) without a valid command before the safe state: 3 ms.
+  rx_timeout_cycles: 3
+  safe_values:
+    position_cmd_mm: 0.0           # the press's own loop drives the actuator back to its zero
+  # Canonical name -> DBC signal (dbc/hil_plant.dbc); the same as the rig's default
+  # (hil_plant.rigs.mts_press) plus the status and test-bench signals every rig shares.
+  signals:
+    commands:
+      position_cmd_mm: MtsPositionCmd.PositionCmd
+      bench_command: PlantControl.Command
+      fault_id: FaultTrigger.FaultId
+      fault_on: FaultTrigger.FaultOn
+      fault_value: FaultTrigger.FaultValue
+    readings:
+      position_mm: MtsFeedbackFast.Position
+      force_N: MtsFeedbackFast.Force
+      plant_state: PlantStatus.State
+      rx_timeout: PlantStatus.RxTimeout
+      overrun_count: PlantStatus.OverrunCount
+      active_faults: PlantStatus.ActiveFaults
+    setpoints:
+      position_setpoint_mm: MtsSetpoint.PositionSetpoint

@@ -35,6 +35,10 @@ cylinder   position -> valve_cmd_pct   Kp 5 %/mm,             100 -> 120 mm: 90 
            (PID)                       Ki 2 %/(mm s),         within 2 % in 0.1 s, 1.5 %
                                        Kd 0.05 % s/mm,        overshoot (1 kg load)
                                        filter 2 ms, Tt 0.05 s
+mts_press  position ->                 Kp 1 mm/mm,            0 -> 1 mm: 90 % in 0.052 s,
+           position_cmd_mm (outer PI;  Ki 40 mm/(mm s),       within 2 % in 0.10 s, 0.04 %
+           the press closes its own    Tt 0.05 s              overshoot; the PI's zero near the
+           loop)                                              press's dominant pole (48 rad/s)
 =========  ==========================  =====================  ==================================
 """
 

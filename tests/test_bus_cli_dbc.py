@@ -34,7 +34,7 @@ def test_bus_load_500k_names_every_message_and_a_load_figure(
     for name in MESSAGE_NAMES:
         assert name in load_part, name
     totals = [float(x) for x in re.findall(r"^  total .* (\d+\.\d+) %$", out, re.MULTILINE)]
-    assert len(totals) == 2  # hst and cylinder
+    assert len(totals) == 3  # hst, cylinder and mts_press
     assert all(0 < total <= 60.0 for total in totals)
     assert "worst-case bit stuffing" in out
 

@@ -21,7 +21,7 @@ from hil_plant.bus.plant_maps import default_signal_map
 from hil_plant.bus.signal_map import SignalMap
 
 FILES = Path(__file__).parent / "files"
-PLANTS = ("hst", "cylinder")
+PLANTS = ("hst", "cylinder", "mts_press")
 
 DBC = load_dbc()
 MAPS = {plant: default_signal_map(plant, DBC) for plant in PLANTS}
@@ -280,6 +280,7 @@ def test_start_values_before_any_frame() -> None:
 def test_controller_codec_sends_only_the_controllers_messages() -> None:
     assert ControllerCodec(MAPS["hst"]).tx_message_names == ("HstValveCmd",)
     assert ControllerCodec(MAPS["cylinder"]).tx_message_names == ("CylValveCmd",)
+    assert ControllerCodec(MAPS["mts_press"]).tx_message_names == ("MtsPositionCmd",)
     controller = ControllerCodec(MAPS["hst"])
     assert "speed_setpoint_rad_s" in controller.reading_names
     assert controller.command_names == ("valve_current_mA",)

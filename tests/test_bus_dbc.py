@@ -63,6 +63,8 @@ def test_cycle_times(dbc: Dbc) -> None:
     assert cycles["CylValveCmd"] == 1.0
     assert cycles["HstFeedbackFast"] == 1.0
     assert cycles["CylFeedbackFast"] == 1.0
+    assert cycles["MtsPositionCmd"] == 1.0
+    assert cycles["MtsFeedbackFast"] == 1.0
     assert cycles["FaultTrigger"] is None  # sent on event
     assert all(c is None or 1.0 <= c <= 100.0 for c in cycles.values())
 
@@ -71,23 +73,29 @@ def test_senders_follow_the_architecture(dbc: Dbc) -> None:
     senders = {m.name: tuple(m.senders) for m in dbc.messages}
     assert senders["HstValveCmd"] == ("Controller",)
     assert senders["CylValveCmd"] == ("Controller",)
+    assert senders["MtsPositionCmd"] == ("Controller",)
+    assert senders["MtsFeedbackFast"] == ("Plant",)
     assert senders["PlantStatus"] == ("Plant",)
     for name in ("PlantControl", "FaultTrigger", "HstLoadSetpoint", "CylLoadSetpoint"):
         assert senders[name] == ("TestBench",)
-    for name in ("HstSetpoint", "CylSetpoint"):
+    for name in ("HstSetpoint", "CylSetpoint", "MtsSetpoint"):
         assert senders[name] == ("TestBench",)
         receivers = {r for s in dbc.message(name).signals for r in s.receivers}
         assert receivers == {"Controller"}
 
 
 def test_plant_scopes(dbc: Dbc) -> None:
-    assert plant_names(dbc) == ["hst", "cylinder"]
+    assert plant_names(dbc) == ["hst", "cylinder", "mts_press"]
     assert plant_scope(dbc.message("PlantStatus")) == "shared"
     hst = {m.name for m in messages_of_plant(dbc, "hst")}
     cylinder = {m.name for m in messages_of_plant(dbc, "cylinder")}
     assert "HstValveCmd" in hst and "HstValveCmd" not in cylinder
     assert "CylValveCmd" in cylinder and "CylValveCmd" not in hst
     assert {"PlantStatus", "PlantControl", "FaultTrigger"} <= hst & cylinder
+    press = {m.name for m in messages_of_plant(dbc, "mts_press")}
+    assert {"MtsPositionCmd", "MtsFeedbackFast", "MtsSetpoint"} <= press
+    assert not press & {"HstValveCmd", "CylValveCmd"}
+    assert {"PlantStatus", "PlantControl", "FaultTrigger"} <= press
 
 
 def test_every_mapped_signal_comment_starts_with_its_canonical_name(dbc: Dbc) -> None:
@@ -119,6 +127,11 @@ def test_every_mapped_signal_comment_starts_with_its_canonical_name(dbc: Dbc) ->
         ("CylLoadSetpoint.LoadMass", (1.0, 50.0)),
         ("HstSetpoint.SpeedSetpoint", (-500.0, 500.0)),
         ("CylSetpoint.PositionSetpoint", (0.0, 200.0)),
+        # the press's runs in data/mts_mr_damper stay within +-2.4 mm and +-2.1 kN
+        ("MtsPositionCmd.PositionCmd", (-20.0, 20.0)),
+        ("MtsFeedbackFast.Position", (-20.0, 20.0)),
+        ("MtsFeedbackFast.Force", (-5000.0, 5000.0)),
+        ("MtsSetpoint.PositionSetpoint", (-20.0, 20.0)),
     ],
 )
 def test_ranges_cover_the_plant_envelope(dbc: Dbc, dbc_name: str, must_cover: tuple[float, float]) -> None:
@@ -150,7 +163,7 @@ def test_frame_bits_match_the_textbook_figures() -> None:
         frame_bits(9)
 
 
-@pytest.mark.parametrize("plant", ["hst", "cylinder"])
+@pytest.mark.parametrize("plant", ["hst", "cylinder", "mts_press"])
 def test_bus_load_at_1_khz_on_500_kbit_is_at_most_60_percent(dbc: Dbc, plant: str) -> None:
     (load,) = plant_bus_loads(dbc, 500_000, loop_rate_hz=1000.0, plants=[plant])
     assert load.plant == plant
@@ -158,7 +171,7 @@ def test_bus_load_at_1_khz_on_500_kbit_is_at_most_60_percent(dbc: Dbc, plant: st
     assert 0 < load.load_pct <= 60.0
     # The fast pair (command + fast readings) goes every loop frame.
     rates = {m.name: m.frames_per_s for m in load.messages}
-    fast = "HstFeedbackFast" if plant == "hst" else "CylFeedbackFast"
+    fast = {"hst": "HstFeedbackFast", "cylinder": "CylFeedbackFast", "mts_press": "MtsFeedbackFast"}[plant]
     assert rates[fast] == 1000.0
     assert load.event_messages == ("FaultTrigger",)
 

@@ -12,7 +12,7 @@ from hil_plant.bus.plant_maps import default_signal_map
 from hil_plant.bus.schedule import TxSchedule
 
 
-@pytest.mark.parametrize("plant", ["hst", "cylinder"])
+@pytest.mark.parametrize("plant", ["hst", "cylinder", "mts_press"])
 def test_plant_schedule_rates_match_the_cycle_times(plant: str) -> None:
     codec = PlantCodec(default_signal_map(plant, load_dbc()))
     cycles = codec.tx_cycle_times_ms()

@@ -19,6 +19,7 @@ FILES = Path(__file__).parent / "files"
 CANONICAL_COMMANDS = {
     "hst": ["valve_current_mA", "load_resistance_Nsm5"],
     "cylinder": ["valve_cmd_pct", "load_mass_kg", "load_force_N"],
+    "mts_press": ["position_cmd_mm"],
 }
 CANONICAL_READINGS = {
     "hst": [
@@ -40,10 +41,15 @@ CANONICAL_READINGS = {
         "position_mm",
         "velocity_mm_s",
     ],
+    "mts_press": ["position_mm", "force_N"],
 }
 STATUS_READINGS = ["plant_state", "rx_timeout", "overrun_count", "active_faults"]
 BENCH_COMMANDS = ["bench_command", "fault_id", "fault_on", "fault_value"]
-SETPOINTS = {"hst": ["speed_setpoint_rad_s"], "cylinder": ["position_setpoint_mm"]}
+SETPOINTS = {
+    "hst": ["speed_setpoint_rad_s"],
+    "cylinder": ["position_setpoint_mm"],
+    "mts_press": ["position_setpoint_mm"],
+}
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +57,7 @@ def dbc() -> Dbc:
     return load_dbc()
 
 
-@pytest.mark.parametrize("plant", ["hst", "cylinder"])
+@pytest.mark.parametrize("plant", ["hst", "cylinder", "mts_press"])
 def test_every_canonical_name_is_mapped(dbc: Dbc, plant: str) -> None:
     signal_map = default_signal_map(plant, dbc)
     assert set(signal_map.names("commands")) == set(CANONICAL_COMMANDS[plant] + BENCH_COMMANDS)
@@ -59,7 +65,7 @@ def test_every_canonical_name_is_mapped(dbc: Dbc, plant: str) -> None:
     assert set(signal_map.names("setpoints")) == set(SETPOINTS[plant])
 
 
-@pytest.mark.parametrize("plant", ["hst", "cylinder"])
+@pytest.mark.parametrize("plant", ["hst", "cylinder", "mts_press"])
 def test_units_in_the_dbc_agree_with_the_canonical_names(dbc: Dbc, plant: str) -> None:
     suffix_units = {
         "_bar": "bar",
@@ -82,7 +88,7 @@ def test_units_in_the_dbc_agree_with_the_canonical_names(dbc: Dbc, plant: str) -
                 break
 
 
-@pytest.mark.parametrize("plant", ["hst", "cylinder"])
+@pytest.mark.parametrize("plant", ["hst", "cylinder", "mts_press"])
 def test_readings_and_commands_live_in_separate_messages_sent_by_the_right_node(dbc: Dbc, plant: str) -> None:
     signal_map = default_signal_map(plant, dbc)
     for name in signal_map.messages("readings"):

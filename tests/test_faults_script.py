@@ -16,6 +16,7 @@ from hil_plant.cli import main
 from hil_plant.errors import ConfigError
 from hil_plant.faults import KINDS, FaultScript, get_kind, load_fault_script, parse_fault_script
 from hil_plant.faults.base import FaultKind
+from hil_plant.rigs import rig_names
 from hil_plant.runtime.hooks import FrameHooks
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -81,7 +82,8 @@ def test_every_kind_in_the_registry_is_a_fault_kind_with_a_family() -> None:
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_every_example_loads(path: Path) -> None:
     text = path.read_text()
-    plant = "cylinder" if path.stem.startswith("cylinder") else "hst"
+    # an example's name starts with its rig's
+    (plant,) = [name for name in rig_names() if path.stem.startswith(f"{name}_")]
     assert text.startswith("#"), "an example opens with a comment on what it shows"
     hooks = load_fault_script(path, plant_config(plant))
     assert hooks.script.entries

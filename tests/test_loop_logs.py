@@ -65,7 +65,7 @@ def test_frame_log_reads_back_with_python_can(tmp_path: Path) -> None:
     assert channel == "vcan0" and "#" in frame_text and direction in ("R", "T")
 
 
-@pytest.mark.parametrize("name", ["hst", "cylinder"])
+@pytest.mark.parametrize("name", ["hst", "cylinder", "mts_press"])
 def test_signals_csv_has_the_canonical_header_and_replays_through_simulate(tmp_path: Path, name: str) -> None:
     logged_run(tmp_path, name)
     config, x0 = plant(name)

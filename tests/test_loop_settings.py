@@ -15,7 +15,7 @@ from hil_plant.runtime.settings import LoopSettings
 from hil_plant.runtime.status import StatusLine
 
 
-@pytest.mark.parametrize("plant", ["hst", "cylinder"])
+@pytest.mark.parametrize("plant", ["hst", "cylinder", "mts_press"])
 def test_shipped_configs_carry_the_default_signal_map(plant: str) -> None:
     config = load_config(resolve_config(plant))
     assert config.bus["signals"] == default_signal_map_config(plant)
@@ -23,7 +23,7 @@ def test_shipped_configs_carry_the_default_signal_map(plant: str) -> None:
     assert settings.bus.interface == "virtual"
     assert settings.bus.channel == "hil_plant"
     assert settings.rx_timeout_cycles == 3
-    command = {"hst": "valve_current_mA", "cylinder": "valve_cmd_pct"}[plant]
+    command = {"hst": "valve_current_mA", "cylinder": "valve_cmd_pct", "mts_press": "position_cmd_mm"}[plant]
     assert dict(settings.safe_values) == {command: 0.0}
     assert len(settings.supervised_messages) == 1
 

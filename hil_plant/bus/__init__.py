@@ -8,7 +8,7 @@ module                  idea
 ``dbc``                 load a DBC once (strict); cycle times, plant scope, bus load
 ``e2e``                 CRC-8/SAE-J1850 and the alive counter (the exact algorithm is there)
 ``signal_map``          canonical name -> ``Message.Signal``, validated against the DBC
-``plant_maps``          the default maps of ``dbc/hil_plant.dbc`` for the hst and cylinder plants
+``plant_maps``          every rig's default map: its own signals and the shared status and bench ones
 ``packing``             raw values <-> payload bytes, compiled per message
 ``codec``               ``PlantCodec`` / ``ControllerCodec``: values <-> ``can.Message``, counters
 ``schedule``            which messages are due in each loop frame, by ``GenMsgCycleTime``

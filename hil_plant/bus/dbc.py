@@ -8,8 +8,9 @@ Message attributes hil_plant reads (all optional, so a foreign DBC still loads):
 
 ``GenMsgCycleTime``  cycle time in ms; absent or 0 means the message is sent on event only.
 ``E2EDataId``        the 16-bit data ID of the E2E CRC (``hil_plant.bus.e2e``); default: frame ID.
-``HilPlant``         ENUM ``shared``/``hst``/``cylinder``: the plant whose schedule the message is
-                     in; absent means ``shared`` (on the bus whichever plant runs).
+``HilPlant``         ENUM ``shared`` or a rig's name (``hst``, ``cylinder``, ``mts_press`` in the shipped
+                     DBC): the plant whose schedule the message is in; absent means ``shared``
+                     (on the bus whichever plant runs).
 
 Bus load
 --------
@@ -118,7 +119,7 @@ def e2e_data_id(message: Message) -> int:
 
 
 def plant_scope(message: Message) -> str:
-    """The ``HilPlant`` attribute: ``shared``, ``hst``, ``cylinder`` (or another plant's name)."""
+    """The ``HilPlant`` attribute: ``shared`` or the name of the rig the message belongs to."""
     value = _message_attribute(message, "HilPlant")
     return str(value) if value else PLANT_SCOPE_SHARED
 
