@@ -33,6 +33,7 @@ A second-order method (ROS2) needed about four times the sub-steps for the same 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import math
 import types
 from dataclasses import dataclass
@@ -372,9 +373,16 @@ class CompiledPlant:
     outputs: Any
 
 
-def _models_source_hash() -> str:
+def _source_hash(*functions: Any) -> str:
+    """A hash of every component source (``hil_plant/models``) and of the files that define
+    ``functions`` (a rig's equations, in hil_plant or in a package of its own)."""
+    paths = sorted((Path(__file__).resolve().parent.parent / "models").glob("*.py"))
+    for function in functions:
+        source = inspect.getsourcefile(getattr(function, "py_func", function))
+        if source is not None and Path(source).is_file():
+            paths.append(Path(source).resolve())
     digest = hashlib.sha256()
-    for path in sorted((Path(__file__).resolve().parent.parent / "models").glob("*.py")):
+    for path in paths:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
@@ -396,8 +404,9 @@ def _cached_copy(function: Any, name: str) -> Any:
 
     numba's cache of a function is invalidated only by edits to that function's own file, not to
     the files of the functions it calls; the model's derivative calls component functions in other
-    modules. The copies here carry a hash of every model source in their name instead, so an edit to
-    any component compiles afresh, and an unchanged model loads from the cache in any process.
+    modules, and the frame step (this file) calls the derivative. The copies here carry a hash of
+    every component source and of the rig's equations in their name instead, so an edit to any of
+    them compiles afresh, and an unchanged model loads from the cache in any process.
     """
     python_function = getattr(function, "py_func", function)
     return njit(cache=True)(_copy_function(python_function, name, {}))
@@ -405,7 +414,7 @@ def _cached_copy(function: Any, name: str) -> Any:
 
 def specialise(plant_name: str, plant_derivative: Any, plant_outputs: Any) -> CompiledPlant:
     """Compile (or load from numba's cache) the frame step and batch loop of one plant."""
-    tag = f"{plant_name}_{_models_source_hash()}"
+    tag = f"{plant_name}_{_source_hash(plant_derivative, plant_outputs)}"
     cached_derivative = _cached_copy(plant_derivative, f"derivative__{tag}")
     cached_outputs = _cached_copy(plant_outputs, f"outputs__{tag}")
     bindings = {"derivative": cached_derivative, "outputs": cached_outputs}
