@@ -458,15 +458,29 @@ def criterion_unit(criterion: CriterionSpec, signal_unit: str) -> str:
     return unit.replace("signal", signal_unit) if "signal" in unit else unit
 
 
+#: unit suffixes of canonical names and how a report writes them, longest suffix first
+_SIGNAL_UNITS: tuple[tuple[str, str], ...] = (
+    ("_rad_s", "rad/s"),
+    ("_deg_s", "deg/s"),
+    ("_mm_s", "mm/s"),
+    ("_m_s", "m/s"),
+    ("_lpm", "l/min"),
+    ("_pct", "%"),
+    ("_rad", "rad"),
+    ("_deg", "deg"),
+    ("_bar", "bar"),
+    ("_kg", "kg"),
+    ("_Nm", "N m"),
+    ("_mm", "mm"),
+    ("_mA", "mA"),
+    ("_m", "m"),
+    ("_N", "N"),
+)
+
+
 def signal_unit(signal: str) -> str:
-    """The unit in a canonical name: ``speed_rad_s`` -> ``rad/s``, ``position_mm`` -> ``mm``."""
-    for suffix, unit in (
-        ("_rad_s", "rad/s"),
-        ("_mm_s", "mm/s"),
-        ("_mm", "mm"),
-        ("_bar", "bar"),
-        ("_mA", "mA"),
-    ):
+    """The unit in a canonical name: ``speed_rad_s`` -> ``rad/s``, ``angle_deg`` -> ``deg``."""
+    for suffix, unit in _SIGNAL_UNITS:
         if signal.endswith(suffix):
             return unit
     return ""
