@@ -22,9 +22,10 @@ canonical name         DBC signal                      meaning
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 from typing import Any
 
-from hil_plant.bus.dbc import Dbc, load_dbc
+from hil_plant.bus.dbc import Dbc, default_dbc_path, load_dbc
 from hil_plant.bus.signal_map import SignalMap
 from hil_plant.errors import ConfigError
 from hil_plant.rigs import get_rig, rig_names
@@ -69,13 +70,18 @@ def default_signal_map_config(plant: str) -> dict[str, Any]:
     return config
 
 
-def default_signal_map_configs(dbc_path: str | None = None) -> dict[str, dict[str, Any]]:
-    """rig name -> its default map config, for every rig framed by the DBC at ``dbc_path``
+def _dbc_file(path: str | Path | None) -> Path:
+    return (Path(path) if path is not None else default_dbc_path()).resolve()
+
+
+def default_signal_map_configs(dbc_path: str | Path | None = None) -> dict[str, dict[str, Any]]:
+    """rig name -> its default map config, for every rig framed by the DBC file at ``dbc_path``
     (None: the shipped ``dbc/hil_plant.dbc``) that declares a map."""
+    wanted = _dbc_file(dbc_path)
     return {
         name: default_signal_map_config(name)
         for name in rig_names()
-        if get_rig(name).dbc == dbc_path and get_rig(name).signal_map
+        if get_rig(name).signal_map and _dbc_file(get_rig(name).dbc) == wanted
     }
 
 

@@ -4,6 +4,9 @@
 
     hil-plant dbc [--dbc FILE] [--bus-load BITRATE] [--loop-rate-hz 1000] [--plant NAME] [--json]
 
+Without ``--dbc`` it reads the shipped ``dbc/hil_plant.dbc``, or the DBC of the rig ``--plant``
+names when that rig brings its own (a rig of another package).
+
 The listing gives, per message, its ID, name, sender, DLC, cycle time and plant, then each signal
 with its canonical hil_plant name (from the default signal maps), range and unit. With
 ``--bus-load`` it adds the frames/s and load of each message and the total, per plant (the bus
@@ -32,6 +35,7 @@ from hil_plant.bus.dbc import (
 )
 from hil_plant.bus.plant_maps import default_signal_map_configs
 from hil_plant.errors import ConfigError
+from hil_plant.rigs import get_rig, rig_names
 
 
 def add_subparser(subparsers: Any) -> None:
@@ -40,7 +44,9 @@ def add_subparser(subparsers: Any) -> None:
         help="list the DBC's messages and the bus load they make",
         description=__doc__.splitlines()[0] if __doc__ else "",
     )
-    parser.add_argument("--dbc", metavar="FILE", help="DBC file (default: dbc/hil_plant.dbc)")
+    parser.add_argument(
+        "--dbc", metavar="FILE", help="DBC file (default: the --plant rig's, else dbc/hil_plant.dbc)"
+    )
     parser.add_argument(
         "--bus-load",
         metavar="BITRATE",
@@ -58,10 +64,10 @@ def add_subparser(subparsers: Any) -> None:
     parser.set_defaults(func=run)
 
 
-def _canonical_names() -> dict[tuple[str, str], str]:
-    """(message, signal) -> canonical name, over the default maps of all plants."""
+def _canonical_names(dbc: Dbc) -> dict[tuple[str, str], str]:
+    """(message, signal) -> canonical name, over the default maps of the rigs framed by ``dbc``."""
     names: dict[tuple[str, str], str] = {}
-    for config in default_signal_map_configs().values():
+    for config in default_signal_map_configs(dbc.path).values():
         for role in ("commands", "readings", "setpoints"):
             for canonical_name, value in config.get(role, {}).items():
                 dbc_name = value["signal"] if isinstance(value, dict) else value
@@ -115,7 +121,7 @@ def _format_id(message: Message) -> str:
 
 
 def _listing_lines(dbc: Dbc, messages: list[Message]) -> list[str]:
-    canonical = _canonical_names()
+    canonical = _canonical_names(dbc)
     lines = [f"{dbc.path}: {len(messages)} messages"]
     for message in messages:
         cycle = cycle_time_ms(message)
@@ -161,8 +167,16 @@ def _load_lines(loads: list[BusLoad]) -> list[str]:
     return lines
 
 
+def _dbc_path(args: argparse.Namespace) -> str | None:
+    """``--dbc``, else the DBC of the rig ``--plant`` names (a rig of another package brings its
+    own), else the shipped one."""
+    if args.dbc is not None or args.plant is None:
+        return str(args.dbc) if args.dbc is not None else None
+    return get_rig(args.plant).dbc if args.plant in rig_names() else None
+
+
 def run(args: argparse.Namespace) -> int:
-    dbc = load_dbc(args.dbc)
+    dbc = load_dbc(_dbc_path(args))
     plants = plant_names(dbc)
     if args.plant is not None and args.plant not in plants:
         raise ConfigError(
@@ -183,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
             plants=[args.plant] if args.plant is not None else None,
         )
     if args.json:
-        canonical = _canonical_names()
+        canonical = _canonical_names(dbc)
         document: dict[str, Any] = {
             "dbc": dbc.path,
             "messages": [_message_dict(m, canonical) for m in messages],
