@@ -1,0 +1,165 @@
+"""A rig from another package (examples/rotary_rig), installed with pip, found through the entry
+point ``hil_plant.rigs`` and used by every command, with no edit inside hil_plant.
+
+The example is built as a wheel offline (``pip wheel --no-deps --no-build-isolation``, as
+tests/test_packaging.py builds hil_plant's) and installed into a fresh venv that sees this
+checkout's hil_plant and this venv's packages through a .pth file: the test leaves this venv as it
+found it. Then ``hil-plant`` of that venv (``python -m hil_plant.cli``) lists the rig, simulates
+it, runs it on the virtual bus against the reference controller, accepts its plan, diagnoses a log
+it simulated and lists its DBC.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_packaging import _build_tool_missing, _env, _run
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = ROOT / "examples" / "rotary_rig"
+
+_missing = _build_tool_missing()
+# in CI a missing build tool fails the test instead (the fixture's build does)
+pytestmark = pytest.mark.skipif(_missing is not None and os.environ.get("CI") != "true", reason=str(_missing))
+
+
+class Venv:
+    """A fresh venv with the example rig installed; ``hil_plant(...)`` runs its ``hil-plant``."""
+
+    def __init__(self, root: Path, env: dict[str, str]) -> None:
+        self.root = root
+        self.python = root / "bin" / "python"
+        self.env = env
+        where = _run([self.python, "-c", "import rotary_rig; print(rotary_rig.HERE)"], root, env)
+        assert where.returncode == 0, where.stderr
+        # the folder of the installed package: its config, DBC, plan and scenario
+        self.package = Path(where.stdout.strip())
+
+    def hil_plant(self, *args: str | Path, cwd: Path) -> subprocess.CompletedProcess[str]:
+        return _run([self.python, "-m", "hil_plant.cli", *args], cwd, self.env)
+
+    def ok(self, *args: str | Path, cwd: Path) -> str:
+        done = self.hil_plant(*args, cwd=cwd)
+        assert done.returncode == 0, done.stdout + done.stderr
+        assert "Traceback" not in done.stderr
+        return done.stdout
+
+
+@pytest.fixture(scope="module")
+def venv(tmp_path_factory: pytest.TempPathFactory) -> Venv:
+    tmp = tmp_path_factory.mktemp("external_rig")
+    env = _env(tmp)
+    src = tmp / "src"
+    shutil.copytree(EXAMPLE, src, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info", "build"))
+    wheels = tmp / "wheels"
+    build = _run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w", wheels, src],
+        tmp,
+        env,
+    )
+    assert build.returncode == 0, build.stdout + build.stderr
+    (wheel,) = wheels.glob("rotary_rig-*.whl")
+    root = tmp / "venv"
+    made = _run([sys.executable, "-m", "venv", "--without-pip", root], tmp, env)
+    assert made.returncode == 0, made.stderr
+    python = root / "bin" / "python"
+    site_packages = Path(
+        _run(
+            [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], tmp, env
+        ).stdout.strip()
+    )
+    # this checkout's hil_plant (an editable install's own .pth is not run from a .pth line) and
+    # this venv's packages
+    ours = sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]})
+    (site_packages / "hil_plant_test_deps.pth").write_text("".join(f"{p}\n" for p in [str(ROOT), *ours]))
+    install = _run(
+        [sys.executable, "-m", "pip", "--python", python, "install", "--no-deps", "--no-index", wheel],
+        tmp,
+        env,
+    )
+    assert install.returncode == 0, install.stdout + install.stderr
+    return Venv(root, env)
+
+
+def rig_info(venv: Venv, tmp_path: Path) -> dict:
+    data = json.loads(venv.ok("rigs", "--json", cwd=tmp_path))
+    (info,) = [rig for rig in data["rigs"] if rig["name"] == "rotary"]
+    return info
+
+
+def columns(path: Path) -> dict[str, np.ndarray]:
+    with open(path, encoding="utf-8", newline="") as handle:
+        rows = list(csv.reader(handle))
+    body = np.array(rows[1:], dtype=float)
+    return {name: body[:, i] for i, name in enumerate(rows[0])}
+
+
+def test_the_installed_rig_is_listed_with_its_inputs_readings_and_commands(
+    venv: Venv, tmp_path: Path
+) -> None:
+    info = rig_info(venv, tmp_path)
+    assert info["origin"] == "rotary_rig"
+    assert venv.package.is_relative_to(venv.root)  # the installed copy, not the example's source
+    assert info["inputs"] == ["valve_cmd_pct"]
+    assert info["readings"] == ["angle_deg", "speed_deg_s", "p_a_bar", "p_b_bar", "spool_pos_pct"]
+    assert info["bus"] and info["diagnosis"]
+    assert Path(info["dbc"]).name == "rotary_rig.dbc" and Path(info["dbc"]).is_relative_to(venv.root)
+    text = venv.ok("rigs", cwd=tmp_path)
+    assert "rotary  (rotary_rig)" in text and "commands  simulate, run, accept, diagnose" in text
+    # its own DBC, with the canonical names of its map
+    listing = venv.ok("dbc", "--plant", "rotary", cwd=tmp_path)
+    assert "SpoolCmd          valve_cmd_pct" in listing and "State             plant_state" in listing
+
+
+def test_simulate_run_accept_and_diagnose_the_installed_rig(venv: Venv, tmp_path: Path) -> None:
+    # simulate: the open-loop scenario of the package
+    run_csv = tmp_path / "rotary_run.csv"
+    scenario = venv.package / "valve_multisine.yaml"
+    venv.ok("simulate", "rotary", "--scenario", scenario, "--out", run_csv, cwd=tmp_path)
+    data = columns(run_csv)
+    assert len(data["time_s"]) == 3001
+    assert np.ptp(data["angle_deg"]) > 10.0  # the shaft swings against the spring
+    assert np.all(np.abs(data["p_a_bar"] + data["p_b_bar"] - 100.0) < 25.0)  # about the null pressure
+
+    # run: the reference angle loop over the rig's own DBC on the virtual bus, in simulated time
+    log = tmp_path / "log"
+    out = venv.ok(
+        "run",
+        "rotary",
+        "--simulated-time",
+        "--duration",
+        "0.5",
+        "--setpoint",
+        "20",
+        "--log",
+        log,
+        cwd=tmp_path,
+    )
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["plant"] == "rotary" and summary["bus"]["supervised_messages"] == ["RotValveCmd"]
+    assert summary["supervision"]["rx_timeouts"] == 0 and summary["bus"]["codec"]["rejected"] == 0
+    angle = columns(log / "signals.csv")["angle_deg"]
+    assert angle[0] == pytest.approx(0.0, abs=1e-6) and angle[-1] == pytest.approx(20.0, abs=0.2)
+
+    # accept: the package's plan, by the rig's name
+    report = tmp_path / "report"
+    plan = venv.package / "angle_steps.yaml"
+    venv.ok(
+        "accept", plan, "--controller", "reference", "--quiet", "--no-plots", "--report", report, cwd=tmp_path
+    )
+    results = json.loads((report / "results.json").read_text())
+    assert results["plant"] == "rotary" and results["criteria_failed"] == 0
+    assert results["criteria_total"] >= 10
+
+    # diagnose: the simulated log is the model itself, so no gap
+    out = venv.ok("diagnose", "rotary", "--measured", run_csv, "--quiet", cwd=tmp_path)
+    assert json.loads(out.strip().splitlines()[-1])["verdict"] == "no_gap"
