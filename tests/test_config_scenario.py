@@ -23,7 +23,7 @@ def _matrix(inputs: dict, duration: float = 1.0) -> np.ndarray:
 
 
 def test_shipped_configs_load() -> None:
-    for name in ("hst", "cylinder"):
+    for name in ("hst", "cylinder", "mts_press"):
         config = load_config(resolve_config(name))
         assert config.model.name == name
         assert not config.params.problems()

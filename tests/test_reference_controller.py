@@ -115,6 +115,9 @@ def test_tuned_gains_are_the_documented_ones() -> None:
     cylinder = reference_loop("cylinder")
     assert (cylinder.gains.kp, cylinder.gains.ki, cylinder.gains.kd) == (5.0, 2.0, 0.05)
     assert cylinder.command_name == "valve_cmd_pct" and cylinder.measurement_name == "position_mm"
+    press = reference_loop("mts_press")
+    assert (press.gains.kp, press.gains.ki, press.gains.kd) == (1.0, 40.0, 0.0)
+    assert press.command_name == "position_cmd_mm" and press.measurement_name == "position_mm"
 
 
 # ------------------------------------------------------------------------------------------ node
