@@ -20,7 +20,7 @@ def add_subparser(subparsers: Any) -> None:
             "effects, and rank them on held-out data (the last run, or the later 40 % of one run)."
         ),
     )
-    parser.add_argument("config", help="plant config YAML ('hst' for the shipped one)")
+    parser.add_argument("config", help="plant config YAML, or a rig's name for its shipped one")
     parser.add_argument(
         "--measured", action="append", required=True, metavar="FILE.csv", help="recorded run; repeatable"
     )

@@ -44,7 +44,7 @@ def add_subparser(subparsers: Any) -> None:
         "config",
         nargs="?",
         default="hst",
-        help="plant config YAML, or 'hst' / 'cylinder' for the shipped one (default: hst)",
+        help="plant config YAML, or a rig's name for its shipped one (hil-plant rigs; default: hst)",
     )
     parser.add_argument(
         "--interface",
@@ -85,7 +85,8 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument(
         "--setpoint",
         type=float,
-        help="setpoint of the in-process controller (hst: rad/s, default 50; cylinder: mm, default 120)",
+        help="setpoint of the in-process controller, in its measurement's unit (default: the rig's, "
+        "e.g. hst 50 rad/s, cylinder 120 mm)",
     )
     parser.add_argument(
         "--simulated-time",

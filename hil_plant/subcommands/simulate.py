@@ -22,7 +22,7 @@ def add_subparser(subparsers: Any) -> None:
         help="batch run faster than real time, same model and solver as the loop",
         description="Run a plant config through a scenario and write one CSV row per frame.",
     )
-    parser.add_argument("config", help="plant config YAML (or 'hst' / 'cylinder' for the shipped one)")
+    parser.add_argument("config", help="plant config YAML, or a rig's name for its shipped one")
     parser.add_argument("--scenario", help="scenario YAML: input waveforms, duration, parameter overrides")
     parser.add_argument(
         "--set",
