@@ -116,8 +116,10 @@ def test_the_installed_rig_is_listed_with_its_inputs_readings_and_commands(
     text = venv.ok("rigs", cwd=tmp_path)
     assert "rotary  (rotary_rig)" in text and "commands  simulate, run, accept, diagnose" in text
     # its own DBC, with the canonical names of its map
-    listing = venv.ok("dbc", "--plant", "rotary", cwd=tmp_path)
-    assert "SpoolCmd          valve_cmd_pct" in listing and "State             plant_state" in listing
+    listing = json.loads(venv.ok("dbc", "--plant", "rotary", "--json", cwd=tmp_path))
+    assert Path(listing["dbc"]).name == "rotary_rig.dbc"
+    canonical = {s["name"]: s["canonical_name"] for m in listing["messages"] for s in m["signals"]}
+    assert canonical["SpoolCmd"] == "valve_cmd_pct" and canonical["State"] == "plant_state"
 
 
 def test_simulate_run_accept_and_diagnose_the_installed_rig(venv: Venv, tmp_path: Path) -> None:
@@ -132,7 +134,7 @@ def test_simulate_run_accept_and_diagnose_the_installed_rig(venv: Venv, tmp_path
 
     # run: the reference angle loop over the rig's own DBC on the virtual bus, in simulated time
     log = tmp_path / "log"
-    out = venv.ok(
+    venv.ok(
         "run",
         "rotary",
         "--simulated-time",
@@ -144,7 +146,7 @@ def test_simulate_run_accept_and_diagnose_the_installed_rig(venv: Venv, tmp_path
         log,
         cwd=tmp_path,
     )
-    summary = json.loads(out.strip().splitlines()[-1])
+    summary = json.loads((log / "summary.json").read_text())
     assert summary["plant"] == "rotary" and summary["bus"]["supervised_messages"] == ["RotValveCmd"]
     assert summary["supervision"]["rx_timeouts"] == 0 and summary["bus"]["codec"]["rejected"] == 0
     angle = columns(log / "signals.csv")["angle_deg"]
@@ -161,5 +163,6 @@ def test_simulate_run_accept_and_diagnose_the_installed_rig(venv: Venv, tmp_path
     assert results["criteria_total"] >= 10
 
     # diagnose: the simulated log is the model itself, so no gap
-    out = venv.ok("diagnose", "rotary", "--measured", run_csv, "--quiet", cwd=tmp_path)
-    assert json.loads(out.strip().splitlines()[-1])["verdict"] == "no_gap"
+    diagnosis = tmp_path / "diagnosis"
+    venv.ok("diagnose", "rotary", "--measured", run_csv, "--quiet", "--report", diagnosis, cwd=tmp_path)
+    assert json.loads((diagnosis / "diagnosis.json").read_text())["verdict"] == "no_gap"

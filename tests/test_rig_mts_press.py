@@ -39,12 +39,12 @@ def params() -> PressParams:
     return value
 
 
-def run(tmp_path: Path, capsys: pytest.CaptureFixture[str], *args: str) -> tuple[dict, dict[str, np.ndarray]]:
+def run(tmp_path: Path, *args: str) -> tuple[dict, dict[str, np.ndarray]]:
     """``hil-plant run mts_press`` on a private virtual channel in simulated time, logged."""
     channel = f"hil_plant_mts_{os.getpid()}_{next(_channels)}"
     argv = ["run", "mts_press", "--channel", channel, "--simulated-time", "--log", str(tmp_path), *args]
     assert main(argv) == 0
-    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    summary = json.loads((tmp_path / "summary.json").read_text())
     return summary, columns(tmp_path / "signals.csv")
 
 
@@ -84,10 +84,8 @@ def test_simulate_follows_the_press_loop_in_closed_form(tmp_path: Path) -> None:
     assert data["force_N"][-1] == pytest.approx(p.stiffness_N_m * x_m[-1] + p.preload_N, abs=0.05)
 
 
-def test_run_on_the_virtual_bus_against_the_reference_controller(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    summary, data = run(tmp_path, capsys, "--duration", "0.6", "--setpoint", "1.0")
+def test_run_on_the_virtual_bus_against_the_reference_controller(tmp_path: Path) -> None:
+    summary, data = run(tmp_path, "--duration", "0.6", "--setpoint", "1.0")
     p = params()
     position, command, t = data["position_mm"], data["position_cmd_mm"], data["time_s"]
     start = position[0]
@@ -108,11 +106,9 @@ def test_run_on_the_virtual_bus_against_the_reference_controller(
     assert peer["measurement_name"] == "position_mm" and peer["frames_accepted"] > 500
 
 
-def test_a_command_gain_loss_is_taken_up_by_the_outer_loop(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_a_command_gain_loss_is_taken_up_by_the_outer_loop(tmp_path: Path) -> None:
     script = FAULTS / "mts_press_command_gain_loss.yaml"
-    summary, data = run(tmp_path, capsys, "--duration", "1.0", "--faults", str(script))
+    summary, data = run(tmp_path, "--duration", "1.0", "--faults", str(script))
     assert [event["event"] for event in summary["fault_events"]] == ["start", "active"]
     position, command, t = data["position_mm"], data["position_cmd_mm"], data["time_s"]
     before = int(np.searchsorted(t, 0.5))
