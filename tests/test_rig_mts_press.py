@@ -48,7 +48,9 @@ def run(tmp_path: Path, *args: str) -> tuple[dict, dict[str, np.ndarray]]:
     return summary, columns(tmp_path / "signals.csv")
 
 
-def test_the_rig_declares_a_bus_a_reference_loop_and_its_fault_targets() -> None:
+def test_the_rig_declares_a_bus_a_reference_loop_and_its_fault_targets(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     rig = get_rig("mts_press")
     signal_map = default_signal_map("mts_press")
     assert signal_map.signals["position_cmd_mm"].message_name == "MtsPositionCmd"
@@ -57,7 +59,9 @@ def test_the_rig_declares_a_bus_a_reference_loop_and_its_fault_targets() -> None
     assert rig.reference_loop.command_name == "position_cmd_mm"
     assert rig.setpoint_of("position_mm") == "position_setpoint_mm"
     assert set(rig.fault_targets["supply_drop"]) == {"loop_gain_1_s"}
-    assert main(["rigs", "mts_press"]) == 0
+    assert main(["rigs", "mts_press", "--json"]) == 0
+    (info,) = json.loads(capsys.readouterr().out)["rigs"]
+    assert info["bus"] and info["reference_loop"]["measurement"] == "position_mm"
 
 
 def test_simulate_follows_the_press_loop_in_closed_form(tmp_path: Path) -> None:

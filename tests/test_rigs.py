@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import sys
 from collections.abc import Iterator
@@ -111,3 +112,21 @@ def test_every_rig_simulates_from_its_shipped_config(tmp_path: Path) -> None:
         header = out.read_text().splitlines()[0].split(",")
         assert header[0] == "time_s"
         assert set(rigs.get_rig(name).model.output_names) <= set(header)
+
+
+def test_the_solver_cache_tag_follows_the_equations_of_a_rig_from_another_package(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # numba's disk cache of the frame step would otherwise keep an edited rig's old equations
+    from hil_plant.solver.rosenbrock import _source_hash
+
+    module = tmp_path / "tag_rig_equations.py"
+    module.write_text("def derivative(x, u, p, dxdt):\n    dxdt[0] = -x[0]\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    derivative = importlib.import_module("tag_rig_equations").derivative
+
+    before = _source_hash(derivative)
+    assert _source_hash(derivative) == before
+    module.write_text("def derivative(x, u, p, dxdt):\n    dxdt[0] = -2.0 * x[0]\n")
+    assert _source_hash(derivative) != before
+    sys.modules.pop("tag_rig_equations", None)
