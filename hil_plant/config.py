@@ -6,7 +6,8 @@ A config file (YAML)::
     params: {J_kgm2: 0.014, ...}    # overrides of the plant's parameter dataclass, SI units in names
     solver: {frame_s: 0.001, substeps: 3, jacobian: per_substep}
     initial: {valve_current_mA: 3.0, load_resistance_Nsm5: 5.0e9}   # inputs before the first frame
-    bus: {...}                      # the DBC signal map, read by hil_plant.bus (only by `run`)
+    bus: {...}                      # the DBC signal map, read by hil_plant.bus (only by `run`);
+                                    # its key names are checked here for every command
 
 Every error names the file and the key path: ``error: configs/x.yaml: params.J_kgm2: must be finite``.
 """
@@ -14,6 +15,8 @@ Every error names the file and the key path: ``error: configs/x.yaml: params.J_k
 from __future__ import annotations
 
 import dataclasses
+import importlib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,9 +26,30 @@ from hil_plant.models.base import ModelParams, PlantModel
 from hil_plant.rigs import get_rig, rig_names
 from hil_plant.rigs.spec import Rig
 from hil_plant.shipped import shipped_dir
+from hil_plant.suggest import closest
 from hil_plant.yaml_io import Section, as_number, load_yaml
 
 TOP_LEVEL_KEYS = frozenset({"plant", "description", "params", "solver", "initial", "bus"})
+#: The keys of the ``bus`` section. hil_plant.runtime.settings reads their values (it needs the bus
+#: layer and the DBC); their names are checked here, at load, so that every command that reads a
+#: config (``simulate`` too, which never opens a bus) rejects a misspelt one the same way.
+BUS_SECTION_KEYS = frozenset(
+    {
+        "interface",
+        "channel",
+        "bitrate",
+        "options",
+        "rx_timeout_cycles",
+        "safe_values",
+        "dbc",
+        "signals",
+        "on_loss",
+        "loss_timeout_s",
+        "reconnect",
+        "rx_filter",
+    }
+)
+BUS_RECONNECT_KEYS = frozenset({"initial_backoff_s", "factor", "max_backoff_s", "max_attempts"})
 SOLVER_KEYS = frozenset({"frame_s", "substeps", "jacobian"})
 
 
@@ -48,16 +72,48 @@ class PlantConfig:
     initial_inputs: dict[str, float]
     bus: dict[str, Any] = field(default_factory=dict)
     description: str = ""
+    # effects attached to the rig's equations (``Rig.effects``), by id; their parameters are fields
+    # of ``params`` at their null values until a fault or the plan moves them
+    effects: tuple[str, ...] = ()
 
     @property
     def model(self) -> PlantModel:
-        return self.rig.model
+        """The rig's model, composed with the attached effects when there are any."""
+        if not self.effects:
+            return self.rig.model
+        return rig_effects(self.rig, self.path).attach(self.effects).model
+
+    def with_effects(self, effect_ids: Sequence[str], where: str) -> PlantConfig:
+        """A copy with ``effect_ids`` attached too (a fault script's or a plan's); ``where`` names
+        the source in errors."""
+        wanted = tuple(dict.fromkeys((*self.effects, *effect_ids)))
+        if wanted == self.effects:
+            return self
+        module = rig_effects(self.rig, where)
+        carried = [a.effect_id for a in module.ATTACHMENTS]
+        for effect_id in wanted:
+            if effect_id not in carried:
+                raise ConfigError(
+                    where,
+                    f"rig {self.rig.name} carries no effect {effect_id!r} (it carries: {', '.join(carried)})",
+                )
+        ordered = tuple(e for e in carried if e in wanted)
+        composed = module.attach(ordered).model
+        params = composed.params_type(**vars(self.params))
+        return dataclasses.replace(self, effects=ordered, params=params)
 
     def with_params(self, overrides: dict[str, Any], where: str) -> PlantConfig:
         """A copy with parameters replaced; ``where`` names the source in errors."""
         return dataclasses.replace(
             self, params=build_params(self.model, overrides, where, "params", self.params)
         )
+
+
+def rig_effects(rig: Rig, where: str) -> Any:
+    """The module of the effects ``rig`` carries (``Rig.effects``); a ConfigError when it has none."""
+    if rig.effects is None:
+        raise ConfigError(where, f"rig {rig.name} carries no effects that can be attached at run time")
+    return importlib.import_module(rig.effects)
 
 
 def _parse_param_value(current: Any, value: Any, error: Any, key: str) -> Any:
@@ -130,6 +186,10 @@ def load_config(path: str | Path) -> PlantConfig:
     bus = root.data.get("bus") or {}
     if not isinstance(bus, dict):
         raise root.error("bus", "must be a mapping")
+    bus_section = root.section("bus")
+    bus_section.check_keys(BUS_SECTION_KEYS)
+    if isinstance(bus.get("reconnect"), dict):
+        bus_section.section("reconnect").check_keys(BUS_RECONNECT_KEYS)
     description = root.data.get("description", "")
     if not isinstance(description, str):
         raise root.error("description", "must be a string")
@@ -142,12 +202,38 @@ def config_dir() -> Path:
 
 
 def resolve_config(name_or_path: str) -> Path:
-    """A config path; a bare rig name ('hst', 'cylinder', a registered rig) means its default config."""
+    """A config path; a bare rig name ('hst', 'cylinder', a registered rig) means its default config.
+
+    A path (with a folder part or an extension) is taken as given, unlooked at. A bare word that is
+    neither a rig name nor a file is a rig name misspelt: the error lists the shipped configs and
+    the closest of them (``hil-plant run hts``: did you mean `hst`?).
+    """
     if name_or_path in rig_names():
         rig = get_rig(name_or_path)
         path = Path(rig.config)
         return path if path.is_absolute() else config_dir() / path
-    return Path(name_or_path)
+    path = Path(name_or_path)
+    if path.suffix or len(path.parts) != 1 or path.exists():
+        return path
+    raise ConfigError(name_or_path, f"no such file, nor a shipped config ({_shipped_hint(name_or_path)})")
+
+
+def _shipped_hint(name: str) -> str:
+    """``did you mean `hst`? shipped: hst, cylinder, ..., or a file of <configs>: a.yaml, ...``"""
+    try:
+        folder: Path | None = config_dir()
+    except ConfigError:
+        folder = None  # an installation without its configs: the names are all there is
+    files = {p.name: p for p in sorted(folder.glob("*.yaml"))} if folder is not None else {}
+    names = rig_names()
+    candidates: dict[str, str] = {rig: rig for rig in names}
+    candidates.update({key: str(p) for p in files.values() for key in (p.name, p.stem)})
+    match = closest(name, candidates)
+    said = f"did you mean `{candidates[match]}`? " if match is not None else ""
+    listed = ", ".join(names)
+    if files:
+        listed += f", or a file of {folder}: {', '.join(files)}"
+    return f"{said}shipped: {listed}"
 
 
 def default_config_path() -> Path:

@@ -562,6 +562,7 @@ class HilSession:
         signal: str | None = None,
         rx_timeout_cycles: int | None = None,
         log_dir: str | Path | None = None,
+        log_options: Mapping[str, Any] | None = None,
         peers: Sequence[Peer] = (),
     ) -> None:
         from hil_plant.bus.open_bus import BusConfig, open_bus
@@ -576,7 +577,7 @@ class HilSession:
         else:
             self.config = load_config(resolve_config(str(config)))
         model = self.config.model
-        self.plant = model.name
+        self.plant = self.config.rig.name
         rig = self.config.rig
         self.signal = signal or rig.acceptance_signal
         if self.signal not in model.output_names:
@@ -643,7 +644,9 @@ class HilSession:
             peer_list.extend(peers)
             clock: Clock = SimulatedClock() if simulated_time else WallClock()
             recorder = (
-                RunRecorder(log_dir, csv_header(model), channel=str(channel)) if log_dir is not None else None
+                RunRecorder(log_dir, csv_header(model), channel=str(channel), **(log_options or {}))
+                if log_dir is not None or (log_options or {}).get("frames_path")
+                else None
             )
             self.loop: PlantLoop = PlantLoop(
                 self.config, plant_bus, clock, settings=self.settings, hooks=self.hooks, peers=peer_list,
@@ -719,6 +722,12 @@ class HilSession:
         """Attach a fault script from the next frame, on its own clock (0 = now): a path, or the
         script's YAML data (a mapping with ``faults``, or a list of entries)."""
         hooks = fault_hooks(script, self.config, where)
+        needed = [e for e in getattr(hooks, "config", self.config).effects if e not in self.config.effects]
+        if needed:
+            # the run's model is built at the start: an effect a step switches on is attached there
+            raise ConfigError(
+                where, f"attach {', '.join(needed)} for the whole run first (a plan's effects: [...])"
+            )
         self.hooks.attach(hooks, self.now_s, label or where)
         return self
 

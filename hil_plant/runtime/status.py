@@ -2,19 +2,40 @@
 
 About four times a second (wall time) the line is rewritten in place (carriage return, erase to the
 end of the line) with what an engineer at the bench looks at: plant time, the frame rate actually
-achieved, lateness p99, overruns, the RX state and the key readings. Nothing is written when the
-stream is not a terminal, so a log file or a pipe to ``jq`` sees only the JSON summary on stdout.
+achieved, lateness p99, overruns, the RX state and the key readings with their names, units and
+setpoint (the rig's ``status_fields``): ``t 12.30 s | 1000 Hz | ... | speed 49.99 rad/s (set
+50.00) | valve 4.18 mA | p_motor_in 58.4 bar``. Nothing is written when the stream is not a
+terminal, so a log file or a pipe to ``jq`` sees only the summary on stdout.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from typing import TextIO
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, TextIO
 
-__all__ = ["StatusLine"]
+if TYPE_CHECKING:
+    from hil_plant.rigs.spec import StatusField
+
+__all__ = ["StatusLine", "format_fields"]
 
 # The fields shown per rig are its declaration's ``status_fields`` (hil_plant.rigs.spec.Rig).
+
+
+def format_fields(
+    fields: Sequence[StatusField], values: Mapping[str, float], setpoints: Mapping[str, float]
+) -> str:
+    """``speed 49.99 rad/s (set 50.00) | valve 4.18 mA | ...``: each field present in ``values``,
+    with the setpoint where a controller follows one for that signal."""
+    parts = []
+    for field in fields:
+        if field.name not in values:
+            continue
+        text = f"{field.label} {float(values[field.name]):.{field.digits}f} {field.unit}"
+        if field.name in setpoints:
+            text += f" (set {float(setpoints[field.name]):.{field.digits}f})"
+        parts.append(text)
+    return " | ".join(parts)
 
 
 class StatusLine:

@@ -64,9 +64,10 @@ RIG = Rig(
         ),
     ),
     status_fields=(
-        StatusField("position_mm", "y", "mm"),
-        StatusField("valve_cmd_pct", "u", "%"),
-        StatusField("p_a_bar", "pA", "bar"),
+        StatusField("position_mm", "position", "mm"),
+        StatusField("valve_cmd_pct", "valve", "%"),
+        StatusField("p_a_bar", "p_a", "bar", 1),
+        StatusField("p_b_bar", "p_b", "bar", 1),
     ),
     substeps=3,
     fault_targets={
@@ -79,6 +80,7 @@ RIG = Rig(
         "load_change": ("load_mass_kg",),
         "slow_spool": ("valve_tau_s",),
     },
+    effects="hil_plant.rigs.cylinder.effects",
     diagnosis=DiagnosisSpec(
         library="hil_plant.gap.plants:cylinder_library",
         required_inputs=("valve_cmd_pct",),

@@ -55,9 +55,9 @@ RIG = Rig(
         gains=PidGains(kp=1.0, ki=40.0, output_min=-25.0, output_max=25.0, tracking_s=0.05),
     ),
     status_fields=(
-        StatusField("position_mm", "x", "mm"),
-        StatusField("position_cmd_mm", "cmd", "mm"),
-        StatusField("force_N", "F", "N"),
+        StatusField("position_mm", "position", "mm"),
+        StatusField("position_cmd_mm", "position_cmd", "mm"),
+        StatusField("force_N", "force", "N", 1),
     ),
     # a linear 3-state loop: one ROS34PW2 step per millisecond is exact enough
     substeps=1,
