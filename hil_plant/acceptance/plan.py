@@ -18,7 +18,9 @@
       - name: speed step 50 -> 70 rad/s
         duration_s: 1.0
         setpoint: 70.0                      # or {step: 70}, {ramp: {to, over_s}},
-                                            # {square: {low, high, period_s, [first: high|low]}}
+                                            # {square: {low, high, period_s, [first: high|low]}},
+                                            # {sine: {amplitude, period_s}} (about the setpoint
+                                            # in force: a tracking test, no edges)
         load: {load_resistance_Nsm5: 6.0e10}    # optional, at the step's start
         faults: ../faults/x.yaml            # optional: a fault script file (from the plan's folder)
                                             # or inline: {faults: [...]} or a list of entries
@@ -61,7 +63,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hil_plant.acceptance.session import Ramp, SetpointProgram, Square, Step
+from hil_plant.acceptance.session import Ramp, SetpointProgram, Sine, Square, Step
 from hil_plant.yaml_io import Section, as_number, key_path, load_yaml
 
 if TYPE_CHECKING:
@@ -253,7 +255,9 @@ def _setpoint(raw: Any, section: Section, key: str) -> SetpointProgram:
         return Step(as_number(raw, section.error, key))
     spec = section.section(key)
     if len(spec.data) != 1:
-        raise section.error(key, "a number, or one of {step: ...}, {ramp: {...}}, {square: {...}}")
+        raise section.error(
+            key, "a number, or one of {step: ...}, {ramp: {...}}, {square: {...}}, {sine: {...}}"
+        )
     ((kind, _),) = spec.data.items()
     if kind == "step":
         return Step(spec.number("step"))
@@ -271,7 +275,14 @@ def _setpoint(raw: Any, section: Section, key: str) -> SetpointProgram:
             raise square.error("high", f"must be above low ({low:g})")
         period = square.number("period_s", low=0.0, high=MAX_DURATION_S, low_inclusive=False)
         return Square(low, high, period, square.string("first", "high", choices=("high", "low")))
-    raise spec.error(str(kind), "unknown setpoint kind (step, ramp, square)")
+    if kind == "sine":
+        sine = spec.section("sine")
+        sine.check_keys({"amplitude", "period_s"}, {"amplitude", "period_s"})
+        return Sine(
+            sine.number("amplitude", low=0.0, low_inclusive=False),
+            sine.number("period_s", low=0.0, high=MAX_DURATION_S, low_inclusive=False),
+        )
+    raise spec.error(str(kind), "unknown setpoint kind (step, ramp, square, sine)")
 
 
 def _criterion(section: Section, name: str, plant_outputs: tuple[str, ...]) -> CriterionSpec:
@@ -332,7 +343,7 @@ def _criteria(parent: Section, outputs: tuple[str, ...], step: StepSpec | None) 
         criterion = _criterion(section, str(name), outputs)
         needs = criterion.definition.needs
         if step is not None:
-            has_edges = step.setpoint is not None and not isinstance(step.setpoint, Ramp)
+            has_edges = step.setpoint is not None and step.setpoint.edge_s(0) is not None
             disturbed = bool(step.load) or step.faults is not None
             if needs == "response" and not (has_edges or disturbed):
                 raise section.error(
@@ -456,15 +467,29 @@ def criterion_unit(criterion: CriterionSpec, signal_unit: str) -> str:
     return unit.replace("signal", signal_unit) if "signal" in unit else unit
 
 
+#: unit suffixes of canonical names and how a report writes them, longest suffix first
+_SIGNAL_UNITS: tuple[tuple[str, str], ...] = (
+    ("_rad_s", "rad/s"),
+    ("_deg_s", "deg/s"),
+    ("_mm_s", "mm/s"),
+    ("_m_s", "m/s"),
+    ("_lpm", "l/min"),
+    ("_pct", "%"),
+    ("_rad", "rad"),
+    ("_deg", "deg"),
+    ("_bar", "bar"),
+    ("_kg", "kg"),
+    ("_Nm", "N m"),
+    ("_mm", "mm"),
+    ("_mA", "mA"),
+    ("_m", "m"),
+    ("_N", "N"),
+)
+
+
 def signal_unit(signal: str) -> str:
-    """The unit in a canonical name: ``speed_rad_s`` -> ``rad/s``, ``position_mm`` -> ``mm``."""
-    for suffix, unit in (
-        ("_rad_s", "rad/s"),
-        ("_mm_s", "mm/s"),
-        ("_mm", "mm"),
-        ("_bar", "bar"),
-        ("_mA", "mA"),
-    ):
+    """The unit in a canonical name: ``speed_rad_s`` -> ``rad/s``, ``angle_deg`` -> ``deg``."""
+    for suffix, unit in _SIGNAL_UNITS:
         if signal.endswith(suffix):
             return unit
     return ""
