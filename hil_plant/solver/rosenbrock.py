@@ -33,6 +33,7 @@ A second-order method (ROS2) needed about four times the sub-steps for the same 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -372,13 +373,24 @@ class CompiledPlant:
     outputs: Any
 
 
-def _models_source_hash() -> str:
-    """A hash of the model components, the effects' forms and the shipped rigs' equations."""
-    digest = hashlib.sha256()
+def _source_hash(*functions: Any) -> str:
+    """A hash of the model components, the effects' forms and the shipped rigs' equations, and of
+    the files that define ``functions`` (a rig's equations in a package of its own)."""
     package = Path(__file__).resolve().parent.parent
     sources = [(package / folder).glob("**/*.py") for folder in ("models", "effects", "rigs")]
-    for path in sorted(path for found in sources for path in found):
-        digest.update(str(path.relative_to(package)).encode())
+    paths = sorted(path for found in sources for path in found)
+    for function in functions:
+        source = inspect.getsourcefile(getattr(function, "py_func", function))
+        if (
+            source is not None
+            and Path(source).is_file()
+            and not Path(source).resolve().is_relative_to(package)
+        ):
+            paths.append(Path(source).resolve())
+    digest = hashlib.sha256()
+    for path in paths:
+        name = path.relative_to(package) if path.is_relative_to(package) else path.name
+        digest.update(str(name).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
 
@@ -388,8 +400,9 @@ def _cached_copy(function: Any, name: str) -> Any:
 
     numba's cache of a function is invalidated only by edits to that function's own file, not to
     the files of the functions it calls; the model's derivative calls component functions in other
-    modules. The copies here carry a hash of every model source in their name instead, so an edit to
-    any component compiles afresh, and an unchanged model loads from the cache in any process.
+    modules, and the frame step (this file) calls the derivative. The copies here carry a hash of
+    every component source and of the rig's equations in their name instead, so an edit to any of
+    them compiles afresh, and an unchanged model loads from the cache in any process.
     """
     python_function = getattr(function, "py_func", function)
     return njit(cache=True)(copy_function(python_function, name, {}))
@@ -397,7 +410,7 @@ def _cached_copy(function: Any, name: str) -> Any:
 
 def specialise(plant_name: str, plant_derivative: Any, plant_outputs: Any) -> CompiledPlant:
     """Compile (or load from numba's cache) the frame step and batch loop of one plant."""
-    tag = f"{plant_name}_{_models_source_hash()}"
+    tag = f"{plant_name}_{_source_hash(plant_derivative, plant_outputs)}"
     cached_derivative = _cached_copy(plant_derivative, f"derivative__{tag}")
     cached_outputs = _cached_copy(plant_outputs, f"outputs__{tag}")
     bindings = {"derivative": cached_derivative, "outputs": cached_outputs}
