@@ -23,6 +23,18 @@ def add_subparser(subparsers: Any) -> None:
     parser.set_defaults(func=run)
 
 
+def _effects(rig: Any) -> dict[str, list[str]]:
+    """effect id -> the parameters a fault script's ``set`` may give (``Rig.effects``)."""
+    if rig.effects is None:
+        return {}
+    from hil_plant.config import rig_effects
+
+    return {
+        a.effect_id: [p.name for p in a.params if not p.boolean]
+        for a in rig_effects(rig, f"rig {rig.name}").ATTACHMENTS
+    }
+
+
 def _describe(name: str) -> dict[str, Any]:
     from hil_plant.rigs import get_rig
 
@@ -47,6 +59,7 @@ def _describe(name: str) -> dict[str, Any]:
             "setpoint": rig.reference_loop.default_setpoint,
         },
         "diagnosis": rig.diagnosis is not None,
+        "effects": _effects(rig),
         "reproduce": rig.reproduce.paper if rig.reproduce is not None else None,
     }
 
@@ -88,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
         out.write(f"  inputs    {', '.join(info['inputs'])}\n")
         out.write(f"  readings  {', '.join(info['readings'])}\n")
         out.write(f"  commands  {_supports(info)}\n")
+        if info["effects"]:
+            out.write(f"  effects   {', '.join(info['effects'])}\n")
     for entry in shadowed:
         out.write(
             f"warning: rig {entry.name!r} from {entry.origin} is shadowed by the one from "
