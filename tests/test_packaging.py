@@ -67,6 +67,43 @@ def _run(args: list[str | Path], cwd: Path, env: dict[str, str]) -> subprocess.C
     )
 
 
+def offline_wheel(src: Path, tmp: Path, env: dict[str, str], pattern: str) -> Path:
+    """The wheel of the project at ``src``, built offline with this venv's setuptools."""
+    wheels = tmp / "wheels"
+    build = _run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w", wheels, src],
+        tmp,
+        env,
+    )
+    assert build.returncode == 0, build.stdout + build.stderr
+    (wheel,) = wheels.glob(pattern)
+    return wheel
+
+
+def venv_with_wheel(
+    venv: Path, wheel: Path, tmp: Path, env: dict[str, str], extra_paths: tuple[str, ...] = ()
+) -> Path:
+    """A fresh venv at ``venv`` with ``wheel`` installed offline; it sees ``extra_paths`` and this
+    venv's packages through a .pth file (nothing is downloaded). Its python."""
+    made = _run([sys.executable, "-m", "venv", "--without-pip", venv], tmp, env)
+    assert made.returncode == 0, made.stderr
+    python = venv / "bin" / "python"
+    site_packages = Path(
+        _run(
+            [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], tmp, env
+        ).stdout.strip()
+    )
+    ours = sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]})
+    (site_packages / "hil_plant_test_deps.pth").write_text("".join(f"{p}\n" for p in [*extra_paths, *ours]))
+    install = _run(
+        [sys.executable, "-m", "pip", "--python", python, "install", "--no-deps", "--no-index", wheel],
+        tmp,
+        env,
+    )
+    assert install.returncode == 0, install.stdout + install.stderr
+    return python
+
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dict[str, str]]:
     """(venv, wheel, env): the working tree built as a wheel and installed into a fresh venv."""
@@ -79,32 +116,9 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dic
         shutil.copytree(ROOT / name, src / name, ignore=ignore)
     for name in ("pyproject.toml", "README.md"):
         shutil.copy2(ROOT / name, src / name)
-    wheels = tmp / "wheels"
-    build = _run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w", wheels, src],
-        tmp,
-        env,
-    )
-    assert build.returncode == 0, build.stdout + build.stderr
-    (wheel,) = wheels.glob("hil_plant-*.whl")
-
+    wheel = offline_wheel(src, tmp, env, "hil_plant-*.whl")
     venv = tmp / "venv"
-    made = _run([sys.executable, "-m", "venv", "--without-pip", venv], tmp, env)
-    assert made.returncode == 0, made.stderr
-    python = venv / "bin" / "python"
-    site_packages = Path(
-        _run(
-            [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], tmp, env
-        ).stdout.strip()
-    )
-    ours = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
-    (site_packages / "hil_plant_test_deps.pth").write_text("".join(f"{p}\n" for p in sorted(ours)))
-    install = _run(
-        [sys.executable, "-m", "pip", "--python", python, "install", "--no-deps", "--no-index", wheel],
-        tmp,
-        env,
-    )
-    assert install.returncode == 0, install.stdout + install.stderr
+    venv_with_wheel(venv, wheel, tmp, env)
     return venv, wheel, env
 
 

@@ -16,13 +16,11 @@ import json
 import os
 import shutil
 import subprocess
-import sys
-import sysconfig
 from pathlib import Path
 
 import numpy as np
 import pytest
-from test_packaging import _build_tool_missing, _env, _run
+from test_packaging import _build_tool_missing, _env, _run, offline_wheel, venv_with_wheel
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "rotary_rig"
@@ -60,33 +58,11 @@ def venv(tmp_path_factory: pytest.TempPathFactory) -> Venv:
     env = _env(tmp)
     src = tmp / "src"
     shutil.copytree(EXAMPLE, src, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info", "build"))
-    wheels = tmp / "wheels"
-    build = _run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w", wheels, src],
-        tmp,
-        env,
-    )
-    assert build.returncode == 0, build.stdout + build.stderr
-    (wheel,) = wheels.glob("rotary_rig-*.whl")
+    wheel = offline_wheel(src, tmp, env, "rotary_rig-*.whl")
     root = tmp / "venv"
-    made = _run([sys.executable, "-m", "venv", "--without-pip", root], tmp, env)
-    assert made.returncode == 0, made.stderr
-    python = root / "bin" / "python"
-    site_packages = Path(
-        _run(
-            [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], tmp, env
-        ).stdout.strip()
-    )
     # this checkout's hil_plant (an editable install's own .pth is not run from a .pth line) and
     # this venv's packages
-    ours = sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]})
-    (site_packages / "hil_plant_test_deps.pth").write_text("".join(f"{p}\n" for p in [str(ROOT), *ours]))
-    install = _run(
-        [sys.executable, "-m", "pip", "--python", python, "install", "--no-deps", "--no-index", wheel],
-        tmp,
-        env,
-    )
-    assert install.returncode == 0, install.stdout + install.stderr
+    venv_with_wheel(root, wheel, tmp, env, extra_paths=(str(ROOT),))
     return Venv(root, env)
 
 
