@@ -16,8 +16,9 @@ from typing import Any
 import numpy as np
 
 from hil_plant.bus.codec import ControllerCodec, PlantCodec
-from hil_plant.bus.dbc import Dbc, load_dbc
-from hil_plant.bus.plant_maps import default_signal_map
+from hil_plant.bus.dbc import Dbc
+from hil_plant.bus.plant_maps import default_signal_map, rig_dbc
+from hil_plant.rigs import get_rig, rig_names
 
 
 def _best_us_per_call(function: Callable[[], object], calls: int, repeats: int = 5) -> float:
@@ -33,7 +34,7 @@ def _best_us_per_call(function: Callable[[], object], calls: int, repeats: int =
 
 def codec_timing(frames: int = 20_000, plant: str = "hst", dbc: Dbc | None = None) -> dict[str, Any]:
     """Microseconds per frame: encode a reading frame, decode a command frame, and cantools'."""
-    dbc = dbc if dbc is not None else load_dbc()
+    dbc = dbc if dbc is not None else rig_dbc(plant)
     signal_map = default_signal_map(plant, dbc)
     plant_codec = PlantCodec(signal_map)
     controller_codec = ControllerCodec(signal_map)
@@ -73,7 +74,9 @@ def codec_timing(frames: int = 20_000, plant: str = "hst", dbc: Dbc | None = Non
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else "")
     parser.add_argument("--frames", type=int, default=20_000)
-    parser.add_argument("--plant", default="hst", choices=("hst", "cylinder"))
+    parser.add_argument(
+        "--plant", default="hst", choices=[name for name in rig_names() if get_rig(name).signal_map]
+    )
     args = parser.parse_args(argv)
     print(json.dumps(codec_timing(args.frames, args.plant)))
     return 0
