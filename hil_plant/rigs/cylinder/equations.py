@@ -36,6 +36,13 @@ Choices where the paper is silent (also in configs/cylinder_festo_tp511.yaml): D
 1/(2 pi 70)), null leakage 1e-13 m^3/(s Pa) per path, supply line volume 0.1 l, relief cracking at
 57 bar with 3 bar override (full pump flow at the paper's pmax = 60 bar), Coulomb friction 15 N and
 viscous 150 N s/m (a 16 mm bore cylinder's seal friction; the paper gives the form, not the numbers).
+
+Sites where effects attach (``hil_plant.models.compose``; the effects in
+``hil_plant.rigs.cylinder.effects``), each written below as its identity, the paper's term:
+drive_command (the valve command), spool_lag (tau), valve_opening (the spool opening),
+leakage_conductances (the null leakage and K1), port_stiffness (beta), pump_flow (Qs),
+friction_excess and load_reaction (forces beyond Coulomb and viscous) and effect_states (the
+derivatives of states effects add).
 """
 
 from __future__ import annotations

@@ -23,6 +23,13 @@ Equations::
     shaft (eqs. 3.6-3.7): J w' = (Pmi - Pmo) Dm - Tst tanh(w/w_s) - Rl w - Dp (Ppp - Pbp)
     pump  (eq. 3.8, 5.2): Ppp' = Kpp (Dp w - (Ppp - Pbp)/Rpl)
 
+Sites where effects attach (``hil_plant.models.compose``; the effects in ``hil_plant.rigs.hst.effects``),
+each written below as its identity, the paper's term: drive_command (i), spool_dynamics (wn, zeta),
+valve_opening (x), valve_port_pressures (the pressures V1, V2 meter against), supply_pressure
+(Psupl), leakage (the three leak flows), displacement (Dm), port_stiffness (Kpm, Kpp), port_flows
+(the flows into the port volumes), friction_excess and load_reaction (torques beyond eq. 3.6),
+load_flow (Vpl of eq. 5.2) and effect_states (the derivatives of states effects add).
+
 Outputs (canonical names): spool_pos_mA, p_motor_in_bar, p_motor_out_bar, p_pump_bar, speed_rad_s,
 angle_rad, flow_in_lpm (V1), flow_out_lpm (V2), torque_load_Nm (Dp (Ppp - Pbp), the load torque Tl of
 eq. 3.15).
