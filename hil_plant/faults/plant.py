@@ -267,7 +267,6 @@ class EffectFault(PlantKind):
         self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
     ) -> None:
         super().__init__(target, values, entry, ctx)
-        self.name = target.name
         module = rig_effects(ctx.config.rig, ctx.where)
         attachment = next(a for a in module.ATTACHMENTS if a.effect_id == target.name)
         declared = {param.name: param for param in attachment.params if not param.boolean}
@@ -280,7 +279,6 @@ class EffectFault(PlantKind):
             param = declared[key]
             values[key] = section.number(key, low=param.low, high=param.high)
             self.nulls[key] = float(param.null)
-        self.values = values
 
     def apply_params(self, values: dict[str, Any], base: ModelParams, frame: FaultFrame) -> None:
         for key, null in self.nulls.items():
