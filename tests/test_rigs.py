@@ -132,3 +132,27 @@ def test_the_solver_cache_tag_follows_the_equations_of_a_rig_from_another_packag
     module.write_text("def derivative(x, u, p, dxdt):\n    dxdt[0] = -2.0 * x[0]\n")
     assert _source_hash(derivative) != before
     sys.modules.pop("tag_rig_equations", None)
+
+
+def test_the_solver_cache_tag_follows_the_effect_forms_beside_an_outside_rigs_equations(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # an outside rig's equations call forms in sibling modules; numba's cache must not outlive them
+    from hil_plant.solver.rosenbrock import _source_hash
+
+    package = tmp_path / "tag_rig_pkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "forms.py").write_text("def damping(x):\n    return x\n")
+    (package / "equations.py").write_text(
+        "from tag_rig_pkg.forms import damping\n\n"
+        "def derivative(x, u, p, dxdt):\n    dxdt[0] = -damping(x[0])\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    derivative = importlib.import_module("tag_rig_pkg.equations").derivative
+
+    before = _source_hash(derivative)
+    (package / "forms.py").write_text("def damping(x):\n    return 3.0 * x\n")
+    assert _source_hash(derivative) != before
+    for name in ("tag_rig_pkg.equations", "tag_rig_pkg.forms", "tag_rig_pkg"):
+        sys.modules.pop(name, None)

@@ -375,18 +375,24 @@ class CompiledPlant:
 
 def _source_hash(*functions: Any) -> str:
     """A hash of the model components, the effects' forms and the shipped rigs' equations, and of
-    the files that define ``functions`` (a rig's equations in a package of its own)."""
+    the packages that define ``functions`` (a rig's equations in a package of its own).
+
+    For a rig from outside, every module in the folder of its equations counts, not only the file
+    of the derivative: its equations call effect forms and helpers in sibling modules, and an edit
+    to any of them must compile afresh.
+    """
     package = Path(__file__).resolve().parent.parent
     sources = [(package / folder).glob("**/*.py") for folder in ("models", "effects", "rigs")]
     paths = sorted(path for found in sources for path in found)
+    outside: set[Path] = set()
     for function in functions:
         source = inspect.getsourcefile(getattr(function, "py_func", function))
-        if (
-            source is not None
-            and Path(source).is_file()
-            and not Path(source).resolve().is_relative_to(package)
-        ):
-            paths.append(Path(source).resolve())
+        if source is None or not Path(source).is_file():
+            continue
+        folder = Path(source).resolve().parent
+        if not folder.is_relative_to(package):
+            outside.update(folder.glob("**/*.py"))
+    paths.extend(sorted(outside - set(paths)))
     digest = hashlib.sha256()
     for path in paths:
         name = path.relative_to(package) if path.is_relative_to(package) else path.name
