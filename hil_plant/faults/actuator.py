@@ -41,6 +41,7 @@ from hil_plant.faults.base import (
     interpolate,
 )
 from hil_plant.models.base import ModelParams
+from hil_plant.models.valve import dead_band as valve_dead_band_law
 
 __all__ = ["DeadBand", "DriveNoise", "GainLoss", "SlowSpool", "ValveStuck"]
 
@@ -122,13 +123,9 @@ class GainLoss(ActuatorKind):
         return command * interpolate(1.0, self.values["factor"], frame.level)
 
 
-def _dead_band(command: float, width: float) -> float:
-    # Same law as hil_plant.models.valve.dead_band (a symmetric band, shifted outside).
-    if command > width:
-        return command - width
-    if command < -width:
-        return command + width
-    return 0.0
+# The valve's own law, written once (hil_plant.models.valve, the valve_dead_band effect's form); its
+# plain Python body, since the fault runs per frame in Python and a numba call from there costs more.
+_dead_band = valve_dead_band_law.py_func
 
 
 class DeadBand(ActuatorKind):
