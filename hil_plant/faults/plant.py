@@ -28,6 +28,12 @@ effect        an effect of the rig's library       set: {parameter: value at ful
               bulk_modulus, line_dynamics, ...)    its parameters ramp from their null values
 ============  ===================================  =======================================================
 
+The named kinds add no law of their own: each moves a constant the rig's equations already have
+(a lower ``Kpm_Nm5`` is air in the oil at the rig's own stiffness law). A law the bare rig lacks, a
+bulk modulus that falls with pressure through entrained air, a supply that sags with the flow drawn,
+line dynamics, a poppet's cracking pressure, is an effect: ``kind: effect`` attaches the rig library's
+form, the one the gap diagnosis fits, and ramps its parameters from their null values.
+
 A faulted value outside the parameter's physical bounds, or one that breaks a relation (supply
 above boost pressure), is refused at load with the entry and key; at run time (two faults combined,
 a drift without ``max_change_Pa``) the injector keeps the last sound set and counts the problem.
