@@ -19,14 +19,13 @@ params:
   # Not identifiable from the 0 A run: how strongly an extra load force slows the loop (the diagnosis
   # fits it with the load friction). CHOSEN 1e6 N s/m: 1 kN of extra force costs 1 mm/s.
   velocity_stiffness_Ns_m: 1.0e6
-  # Effects of the gap library, all off (null values):
-  gap_load_yield_N: 0.0
-  gap_seal_coulomb_N: 0.0
-  gap_lag_ratio: 1.0
+  # The effects of the gap library (hil_plant.rigs.mts_press.effects: load_friction,
+  # friction_stiction, valve_dynamics) are not attached: `effects:` attaches them, a fault script's
+  # `kind: effect` switches them on, and `hil-plant diagnose` fits them.
 
 solver:
   frame_s: 0.001                   # the data's 1 kHz
-  substeps: 1                      # a linear 3-state loop: one ROS34PW2 step per millisecond is exact enough
+  substeps: 1                      # a linear 2-state loop: one ROS34PW2 step per millisecond is exact enough
 
 initial:
   position_cmd_mm: 0.0

@@ -26,13 +26,14 @@ from hil_plant.models.effects import (
 from hil_plant.rigs.cylinder.effects import library as cylinder_library
 from hil_plant.rigs.hst.effects import library
 from hil_plant.rigs.hst.equations import HST, HstParams
-from hil_plant.rigs.mts_press.equations import MTS_PRESS, PressParams
+from hil_plant.rigs.mts_press.effects import library as press_library
 from hil_plant.solver.simulate import Solver, steady_state
 
 DT = 1.0e-3
 # the hst rig with every effect of its library attached (hil_plant.rigs.hst.effects)
 HST_GAP = library().model
 CYLINDER_GAP = cylinder_library().model
+PRESS_GAP = press_library().model
 
 
 def HstGapParams(**changes: Any) -> ModelParams:
@@ -211,9 +212,10 @@ def test_press_load_friction_is_a_hysteresis_loop() -> None:
     n = 2000
     t = np.arange(n) * DT
     u = (np.sin(2 * np.pi * 2.0 * t))[:, None]
-    params = dataclasses.replace(PressParams(), gap_load_yield_N=800.0, gap_load_yield_travel_m=1e-4)
-    out = _run(MTS_PRESS, params, u)
-    base = _run(MTS_PRESS, PressParams(), u)
+    changes = {"gap_load_yield_N": 800.0, "gap_load_yield_travel_m": 1e-4}
+    params = dataclasses.replace(PRESS_GAP.params_type(), **changes)
+    out = _run(PRESS_GAP, params, u)
+    base = _run(PRESS_GAP, PRESS_GAP.params_type(), u)
     extra = out[1000:, 1] - base[1000:, 1]
     assert np.max(extra) == pytest.approx(800.0, rel=0.05)
     assert np.min(extra) == pytest.approx(-800.0, rel=0.05)
@@ -221,9 +223,9 @@ def test_press_load_friction_is_a_hysteresis_loop() -> None:
     assert np.max(np.abs(out[:, 0] - base[:, 0])) < 0.02
 
 
-@pytest.mark.parametrize("model", [HST_GAP, CYLINDER_GAP, MTS_PRESS], ids=lambda m: m.name)
+@pytest.mark.parametrize("model", [HST_GAP, CYLINDER_GAP, PRESS_GAP], ids=lambda m: m.name)
 def test_declared_jacobian_sparsity_covers_the_dependencies(model: PlantModel) -> None:
-    plant = gap_plant({"hst_gap": "hst", "cylinder_gap": "cylinder", "mts_press": "mts_press"}[model.name])
+    plant = gap_plant(model.name.removesuffix("_gap"))
     changes: dict[str, float] = {}
     for effect in plant.effects.values():
         for param in effect.params:

@@ -122,3 +122,24 @@ def test_the_cylinder_library_at_null_values_is_the_bare_cylinder_bit_for_bit() 
         assert done == n
         runs.append(np.hstack([readings, states[:, : CYLINDER.n_states]]))
     np.testing.assert_array_equal(runs[1], runs[0])
+
+
+def test_the_press_library_at_null_values_is_the_bare_press_bit_for_bit() -> None:
+    from hil_plant.rigs.mts_press.effects import library as press_library
+    from hil_plant.rigs.mts_press.equations import MTS_PRESS, PressParams
+
+    n = 1500
+    t = np.arange(n) * DT
+    model = press_library().model
+    assert model.state_names[: MTS_PRESS.n_states] == MTS_PRESS.state_names
+    runs = []
+    for m in (MTS_PRESS, model):
+        # a displacement chirp through zero and a step: the load moves both ways and at rest
+        u = (5.0 * np.sin(2 * np.pi * (0.5 + 3.0 * t) * t) + 2.0 * (t > 1.2))[:, None]
+        params = m.params_type(**vars(PressParams()))
+        x0 = steady_state(m, params, u[0], frame_s=DT, substeps=1)
+        states, readings, done = Solver(m, params, DT, 1).run(x0, u)
+        assert done == n
+        runs.append(np.hstack([readings, states[:, : MTS_PRESS.n_states]]))
+    np.testing.assert_array_equal(runs[1], runs[0])
+    assert np.ptp(runs[0][:, 1]) > 100.0  # the force moved: the comparison is not of two rests

@@ -163,3 +163,23 @@ def test_the_plan_fails_a_controller_with_twenty_times_the_gain(tmp_path: Path) 
         if not criterion["passed"]
     }
     assert {"overshoot_pct", "settling_time_s"} <= failed
+
+
+def test_the_damper_yield_effect_fault_adds_a_yield_force_with_the_velocitys_sign(tmp_path: Path) -> None:
+    # kind: effect on the press: the library's load_friction form, attached for the run and ramped in
+    scenario = str(config_dir() / "scenarios" / "mts_press_sine.yaml")
+    script = str(FAULTS / "mts_press_damper_yield_effect.yaml")
+    traces = {}
+    for name, extra in (("clean", []), ("coil_on", ["--faults", script])):
+        out = tmp_path / f"{name}.csv"
+        assert main(["simulate", "mts_press", "--scenario", scenario, "--out", str(out), *extra]) == 0
+        traces[name] = columns(out)
+    t = traces["clean"]["time_s"]
+    extra_force = traces["coil_on"]["force_N"] - traces["clean"]["force_N"]
+    assert np.all(extra_force[t < 0.5] == 0.0)  # before the fault: the bare rig, bit for bit
+    sliding = t > 1.0
+    assert np.max(extra_force[sliding]) == pytest.approx(1200.0, rel=0.02)
+    assert np.min(extra_force[sliding]) == pytest.approx(-1200.0, rel=0.02)
+    velocity = np.gradient(traces["coil_on"]["position_mm"], t)
+    fast = sliding & (np.abs(velocity) > 10.0)  # mm/s: well past the yield travel
+    assert np.all(np.sign(extra_force[fast]) == np.sign(velocity[fast]))

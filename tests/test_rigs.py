@@ -95,7 +95,7 @@ def test_rigs_command_lists_rigs_with_inputs_and_readings(capsys: pytest.Capture
     assert by_name["hst"]["inputs"] == ["valve_current_mA", "load_resistance_Nsm5"]
     assert "position_mm" in by_name["cylinder"]["readings"]
     assert by_name["hst"]["effects"]["valve_dynamics"] == ["gap_spool_wn_ratio", "gap_spool_zeta_ratio"]
-    assert by_name["mts_press"]["effects"] == {}
+    assert set(by_name["mts_press"]["effects"]) == {"load_friction", "friction_stiction", "valve_dynamics"}
     assert by_name["mts_press"]["readings"] == ["position_mm", "force_N"]
     assert main(["rigs"]) == 0
     text = capsys.readouterr().out

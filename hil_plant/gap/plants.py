@@ -4,8 +4,7 @@ the effects' fit parameters, the regimes.
 For every rig that declares a diagnosis (``Rig.diagnosis``; imported lazily by ``gap_plant``):
 
 - the model that carries the effects as parameters: the rig composed with every effect it carries
-  (``hil_plant.rigs.hst.effects``, ``hil_plant.rigs.cylinder.effects``; the press's equations carry
-  theirs, ``hil_plant.rigs.mts_press.equations``), and how to build its parameters from the config's;
+  (``hil_plant.rigs.<rig>.effects``), and how to build its parameters from the config's;
 - the nominal parameters that drift in service and are re-fitted before any effect is blamed
   (valve flow gain, friction levels; ``DiagnosisSpec.nominal``): a gap those explain is not a
   missing effect;
@@ -133,50 +132,31 @@ def hst_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
 
 
 def press_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
-    from hil_plant.rigs.mts_press.equations import PressParams, prepare_state
+    """The press with every effect of ``hil_plant.rigs.mts_press.effects`` attached.
 
+    A force beyond the linear load slows the loop only through the velocity stiffness b_h, which
+    the 0 A calibration cannot pin down: the two force effects fit it with their own parameters.
+    """
+    from hil_plant.rigs.mts_press.effects import library
+
+    composed = library()
     coupling = FitParam(
         "velocity_stiffness_Ns_m", "N s/m", 1.0e6, 1.0e3, 1.0e10, start=1.0e7, log=True, magnitude=False
     )
-    effects = {
-        "load_friction": PlantEffect(
-            "load_friction",
-            (
-                FitParam("gap_load_yield_N", "N", 0.0, 0.0, 1.0e5, probes=(300.0, 1000.0), tolerance=20.0),
-                FitParam(
-                    "gap_load_yield_travel_m", "m", 2e-4, 1e-6, 5e-3, start=2e-4, log=True, magnitude=False
-                ),
-                # the Bouc-Wen shape: n sets how sharply the force yields, beta how stiffly it unloads
-                FitParam("gap_load_shape_n", "1", 2.0, 0.5, 5.0, start=2.0, log=True, magnitude=False),
-                FitParam("gap_load_beta", "1", 0.5, 0.01, 1.0, start=0.5, magnitude=False),
-                coupling,
-            ),
-        ),
-        "friction_stiction": PlantEffect(
-            "friction_stiction",
-            (
-                FitParam("gap_seal_coulomb_N", "N", 0.0, 0.0, 1.0e5, probes=(300.0, 1000.0), tolerance=20.0),
-                FitParam("gap_seal_breakaway_excess_N", "N", 0.0, 0.0, 1.0e5, start=100.0, magnitude=False),
-                FitParam(
-                    "gap_seal_stribeck_m_s", "m/s", 5e-3, 1e-5, 0.5, start=5e-3, log=True, magnitude=False
-                ),
-                coupling,
-            ),
-        ),
-        "valve_dynamics": PlantEffect(
-            "valve_dynamics",
-            (FitParam("gap_lag_ratio", "1", 1.0, 0.05, 20.0, probes=(0.5, 2.0), log=True, tolerance=0.1),),
-        ),
-    }
+    effects = plant_effects(composed.attachments)
+    for effect_id in ("load_friction", "friction_stiction"):
+        effects[effect_id] = dataclasses.replace(
+            effects[effect_id], params=(*effects[effect_id].params, coupling)
+        )
     return GapPlant(
         name=rig.name,
-        model=rig.model,
-        make_params=_augment(PressParams),
+        model=composed.model,
+        make_params=_augment(composed.model.params_type),
         required_inputs=spec.required_inputs,
         nominal=spec.nominal,
         effects=effects,
         regimes=spec.regimes,
-        prepare_state=prepare_state,
+        prepare_state=composed.prepare_state,
         warmup_s=0.3,
         fit_budget_s=10.0,
         screen_budget_s=6.0,

@@ -38,6 +38,7 @@ RIG = Rig(
     summary="MTS press in displacement control pushing an MR damper (closed loop, Bouc-Wen load)",
     model=MTS_PRESS,
     config="mts_press_mr_damper.yaml",
+    effects="hil_plant.rigs.mts_press.effects",
     signal_map=SIGNAL_MAP,
     # The press closes its own displacement loop: the controller under test commands a displacement,
     # not a valve. The reference is an outer PI on the measured displacement that removes the
@@ -59,7 +60,7 @@ RIG = Rig(
         StatusField("position_cmd_mm", "position_cmd", "mm"),
         StatusField("force_N", "force", "N", 1),
     ),
-    # a linear 3-state loop: one ROS34PW2 step per millisecond is exact enough
+    # a linear 2-state loop (3 with the load's hysteresis): one ROS34PW2 step per millisecond is exact enough
     substeps=1,
     # A press in displacement control has no valve a fault can reach from outside: the faults act on
     # its loop (a lower supply pressure lowers the valve's flow gain and so the loop gain; a silted

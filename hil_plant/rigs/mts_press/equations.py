@@ -10,7 +10,8 @@ States x (units)::
 
     0 position_m      actuator displacement x, m
     1 velocity_m_s    x'
-    2 load_z          Bouc-Wen state of the load's yield friction, -1..1
+    (load_z           the Bouc-Wen state of the load's yield friction, -1..1, added by the effect
+                      ``load_friction``)
 
 Input u: ``position_cmd_mm`` (the commanded displacement r).
 
@@ -20,13 +21,20 @@ Equations::
            K loop gain (1/s), tau valve and actuator lag (s), g command scale;  F_extra the force
            beyond the linear load the loop was calibrated with, which slows the actuator through
            the valve's flow-pressure characteristic: b_h (N s/m) is the loop's velocity stiffness
-    load:  F = c x' + k x + f0 + F_y z                     (load cell, N)
-           z' = (x' / x_y)(1 - |z|^n (beta sign(x' z) + 1 - beta))       (``load_friction``)
-    seal:  F_s = F_c tanh(x'/v_reg) + (F_b - F_c) exp(-(x'/v_str)^2) tanh(x'/v_reg)
-           the actuator's own friction (``friction_stiction``): it acts on the piston before the
-           load cell, so it slows the displacement but is not in the measured force
-           F_extra = F_y z + F_s
-    lag:   tau_eff = r_tau tau                                               (``valve_dynamics``)
+    load:  F = c x' + k x + f0 + F_load                    (load cell, N)
+           F_extra = F_load + F_s
+
+Sites (``hil_plant.models.compose``), where the effects of ``hil_plant.rigs.mts_press.effects``
+attach; at their identities (the bare rig) F_load = F_s = 0 and tau is the config's:
+
+    load_reaction   F_load: the load's force beyond the linear one   (``load_friction``: F_y z,
+                    z' = (x' / x_y)(1 - |z|^n (beta sign(x' z) + 1 - beta)), Bouc-Wen)
+    friction_excess F_s: the actuator's own seal friction            (``friction_stiction``:
+                    F_c tanh(x'/v_reg) + F_b exp(-(x'/v_str)^2) tanh(x'/v_reg)); it acts on the
+                    piston before the load cell, so it slows the displacement but is not in the
+                    measured force
+    spool_lag       tau                                              (``valve_dynamics``: r_tau tau)
+    effect_states   the effects' own states (load_z)
 
 Outputs: ``position_mm`` (x + x_off: the recorded displacement's zero sits x_off from the
 command's), ``force_N`` (F).
@@ -45,10 +53,9 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from numba import njit
 
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
-from hil_plant.models.effects import bouc_wen_rate, stribeck_excess
+from hil_plant.models.compose import Site, Template, compose
 
 M_PER_MM = 1.0e-3
 
@@ -65,15 +72,6 @@ class PressParams(ModelParams):
     stiffness_N_m: float = 0.0
     preload_N: float = -250.0
     velocity_stiffness_Ns_m: float = 1.0e6
-    gap_load_yield_N: float = 0.0
-    gap_load_yield_travel_m: float = 2.0e-4
-    gap_load_shape_n: float = 2.0
-    gap_load_beta: float = 0.5
-    gap_seal_coulomb_N: float = 0.0
-    gap_seal_breakaway_excess_N: float = 0.0
-    gap_seal_stribeck_m_s: float = 5.0e-3
-    gap_seal_v_reg_m_s: float = 1.0e-3
-    gap_lag_ratio: float = 1.0
 
     BOUNDS: ClassVar[dict[str, tuple[float, float]]] = {
         "loop_gain_1_s": (0.1, 1e4),
@@ -84,80 +82,96 @@ class PressParams(ModelParams):
         "stiffness_N_m": (-1e8, 1e8),
         "preload_N": (-1e6, 1e6),
         "velocity_stiffness_Ns_m": (1.0, 1e12),
-        "gap_load_yield_N": (0.0, 1e6),
-        "gap_load_yield_travel_m": (1e-7, 1.0),
-        "gap_load_shape_n": (0.5, 5.0),
-        "gap_load_beta": (0.0, 1.0),
-        "gap_seal_coulomb_N": (0.0, 1e6),
-        "gap_seal_breakaway_excess_N": (0.0, 1e6),
-        "gap_seal_stribeck_m_s": (1e-6, 10.0),
-        "gap_seal_v_reg_m_s": (1e-7, 1.0),
-        "gap_lag_ratio": (0.01, 100.0),
     }
 
 
 _I = PressParams.index
 _K, _TAU, _G, _OFF = _I("loop_gain_1_s"), _I("loop_lag_s"), _I("command_gain"), _I("position_offset_mm")
 _C, _KS, _F0, _BH = _I("damping_Ns_m"), _I("stiffness_N_m"), _I("preload_N"), _I("velocity_stiffness_Ns_m")
-_FY, _XY, _N, _BETA = (
-    _I("gap_load_yield_N"),
-    _I("gap_load_yield_travel_m"),
-    _I("gap_load_shape_n"),
-    _I("gap_load_beta"),
-)
-_FC, _FB, _VSTR, _VREG = (
-    _I("gap_seal_coulomb_N"),
-    _I("gap_seal_breakaway_excess_N"),
-    _I("gap_seal_stribeck_m_s"),
-    _I("gap_seal_v_reg_m_s"),
-)
-_LAGR = _I("gap_lag_ratio")
 
 
-@njit(cache=True)
+def _load_reaction(x: FloatArray, p: FloatArray) -> float:
+    """site load_reaction: the load's force beyond its linear law, N (in the measured force)."""
+    return 0.0
+
+
+def _friction_excess(velocity_m_s: float, p: FloatArray) -> float:
+    """site friction_excess: the actuator's own friction, N (before the load cell)."""
+    return 0.0
+
+
+def _spool_lag(tau_s: float, p: FloatArray) -> float:
+    """site spool_lag: the valve and actuator lag, s."""
+    return tau_s
+
+
+def _effect_states(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
+    """site effect_states: the derivatives of the states effects add (none on the bare rig)."""
+
+
+# the templates call the sites by these names; compose() binds each to an effect's form or to the
+# identity above
+site_load_reaction = _load_reaction
+site_friction_excess = _friction_excess
+site_spool_lag = _spool_lag
+site_effect_states = _effect_states
+
+
 def press_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
     """dx/dt of the press (module docstring)."""
-    position, velocity, z = x[0], x[1], x[2]
+    position, velocity = x[0], x[1]
     command = p[_G] * u[0] * M_PER_MM
-    seal = p[_FC] * math.tanh(velocity / p[_VREG]) + stribeck_excess(velocity, p[_FB], p[_VSTR], p[_VREG])
-    extra = p[_FY] * z + seal
-    tau = p[_TAU] * p[_LAGR]
+    extra = site_load_reaction(x, p) + site_friction_excess(velocity, p)
+    tau = site_spool_lag(p[_TAU], p)
     dxdt[0] = velocity
     dxdt[1] = (p[_K] * (command - position) - velocity - extra / p[_BH]) / tau
-    dxdt[2] = bouc_wen_rate(z, velocity, p[_XY], p[_N], p[_BETA]) if p[_FY] > 0.0 else 0.0
+    site_effect_states(x, u, p, dxdt)
 
 
-@njit(cache=True)
 def press_outputs(x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray) -> None:
     """Readings: displacement in mm and the load cell force in N."""
     y[0] = x[0] / M_PER_MM + p[_OFF]
-    y[1] = p[_C] * x[1] + p[_KS] * x[0] + p[_F0] + p[_FY] * x[2]
+    y[1] = p[_C] * x[1] + p[_KS] * x[0] + p[_F0] + site_load_reaction(x, p)
+
+
+SITES = (
+    Site("load_reaction", _load_reaction),
+    Site("friction_excess", _friction_excess),
+    Site("spool_lag", _spool_lag),
+    Site("effect_states", _effect_states, states={"SPEED_STATE": "velocity_m_s"}, chain=True),
+)
 
 
 def _initial_guess(params: ModelParams, u: FloatArray) -> FloatArray:
     assert isinstance(params, PressParams)
-    return np.array([params.command_gain * float(u[0]) * M_PER_MM, 0.0, 0.0], dtype=np.float64)
+    return np.array([params.command_gain * float(u[0]) * M_PER_MM, 0.0], dtype=np.float64)
 
 
-def prepare_state(x: FloatArray, p: FloatArray) -> None:
-    """Window start: the load's hysteresis state follows the direction of motion."""
-    x[2] = float(np.tanh(x[1] / 1.0e-3)) if p[_FY] > 0.0 else 0.0
-
-
-MTS_PRESS = PlantModel(
+_BASE = PlantModel(
     name="mts_press",
     paper="MTS press pushing an MR damper (data/mts_mr_damper, DanielMaurelE/vRTHS_AMBC_MRdamper)",
     params_type=PressParams,
-    state_names=("position_m", "velocity_m_s", "load_z"),
-    state_scales=(1.0e-3, 1.0e-2, 1.0),
+    state_names=("position_m", "velocity_m_s"),
+    state_scales=(1.0e-3, 1.0e-2),
     input_names=("position_cmd_mm",),
     input_defaults=(0.0,),
     input_limits=((-1.0e4, 1.0e4),),
     output_names=("position_mm", "force_N"),
-    derivative=press_derivative,
-    outputs=press_outputs,
+    derivative=None,
+    outputs=None,
     initial_guess=_initial_guess,
-    steady_free=(True, True, True),
-    jacobian_rows=((1,), (0, 1, 2), (1, 2)),
-    state_lower_bounds=(-math.inf, -math.inf, -1.0),
+    steady_free=(True, True),
+    jacobian_rows=((1,), (0, 1)),
+    state_lower_bounds=(-math.inf, -math.inf),
 )
+
+#: The press's equations as templates over their sites: the bare rig and every model with effects
+#: attached (hil_plant.rigs.mts_press.effects) are composed from it.
+TEMPLATE = Template(
+    base=_BASE,
+    sites=SITES,
+    functions={"derivative": press_derivative, "outputs": press_outputs},
+)
+
+#: The bare press: every site at its identity.
+MTS_PRESS = compose(TEMPLATE).model

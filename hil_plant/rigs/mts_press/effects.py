@@ -1,0 +1,131 @@
+"""The effects the mts_press rig carries: each attached at its sites, its parameters declared once.
+
+As for the hst and cylinder rigs (``hil_plant.rigs.hst.effects``): every parameter's field name,
+unit, null value, physical bounds and fit ranges are written here; the forms are in
+``hil_plant.effects``. The press's load is an MR damper: its yield force reaches kilonewtons, so the
+probes are hundreds of newtons. Its Bouc-Wen shape (n, beta) is fitted, unlike on the paper rigs: an
+MR damper's hysteresis loop is what the diagnosis must match, and its shape varies with the coil
+current.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+from hil_plant.effects import friction_stiction, load_friction, valve_dynamics
+from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState
+from hil_plant.rigs.mts_press.equations import TEMPLATE
+
+__all__ = ["ATTACHMENTS", "attach", "library"]
+
+_A = Attachment
+_P = EffectParam
+
+ATTACHMENTS: tuple[Attachment, ...] = (
+    _A(
+        "load_friction",
+        forms={"load_reaction": load_friction.load_reaction, "effect_states": load_friction.effect_states},
+        params=(
+            _P(
+                "LOAD_YIELD",
+                "gap_load_yield_N",
+                "N",
+                0.0,
+                0.0,
+                1e6,
+                0.0,
+                1e5,
+                probes=(300.0, 1000.0),
+                tolerance=20.0,
+            ),
+            _P(
+                "LOAD_TRAVEL",
+                "gap_load_yield_travel_m",
+                "m",
+                2.0e-4,
+                1e-7,
+                1.0,
+                1e-6,
+                5e-3,
+                start=2e-4,
+                log=True,
+                magnitude=False,
+            ),
+            # the Bouc-Wen shape: n sets how sharply the force yields, beta how stiffly it unloads
+            _P("LOAD_SHAPE", "gap_load_shape_n", "1", 2.0, 0.5, 5.0, start=2.0, log=True, magnitude=False),
+            _P("LOAD_BETA", "gap_load_beta", "1", 0.5, 0.0, 1.0, 0.01, 1.0, start=0.5, magnitude=False),
+        ),
+        states=(EffectState("LOAD_Z", "load_z", 1.0, lower=-1.0),),
+        jacobian={"velocity_m_s": ("load_z",), "load_z": ("velocity_m_s", "load_z")},
+        prepare=partial(load_friction.prepare, sliding_speed=1.0e-3),
+    ),
+    _A(
+        "friction_stiction",
+        forms={"friction_excess": friction_stiction.seal_friction},
+        params=(
+            _P(
+                "SEAL_COULOMB",
+                "gap_seal_coulomb_N",
+                "N",
+                0.0,
+                0.0,
+                1e6,
+                0.0,
+                1e5,
+                probes=(300.0, 1000.0),
+                tolerance=20.0,
+            ),
+            _P(
+                "STIC_EXCESS",
+                "gap_seal_breakaway_excess_N",
+                "N",
+                0.0,
+                0.0,
+                1e6,
+                0.0,
+                1e5,
+                start=100.0,
+                magnitude=False,
+            ),
+            _P(
+                "STIC_SPEED",
+                "gap_seal_stribeck_m_s",
+                "m/s",
+                5.0e-3,
+                1e-6,
+                10.0,
+                1e-5,
+                0.5,
+                start=5e-3,
+                log=True,
+                magnitude=False,
+            ),
+            # the press has no friction law of its own to take the regularisation speed from
+            _P("V_REG", "gap_seal_v_reg_m_s", "m/s", 1.0e-3, 1e-7, 1.0, fitted=False),
+        ),
+    ),
+    _A(
+        "valve_dynamics",
+        forms={"spool_lag": valve_dynamics.spool_lag},
+        params=(
+            _P(
+                "SPOOL_TAU_RATIO",
+                "gap_lag_ratio",
+                "1",
+                1.0,
+                0.01,
+                100.0,
+                0.05,
+                20.0,
+                probes=(0.5, 2.0),
+                log=True,
+                tolerance=0.1,
+            ),
+        ),
+    ),
+)
+
+_LIBRARY = EffectLibrary("mts_press", TEMPLATE, ATTACHMENTS)
+#: the press with every effect attached (the diagnosis's model), and with some of them
+library = _LIBRARY.library
+attach = _LIBRARY.attach
