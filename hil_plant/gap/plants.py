@@ -26,7 +26,7 @@ from hil_plant.models.compose import Attachment
 from hil_plant.rigs import get_rig
 from hil_plant.rigs.spec import DiagnosisSpec, NominalParam, RegimeSpec, Rig
 
-__all__ = ["GapPlant", "NominalParam", "RegimeSpec", "gap_plant"]
+__all__ = ["GapPlant", "NominalParam", "RegimeSpec", "gap_plant", "plant_effects"]
 
 
 @dataclass(frozen=True)

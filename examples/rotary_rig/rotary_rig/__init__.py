@@ -70,6 +70,7 @@ RIG = Rig(
         StatusField("p_a_bar", "pA", "bar"),
     ),
     substeps=2,
+    effects="rotary_rig.effects",
     fault_targets={
         "leakage": ("cross_leak_m3_s_Pa", "valve_null_leak_m3_s_Pa"),
         "supply_drop": ("supply_Pa",),

@@ -16,7 +16,7 @@ Input u: ``valve_cmd_pct`` (spool command, -100..100 % of full opening).
 
 Equations::
 
-    spool:    r tau x_v' = clip(U / 100, -1, 1) - x_v            (r: the gap effect's lag ratio, 1)
+    spool:    tau x_v' = clip(U / 100, -1, 1) - x_v          (tau at the site spool_lag)
     valve:    q_A, q_B = K_v x_v g(.)  four-way critically lapped bridge (hil_plant.models.valve),
               plus a laminar null leakage G_n from P to each port and from each port to T
     chambers: p_A' = E/V (q_A - D w - G_i (p_A - p_B))            (hil_plant.models.fluid: the
@@ -28,6 +28,10 @@ Equations::
     E    bulk modulus, Pa;  V chamber volume, m^3 (each, taken constant over the small stroke)
     D    vane displacement, m^3/rad;  G_i cross-port leakage past the vane, m^3/(s Pa)
     J    inertia, kg m^2;  k torsion spring, N m/rad;  T_c Coulomb torque, N m;  c viscous, N m s/rad
+
+Site (``hil_plant.models.compose``): ``spool_lag`` (tau), where the ``valve_dynamics`` effect of
+hil_plant's library attaches (``rotary_rig.effects``: tau_eff = r_tau tau). The bare rig is the
+templates with the site at its identity.
 
 Outputs: ``angle_deg``, ``speed_deg_s``, ``p_a_bar``, ``p_b_bar``, ``spool_pos_pct``.
 
@@ -47,6 +51,7 @@ import numpy as np
 from numba import njit
 
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
+from hil_plant.models.compose import Site, Template, compose
 from hil_plant.models.fluid import pressure_rate
 from hil_plant.models.friction import friction_force
 from hil_plant.models.valve import clip, four_way_flows
@@ -76,8 +81,6 @@ class RotaryParams(ModelParams):
     coulomb_Nm: float = 0.5
     viscous_Nms_rad: float = 0.05
     friction_v_reg_rad_s: float = 0.01
-    # the gap diagnosis's ``valve_dynamics`` effect: the spool's lag times this (null value 1)
-    gap_spool_lag_ratio: float = 1.0
 
     BOUNDS: ClassVar[dict[str, tuple[float, float]]] = {
         "valve_tau_s": (1e-5, 1.0),
@@ -96,7 +99,6 @@ class RotaryParams(ModelParams):
         "coulomb_Nm": (0.0, 1e4),
         "viscous_Nms_rad": (0.0, 1e4),
         "friction_v_reg_rad_s": (1e-6, 10.0),
-        "gap_spool_lag_ratio": (0.01, 100.0),
     }
 
     def relation_problems(self) -> list[tuple[str, str]]:
@@ -112,7 +114,6 @@ _D, _V, _E = _I("displacement_m3_rad"), _I("chamber_volume_m3"), _I("bulk_modulu
 _PCAV = _I("p_cavitation_Pa")
 _GI, _J, _K = _I("cross_leak_m3_s_Pa"), _I("inertia_kgm2"), _I("spring_Nm_rad")
 _TC, _C, _VREG = _I("coulomb_Nm"), _I("viscous_Nms_rad"), _I("friction_v_reg_rad_s")
-_LAGR = _I("gap_spool_lag_ratio")
 
 
 @njit(cache=False)
@@ -125,11 +126,19 @@ def _port_flows(x: FloatArray, p: FloatArray) -> tuple[float, float]:
     return q_a, q_b
 
 
-@njit(cache=False)
+def _spool_lag(tau_s: float, p: FloatArray) -> float:
+    """site spool_lag: the spool's time constant, s."""
+    return tau_s
+
+
+# the templates call the site by this name; compose() binds it to an effect's form or the identity
+site_spool_lag = _spool_lag
+
+
 def rotary_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
     """dx/dt of the rotary rig (module docstring)."""
     command = clip(u[0] / 100.0, -1.0, 1.0)
-    dxdt[0] = (command - x[0]) / (p[_TAU] * p[_LAGR])
+    dxdt[0] = (command - x[0]) / site_spool_lag(p[_TAU], p)
     p_a, p_b, omega, angle = x[1], x[2], x[3], x[4]
     q_a, q_b = _port_flows(x, p)
     stiffness = p[_E] / p[_V]
@@ -142,7 +151,6 @@ def rotary_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatAr
     dxdt[4] = omega
 
 
-@njit(cache=False)
 def rotary_outputs(x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray) -> None:
     """Readings, in the order of ROTARY.output_names."""
     y[0] = x[4] * DEG_PER_RAD
@@ -159,7 +167,7 @@ def _initial_guess(params: ModelParams, u: FloatArray) -> FloatArray:
     return np.array([spool, half, half, 0.0, 0.0], dtype=np.float64)
 
 
-ROTARY = PlantModel(
+_BASE = PlantModel(
     name="rotary",
     paper="examples/rotary_rig: a servo-valve, a vane rotary actuator and a torsion spring",
     params_type=RotaryParams,
@@ -169,8 +177,8 @@ ROTARY = PlantModel(
     input_defaults=(0.0,),
     input_limits=((-1000.0, 1000.0),),
     output_names=("angle_deg", "speed_deg_s", "p_a_bar", "p_b_bar", "spool_pos_pct"),
-    derivative=rotary_derivative,
-    outputs=rotary_outputs,
+    derivative=None,  # compiled by compose() from the templates above
+    outputs=None,
     initial_guess=_initial_guess,
     # the spring gives every state a definite rest: the angle is solved for too
     steady_free=(True, True, True, True, True),
@@ -179,3 +187,13 @@ ROTARY = PlantModel(
     jacobian_rows=((0, 1, 2), (1, 2, 3), (1, 2, 3), (1, 2, 3, 4), (3,)),
     state_lower_bounds=(-math.inf, -CAVITATION_FLOOR_PA, -CAVITATION_FLOOR_PA, -math.inf, -math.inf),
 )
+
+#: The rig's equations as templates over their one site; rotary_rig.effects composes the effects.
+TEMPLATE = Template(
+    base=_BASE,
+    sites=(Site("spool_lag", _spool_lag),),
+    functions={"derivative": rotary_derivative, "outputs": rotary_outputs},
+)
+
+#: The bare rig: the site at its identity.
+ROTARY = compose(TEMPLATE).model

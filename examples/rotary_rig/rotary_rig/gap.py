@@ -3,35 +3,35 @@
 
 from __future__ import annotations
 
-from hil_plant.gap.effects import FitParam, PlantEffect
-from hil_plant.gap.plants import GapPlant
-from hil_plant.models.base import FloatArray, ModelParams
+import dataclasses
+
+from hil_plant.gap.plants import GapPlant, plant_effects
+from hil_plant.models.base import ModelParams
 from hil_plant.rigs.spec import DiagnosisSpec, Rig
-
-
-def _same(params: ModelParams) -> ModelParams:
-    # the rig's parameters already carry the effect's (gap_spool_lag_ratio, null 1)
-    return params
-
-
-def _no_hidden_state(x: FloatArray, p: FloatArray) -> None:
-    """Every state of the rig follows from the logged signals at a window's start: nothing to set."""
+from rotary_rig.effects import library as composed_library
 
 
 def library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
-    """The rotary rig's gap plant: one effect of its own (a valve slower or faster than its class);
-    the diagnosis adds the sensor effects (delay, bias and gain) to every rig."""
-    lag = FitParam("gap_spool_lag_ratio", "1", 1.0, 0.05, 20.0, probes=(0.5, 2.0), log=True, tolerance=0.1)
-    effects = {"valve_dynamics": PlantEffect("valve_dynamics", (lag,))}
+    """The rotary rig's gap plant: the rig with the effects of ``rotary_rig.effects`` attached (a
+    valve slower or faster than its class); the diagnosis adds the sensor effects (delay, bias and
+    gain) to every rig."""
+    composed = composed_library()
+    params_type = composed.model.params_type
+
+    def make_params(params: ModelParams) -> ModelParams:
+        # the config's parameters with the effects' at their null values
+        return params if isinstance(params, params_type) else params_type(**dataclasses.asdict(params))
+
     return GapPlant(
         name=rig.name,
-        model=rig.model,
-        make_params=_same,
+        model=composed.model,
+        make_params=make_params,
         required_inputs=spec.required_inputs,
         nominal=spec.nominal,
-        effects=effects,
+        effects=plant_effects(composed.attachments),
         regimes=spec.regimes,
-        prepare_state=_no_hidden_state,
+        # every state follows from the logged signals at a window's start: nothing to set
+        prepare_state=composed.prepare_state,
         warmup_s=0.2,
         # a small rig and short logs: a few seconds of windows are plenty
         fit_budget_s=2.0,

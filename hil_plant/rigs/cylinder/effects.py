@@ -174,21 +174,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     _A(
         "valve_dynamics",
         forms={"spool_lag": valve_dynamics.spool_lag},
-        params=(
-            _P(
-                "SPOOL_TAU_RATIO",
-                "gap_tau_ratio",
-                "1",
-                1.0,
-                0.01,
-                100.0,
-                0.05,
-                20.0,
-                probes=(0.4, 3.0),
-                log=True,
-                tolerance=0.15,
-            ),
-        ),
+        params=(valve_dynamics.tau_ratio("gap_tau_ratio", probes=(0.4, 3.0), tolerance=0.15),),
     ),
     _A(
         "supply_pressure_droop",

@@ -107,21 +107,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     _A(
         "valve_dynamics",
         forms={"spool_lag": valve_dynamics.spool_lag},
-        params=(
-            _P(
-                "SPOOL_TAU_RATIO",
-                "gap_lag_ratio",
-                "1",
-                1.0,
-                0.01,
-                100.0,
-                0.05,
-                20.0,
-                probes=(0.5, 2.0),
-                log=True,
-                tolerance=0.1,
-            ),
-        ),
+        params=(valve_dynamics.tau_ratio("gap_lag_ratio"),),
     ),
 )
 
