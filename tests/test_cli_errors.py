@@ -90,3 +90,25 @@ def test_a_socketcan_bus_that_will_not_open_says_what_to_try(
     ):
         assert line in commands
     assert rest[-1] == "or, for a real adapter: sudo ip link set can9 up type can bitrate 500000"
+
+
+def test_a_reader_that_goes_away_ends_the_listing_quietly() -> None:
+    # ``hil-plant dbc | head -1`` once head has gone: every write meets a closed pipe, no traceback
+    import os
+    import subprocess
+    import sys
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before the first line is written
+    try:
+        result = subprocess.run(
+            [sys.executable, "-c", "from hil_plant.cli import main; raise SystemExit(main(['dbc']))"],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            timeout=60,
+        )
+    finally:
+        os.close(write_end)
+    stderr = result.stderr.decode()
+    assert result.returncode == 141
+    assert "Traceback" not in stderr and "BrokenPipe" not in stderr
