@@ -212,6 +212,25 @@ def test_a_failing_controller_exits_1_with_junit_failures(
         assert "[plot]" not in line
 
 
+def test_accept_json_prints_the_result_as_one_line_the_same_as_results_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plan = tmp_path / "small.yaml"
+    plan.write_text(yaml.safe_dump({**SMALL_PLAN, "steps": [SMALL_PLAN["steps"][0]]}))
+    out = tmp_path / "report"
+    bad = "hil_plant.acceptance.testing_controllers:HighGainController"
+    argv = ["accept", str(plan), "--controller", bad, "--report", str(out), "--no-plots", "--json"]
+    assert main(argv) == 1
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 1  # no verdict table, no human line: a program reads stdout
+    printed = json.loads(lines[0])
+    written = json.loads((out / "results.json").read_text())
+    assert printed.pop("report") == str(out)
+    written.pop("files")
+    assert printed == written
+    assert printed["verdict"] == "fail" and printed["criteria_failed"] > 0
+
+
 def test_a_plan_wide_pressure_limit_watches_every_pressure_of_the_rig(tmp_path: Path) -> None:
     plan = tmp_path / "small.yaml"
     plan.write_text(

@@ -65,6 +65,11 @@ def add_subparser(subparsers: Any) -> None:
         help="real time only: SCHED_FIFO, mlockall, gc off, 1 ns timer slack",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no verdict table")
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print the result as one JSON line (the report's results.json, less the file list)",
+    )
     parser.set_defaults(func=accept_command)
 
 
@@ -167,6 +172,16 @@ def accept_command(args: argparse.Namespace) -> int:
         write_warnings(run_warnings(result.summary))
     failed = len(result.failures)
     total = len(result.all_criteria)
+    if args.json:
+        import json
+
+        from hil_plant.acceptance.report import _json_safe
+
+        data = result.as_dict()
+        data["report"] = str(args.report) if args.report else None
+        sys.stdout.write(json.dumps(_json_safe(data)) + "\n")
+        sys.stdout.flush()
+        return 0 if result.passed else 1
     if not args.quiet:
         sys.stdout.write("\n".join(_verdict_lines(result)) + "\n")
     verdict = "PASS" if result.passed else "FAIL"
