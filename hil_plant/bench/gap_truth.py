@@ -515,10 +515,17 @@ def readings_of(states: FloatArray, params: TruthParams) -> dict[str, FloatArray
 
 
 def log_signals(
-    physical: dict[str, FloatArray], sensors: SensorModel, seed: int, decimate: int = 10, noisy: bool = True
+    physical: dict[str, FloatArray],
+    sensors: SensorModel,
+    seed: int,
+    decimate: int = 10,
+    noisy: bool = True,
+    transducers: dict[str, tuple[float, float]] | None = None,
 ) -> dict[str, FloatArray]:
     """What the data logger records at 1 kHz: sensor dynamics, delay, calibration, noise, steps
-    (``noisy=False``: the transducers' dynamics and calibration only, for the oracle)."""
+    (``noisy=False``: the transducers' dynamics and calibration only, for the oracle);
+    ``transducers``: (noise sigma, quantisation step) per signal, the hst rig's by default."""
+    transducers = TRANSDUCERS if transducers is None else transducers
     rng = np.random.default_rng(seed + 7919)
     logged = {}
     for name, series in physical.items():
@@ -542,7 +549,7 @@ def log_signals(
         if quad:
             centre = float(np.mean(values))
             values = values + quad * (values - centre) ** 2 / span
-        sigma, step = TRANSDUCERS.get(name, (0.0, 0.0)) if noisy else (0.0, 0.0)
+        sigma, step = transducers.get(name, (0.0, 0.0)) if noisy else (0.0, 0.0)
         if sigma > 0.0:
             values = values + sigma * rng.standard_normal(values.size)
         if step > 0.0:

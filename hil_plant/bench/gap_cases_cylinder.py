@@ -1,0 +1,153 @@
+"""The cylinder family of the blind benchmark: cases from the cylinder truth simulator
+(``hil_plant.bench.gap_truth_cylinder``), each with its own randomly drawn excitations and its own
+start, diagnosed against the shipped cylinder config.
+
+A case's rig has its nominal parameters perturbed by up to +-3 % (valve flow, areas, volumes, bulk
+modulus, pump flow, friction), 0 or 1 hidden effect at a level of its strong magnitude
+(``CYLINDER_STRONG``), and two logs: a fit run (12 s) and a held-out run (8 s), each drawn at random
+from command steps between random levels, steps with load-force steps on top, and sweeps through
+zero. A run starts settled (the valve shut, the piston held), at the drive enable (the chambers not
+yet balanced) or mid-motion (``gap_truth_cylinder.STARTS``), the case's seed choosing which.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from hil_plant.bench.gap_truth import SensorModel, log_signals
+from hil_plant.bench.gap_truth_cylinder import (
+    STARTS,
+    TRANSDUCERS,
+    CylinderTruthParams,
+    cylinder_excitation,
+    cylinder_readings,
+    simulate_cylinder_truth,
+)
+from hil_plant.gap.data import MeasuredRun
+
+FIT_RUN_S = 12.0
+HELD_OUT_RUN_S = 8.0
+PERTURBED = ("Qn", "A1", "A2", "V01", "V02", "beta", "Qs", "Fc", "visc", "tau")
+#: the fit run's excitation kinds, and the held-out run's (another kind, or the same with new draws)
+FIT_KINDS = ("steps", "load_steps")
+HELD_KINDS = ("sweep", "steps", "load_steps")
+
+CylinderStrength = Callable[
+    [float, CylinderTruthParams, SensorModel], tuple[CylinderTruthParams, SensorModel]
+]
+_r = dataclasses.replace
+
+#: How the truth makes each hidden effect at a level (1: a clearly visible magnitude on +-2..5 %
+#: commands), in the truth's own forms (``gap_truth_cylinder``'s table).
+CYLINDER_STRONG: dict[str, CylinderStrength] = {
+    "valve_dead_band": lambda level, p, s: (_r(p, overlap=0.015 * level), s),
+    "friction_stiction": lambda level, p, s: (_r(p, lugre_excess_N=60.0 * level), s),
+    "bulk_modulus": lambda level, p, s: (_r(p, air_fraction=0.03 * level), s),
+    "valve_dynamics": lambda level, p, s: (_r(p, pilot_tau_s=8.0e-3 * level, spool_slew_1_s=3.0 / level), s),
+    "leakage_change": lambda level, p, s: (_r(p, seal_leak_m3_s_Pa=1.0e-11 * level), s),
+    "supply_pressure_droop": lambda level, p, s: (_r(p, pump_wear=0.35 * level), s),
+    "load_friction": lambda level, p, s: (_r(p, load_yield_N=60.0 * level), s),
+    "drive_current_noise": lambda level, p, s: (_r(p, mains_pct=0.6 * level), s),
+    "sensor_delay": lambda level, p, s: (
+        p,
+        _r(s, delay_samples={"velocity_mm_s": round(60 * level), "p_a_bar": round(40 * level)}),
+    ),
+    "sensor_bias_gain": lambda level, p, s: (
+        p,
+        _r(
+            s,
+            gain={"p_a_bar": 1.0 + 0.05 * level},
+            bias={"p_a_bar": 1.0 * level},
+            quadratic={"p_a_bar": 0.005},
+        ),
+    ),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class CylinderDraw:
+    """What a case's seed draws: the perturbed rig, the runs' excitation kinds and the start."""
+
+    rig: CylinderTruthParams
+    fit_kind: str
+    held_kind: str
+    start: str
+    position_m: float
+
+
+def draw(seed: int) -> CylinderDraw:
+    rng = np.random.default_rng(seed)
+    base = CylinderTruthParams()
+    changes = {name: getattr(base, name) * (1.0 + rng.uniform(-0.03, 0.03)) for name in PERTURBED}
+    return CylinderDraw(
+        rig=_r(base, **changes),
+        fit_kind=str(rng.choice(FIT_KINDS)),
+        held_kind=str(rng.choice(HELD_KINDS)),
+        start=str(rng.choice(STARTS)),
+        position_m=float(rng.uniform(0.08, 0.12)),
+    )
+
+
+def _logged(
+    name: str,
+    rig: CylinderTruthParams,
+    sensors: SensorModel,
+    kind: str,
+    duration_s: float,
+    seed: int,
+    start: str,
+    position_m: float,
+    noisy: bool = True,
+) -> MeasuredRun:
+    command, force = cylinder_excitation(kind, duration_s, np.random.default_rng(seed + 1))
+    # a digital controller's output: each 1 ms frame's value held (what its log records too)
+    command = np.repeat(command[::10], 10)[: command.size]
+    force = np.repeat(force[::10], 10)[: force.size]
+    states = simulate_cylinder_truth(rig, command, force, duration_s, start=start, position_m=position_m)
+    logged = log_signals(cylinder_readings(states), sensors, seed, noisy=noisy, transducers=TRANSDUCERS)
+    n = min(v.size for v in logged.values())
+    inputs = {
+        "valve_cmd_pct": command[::10][:n].copy(),
+        "load_mass_kg": np.full(n, rig.mass),
+        "load_force_N": force[::10][:n].copy(),
+        "position_setpoint_mm": np.full(n, 100.0),
+    }
+    readings = {k: v[:n].copy() for k, v in logged.items()}
+    return MeasuredRun(name, np.arange(n, dtype=np.float64) * 1e-3, inputs, readings)
+
+
+def cylinder_case_runs(
+    name: str, hidden: tuple[tuple[str, float], ...], seed: int, noisy: bool = True, effects: bool = True
+) -> tuple[MeasuredRun, MeasuredRun]:
+    """The fit and held-out logs of a case (``noisy=False``: the transducers' dynamics and
+    calibration only; ``effects=False``: the same rig and runs without the hidden effects)."""
+    drawn = draw(seed)
+    rig, sensors = drawn.rig, SensorModel()
+    if effects:
+        for effect_id, level in hidden:
+            rig, sensors = CYLINDER_STRONG[effect_id](level, rig, sensors)
+    fit = _logged(
+        f"{name}/fit", rig, sensors, drawn.fit_kind, FIT_RUN_S, seed, drawn.start, drawn.position_m, noisy
+    )
+    held = _logged(
+        f"{name}/held-out",
+        rig,
+        sensors,
+        drawn.held_kind,
+        HELD_OUT_RUN_S,
+        seed + 1,
+        drawn.start,
+        drawn.position_m,
+        noisy,
+    )
+    return fit, held
+
+
+def cylinder_recovery(effect_id: str, hidden_level: float) -> tuple[str, float] | None:
+    """(library parameter, truth value) where the library and the truth share a parameter."""
+    if effect_id == "load_friction":
+        return "gap_load_yield_N", 60.0 * hidden_level
+    return None

@@ -1,0 +1,417 @@
+"""The truth simulator of the blind benchmark's cylinder family: the FESTO TP511 rig (Hancu, Maties,
+Balan 2005) written again, with each unmodelled effect in a formulation other than the diagnosis
+library's, integrated by explicit RK4 at a finer step.
+
+As for the hst truth (``hil_plant.bench.gap_truth``), it must not be the library run backwards. What
+differs (library form in ``hil_plant.effects`` / ``hil_plant.rigs.cylinder.effects``):
+
+===================== ================================================ ===============================
+effect                truth                                            library
+===================== ================================================ ===============================
+valve_dead_band       overlapped lands with a radial clearance: port   dead zone on the spool
+                      opening sqrt((|x|-x_ov)_+^2 + c^2) - c, and the  position
+                      clearance's leakage across shut lands
+friction_stiction     LuGre bristle state: sigma0 z + sigma1 z' + c v, Stribeck excess, no state
+                      g(v) = F_c + F_x exp(-(v/v_s)^2)
+bulk_modulus          adiabatic free air (n = 1.4), Merritt's mixture  isothermal air, hose ratio
+                      law, and a gas-release stiffness loss at low p
+valve_dynamics        a first-order pilot stage before the spool and   spool time-constant ratio
+                      a spool slew limit
+leakage_change        a worn piston seal: laminar plus turbulent       laminar cross-port
+                      cross-port flow                                  conductance
+supply_pressure_droop a worn pump: volumetric losses grow with the     pump flow ratio (constant)
+                      delivery pressure, Q = Q_s (1 - k p_s / p_crack)
+load_friction         Bouc-Wen n = 2, beta = 0.25 on the rod           Bouc-Wen n = 1 (Dahl)
+drive_current_noise   50 Hz mains ripple on the command and its        one sinusoid
+                      100 Hz harmonic
+sensor_delay          whole-sample buffering and a first-order lag     pure fractional delay
+sensor_bias_gain      offset, gain and a quadratic non-linearity       offset and gain
+===================== ================================================ ===============================
+
+The nominal part is written independently (Hancu 2005 eqs. 5-13): the orifice regularised as
+dp / (dp^2 + d^2)^(1/4) with d = 0.3 bar (the library: a laminar blend below 0.1 bar), the relief
+valve a smoothed ramp of its own, the Coulomb friction v / sqrt(v^2 + v_r^2) (the library: tanh),
+end stops as a one-sided stiff spring. Inputs (the valve command in %, the load force in N) are tables
+at 10 kHz, interpolated linearly; the load mass is a constant of the run.
+
+States (index: name, unit): 0 pilot command (%), 1 spool (fraction), 2 position (m), 3 velocity
+(m/s), 4 p1 and 5 p2 (bore and rod side, Pa gauge), 6 supply pressure (Pa), 7 the LuGre bristle
+deflection (m), 8 the load's Bouc-Wen state (-1..1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from hil_plant.bench.gap_truth import TABLE_STEP_S, _g, _opening, _stiffness
+from hil_plant.models.base import FloatArray
+
+FINE_STEP_S = 5.0e-6
+N_STATES = 9
+#: the readings the cylinder rig logs, and what its transducers add: (noise sigma, quantisation step)
+TRANSDUCERS = {
+    "spool_pos_pct": (0.05, 0.01),
+    "p_a_bar": (0.03, 100.0 / 65536),
+    "p_b_bar": (0.03, 100.0 / 65536),
+    "p_supply_bar": (0.03, 100.0 / 65536),
+    "position_mm": (0.005, 0.001),
+    "velocity_mm_s": (0.4, 0.05),
+}
+
+
+@dataclass(frozen=True)
+class CylinderTruthParams:
+    """Physical parameters of the truth cylinder rig (SI units; the shipped config's values)."""
+
+    tau: float = 2.3e-3
+    Qn: float = 10.0 / 60000.0
+    dpn: float = 35.0e5
+    g_null: float = 1.0e-13
+    A1: float = 200.0e-6
+    A2: float = 78.0e-6
+    stroke: float = 0.200
+    V01: float = 80.0e-6
+    V02: float = 80.0e-6
+    beta: float = 1.5e9
+    Vs: float = 0.1e-3
+    Qs: float = 3.8 / 60000.0
+    crack: float = 57.0e5
+    override: float = 3.0e5
+    Fc: float = 15.0
+    visc: float = 150.0
+    v_reg: float = 5.0e-3
+    mass: float = 10.0
+    # valve_dead_band: overlap and clearance, fractions of the spool's travel
+    overlap: float = 0.0
+    clearance: float = 0.003
+    # friction_stiction: LuGre (off when the excess is 0)
+    lugre_excess_N: float = 0.0
+    lugre_stribeck_m_s: float = 0.01
+    lugre_sigma0_N_m: float = 2.0e6
+    lugre_sigma1_Ns_m: float = 2.0e3
+    # bulk_modulus
+    air_fraction: float = 0.0
+    # valve_dynamics
+    pilot_tau_s: float = 0.0
+    spool_slew_1_s: float = 0.0  # spool fraction per second; 0: no limit
+    # leakage_change: the piston seal's laminar conductance and the pressure where its flow doubles
+    seal_leak_m3_s_Pa: float = 0.0
+    seal_turbulent_Pa: float = 20.0e5
+    # supply_pressure_droop: volumetric loss of a worn pump, fraction of Q_s at the cracking pressure
+    pump_wear: float = 0.0
+    # drive_current_noise: mains ripple on the valve command, %
+    mains_pct: float = 0.0
+    mains_hz: float = 50.0
+    # load_friction: Bouc-Wen yield force and the travel before it slides
+    load_yield_N: float = 0.0
+    load_yield_travel_m: float = 3.0e-4
+
+
+def _array(p: CylinderTruthParams) -> FloatArray:
+    return np.array([float(v) for v in dataclasses.astuple(p)], dtype=np.float64)
+
+
+_F = {f.name: i for i, f in enumerate(dataclasses.fields(CylinderTruthParams))}
+(
+    TAU,
+    QN,
+    DPN,
+    GNULL,
+    A1,
+    A2,
+    STROKE,
+    V01,
+    V02,
+    BETA,
+    VS,
+    QS,
+    CRACK,
+    OVERRIDE,
+    FC,
+    VISC,
+    VREG,
+    MASS,
+    OVL,
+    CLR,
+    LUG,
+    LUGV,
+    LUGS0,
+    LUGS1,
+    AIR,
+    PILOT,
+    SLEW,
+    SEAL,
+    SEALT,
+    WEAR,
+    MAINS,
+    MAINSHZ,
+    LOADY,
+    LOADX,
+) = range(len(_F))
+assert len(_F) == 34
+
+
+@njit(cache=True)
+def _interp(table: FloatArray, t: float) -> float:
+    pos = t / TABLE_STEP_S
+    k = int(pos)
+    if k >= table.shape[0] - 1:
+        return table[table.shape[0] - 1]
+    if k < 0:
+        return table[0]
+    w = pos - k
+    return table[k] * (1.0 - w) + table[k + 1] * w
+
+
+@njit(cache=True)
+def _relief(ps: float, crack: float, override: float, rated: float) -> float:
+    """A direct relief valve: a ramp from cracking to full flow at crack + override, its corner
+    rounded over a tenth of the override by a hyperbola (its own smoothing, not the library's
+    softplus)."""
+    rise = ps - crack
+    w = 0.1 * override
+    return 0.5 * (rise + math.sqrt(rise * rise + w * w)) * rated / override
+
+
+@njit(cache=True)
+def cylinder_truth_derivative(
+    t: float, x: FloatArray, p: FloatArray, command: FloatArray, force: FloatArray, dx: FloatArray
+) -> None:
+    """dx/dt of the truth cylinder (module docstring)."""
+    u = _interp(command, t)
+    if p[MAINS] > 0.0:
+        w = 2.0 * math.pi * p[MAINSHZ] * t
+        u += p[MAINS] * (math.sin(w) + 0.3 * math.sin(2.0 * w + 1.1))
+    u = max(-100.0, min(100.0, u))
+    if p[PILOT] > 0.0:
+        dx[0] = (u - x[0]) / p[PILOT]
+        drive = x[0]
+    else:
+        dx[0] = 0.0
+        drive = u
+    rate = (drive / 100.0 - x[1]) / p[TAU]
+    if p[SLEW] > 0.0:
+        rate = max(-p[SLEW], min(p[SLEW], rate))
+    dx[1] = rate
+
+    spool = max(-1.0, min(1.0, x[1]))
+    y, v, p1, p2, ps = x[2], x[3], x[4], x[5], x[6]
+    opening = _opening(spool, p[OVL], p[CLR])
+    kv = p[QN] / math.sqrt(p[DPN])
+    if opening >= 0.0:
+        q_a = kv * opening * _g(ps - p1)
+        q_b = kv * opening * _g(p2)  # B to tank
+        q_sup = kv * opening * _g(ps - p1)
+    else:
+        q_a = kv * opening * _g(p1)  # A to tank (negative: out of A)
+        q_b = kv * opening * _g(ps - p2)  # supply into B (negative opening: q_b < 0 means into B)
+        q_sup = -q_b
+    if p[OVL] > 0.0:
+        # the clearance of the overlapped lands leaks a little even when the ports are shut
+        q_lap = kv * p[CLR] * 0.05
+        q_a += q_lap * (_g(ps - p1) - _g(p1))
+        q_b += q_lap * (_g(p2) - _g(ps - p2))
+        q_sup += q_lap * (_g(ps - p1) + _g(ps - p2))
+    # laminar null leakage P -> port and port -> T on every land
+    g_null = p[GNULL]
+    leak_a = g_null * (ps - p1) - g_null * p1
+    leak_b = g_null * (ps - p2) - g_null * p2
+    q_sup += g_null * (2.0 * ps - p1 - p2)
+    seal = 0.0
+    if p[SEAL] > 0.0:
+        dp = p1 - p2
+        seal = p[SEAL] * dp * (1.0 + abs(dp) / p[SEALT])
+    vol_1 = p[V01] + p[A1] * min(max(y, 0.0), p[STROKE])
+    vol_2 = p[V02] + p[A2] * (p[STROKE] - min(max(y, 0.0), p[STROKE]))
+    dx[4] = _stiffness(p[BETA], p1, p[AIR]) / vol_1 * (q_a + leak_a - p[A1] * v - seal)
+    # q_b counts flow out of B for a positive opening; a negative opening feeds B (q_b < 0)
+    dx[5] = _stiffness(p[BETA], p2, p[AIR]) / vol_2 * (-q_b + leak_b + p[A2] * v + seal)
+    pump = p[QS] * (1.0 - p[WEAR] * max(ps, 0.0) / p[CRACK])
+    dx[6] = (
+        _stiffness(p[BETA], ps, p[AIR]) / p[VS] * (pump - _relief(ps, p[CRACK], p[OVERRIDE], p[QS]) - q_sup)
+    )
+
+    if p[LUG] > 0.0:
+        z = x[7]
+        g = p[FC] + p[LUG] * math.exp(-((v / p[LUGV]) ** 2))
+        dz = v - p[LUGS0] * abs(v) * z / g
+        dx[7] = dz
+        friction = p[LUGS0] * z + p[LUGS1] * dz + p[VISC] * v
+    else:
+        dx[7] = 0.0
+        friction = p[FC] * v / math.sqrt(v * v + p[VREG] * p[VREG]) + p[VISC] * v
+    load = 0.0
+    if p[LOADY] > 0.0:
+        zl = x[8]
+        sign = 1.0 if v * zl >= 0.0 else -1.0
+        dx[8] = v / p[LOADX] * (1.0 - (0.25 * sign + 0.75) * zl * zl)
+        load = p[LOADY] * zl
+    else:
+        dx[8] = 0.0
+    stop = 0.0
+    if y < 0.0:
+        stop = -1.0e8 * y - 5.0e4 * v
+    elif y > p[STROKE]:
+        stop = -1.0e8 * (y - p[STROKE]) - 5.0e4 * v
+    dx[2] = v
+    dx[3] = (p1 * p[A1] - p2 * p[A2] - friction - load - _interp(force, t) + stop) / p[MASS]
+
+
+@njit(cache=True)
+def _rk4_run(
+    x0: FloatArray,
+    p: FloatArray,
+    command: FloatArray,
+    force: FloatArray,
+    n_out: int,
+    out_every: int,
+    h: float,
+    states: FloatArray,
+) -> int:
+    x = x0.copy()
+    n = x.shape[0]
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    tmp = np.empty(n)
+    t = 0.0
+    for k in range(n_out):
+        states[k, :] = x
+        for _ in range(out_every):
+            cylinder_truth_derivative(t, x, p, command, force, k1)
+            for i in range(n):
+                tmp[i] = x[i] + 0.5 * h * k1[i]
+            cylinder_truth_derivative(t + 0.5 * h, tmp, p, command, force, k2)
+            for i in range(n):
+                tmp[i] = x[i] + 0.5 * h * k2[i]
+            cylinder_truth_derivative(t + 0.5 * h, tmp, p, command, force, k3)
+            for i in range(n):
+                tmp[i] = x[i] + h * k3[i]
+            cylinder_truth_derivative(t + h, tmp, p, command, force, k4)
+            for i in range(n):
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            # the oil cannot hold tension: pressures stay above -0.9 bar gauge
+            for i in (4, 5, 6):
+                if x[i] < -0.9e5:
+                    x[i] = -0.9e5
+            t += h
+        for i in range(n):
+            if not math.isfinite(x[i]):
+                return k
+    return n_out
+
+
+#: How a recording starts: the rig held at rest with the valve shut and the supply at its relief
+#: setting ("settled"); at the drive enable, the chambers not yet balanced ("rest": both at a third
+#: of the supply, the piston still); or mid-motion (the first command applied before logging).
+STARTS = ("settled", "rest", "moving")
+MOVING_LEAD_S = 0.08
+
+
+def initial_state(params: CylinderTruthParams, position_m: float, command_pct: float) -> FloatArray:
+    x = np.zeros(N_STATES)
+    x[0] = command_pct
+    x[1] = command_pct / 100.0
+    x[2] = position_m
+    x[4] = x[5] = params.crack / 3.0
+    x[6] = params.crack
+    return x
+
+
+def simulate_cylinder_truth(
+    params: CylinderTruthParams,
+    command_pct: FloatArray,
+    force_N: FloatArray,
+    duration_s: float,
+    start: str = "settled",
+    position_m: float = 0.1,
+    settle_s: float = 1.0,
+) -> FloatArray:
+    """The 10 kHz states of a run (inputs at 10 kHz), started as ``start`` says (``STARTS``)."""
+    p = _array(params)
+    out_every = round(TABLE_STEP_S / FINE_STEP_S)
+
+    def hold(x0: FloatArray, command: float, seconds: float) -> FloatArray:
+        n = round(seconds / TABLE_STEP_S)
+        buffer = np.zeros((n, N_STATES))
+        done = _rk4_run(
+            x0,
+            p,
+            np.full(n + 2, command),
+            np.full(n + 2, float(force_N[0])),
+            n,
+            out_every,
+            FINE_STEP_S,
+            buffer,
+        )
+        if done < n:
+            raise RuntimeError("cylinder truth diverged before the run started")
+        return buffer[-1].copy()
+
+    if start == "settled":
+        x_start = hold(initial_state(params, position_m, 0.0), 0.0, settle_s)
+    elif start == "rest":
+        x_start = initial_state(params, position_m, float(command_pct[0]))
+    elif start == "moving":
+        x = hold(initial_state(params, position_m, 0.0), 0.0, settle_s)
+        x_start = hold(x, float(command_pct[0]), MOVING_LEAD_S)
+    else:
+        raise ValueError(f"start must be one of {STARTS}, not {start!r}")
+    n_out = round(duration_s / TABLE_STEP_S) + 1
+    states = np.zeros((n_out, N_STATES))
+    done = _rk4_run(x_start, p, command_pct, force_N, n_out, out_every, FINE_STEP_S, states)
+    if done < n_out:
+        raise RuntimeError(f"cylinder truth diverged at t = {done * TABLE_STEP_S:.4f} s")
+    return states
+
+
+def cylinder_readings(states: FloatArray) -> dict[str, FloatArray]:
+    """The physical signals at 10 kHz, under the cylinder rig's reading names (before the sensors)."""
+    return {
+        "spool_pos_pct": 100.0 * states[:, 1],
+        "p_a_bar": states[:, 4] / 1e5,
+        "p_b_bar": states[:, 5] / 1e5,
+        "p_supply_bar": states[:, 6] / 1e5,
+        "position_mm": 1000.0 * states[:, 2],
+        "velocity_mm_s": 1000.0 * states[:, 3],
+    }
+
+
+def cylinder_excitation(
+    kind: str, duration_s: float, rng: np.random.Generator
+) -> tuple[FloatArray, FloatArray]:
+    """A valve command (%) and a load force (N) at 10 kHz, drawn at random: zero-mean command steps
+    between random levels, a sweep through zero, or steps with load-force steps on top. Every
+    command has no net travel, so the piston stays off its end stops."""
+    n = round(duration_s / TABLE_STEP_S) + 2
+    t = np.arange(n) * TABLE_STEP_S
+    force = np.zeros(n)
+    if kind in ("steps", "load_steps"):
+        command = np.zeros(n)
+        k = 0
+        amplitude = rng.uniform(2.0, 5.0)
+        while k < n:
+            hold = int(rng.uniform(0.12, 0.5) / TABLE_STEP_S)
+            command[k : k + hold] = rng.uniform(-amplitude, amplitude)
+            k += hold
+        command -= np.mean(command)
+        if kind == "load_steps":
+            k = 0
+            while k < n:
+                hold = int(rng.uniform(0.4, 1.2) / TABLE_STEP_S)
+                force[k : k + hold] = rng.uniform(-150.0, 150.0)
+                k += hold
+    elif kind == "sweep":
+        amplitude = rng.uniform(1.5, 3.5)
+        f0, f1 = rng.uniform(0.3, 0.8), rng.uniform(3.0, 8.0)
+        phase = 2.0 * math.pi * (f0 * t + 0.5 * (f1 - f0) / t[-1] * t * t)
+        command = amplitude * np.sin(phase)
+    else:
+        raise ValueError(f"excitation must be steps, load_steps or sweep, not {kind!r}")
+    return command, force
