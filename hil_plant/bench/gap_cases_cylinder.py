@@ -120,7 +120,13 @@ def _logged(
 
 
 def cylinder_case_runs(
-    name: str, hidden: tuple[tuple[str, float], ...], seed: int, noisy: bool = True, effects: bool = True
+    name: str,
+    hidden: tuple[tuple[str, float], ...],
+    seed: int,
+    noisy: bool = True,
+    effects: bool = True,
+    fit_s: float = FIT_RUN_S,
+    held_s: float = HELD_OUT_RUN_S,
 ) -> tuple[MeasuredRun, MeasuredRun]:
     """The fit and held-out logs of a case (``noisy=False``: the transducers' dynamics and
     calibration only; ``effects=False``: the same rig and runs without the hidden effects)."""
@@ -130,14 +136,14 @@ def cylinder_case_runs(
         for effect_id, level in hidden:
             rig, sensors = CYLINDER_STRONG[effect_id](level, rig, sensors)
     fit = _logged(
-        f"{name}/fit", rig, sensors, drawn.fit_kind, FIT_RUN_S, seed, drawn.start, drawn.position_m, noisy
+        f"{name}/fit", rig, sensors, drawn.fit_kind, fit_s, seed, drawn.start, drawn.position_m, noisy
     )
     held = _logged(
         f"{name}/held-out",
         rig,
         sensors,
         drawn.held_kind,
-        HELD_OUT_RUN_S,
+        held_s,
         seed + 1,
         drawn.start,
         drawn.position_m,
