@@ -27,6 +27,7 @@ SUBCOMMANDS: dict[str, str] = {
     "dbc": "dbc",
     "rigs": "rigs",
     "plot": "plot",
+    "campaign": "campaign",
 }
 
 
