@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -26,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PLAN = str(ROOT / "configs" / "acceptance" / "hst_speed.yaml")
 
 
-def _mc_spec(draws: int = 5, seed: int = 7, **variables: dict) -> dict:
+def _mc_spec(draws: int = 5, seed: int = 7, **variables: Any) -> dict[str, Any]:
     return {
         "name": "mc",
         "config": "hst",
@@ -61,7 +63,7 @@ def _variables(spec: dict) -> dict:
     return spec["axes"]["monte_carlo"]["variables"]
 
 
-def _bad(edit):
+def _bad(edit: Callable[[dict], object]) -> Callable[[], dict]:
     def build() -> dict:
         spec = _mc_spec()
         edit(spec)
@@ -133,7 +135,9 @@ BAD_SPECS = [
 
 
 @pytest.mark.parametrize(("build", "key", "what"), BAD_SPECS)
-def test_a_bad_spec_names_its_file_and_key_and_exits_2(tmp_path, capsys, build, key, what) -> None:
+def test_a_bad_spec_names_its_file_and_key_and_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], build: Callable[[], dict], key: str, what: str
+) -> None:
     data = build()
     data = {k: v for k, v in data.items() if v is not None}
     path = _write(tmp_path, data)
@@ -146,7 +150,9 @@ def test_a_bad_spec_names_its_file_and_key_and_exits_2(tmp_path, capsys, build, 
     assert not (tmp_path / "out").exists()  # nothing ran, nothing written
 
 
-def test_a_draw_outside_a_parameters_bounds_is_a_spec_error(tmp_path, capsys) -> None:
+def test_a_draw_outside_a_parameters_bounds_is_a_spec_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     # a normal inertia with a wide spread draws a negative J somewhere among 200 draws
     spec = _mc_spec(200, J={"distribution": "normal", "mean": 0.014, "std": 0.02, "sets": "J_kgm2"})
     path = _write(tmp_path, spec)
@@ -156,7 +162,7 @@ def test_a_draw_outside_a_parameters_bounds_is_a_spec_error(tmp_path, capsys) ->
     assert "params.J_kgm2" in err
 
 
-def test_monte_carlo_draws_depend_on_the_seed_and_index_alone(tmp_path) -> None:
+def test_monte_carlo_draws_depend_on_the_seed_and_index_alone(tmp_path: Path) -> None:
     few = expand(load_spec(_write(tmp_path, _mc_spec(draws=3), "few.yaml")))
     many = expand(load_spec(_write(tmp_path, _mc_spec(draws=40), "many.yaml")))
     again = expand(load_spec(_write(tmp_path, _mc_spec(draws=40), "again.yaml")))
@@ -176,7 +182,7 @@ def test_monte_carlo_draws_depend_on_the_seed_and_index_alone(tmp_path) -> None:
     assert 10 <= below <= 30
 
 
-def test_a_latin_hypercube_puts_one_sample_in_every_stratum(tmp_path) -> None:
+def test_a_latin_hypercube_puts_one_sample_in_every_stratum(tmp_path: Path) -> None:
     spec = _mc_spec()
     spec["axes"] = {
         "latin_hypercube": {
@@ -193,20 +199,19 @@ def test_a_latin_hypercube_puts_one_sample_in_every_stratum(tmp_path) -> None:
         assert sorted(np.floor(column * 16).astype(int)) == list(range(16))
 
 
-def test_the_points_are_the_product_of_the_axes_in_a_fixed_order(tmp_path) -> None:
-    spec = {
+def test_the_points_are_the_product_of_the_axes_in_a_fixed_order(tmp_path: Path) -> None:
+    spec: dict[str, Any] = {
         "config": "hst",
         "produce": "simulate",
         "simulate": {"duration_s": 0.1},
         "axes": {
             "faults": [None, str(ROOT / "configs" / "faults" / "hst_motor_leak.yaml")],
             "grid": {
-                "J": {"values": [0.01, 0.02]},
+                "J": {"values": [0.01, 0.02], "sets": "J_kgm2"},
                 "Tst": {"from": 1.0, "to": 4.0, "count": 3, "spacing": "log", "sets": "Tst_Nm"},
             },
         },
     }
-    spec["axes"]["grid"]["J"]["sets"] = "J_kgm2"
     points = expand(load_spec(_write(tmp_path, spec)))
     assert len(points) == 2 * 2 * 3
     assert [p.point_id for p in points[:2]] == ["p00000", "p00001"]
@@ -215,7 +220,7 @@ def test_the_points_are_the_product_of_the_axes_in_a_fixed_order(tmp_path) -> No
     assert [round(p.params["Tst_Nm"], 9) for p in points[:3]] == [1.0, 2.0, 4.0]
 
 
-def test_the_folder_of_one_spec_refuses_another(tmp_path) -> None:
+def test_the_folder_of_one_spec_refuses_another(tmp_path: Path) -> None:
     first = load_spec(_write(tmp_path, _mc_spec(seed=1), "a.yaml"))
     second = load_spec(_write(tmp_path, _mc_spec(seed=2), "b.yaml"))
     out = tmp_path / "out"
@@ -229,7 +234,7 @@ def test_the_folder_of_one_spec_refuses_another(tmp_path) -> None:
         CampaignStore(tmp_path / "other", first)
 
 
-def _records() -> list[dict]:
+def _records() -> list[dict[str, Any]]:
     return [
         {
             "id": f"p0000{i}",
@@ -248,7 +253,9 @@ def _records() -> list[dict]:
     ]
 
 
-def test_results_table_is_parquet_or_csv_without_pyarrow(tmp_path, monkeypatch) -> None:
+def test_results_table_is_parquet_or_csv_without_pyarrow(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     pq = pytest.importorskip("pyarrow.parquet")
     path = write_results(tmp_path, _records())
     assert path.name == "results.parquet"
@@ -265,7 +272,7 @@ def test_results_table_is_parquet_or_csv_without_pyarrow(tmp_path, monkeypatch) 
     assert lines[2].startswith("p00001,1,False")
 
 
-def test_report_shows_the_worst_point_first_and_links_its_report(tmp_path) -> None:
+def test_report_shows_the_worst_point_first_and_links_its_report(tmp_path: Path) -> None:
     spec = load_spec(_write(tmp_path, _mc_spec()))
     path = write_report(tmp_path, spec, _records(), {"points_total": 3, "wall_s": 1.0, "workers": 2})
     page = path.read_text()
