@@ -230,6 +230,16 @@ def test_a_stopped_campaign_resumes_without_recomputing_its_finished_points(
     assert _points(out) == after
 
 
+def test_bench_campaign_overhead_times_empty_points_on_the_engine(
+    cluster: Cluster, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["bench", "campaign-overhead", "--points", "40", "--scheduler", cluster.address]) == 0
+    figures = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert (figures["points"], figures["workers"], figures["scheduler"]) == (40, 2, cluster.address)
+    assert figures["per_point_ms"] == pytest.approx(1000.0 * figures["wall_s"] / 40, rel=0.01, abs=0.002)
+    assert figures["per_point_worker_ms"] == pytest.approx(2 * figures["per_point_ms"], rel=0.01, abs=0.002)
+
+
 def test_a_worker_killed_mid_campaign_loses_no_point_and_counts_none_twice(
     tmp_path: Path,
     tiny: tuple[Path, dict[str, dict[str, Any]]],

@@ -13,6 +13,8 @@ set is defined with them, so they are not options). Options of ``hil-plant bench
     --cases N      run every k-th default case so that about N are run (default: all)
     --seed K       seed of the case set (default 0)
     --workers W    cases run at once, processes (default 2)
+    --scheduler A  the cases as tasks on the Dask cluster at A (tcp://host:8786), not a fork pool;
+                   same figures: each case is independent and the summary reads them in order
     --json FILE    also write the summary and every case's result to FILE
 """
 
@@ -61,11 +63,13 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
         )
         sys.stdout.flush()
 
-    results = run_cases(cases, fit_s, held_s, workers, show)
+    scheduler = getattr(args, "scheduler", None)
+    results = run_cases(cases, fit_s, held_s, workers, show, scheduler=scheduler)
     summary = summarise(results)
     summary["fit_run_s"] = fit_s
     summary["held_out_run_s"] = held_s
     summary["wall_s"] = round(time.perf_counter() - started, 1)
+    summary["engine"] = scheduler if scheduler else f"fork pool of {workers}"
     for effect_id, item in summary["per_effect"].items():
         sizes = ", ".join(f"{100 * x:.2f}" for x in item["sizes"])
         sys.stdout.write(

@@ -384,6 +384,10 @@ def run_case(
     return result
 
 
+def _run_indexed_case(pair: tuple[int, tuple[Case, float, float, Options | None]]) -> CaseResult:
+    return _run_case_safe(pair[1])
+
+
 def _run_case_safe(args: tuple[Case, float, float, Options | None]) -> CaseResult:
     case, fit_s, held_s, options = args
     try:
@@ -413,10 +417,25 @@ def run_cases(
     workers: int = 2,
     progress: Callable[[CaseResult], None] | None = None,
     options: Options | None = None,
+    scheduler: str | None = None,
 ) -> list[CaseResult]:
-    """Run the cases, ``workers`` at a time (processes: each case is independent)."""
+    """Run the cases, ``workers`` at a time (processes: each case is independent); with
+    ``scheduler`` as tasks on that Dask cluster instead (``hil_plant.campaign.engine``), its
+    workers as many as it has. The results are in the cases' order either way, so the summary's
+    figures do not depend on which finished first; ``progress`` sees them as they finish."""
     jobs = [(case, fit_s, held_s, options) for case in cases]
     results: list[CaseResult] = []
+    if scheduler is not None:
+        from hil_plant.campaign.engine import Engine
+
+        by_index: dict[int, CaseResult] = {}
+        with Engine(scheduler, where="bench gap") as engine:
+            for (index, job), result, error in engine.unordered(_run_indexed_case, list(enumerate(jobs))):
+                # a case lost on the cluster is scored here, never dropped
+                by_index[index] = result if error is None and result is not None else _run_case_safe(job)
+                if progress:
+                    progress(by_index[index])
+        return [by_index[i] for i in range(len(jobs))]
     if workers <= 1:
         for job in jobs:
             results.append(_run_case_safe(job))

@@ -114,16 +114,22 @@ class Engine:
         from distributed import as_completed
 
         assert self.client is not None, "use the engine in a with block"
-        pending = {self.client.submit(function, item, pure=False, retries=retries): item for item in items}
+        listed = list(items)
+        # one map, not a submit per item: the tasks go to the scheduler in one message
+        futures = self.client.map(function, listed, pure=False, retries=retries)
+        pending = dict(zip(futures, listed, strict=True))
         try:
-            for future in as_completed(list(pending)):
+            # with_results: the results come back in batches as they finish, not one round trip each
+            for future, result in as_completed(futures, with_results=True, raise_errors=False):
                 item = pending.pop(future)
-                try:
-                    result = future.result()
-                except Exception as err:  # a lost task (KilledWorker) or one that raised every try
-                    yield item, None, err
-                else:
+                if future.status == "finished":
                     yield item, result, None
+                else:  # a lost task (KilledWorker) or one that raised on every try
+                    yield (
+                        item,
+                        None,
+                        result if isinstance(result, BaseException) else RuntimeError(str(result)),
+                    )
                 future.release()
         finally:
             if pending:

@@ -14,6 +14,7 @@ kind   module                    measures
 loop   hil_plant.bench.loop      the plant loop against an empty deadline loop, 1 and 2 kHz
 solver hil_plant.bench.solver    the solver's cost per frame and accuracy
 gap    hil_plant.bench.gap       the blind sim-to-real gap benchmark
+campaign-overhead                the campaign engine's cost per point (hil_plant.bench.campaign_overhead)
 ====== ========================= =====================================================================
 """
 
@@ -50,8 +51,21 @@ def _gap_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the case set (default 0)")
     parser.add_argument("--workers", type=int, default=2, help="cases run at once, processes (default 2)")
     parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the cases as tasks on the Dask cluster at ADDRESS (tcp://host:8786) instead of a fork pool",
+    )
+    parser.add_argument(
         "--json", metavar="FILE", help="also write the summary and every case's result to FILE as JSON"
     )
+
+
+def _overhead_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--points", type=int, default=1000, help="empty points to time (default 1000)")
+    parser.add_argument(
+        "--workers", type=int, default=2, help="processes of the embedded cluster (default 2)"
+    )
+    parser.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler instead")
 
 
 @dataclass(frozen=True)
@@ -75,6 +89,13 @@ BENCHMARKS: dict[str, Benchmark] = {
     "solver": Benchmark("hil_plant.bench.solver", "run_solver_bench", "solver cost per frame and accuracy"),
     "gap": Benchmark(
         "hil_plant.bench.gap", "run_gap_bench", "blind sim-to-real gap benchmark", _gap_arguments, timed=False
+    ),
+    "campaign-overhead": Benchmark(
+        "hil_plant.bench.campaign_overhead",
+        "run_overhead_bench",
+        "the campaign engine's (Dask's) cost per point, on empty points",
+        _overhead_arguments,
+        timed=False,
     ),
 }
 
