@@ -290,3 +290,75 @@ def test_the_shipped_example_expands_to_200_checked_points() -> None:
     supply = [p.params["Psupl_Pa"] for p in points]
     assert min(supply) >= 8.0e6 and max(supply) <= 1.1e7
     assert json.dumps(points[0].inputs)  # a row's inputs are plain data
+
+
+SHORT_PLAN = {
+    "name": "short",
+    "config": "hst",
+    "signal": "speed_rad_s",
+    "initial": {"setpoint": 50.0, "load_resistance_Nsm5": 7.5e9},
+    "settle_s": 0.3,
+    "steps": [
+        {
+            "name": "step 50 -> 60 rad/s",
+            "duration_s": 0.4,
+            "setpoint": 60.0,
+            "criteria": {"rise_time_s": 0.12, "settling_time_s": {"max": 0.3, "band_pct": 2}},
+        }
+    ],
+}
+
+
+def test_acceptance_points_give_verdicts_metrics_and_a_failing_points_report(tmp_path: Path) -> None:
+    from hil_plant.campaign.point import run_point
+    from hil_plant.campaign.run import point_task, record_of
+
+    _write(tmp_path, SHORT_PLAN, "short.yaml")
+    spec_data = {
+        "produce": "acceptance",
+        "acceptance": {"plan": "short.yaml", "plots": False},
+        "axes": {
+            "controllers": ["reference", "hil_plant.acceptance.testing_controllers:HighGainController"],
+            "grid": {"J": {"values": [1.0], "scales": "J_kgm2"}},
+        },
+    }
+    spec = load_spec(_write(tmp_path, spec_data))
+    points = expand(spec)
+    outputs = [run_point(point_task(spec, p)) for p in points]
+    good, bad = (record_of(p, o) for p, o in zip(points, outputs, strict=True))
+    assert good["passed"] and good["error"] is None, good
+    assert good["outputs"]["criteria_failed"] == 0.0
+    assert 0.0 < good["outputs"]["step1.rise_time_s"] < 0.12
+    assert good["worst_ratio"] is not None and good["worst_ratio"] <= 1.0
+    assert not outputs[0].files  # a passing point writes no report
+    # the 20x gain limit-cycles: it fails, its worst criterion among its failures
+    assert not bad["passed"] and bad["error"] is None
+    assert bad["outputs"]["criteria_failed"] >= 1.0
+    assert any(f.startswith(f"{bad['worst_criterion']} ") for f in bad["failures"]), bad["failures"]
+    assert {"report.html", "junit.xml", "results.json", "trace.csv"} <= set(outputs[1].files)
+    CampaignStore(tmp_path / "out", spec).write_point(bad, outputs[1].files)
+    assert (tmp_path / "out" / "points" / "p00001" / "report.html").is_file()
+    assert json.loads((tmp_path / "out" / "points" / "p00001.json").read_text())["report"] == (
+        "points/p00001/report.html"
+    )
+
+
+def test_a_fault_script_axis_changes_the_points_it_applies_to(tmp_path: Path) -> None:
+    from hil_plant.campaign.run import run_serial
+
+    spec_data = {
+        "config": "hst",
+        "produce": "simulate",
+        "simulate": {
+            "scenario": str(ROOT / "configs" / "scenarios" / "hst_current_step.yaml"),
+            "duration_s": 1.6,
+            "readings": ["speed_rad_s"],
+        },
+        "axes": {"faults": [None, str(ROOT / "configs" / "faults" / "hst_motor_leak.yaml")]},
+    }
+    spec = load_spec(_write(tmp_path, spec_data))
+    clean, leaking = run_serial(spec, expand(spec))
+    assert clean["passed"] and leaking["passed"]
+    # the cross-port leak (x30 from 1 s on) costs the motor speed at the same valve current
+    assert leaking["outputs"]["speed_rad_s.final"] < clean["outputs"]["speed_rad_s.final"] - 5.0
+    assert leaking["outputs"]["speed_rad_s.min"] == clean["outputs"]["speed_rad_s.min"]

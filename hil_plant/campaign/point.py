@@ -158,15 +158,11 @@ def _simulate(task: PointTask, output: PointOutput) -> None:
     inputs = scenario.input_matrix(model, config.solver.frame_s, config.initial_inputs)
     if task.faults is not None:
         from hil_plant.faults import load_fault_script
-        from hil_plant.faults.batch import simulate_with_faults
+        from hil_plant.faults.batch import pad_effect_inputs, simulate_with_faults
 
         injector = load_fault_script(task.faults, config)
-        config = injector.config
-        extra = config.model.n_inputs - inputs.shape[1]
-        if extra > 0:
-            defaults = np.asarray(config.model.input_defaults[-extra:], dtype=np.float64)
-            inputs = np.hstack([inputs, np.tile(defaults, (inputs.shape[0], 1))])
-        batch = simulate_with_faults(config, inputs, injector)
+        config = injector.config  # the script's effects attached, with their inputs at default
+        batch = simulate_with_faults(config, pad_effect_inputs(config, inputs), injector)
         header, rows, complete = batch.header, batch.rows[: batch.frames_done + 1], batch.complete
     else:
         result = simulate(

@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from hil_plant.acceptance.report import _json_safe  # one rule for NaN in JSON: null
 from hil_plant.campaign.spec import CampaignSpec
 from hil_plant.errors import ConfigError
 
@@ -35,16 +35,6 @@ CAMPAIGN_JSON = "campaign.json"
 POINTS_DIR = "points"
 RESULTS_PARQUET = "results.parquet"
 RESULTS_CSV = "results.csv"
-
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def _write_atomic(path: Path, data: bytes) -> None:

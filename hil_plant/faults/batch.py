@@ -33,7 +33,7 @@ from hil_plant.faults.injector import FaultInjector
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.solver.simulate import Solver, steady_state
 
-__all__ = ["BatchResult", "simulate_with_faults"]
+__all__ = ["BatchResult", "pad_effect_inputs", "simulate_with_faults"]
 
 ACTIVE_FAULTS_COLUMN = "active_faults"
 
@@ -53,6 +53,16 @@ class BatchResult:
     @property
     def complete(self) -> bool:
         return self.frames_done == self.frames
+
+
+def pad_effect_inputs(config: PlantConfig, inputs: FloatArray) -> FloatArray:
+    """``inputs`` with a column at its default for each input the attached effects add (an
+    ``effect`` entry's logged reference): a scenario written for the rig does not name them."""
+    extra = config.model.n_inputs - inputs.shape[1]
+    if extra <= 0:
+        return inputs
+    defaults = np.asarray(config.model.input_defaults[-extra:], dtype=np.float64)
+    return np.hstack([inputs, np.tile(defaults, (inputs.shape[0], 1))])
 
 
 def simulate_with_faults(

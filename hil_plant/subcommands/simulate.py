@@ -115,16 +115,13 @@ def _say(line: str) -> None:
 def _run_with_faults(args: argparse.Namespace, config: PlantConfig, inputs: np.ndarray) -> int:
     """``--faults F``: the scenario frame by frame with the script's hooks (hil_plant.faults.batch)."""
     from hil_plant.faults import load_fault_script
-    from hil_plant.faults.batch import simulate_with_faults
+    from hil_plant.faults.batch import pad_effect_inputs, simulate_with_faults
 
     injector = load_fault_script(args.faults, config)
     # an ``effect`` entry attaches its effect to the rig's equations: the run uses that model, and
     # any input the effect adds (a logged reference) stays at its default
     config = injector.config
-    extra = config.model.n_inputs - inputs.shape[1]
-    if extra > 0:
-        defaults = np.asarray(config.model.input_defaults[-extra:], dtype=np.float64)
-        inputs = np.hstack([inputs, np.tile(defaults, (inputs.shape[0], 1))])
+    inputs = pad_effect_inputs(config, inputs)
     _compile(config, inputs, batch=False)  # frame by frame: the batch loop is not used
     for entry, reason in injector.script.not_applicable_without_bus():
         sys.stderr.write(f"warning: {args.faults}: {entry.label}: not applicable in simulate: {reason}\n")
