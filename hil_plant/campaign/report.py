@@ -48,6 +48,10 @@ def _colour(record: dict[str, Any]) -> str:
 
 def _scatter(out: Path, spec: CampaignSpec, records: Sequence[dict[str, Any]]) -> str | None:
     names = [v.name for v in spec.variables][:MAX_SCATTER_VARIABLES]
+    # a log-uniform factor (x0.3 .. x3) reads on a log axis: as much room below 1 as above
+    logarithmic = {
+        v.name for v in spec.variables if v.distribution is not None and v.distribution.name == "loguniform"
+    }
     if not names or not records:
         return None
     import matplotlib
@@ -69,8 +73,12 @@ def _scatter(out: Path, spec: CampaignSpec, records: Sequence[dict[str, Any]]) -
         else:
             y = [r["inputs"].get(y_name) for r in records]
             ax.set_ylabel(y_name)
+            if y_name in logarithmic:
+                ax.set_yscale("log")
         ax.scatter(x, y, c=colours, s=18, edgecolors="none")
         ax.set_xlabel(x_name)
+        if x_name in logarithmic:
+            ax.set_xscale("log")
         ax.grid(True, alpha=0.3)
     for ax in list(axes.flat)[len(pairs) :]:
         ax.set_visible(False)
