@@ -108,15 +108,20 @@ class Engine:
         return len(self.client.scheduler_info(n_workers=-1).get("workers", {}))
 
     def unordered(
-        self, function: Callable[[T], R], items: Iterable[T], retries: int = DEFAULT_RETRIES
+        self,
+        function: Callable[..., R],
+        items: Iterable[T],
+        retries: int = DEFAULT_RETRIES,
+        **shared: Any,
     ) -> Iterator[tuple[T, R | None, BaseException | None]]:
-        """``(item, result, None)`` or ``(item, None, error)`` for every item, as each finishes."""
+        """``(item, result, None)`` or ``(item, None, error)`` for every item, as each finishes;
+        ``shared`` are keyword arguments of every call (a scattered future is resolved on the worker)."""
         from distributed import as_completed
 
         assert self.client is not None, "use the engine in a with block"
         listed = list(items)
         # one map, not a submit per item: the tasks go to the scheduler in one message
-        futures = self.client.map(function, listed, pure=False, retries=retries)
+        futures = self.client.map(function, listed, pure=False, retries=retries, **shared)
         pending = dict(zip(futures, listed, strict=True))
         try:
             # with_results: the results come back in batches as they finish, not one round trip each

@@ -85,6 +85,8 @@ class Options:
     effects: tuple[str, ...] | None = None  # screen only these effects (None: the whole library)
     quiet: bool = False
     workers: int = 2  # processes for the independent fits (1 inside a benchmark worker)
+    # the fits as tasks on the Dask cluster at this address instead of forked processes
+    scheduler: str | None = None
 
 
 @dataclass
@@ -662,6 +664,11 @@ def _fit_all(
         jobs=list(jobs),
     )
     results: list[Entry] = []
+    if options.scheduler is not None and jobs:
+        try:
+            return _fit_on_cluster(options.scheduler, advance)
+        finally:
+            _JOB_CONTEXT.clear()
     try:
         workers = min(options.workers, len(jobs))
         if workers > 1 and not multiprocessing.current_process().daemon:
@@ -676,6 +683,36 @@ def _fit_all(
     finally:
         _JOB_CONTEXT.clear()
     return results
+
+
+def _fit_on_cluster(scheduler: str, advance: Any) -> list[Entry]:
+    """The fits of ``_JOB_CONTEXT`` as tasks on a Dask cluster (``hil_plant.campaign.engine``):
+    the context goes to every worker once (the evaluator rebuilt there, ``Evaluator.__reduce__``),
+    each task carries a job's index; the entries come back in the jobs' order."""
+    from hil_plant.campaign.engine import Engine
+
+    context = dict(_JOB_CONTEXT)
+    # a fit on a worker runs in-process: no pool of its own, no second cluster
+    context["options"] = dataclasses.replace(context["options"], scheduler=None, workers=1)
+    count = len(context["jobs"])
+    entries: dict[int, Entry] = {}
+    with Engine(scheduler, where="diagnose") as engine:
+        shared = engine.client.scatter(context, broadcast=True)
+        for index, entry, error in engine.unordered(_fit_remote, range(count), context=shared):
+            if error is not None or entry is None:
+                raise RuntimeError(f"fit {index} was lost on the cluster: {error}")
+            entries[index] = entry
+            advance()
+    return [entries[i] for i in range(count)]
+
+
+def _fit_remote(index: int, context: dict[str, Any]) -> Entry:
+    """One fit on a Dask worker, from the shared context."""
+    effects, start = context["jobs"][index]
+    return _fit_entry(
+        context["evaluator"], context["windows"], effects, context["nominal"], start, context["held"],
+        context["floors"], context["regimes"], context["options"],
+    )  # fmt: skip
 
 
 def _leaves_no_gap(entry: Entry, floors: dict[str, float], no_gap_excess: float) -> bool:

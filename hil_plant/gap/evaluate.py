@@ -22,6 +22,7 @@ import math
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -94,6 +95,7 @@ class Evaluator:
     ) -> None:
         self.plant = plant
         self.model = plant.model
+        self._given_params = params  # what __reduce__ rebuilds from (make_params' class is made at run time)
         self.params = plant.make_params(params)
         switches = {
             name: True
@@ -118,6 +120,17 @@ class Evaluator:
         # each signal's residual is divided by its gap scale: a fit then reduces every signal's gap
         # in proportion, and a signal with a small gap is not sacrificed to one with a large gap
         self.gap_scale = {s: 1.0 for s in self.signals}
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled as what builds it again (on a Dask worker): the plant by its registered name,
+        the given parameters, the runs, and the state the diagnosis set (reference trajectories,
+        gap scales). The composed parameter class and the compiled solvers are made there anew;
+        the simulation cache starts empty, as ``set_reference`` leaves it."""
+        state = (list(self.reference_states), dict(self.gap_scale))
+        return (
+            _rebuilt,
+            (self.plant.name, self._given_params, self.runs, self.signals, self.substeps, state),
+        )
 
     def _input_matrix(self, run: MeasuredRun) -> FloatArray:
         columns = []
@@ -292,3 +305,19 @@ class Evaluator:
         if np.any(bad):
             vector[bad] = 10.0  # a diverged simulation: far worse than any real candidate
         return vector
+
+
+def _rebuilt(
+    plant_name: str,
+    params: ModelParams,
+    runs: Sequence[MeasuredRun],
+    signals: Sequence[str],
+    substeps: int,
+    state: tuple[list[FloatArray | None], dict[str, float]],
+) -> Evaluator:
+    """An ``Evaluator`` unpickled (``Evaluator.__reduce__``)."""
+    from hil_plant.gap.plants import gap_plant
+
+    evaluator = Evaluator(gap_plant(plant_name), params, runs, signals, substeps)
+    evaluator.reference_states, evaluator.gap_scale = list(state[0]), dict(state[1])
+    return evaluator

@@ -35,6 +35,12 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument(
         "--held-out-fraction", type=float, default=0.4, help="share of a single run held out (default 0.4)"
     )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="fit the candidate effects as tasks on the Dask cluster at ADDRESS (tcp://host:8786) "
+        "instead of two forked processes",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_json_option(parser)
     parser.set_defaults(func=_run)
@@ -69,7 +75,10 @@ def _run(args: argparse.Namespace) -> int:
             stderr.write(f"note: {run.path}: {name} is not compared: {why}\n")
     started = time.perf_counter()
     options = Options(
-        held_out_fraction=args.held_out_fraction, exclude_signals=tuple(args.withhold), quiet=args.quiet
+        held_out_fraction=args.held_out_fraction,
+        exclude_signals=tuple(args.withhold),
+        quiet=args.quiet,
+        scheduler=args.scheduler,
     )
     diagnosis = diagnose(plant, config.params, runs, options, config.path)
     wall_s = time.perf_counter() - started
