@@ -68,6 +68,7 @@ def run_campaign(
     """Run the campaign (module docstring); the summary."""
     if limit is not None and limit < 1:
         raise ConfigError("--limit", f"must be at least 1, got {limit}")
+    engine = Engine(scheduler, workers)  # bad --workers/--scheduler end here, before DIR is made
     started = time.perf_counter()
     points = expand(spec)
     total = len(points)
@@ -85,7 +86,7 @@ def run_campaign(
         progress.total = max(len(todo), 1)
     try:
         if todo:
-            with Engine(scheduler, workers) as engine:
+            with engine:
                 n_workers = engine.n_workers
                 tasks = [point_task(spec, p) for p in todo]
                 for task, output, error in engine.unordered(run_point, tasks):
