@@ -230,6 +230,13 @@ def test_a_stopped_campaign_resumes_without_recomputing_its_finished_points(
     assert _points(out) == after
 
 
+def test_the_engine_gives_back_a_task_that_raised_as_its_error(cluster: Cluster) -> None:
+    with Engine(cluster.address) as engine:
+        got = {item: (result, error) for item, result, error in engine.unordered(int, ["7", "x"], retries=0)}
+    assert got["7"] == (7, None)
+    assert got["x"][0] is None and isinstance(got["x"][1], ValueError)
+
+
 def test_bench_campaign_overhead_times_empty_points_on_the_engine(
     cluster: Cluster, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -130,11 +130,7 @@ class Engine:
                 if future.status == "finished":
                     yield item, result, None
                 else:  # a lost task (KilledWorker) or one that raised on every try
-                    yield (
-                        item,
-                        None,
-                        result if isinstance(result, BaseException) else RuntimeError(str(result)),
-                    )
+                    yield item, None, _error_of(result)
                 future.release()
         finally:
             if pending:
@@ -152,6 +148,16 @@ class Engine:
                 raise error
             slots[index[0]] = result  # type: ignore[assignment]
         return [slots[i] for i in range(len(listed))]
+
+
+def _error_of(result: Any) -> BaseException:
+    """The exception of a failed future's result: distributed gives (type, exception, traceback)
+    for an error and the CancelledError itself for a cancelled task."""
+    if isinstance(result, BaseException):
+        return result
+    if isinstance(result, tuple) and len(result) == 3 and isinstance(result[1], BaseException):
+        return result[1]
+    return RuntimeError(f"task failed: {result!r}")
 
 
 class _Indexed:
