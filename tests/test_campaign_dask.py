@@ -137,8 +137,8 @@ class Cluster:
         return path.read_text()[-2000:] if path.is_file() else ""
 
     def _start(self, command: list[str], name: str) -> subprocess.Popen[bytes]:
-        log = (self.folder / f"{name}.log").open("wb")
-        process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
+        with (self.folder / f"{name}.log").open("wb") as log:  # the child holds its own copy
+            process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
         self.processes.append(process)
         return process
 

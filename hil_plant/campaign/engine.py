@@ -75,6 +75,9 @@ class Engine:
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
+                # the scheduler serves /health and /metrics even without its dashboard: on a free
+                # port, so that two campaigns on one machine do not fight over 8787
+                scheduler_kwargs={"dashboard_address": ":0"},
                 silence_logs=logging.ERROR,
             )
             self.client = Client(self._cluster)
