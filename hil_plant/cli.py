@@ -28,6 +28,7 @@ SUBCOMMANDS: dict[str, str] = {
     "dbc": "dbc",
     "rigs": "rigs",
     "plot": "plot",
+    "campaign": "campaign",
 }
 
 
