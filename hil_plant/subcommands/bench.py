@@ -6,7 +6,8 @@ and exits 2), so ``hil-plant --help`` never pays for numpy or numba. A timed kin
 that measures for a while) takes ``--duration S`` and ``--realtime``; a kind with options of its own
 names a function here that adds them (``arguments``), so that building the parser imports nothing
 heavy. ``gap`` is not timed: it runs a fixed set of generated cases, and takes ``--cases``,
-``--seed``, ``--workers`` and ``--json FILE`` instead.
+``--seed``, ``--workers``, ``--scheduler`` (its cases as tasks on a Dask cluster) and ``--json FILE``
+instead; ``campaign-overhead`` takes ``--points``, ``--workers`` and ``--scheduler``.
 
 ====== ========================= =====================================================================
 kind   module                    measures
