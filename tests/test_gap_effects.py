@@ -20,6 +20,7 @@ from hil_plant.models.effects import (
     current_ripple,
     delayed,
     displacement_ripple,
+    orifice_law_flow,
     poppet_opening,
     stribeck_excess,
 )
@@ -124,6 +125,27 @@ def test_poppet_loading_valve_opens_with_the_pressure(nominal_hst: np.ndarray) -
     dp_Pa = out[-1, PPUMP] * 1e5 - params.Pbp_Pa
     passed = dp_Pa / 5e9 * poppet_opening(dp_Pa, p_full, 2.0)
     assert passed == pytest.approx(params.Dp_m3_rad * out[-1, SPEED], rel=0.01)
+
+
+def test_orifice_loading_valve_passes_the_square_root_of_its_drop(nominal_hst: np.ndarray) -> None:
+    # the form: doubling the drop multiplies the flow by sqrt 2; at the match drop it passes what
+    # the linear law passes; reverse flow is the mirror image
+    q = orifice_law_flow(8e5, 5e9, 5e5, 1e4)
+    assert orifice_law_flow(16e5, 5e9, 5e5, 1e4) == pytest.approx(np.sqrt(2.0) * q, rel=1e-12)
+    assert orifice_law_flow(5e5, 5e9, 5e5, 1e4) == pytest.approx(5e5 / 5e9, rel=1e-12)
+    assert orifice_law_flow(-8e5, 5e9, 5e5, 1e4) == -q
+    # in the plant: the pump's flow Dp w passes the throttle at its square-root drop, so the pump
+    # pressure above boost is (Dp w Rpl)^2 / p_m, not Dp w Rpl
+    p_match = 3e5
+    out = _with(gap_load_orifice_fraction=1.0, gap_load_orifice_match_Pa=p_match)
+    params = HstParams()
+    dp_Pa = out[-1, PPUMP] * 1e5 - params.Pbp_Pa
+    q_pump = params.Dp_m3_rad * out[-1, SPEED]
+    assert dp_Pa == pytest.approx((q_pump * 5e9) ** 2 / p_match, rel=0.01)
+    assert dp_Pa > 1.2 * (nominal_hst[-1, PPUMP] * 1e5 - params.Pbp_Pa)
+    # half the orifice law: between the two
+    half = _with(gap_load_orifice_fraction=0.5, gap_load_orifice_match_Pa=p_match)
+    assert nominal_hst[-1, PPUMP] < half[-1, PPUMP] < out[-1, PPUMP]
 
 
 def test_piston_ripple_is_a_line_at_the_piston_order() -> None:

@@ -27,8 +27,8 @@ at much lower motor speed")::
     the unloading stiffness. |z| <= 1, so F is bounded by F_y; for x_y -> 0 it becomes Coulomb
     friction F_y sign(v).
 
-``load_valve_nonlinear`` (the loading valve's orifice characteristic at low flow; Dasgupta 2006
-sec. 5.2), in two forms, each fitted on its own (held-out data picks one)::
+``load_valve_nonlinear`` (the loading valve's flow law other than linear; Dasgupta 2006
+sec. 5.2), in three forms, each fitted on its own (held-out data picks one)::
 
     cracking:   Q = softplus(dp - p_c) / Rpl     the poppet stays shut below p_c, linear above it
                                                  (``hil_plant.models.relief.loading_valve_flow``)
@@ -37,6 +37,10 @@ sec. 5.2), in two forms, each fitted on its own (held-out data picks one)::
                                                  its seat until it reaches its stop at p_f (m: how
                                                  sharp the stop); Q ~ dp^2 / (Rpl p_f) near shut,
                                                  linear through the origin when fully open
+    orifice:    Q = (1 - a) Q_rig + a sqrt(p_m) g(dp) / Rpl
+                                                 a throttle whose flow follows the square-root law,
+                                                 its opening set by the load setting Rpl: at dp = p_m
+                                                 it passes dp / Rpl; a blends it with the rig's law
 
 ``piston_ripple`` (multi-piston flow and torque ripple; Dasgupta 2006 "dynamics of the
 multi-piston machine")::
@@ -131,6 +135,17 @@ def poppet_opening(dp_Pa: float, full_open_Pa: float, stop_sharpness: float) -> 
     if x > 1.0e6:
         return 1.0
     return x / (1.0 + x**stop_sharpness) ** (1.0 / stop_sharpness)
+
+
+@njit(cache=True)
+def orifice_law_flow(dp_Pa: float, resistance_Nsm5: float, match_Pa: float, dp_lam_Pa: float) -> float:
+    """Flow of a loading valve that follows the orifice law (``load_valve_nonlinear``), m^3/s.
+
+    Q = sqrt(p_m) g(dp) / Rpl: the throttle the load setting Rpl opens passes what the linear law
+    dp / Rpl passes at dp = p_m, so doubling dp multiplies Q by sqrt 2 (g the regularised square
+    root, laminar below dp_lam, ``hil_plant.models.orifice``).
+    """
+    return math.sqrt(match_Pa) * regularised_sqrt(dp_Pa, dp_lam_Pa) / resistance_Nsm5
 
 
 @njit(cache=True)

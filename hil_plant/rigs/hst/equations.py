@@ -336,7 +336,7 @@ SITES = (
     ),
     Site("friction_excess", _friction_excess, params={"V_REG": "friction_v_reg_rad_s"}),
     Site("load_reaction", _load_reaction),
-    Site("load_flow", _load_flow),
+    Site("load_flow", _load_flow, params={"DP_LAM": "orifice_dp_lam_Pa"}),
     Site("effect_states", _effect_states, states={"SPEED_STATE": "omega_rad_s"}, chain=True),
 )
 
