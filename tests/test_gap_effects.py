@@ -15,11 +15,13 @@ from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.plants import gap_plant
 from hil_plant.models.base import ModelParams, PlantModel
 from hil_plant.models.effects import (
+    accumulator_sag_rate,
     air_stiffness_factor,
     bouc_wen_rate,
     current_ripple,
     delayed,
     displacement_ripple,
+    line_loss_supply_pressure,
     orifice_law_flow,
     poppet_opening,
     stribeck_excess,
@@ -190,6 +192,41 @@ def test_slower_valve_delays_the_spool() -> None:
 def test_supply_droop_and_leakage_cost_speed(nominal_hst: np.ndarray) -> None:
     assert _with(gap_supply_droop_Pa_s_m3=4e10)[-1, SPEED] < 0.97 * nominal_hst[-1, SPEED]
     assert _with(gap_cross_leak_factor=5.0)[-1, SPEED] < 0.98 * nominal_hst[-1, SPEED]
+
+
+def test_supply_line_loss_grows_with_the_square_of_the_flow(nominal_hst: np.ndarray) -> None:
+    # the form: the loss is R q|q| of the flow the edge then passes, in either direction
+    gain, loss = 8 * 1.04e-8, 1.5e14
+    for p_port in (40e5, 130e5):
+        p_eff = line_loss_supply_pressure(gain, 100e5, p_port, loss)
+        q = gain * np.sign(p_eff - p_port) * np.sqrt(abs(p_eff - p_port))
+        assert 100e5 - p_eff == pytest.approx(loss * q * abs(q), rel=1e-12)
+    assert line_loss_supply_pressure(gain, 100e5, 40e5, 0.0) == 100e5
+    out = _with(gap_supply_line_loss_Pa_s2_m6=1.5e14)
+    assert out[-1, SPEED] < 0.9 * nominal_hst[-1, SPEED]
+
+
+def test_accumulator_sags_while_drawn_and_recovers_at_the_pump_flow() -> None:
+    # the form: with the valve shut the sag falls at k(p) q_pump (the gas law's stiffness at the
+    # pressure reached); within the compensator's band it settles where the pump gives what is drawn
+    k_set, q_pump, band = 1.5e10, 6e-5, 0.2e5
+    k_at = k_set * ((100e5 - 3e5 + 1e5) / 101e5) ** (1.0 + 1.0 / 1.4)
+    assert accumulator_sag_rate(3e5, 0.0, 100e5, k_set, q_pump, 1.4, band) == pytest.approx(-k_at * q_pump)
+    assert accumulator_sag_rate(0.25 * band, 0.25 * q_pump, 100e5, k_set, q_pump, 1.4, band) == 0.0
+    # in the plant: a valve drawing more than the pump gives drains the accumulator, then shut
+    current = np.concatenate([np.full(300, 3.0), np.full(900, 8.0), np.full(800, 0.0)])
+    params = HstGapParams(gap_supply_accumulator_Pa_m3=k_set, gap_supply_pump_flow_m3_s=q_pump)
+    u = _hst_inputs(current)
+    states, readings, _ = Solver(HST_GAP, params, DT, 2).run(steady_state(HST_GAP, params, u[0]), u)
+    sag = states[:, HST_GAP.state_names.index("supply_sag_Pa")]
+    assert sag[1199] > sag[299] + 5e5  # drained at 8 mA
+    nominal = _run(HST_GAP, HstGapParams(), u)
+    assert readings[1199, SPEED] < 0.95 * nominal[1199, SPEED]
+    for k in (1400, 1700):
+        rate = (sag[k + 1] - sag[k - 1]) / (2 * DT)
+        k_here = k_set * ((100e5 - sag[k] + 1e5) / 101e5) ** (1.0 + 1.0 / 1.4)
+        assert rate == pytest.approx(-k_here * q_pump, rel=0.01)
+    assert sag[-1] < sag[1199] - 5e5
 
 
 def test_drive_current_ripple_is_a_line_at_its_frequency() -> None:

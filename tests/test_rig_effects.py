@@ -50,7 +50,7 @@ def test_every_effect_at_its_null_value_gives_the_bare_rig_bit_for_bit(bare: np.
     np.testing.assert_array_equal(_readings(model, params), bare)
 
 
-@pytest.mark.parametrize("effect_id", ["valve_dead_band", "line_dynamics"])
+@pytest.mark.parametrize("effect_id", ["valve_dead_band", "line_dynamics", "supply_pressure_droop"])
 def test_one_effect_attached_at_its_null_value_is_the_bare_rig(bare: np.ndarray, effect_id: str) -> None:
     composed = hst_effects.attach((effect_id,))
     model = composed.model
@@ -98,7 +98,15 @@ def test_two_effects_on_one_site_and_an_unknown_site_are_refused() -> None:
 def test_effect_states_come_after_the_rig_states_with_their_scales() -> None:
     model = hst_effects.library().model
     added = model.state_names[HST.n_states :]
-    assert added == ("load_z", "time_s", "p_valve_a_Pa", "q_line_a_m3_s", "p_valve_b_Pa", "q_line_b_m3_s")
+    assert added == (
+        "load_z",
+        "time_s",
+        "p_valve_a_Pa",
+        "q_line_a_m3_s",
+        "p_valve_b_Pa",
+        "q_line_b_m3_s",
+        "supply_sag_Pa",
+    )
     assert model.input_names[: HST.n_inputs] == HST.input_names
     assert model.state_lower_bounds[HST.n_states] == -1.0 and math.isinf(model.state_lower_bounds[-1])
 

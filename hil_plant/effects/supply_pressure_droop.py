@@ -1,29 +1,75 @@
-"""``supply_pressure_droop``: a pressure-compensated supply that sags with the flow drawn.
+"""``supply_pressure_droop``: a supply that sags with the flow drawn, in the families a rig shows,
+fitted apart where a rig carries more than one (held-out data picks one):
 
-    p_S,eff = p_S - k_d q_S,   q_S = K x g(p_S,eff - p_port)      solved for q_S (``effects.
-                                                                  drooped_supply_pressure``)
+    flow droop:       p_S,eff = p_S - k_d q_S,   q_S = K x g(p_S,eff - p_port)   solved for q_S
+                      (a pressure-compensated pump's droop, ``effects.drooped_supply_pressure``)
+    line resistance:  p_S,eff = p_S - R q_S |q_S|                 (``effects.line_loss_supply_pressure``)
+                      a long or narrow supply line, turbulent: in series with the metering edge
+    accumulator:      p_S,eff = p_S - s,   s' = k(p) (q_S - q_pump min(s / b, 1))
+                      k(p) = k_S (p_abs / p_S,abs)^(1 + 1/n)       (``effects.accumulator_sag_rate``)
+                      a gas-charged volume: the pressure falls with the volume drawn (the gas law,
+                      exponent n), and the pump refills it at its flow q_pump, its compensator
+                      throttling over the band b as the set pressure returns; with a small gas
+                      volume (large k_S) it is the pump-limited supply, a pump of limited flow
+                      feeding a relieved volume
 
-k_d = SUPPLY_DROOP (Pa s/m^3); K x the valve's conductance at its opening, p_port the port the supply
-feeds. Null: k_d = 0. A pump-limited supply instead (a constant-flow pump into a relieved volume)::
+k_d = SUPPLY_DROOP (Pa s/m^3), R = SUPPLY_LINE_LOSS (Pa s^2/m^6), k_S = SUPPLY_ACCUMULATOR (Pa/m^3,
+n p_S,abs over the gas volume at the set pressure), q_pump = SUPPLY_PUMP_FLOW, n =
+SUPPLY_GAS_EXPONENT, b = SUPPLY_COMPENSATOR_BAND; s = SUPPLY_SAG, a state the accumulator adds; K x
+the valve's conductance at its opening, p_port the port the supply feeds, q_S the flow the valve
+draws (the rig's ``valve_supply_flow``). Null: k_d = 0, R = 0, k_S = 0 (the sag frozen at 0).
+
+On a rig whose supply pressure is a state fed by its pump (the cylinder), the pump-limited supply is
+the pump's flow scaled::
 
     q_pump,eff = r q_pump                  r = PUMP_FLOW_RATIO; null r = 1
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 from hil_plant.models.base import FloatArray
-from hil_plant.models.effects import drooped_supply_pressure
+from hil_plant.models.effects import accumulator_sag_rate, drooped_supply_pressure, line_loss_supply_pressure
 
 SUPPLY_DROOP = 0  # bound by hil_plant.models.compose
+SUPPLY_LINE_LOSS = 0
+SUPPLY_ACCUMULATOR = 0
+SUPPLY_PUMP_FLOW = 0
+SUPPLY_GAS_EXPONENT = 0
+SUPPLY_COMPENSATOR_BAND = 0
+SUPPLY_SAG = 0
+P_SUPPLY = 0
+valve_supply_flow: Any = None  # the rig's helper, bound by hil_plant.models.compose
 
 
 def supply_pressure(
-    p_supply_Pa: float, conductance: float, p_fed_Pa: float, dp_lam_Pa: float, p: FloatArray
+    p_supply_Pa: float, conductance: float, p_fed_Pa: float, dp_lam_Pa: float, x: FloatArray, p: FloatArray
 ) -> float:
-    """Form at site supply_pressure."""
+    """Form at site supply_pressure: the accumulator's sag, then the line's loss, then the droop."""
+    if p[SUPPLY_ACCUMULATOR] > 0.0:
+        p_supply_Pa = p_supply_Pa - x[SUPPLY_SAG]
+    if p[SUPPLY_LINE_LOSS] > 0.0:
+        p_supply_Pa = line_loss_supply_pressure(conductance, p_supply_Pa, p_fed_Pa, p[SUPPLY_LINE_LOSS])
     if p[SUPPLY_DROOP] > 0.0:
         return drooped_supply_pressure(conductance, p_supply_Pa, p_fed_Pa, p[SUPPLY_DROOP], dp_lam_Pa)
     return p_supply_Pa
+
+
+def effect_states(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
+    """Form at site effect_states: the accumulator's sag rate (frozen at null)."""
+    if p[SUPPLY_ACCUMULATOR] > 0.0:
+        dxdt[SUPPLY_SAG] = accumulator_sag_rate(
+            x[SUPPLY_SAG],
+            valve_supply_flow(x, p),
+            p[P_SUPPLY],
+            p[SUPPLY_ACCUMULATOR],
+            p[SUPPLY_PUMP_FLOW],
+            p[SUPPLY_GAS_EXPONENT],
+            p[SUPPLY_COMPENSATOR_BAND],
+        )
+    else:
+        dxdt[SUPPLY_SAG] = 0.0
 
 
 PUMP_FLOW_RATIO = 0  # bound by hil_plant.models.compose

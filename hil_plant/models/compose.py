@@ -122,10 +122,10 @@ class Attachment:
 
     ``forms``: site name -> the effect's template for that site (same signature as the site).
     ``jacobian``: column (a state name) -> the derivatives (state names) that may depend on it, added
-    to the rig's declared sparsity. ``clock``: the form reads the shared time state (``CLOCK``),
-    added once for every attachment that asks. ``prepare``: makes the effect's states consistent
-    with the rig's at the start of a fit window, ``prepare(x, p, index)`` with ``index`` mapping the
-    roles to positions.
+    to the rig's declared sparsity (a state of an effect not attached is left out). ``clock``: the
+    form reads the shared time state (``CLOCK``), added once for every attachment that asks.
+    ``prepare``: makes the effect's states consistent with the rig's at the start of a fit window,
+    ``prepare(x, p, index)`` with ``index`` mapping the roles to positions.
     """
 
     effect_id: str
@@ -219,13 +219,19 @@ def _params_type(base: type[ModelParams], params: Sequence[EffectParam], name: s
     return made
 
 
-def _chained(forms: Sequence[Any], name: str, bindings: Mapping[str, Any]) -> Any:
-    """One form, or a template that calls each of ``forms`` in order (a chained site)."""
+def _chained(forms: Sequence[Any], name: str, bindings: Mapping[str, Any], made: list[Any]) -> Any:
+    """One form, or a template that calls each of ``forms`` in order (a chained site); the copies
+    it compiles are appended to ``made`` (they must see the sites and helpers by name too)."""
     if len(forms) == 1:
         return forms[0]
-    first = njit(cache=False)(copy_function(forms[0], f"{name}_0", bindings))
-    rest = njit(cache=False)(copy_function(_chained(forms[1:], f"{name}_r", bindings), f"{name}_r", bindings))
-    return copy_function(_chain_template, name, {"chain_first": first, "chain_rest": rest})
+    first_copy = copy_function(forms[0], f"{name}_0", bindings)
+    rest_copy = copy_function(_chained(forms[1:], f"{name}_r", bindings, made), f"{name}_r", bindings)
+    made += [first_copy, rest_copy]
+    return copy_function(
+        _chain_template,
+        name,
+        {"chain_first": njit(cache=False)(first_copy), "chain_rest": njit(cache=False)(rest_copy)},
+    )
 
 
 def compose(
@@ -288,8 +294,10 @@ def compose(
     rows = [set(r) for r in base.jacobian_rows] or [set(range(n_base)) for _ in range(n_base)]
     rows += [set() for _ in range(len(state_names) - len(rows))]
     for attachment in attachments:
+        # a column or dependency of another effect's state counts only where that effect is attached
         for column, depends in attachment.jacobian.items():
-            rows[state_names.index(column)] |= {state_names.index(d) for d in depends}
+            if column in state_names:
+                rows[state_names.index(column)] |= {state_names.index(d) for d in depends if d in state_names}
 
     tag = _signature(model_name, attachments)
     # each site's rig quantities by the global names its forms use, then the effects' own positions
@@ -301,6 +309,7 @@ def compose(
             rig_bindings[role] = base.state_names.index(state_name)
     bindings: dict[str, Any] = {**rig_bindings, **index}
     site_functions: dict[str, Any] = {}
+    chain_copies: list[Any] = []
     chained: list[Any] = [_clock_template] if "CLOCK" in index else []
     if chained and not any(site.chain for site in template.sites):
         raise ValueError(f"rig {base.name} has no chained site to integrate the clock its effects read")
@@ -309,7 +318,7 @@ def compose(
         if site.chain:
             forms = chained + forms
         site_functions[site.name] = (
-            _chained(forms, f"{site.name}__{tag}", bindings) if forms else site.identity
+            _chained(forms, f"{site.name}__{tag}", bindings, chain_copies) if forms else site.identity
         )
     # every copy sees every site and function by name: a form may call another site (a line's
     # valve-side volume has the port's stiffness), numba resolves them at its first compile
@@ -325,7 +334,7 @@ def compose(
         (f"site_{name_}" if name_ in site_functions else name_): dispatcher
         for name_, dispatcher in dispatchers.items()
     }
-    for copy in copies.values():
+    for copy in (*copies.values(), *chain_copies):
         copy.__globals__.update(callable_names)
     compiled = {name_: dispatchers[name_] for name_ in template.functions}
 

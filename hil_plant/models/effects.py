@@ -68,9 +68,13 @@ datasheet class)::
 
     wn_eff = r_wn wn,   zeta_eff = r_zeta zeta       (second-order spool, Dasgupta eq. 3.3)
 
-``supply_pressure_droop`` (a pressure-compensated supply that sags with the flow drawn)::
+``supply_pressure_droop`` (a supply that sags with the flow drawn), in three families::
 
-    p_S,eff = p_S - k_d q_S,  q_S = K x g(p_S,eff - p_port)     solved for q_S by Newton's method
+    flow droop:       p_S,eff = p_S - k_d q_S,  q_S = K x g(p_S,eff - p_port)   solved by Newton
+    line resistance:  p_S,eff = p_S - R q_S |q_S|                  the line in series with the edge
+    accumulator:      p_S,eff = p_S - s,  s' = k(p) (q_S - q_pump min(s / b, 1)),
+                      k(p) = k_S (p_abs / p_S,abs)^(1 + 1/n)        a gas-charged volume the pump
+                                                                   refills at its flow
 
 ``leakage_change`` (worn motor clearances)::
 
@@ -195,6 +199,45 @@ def drooped_supply_pressure(
         h = q - gain * regularised_sqrt(dp, dp_lam_Pa)
         q -= h / (1.0 + gain * droop_Pa_s_m3 * slope)
     return p_nominal_Pa - droop_Pa_s_m3 * q
+
+
+@njit(cache=True)
+def line_loss_supply_pressure(
+    gain: float, p_nominal_Pa: float, p_port_Pa: float, loss_Pa_s2_m6: float
+) -> float:
+    """p_S,eff = p_S - R q|q| with q = gain sqrt(p_S,eff - p_port) (``supply_pressure_droop``).
+
+    The line and the metering edge are two orifices in series: the drop shares in the ratio of
+    their squared resistances, p_S - p_S,eff = (p_S - p_port) R K^2 / (1 + R K^2), in either flow
+    direction (exact where the edge is turbulent; the same smooth share in its laminar region).
+    """
+    if loss_Pa_s2_m6 <= 0.0 or gain <= 0.0:
+        return p_nominal_Pa
+    share = loss_Pa_s2_m6 * gain * gain
+    return p_nominal_Pa - (p_nominal_Pa - p_port_Pa) * share / (1.0 + share)
+
+
+@njit(cache=True)
+def accumulator_sag_rate(
+    sag_Pa: float,
+    q_drawn_m3_s: float,
+    p_set_Pa: float,
+    stiffness_Pa_m3: float,
+    q_pump_m3_s: float,
+    gas_exponent: float,
+    band_Pa: float,
+) -> float:
+    """ds/dt of an accumulator's sag s = p_set - p below its set pressure (``supply_pressure_droop``).
+
+    The gas (p V^n constant) stiffens as it is compressed: dp/dV = n p / V = k_S (p / p_set)^(1+1/n)
+    in absolute pressures, k_S its value at p_set. The pump refills at its flow, its compensator
+    throttling it over the band as p returns to p_set (and relieving above it).
+    """
+    p_abs = max(p_set_Pa - sag_Pa + P_ATM_PA, 0.2e5)
+    ratio = p_abs / (p_set_Pa + P_ATM_PA)
+    stiffness = stiffness_Pa_m3 * ratio ** (1.0 + 1.0 / gas_exponent)
+    refill = q_pump_m3_s * min(sag_Pa / band_Pa, 1.0)
+    return stiffness * (q_drawn_m3_s - refill)
 
 
 @njit(cache=True)

@@ -45,7 +45,8 @@ def _prepare_lines(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> No
 _A = Attachment
 _P = EffectParam
 
-#: In state order: the load's hysteresis state, then the clock (the ripples' phase), then the lines.
+#: In state order: the load's hysteresis state, then the clock (the ripples' phase), the lines, then
+#: the supply accumulator's sag.
 ATTACHMENTS: tuple[Attachment, ...] = (
     _A(
         "load_friction",
@@ -328,7 +329,10 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     ),
     _A(
         "supply_pressure_droop",
-        forms={"supply_pressure": supply_pressure_droop.supply_pressure},
+        forms={
+            "supply_pressure": supply_pressure_droop.supply_pressure,
+            "effect_states": supply_pressure_droop.effect_states,
+        },
         params=(
             _P(
                 "SUPPLY_DROOP",
@@ -342,7 +346,70 @@ ATTACHMENTS: tuple[Attachment, ...] = (
                 probes=(1e10, 4e10),
                 tolerance=1e9,
             ),
+            # a supply line's turbulent loss: 1e14 Pa s^2/m^6 costs 10 bar at 6 l/min
+            _P(
+                "SUPPLY_LINE_LOSS",
+                "gap_supply_line_loss_Pa_s2_m6",
+                "Pa s^2/m^6",
+                0.0,
+                0.0,
+                1e17,
+                0.0,
+                3e15,
+                probes=(3e13, 1.5e14),
+                tolerance=1e13,
+            ),
+            # an accumulator's stiffness n p / V at the set pressure: 1.5e10 Pa/m^3 is a 1 l gas
+            # volume at 100 bar, 1.5e11 a 0.1 l one (towards a pump-limited supply)
+            _P(
+                "SUPPLY_ACCUMULATOR",
+                "gap_supply_accumulator_Pa_m3",
+                "Pa/m^3",
+                0.0,
+                0.0,
+                1e14,
+                0.0,
+                1e13,
+                probes=(1.5e10, 1.5e11),
+                tolerance=1e9,
+            ),
+            # the pump that refills it: about the flow the motor takes at mid speed (6 l/min)
+            _P(
+                "SUPPLY_PUMP_FLOW",
+                "gap_supply_pump_flow_m3_s",
+                "m^3/s",
+                1.0e-4,
+                1.0e-7,
+                0.1,
+                1.0e-5,
+                1.0e-3,
+                start=1.0e-4,
+                log=True,
+                magnitude=False,
+            ),
+            _P("SUPPLY_GAS_EXPONENT", "gap_supply_gas_exponent", "1", 1.4, 1.0, 1.67, fitted=False),
+            _P(
+                "SUPPLY_COMPENSATOR_BAND",
+                "gap_supply_compensator_band_Pa",
+                "Pa",
+                0.2e5,
+                1e3,
+                1e7,
+                fitted=False,
+            ),
         ),
+        states=(EffectState("SUPPLY_SAG", "supply_sag_Pa", 1.0e6),),
+        # the sag sets the supply pressure the valve meters from (at the ports, or the lines'
+        # valve-side volumes); the spool and those pressures set the flow that drains it
+        jacobian={
+            "supply_sag_Pa": ("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa", "supply_sag_Pa"),
+            "spool_mA": ("supply_sag_Pa",),
+            "Pmi_Pa": ("supply_sag_Pa",),
+            "Pmo_Pa": ("supply_sag_Pa",),
+            "p_valve_a_Pa": ("supply_sag_Pa",),
+            "p_valve_b_Pa": ("supply_sag_Pa",),
+        },
+        alternatives=True,
     ),
     _A(
         "leakage_change",

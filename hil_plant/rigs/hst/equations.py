@@ -63,7 +63,7 @@ from hil_plant.models.fluid import pressure_rate
 from hil_plant.models.friction import friction_force
 from hil_plant.models.motor import displacement_torque, motor_leakages
 from hil_plant.models.relief import loading_valve_flow
-from hil_plant.models.valve import clip, dead_band, four_way_flows
+from hil_plant.models.valve import clip, dead_band, four_way_flows, supply_flow
 
 PA_PER_BAR = 1.0e5
 CAVITATION_FLOOR_PA = 0.5e5  # pressures are projected to >= -0.5 bar gauge: the oil cannot hold more tension
@@ -184,7 +184,7 @@ def _valve_port_pressures(x: FloatArray, p: FloatArray) -> tuple[float, float]:
 
 
 def _supply_pressure(
-    p_supply_Pa: float, conductance: float, p_fed_Pa: float, dp_lam_Pa: float, p: FloatArray
+    p_supply_Pa: float, conductance: float, p_fed_Pa: float, dp_lam_Pa: float, x: FloatArray, p: FloatArray
 ) -> float:
     """site supply_pressure: the pressure the valve's supply port sees (Psupl, eq. 3.1)."""
     return p_supply_Pa
@@ -251,8 +251,8 @@ site_load_flow = _load_flow
 site_effect_states = _effect_states
 
 
-def valve_port_flows(x: FloatArray, p: FloatArray) -> tuple[float, float]:
-    """(V1, V2) of eqs. 3.1-3.2 at the valve's ports, m^3/s."""
+def valve_metering(x: FloatArray, p: FloatArray) -> tuple[float, float, float, float]:
+    """What the valve's metering edges see: (opening mA, supply pressure, port A, port B pressures)."""
     opening = x[0]
     if p[_DB_ON] > 0.5:
         opening = dead_band(opening, p[_DB])
@@ -260,8 +260,20 @@ def valve_port_flows(x: FloatArray, p: FloatArray) -> tuple[float, float]:
     p_a, p_b = site_valve_port_pressures(x, p)
     # the supply feeds port A for x >= 0, port B for x < 0 (Dasgupta eqs. 3.1-3.2 crossed)
     p_fed = p_a if opening >= 0.0 else p_b
-    p_supply = site_supply_pressure(p[_PSUP], abs(opening) * p[_KF], p_fed, p[_DPLAM], p)
+    p_supply = site_supply_pressure(p[_PSUP], abs(opening) * p[_KF], p_fed, p[_DPLAM], x, p)
+    return opening, p_supply, p_a, p_b
+
+
+def valve_port_flows(x: FloatArray, p: FloatArray) -> tuple[float, float]:
+    """(V1, V2) of eqs. 3.1-3.2 at the valve's ports, m^3/s."""
+    opening, p_supply, p_a, p_b = valve_metering(x, p)
     return four_way_flows(opening, p[_KF], p_supply, p[_PTANK], p_a, p_b, p[_DPLAM])
+
+
+def valve_supply_flow(x: FloatArray, p: FloatArray) -> float:
+    """The flow the valve draws from its supply port, m^3/s (what a supply effect must deliver)."""
+    opening, p_supply, p_a, p_b = valve_metering(x, p)
+    return supply_flow(opening, p[_KF], p_supply, p_a, p_b, p[_DPLAM])
 
 
 def hst_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
@@ -337,7 +349,13 @@ SITES = (
     Site("friction_excess", _friction_excess, params={"V_REG": "friction_v_reg_rad_s"}),
     Site("load_reaction", _load_reaction),
     Site("load_flow", _load_flow, params={"DP_LAM": "orifice_dp_lam_Pa"}),
-    Site("effect_states", _effect_states, states={"SPEED_STATE": "omega_rad_s"}, chain=True),
+    Site(
+        "effect_states",
+        _effect_states,
+        params={"P_SUPPLY": "Psupl_Pa"},
+        states={"SPEED_STATE": "omega_rad_s"},
+        chain=True,
+    ),
 )
 
 
@@ -399,7 +417,13 @@ _BASE = PlantModel(
 TEMPLATE = Template(
     base=_BASE,
     sites=SITES,
-    functions={"valve_port_flows": valve_port_flows, "derivative": hst_derivative, "outputs": hst_outputs},
+    functions={
+        "valve_metering": valve_metering,
+        "valve_port_flows": valve_port_flows,
+        "valve_supply_flow": valve_supply_flow,
+        "derivative": hst_derivative,
+        "outputs": hst_outputs,
+    },
 )
 
 #: The bare hst rig: every site at its identity.
