@@ -170,6 +170,27 @@ def test_air_in_oil_softens_the_pressure_rise(nominal_hst: np.ndarray) -> None:
     assert air_stiffness_factor(100e5, 0.0, 1.5e9) == 1.0
 
 
+def test_polytropic_air_follows_its_gas_law() -> None:
+    # the air (p V^n constant) has the stiffness n p_abs at its volume x_air (p_atm / p_abs)^(1/n):
+    # at atmospheric pressure n times as stiff as isothermal air, and its compliance falls as
+    # p_abs^-(1 + 1/n) instead of p_abs^-2 (it shrinks less as it is compressed)
+    def compliance(p_gauge: float, exponent: float) -> float:
+        return (1.0 / air_stiffness_factor(p_gauge, 3e-3, 1.5e9, exponent) - 1.0) / 1.5e9
+
+    for p_gauge in (0.0, 10e5, 100e5):
+        p_abs = p_gauge + 1e5
+        air = 3e-3 * (1e5 / p_abs) ** (1 / 1.4)  # the air's volume at p
+        assert compliance(p_gauge, 1.4) == pytest.approx(air / (1.4 * p_abs), rel=1e-9)
+        assert compliance(p_gauge, 1.0 + 1e-9) == pytest.approx(compliance(p_gauge, 1.0), rel=1e-6)
+    assert compliance(0.0, 1.4) == pytest.approx(compliance(0.0, 1.0) / 1.4, rel=1e-9)
+    assert compliance(3e5, 1.4) / compliance(0.0, 1.4) == pytest.approx(4.0 ** -(1 + 1 / 1.4), rel=1e-9)
+    assert compliance(3e5, 1.0) / compliance(0.0, 1.0) == pytest.approx(4.0**-2, rel=1e-9)
+    # in the plant the two laws give different pressure transients from the same free air
+    iso_run = _with(gap_air_fraction=3e-3)
+    poly_run = _with(gap_air_fraction=3e-3, gap_air_polytropic_exponent=1.4)
+    assert np.max(np.abs(poly_run[300:400, PMI] - iso_run[300:400, PMI])) > 0.1
+
+
 def test_line_inertia_rings_after_a_step(nominal_hst: np.ndarray) -> None:
     out = _with(gap_line_inertance_kg_m4=3e8)
 

@@ -1,9 +1,14 @@
 """``bulk_modulus``: air in the oil or compliant hoses, a softer, pressure-dependent stiffness.
 
-    K_eff(p) = r K / (1 + beta_oil x_air p_atm / p_abs^2),   p_abs = p + p_atm
+    K_eff(p) = r K / (1 + beta_oil x_air p_atm^(1/n) / (n p_abs^(1 + 1/n))),   p_abs = p + p_atm
 
 x_air = BULK_AIR (free air at atmospheric pressure, volume fraction), r = BULK_RATIO (hoses),
-beta_oil = BULK_OIL (``effects.air_stiffness_factor``). Null: x_air = 0, r = 1.
+beta_oil = BULK_OIL, n = BULK_EXPONENT (``effects.air_stiffness_factor``): the air's law, isothermal
+(n = 1, the air's stiffness p_abs: slow pressure changes, the air keeps the oil's temperature) or
+polytropic up to adiabatic (n = 1.4: fast ones; the air's stiffness n p_abs at its volume
+x_air (p_atm / p_abs)^(1/n), so stiffer than isothermal air near atmospheric pressure and softer
+high up, where it has shrunk less). n is a constant of the form, not fitted: the air fraction is
+fitted under the law the rig's owner declares. Null: x_air = 0, r = 1 (n then acts on nothing).
 """
 
 from __future__ import annotations
@@ -15,11 +20,16 @@ from hil_plant.models.effects import air_stiffness_factor
 BULK_AIR = 0  # bound by hil_plant.models.compose
 BULK_RATIO = 0
 BULK_OIL = 0
+BULK_EXPONENT = 0
 
 
 def port_stiffness(stiffness_Nm5: float, p_gauge_Pa: float, p: FloatArray) -> float:
     """Form at site port_stiffness."""
-    return stiffness_Nm5 * p[BULK_RATIO] * air_stiffness_factor(p_gauge_Pa, p[BULK_AIR], p[BULK_OIL])
+    return (
+        stiffness_Nm5
+        * p[BULK_RATIO]
+        * air_stiffness_factor(p_gauge_Pa, p[BULK_AIR], p[BULK_OIL], p[BULK_EXPONENT])
+    )
 
 
 #: The effect's dimensionless parameters, the same on every rig: free air up to 20 % (searched up
@@ -41,3 +51,6 @@ STIFFNESS_RATIO = EffectParam(
     log=True,
     tolerance=0.15,
 )
+#: The air's polytropic exponent: 1 isothermal (the default, the law the library fitted so far),
+#: up to 1.4 adiabatic.
+AIR_EXPONENT = EffectParam("BULK_EXPONENT", "gap_air_polytropic_exponent", "1", 1.0, 1.0, 1.4, fitted=False)

@@ -56,6 +56,9 @@ multi-piston machine")::
 
     isothermal free air of volume fraction x_air (at atmospheric pressure) in oil of bulk modulus
     beta_oil; r the stiffness ratio of flexible hoses (r < 1). At low pressure the air dominates.
+    Polytropic air (exponent n, 1 < n <= 1.4: compressed faster than it exchanges heat) has the
+    stiffness n p_abs instead of p_abs at its volume x_air (p_atm / p_abs)^(1/n):
+    K_eff = r K / (1 + beta_oil x_air p_atm^(1/n) / (n p_abs^(1+1/n)))
 
 ``line_dynamics`` (fluid inertia in the lines; Dasgupta 2006 "fluid inertia is neglected")::
 
@@ -160,13 +163,22 @@ def displacement_ripple(angle_rad: float, order: float, cos_amp: float, sin_amp:
 
 
 @njit(cache=True)
-def air_stiffness_factor(p_gauge_Pa: float, air_fraction: float, beta_oil_Pa: float) -> float:
-    """K_eff / K of oil with entrained free air at gauge pressure p (``bulk_modulus``)."""
+def air_stiffness_factor(
+    p_gauge_Pa: float, air_fraction: float, beta_oil_Pa: float, exponent: float = 1.0
+) -> float:
+    """K_eff / K of oil with entrained free air at gauge pressure p (``bulk_modulus``).
+
+    The air (p V^n constant) of volume x_air at p_atm has the volume x_air (p_atm / p)^(1/n) and
+    the compliance dV/dp = V / (n p) at p: isothermal n = 1, polytropic n > 1 (stiffer air).
+    """
     if air_fraction <= 0.0:
         return 1.0
     # below 0.2 bar absolute the lumped air law is meaningless; the cavitation floor rules there
     p_abs = max(p_gauge_Pa + P_ATM_PA, 0.2e5)
-    return 1.0 / (1.0 + beta_oil_Pa * air_fraction * P_ATM_PA / (p_abs * p_abs))
+    if exponent == 1.0:
+        return 1.0 / (1.0 + beta_oil_Pa * air_fraction * P_ATM_PA / (p_abs * p_abs))
+    compliance = air_fraction * (P_ATM_PA / p_abs) ** (1.0 / exponent) / (exponent * p_abs)
+    return 1.0 / (1.0 + beta_oil_Pa * compliance)
 
 
 @njit(cache=True)

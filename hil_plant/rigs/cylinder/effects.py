@@ -169,6 +169,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         params=(
             bulk_modulus.AIR_FRACTION,
             bulk_modulus.STIFFNESS_RATIO,
+            bulk_modulus.AIR_EXPONENT,
         ),
     ),
     _A(

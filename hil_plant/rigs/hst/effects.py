@@ -292,6 +292,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         params=(
             bulk_modulus.AIR_FRACTION,
             bulk_modulus.STIFFNESS_RATIO,
+            bulk_modulus.AIR_EXPONENT,
             _P("BULK_OIL", "gap_oil_bulk_modulus_Pa", "Pa", 1.5e9, 1e8, 1e10, fitted=False),
         ),
     ),
