@@ -248,6 +248,14 @@ def test_accumulator_sags_while_drawn_and_recovers_at_the_pump_flow() -> None:
         k_here = k_set * ((100e5 - sag[k] + 1e5) / 101e5) ** (1.0 + 1.0 / 1.4)
         assert rate == pytest.approx(-k_here * q_pump, rel=0.01)
     assert sag[-1] < sag[1199] - 5e5
+    # a fit window's start: the accumulator settled where the valve draws just the pump's flow
+    x = states[1199].copy()
+    x[HST_GAP.state_names.index("supply_sag_Pa")] = 0.0
+    p = params.to_array()
+    library().prepare_state(x, p)
+    settled = HST_GAP.evaluate_derivative(x, u[1199], p)[HST_GAP.state_names.index("supply_sag_Pa")]
+    assert abs(settled) < 1e-6 * k_set * q_pump
+    assert x[HST_GAP.state_names.index("supply_sag_Pa")] > 5e5
 
 
 def test_drive_current_ripple_is_a_line_at_its_frequency() -> None:

@@ -27,6 +27,7 @@ the pump's flow scaled::
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from hil_plant.models.base import FloatArray
@@ -70,6 +71,35 @@ def effect_states(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray)
         )
     else:
         dxdt[SUPPLY_SAG] = 0.0
+
+
+def prepare(
+    x: FloatArray,
+    p: FloatArray,
+    index: Mapping[str, int],
+    supply_flow: Callable[[FloatArray, FloatArray], Any],
+) -> None:
+    """At a window's start the accumulator has settled on what the valve draws there: within the
+    compensator's band while the pump gives what is drawn, else sagged until the valve draws just
+    the pump's flow (the sag is slow; a start at the set pressure would take seconds to forget)."""
+    sag = index["SUPPLY_SAG"]
+    x[sag] = 0.0
+    if p[index["SUPPLY_ACCUMULATOR"]] <= 0.0:
+        return
+    q_pump = p[index["SUPPLY_PUMP_FLOW"]]
+    drawn = float(supply_flow(x, p))
+    if drawn <= q_pump:
+        x[sag] = max(drawn, 0.0) / q_pump * p[index["SUPPLY_COMPENSATOR_BAND"]]
+        return
+    # the drawn flow falls as the supply sags: bisect for the sag at which it is the pump's flow
+    low, high = 0.0, p[index["P_SUPPLY"]]
+    for _ in range(40):
+        x[sag] = 0.5 * (low + high)
+        if float(supply_flow(x, p)) > q_pump:
+            low = x[sag]
+        else:
+            high = x[sag]
+    x[sag] = 0.5 * (low + high)
 
 
 PUMP_FLOW_RATIO = 0  # bound by hil_plant.models.compose

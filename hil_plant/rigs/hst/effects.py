@@ -42,6 +42,10 @@ def _prepare_lines(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> No
     line_dynamics.prepare(x, p, index, library().functions["valve_port_flows"])
 
 
+def _prepare_supply(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:
+    supply_pressure_droop.prepare(x, p, index, library().functions["valve_supply_flow"])
+
+
 _A = Attachment
 _P = EffectParam
 
@@ -410,6 +414,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
             "p_valve_a_Pa": ("supply_sag_Pa",),
             "p_valve_b_Pa": ("supply_sag_Pa",),
         },
+        prepare=_prepare_supply,
         alternatives=True,
     ),
     _A(
