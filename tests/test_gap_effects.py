@@ -15,11 +15,14 @@ from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.plants import gap_plant
 from hil_plant.models.base import ModelParams, PlantModel
 from hil_plant.models.effects import (
+    accumulator_sag_rate,
     air_stiffness_factor,
     bouc_wen_rate,
     current_ripple,
     delayed,
     displacement_ripple,
+    line_loss_supply_pressure,
+    orifice_law_flow,
     poppet_opening,
     stribeck_excess,
 )
@@ -126,6 +129,27 @@ def test_poppet_loading_valve_opens_with_the_pressure(nominal_hst: np.ndarray) -
     assert passed == pytest.approx(params.Dp_m3_rad * out[-1, SPEED], rel=0.01)
 
 
+def test_orifice_loading_valve_passes_the_square_root_of_its_drop(nominal_hst: np.ndarray) -> None:
+    # the form: doubling the drop multiplies the flow by sqrt 2; at the match drop it passes what
+    # the linear law passes; reverse flow is the mirror image
+    q = orifice_law_flow(8e5, 5e9, 5e5, 1e4)
+    assert orifice_law_flow(16e5, 5e9, 5e5, 1e4) == pytest.approx(np.sqrt(2.0) * q, rel=1e-12)
+    assert orifice_law_flow(5e5, 5e9, 5e5, 1e4) == pytest.approx(5e5 / 5e9, rel=1e-12)
+    assert orifice_law_flow(-8e5, 5e9, 5e5, 1e4) == -q
+    # in the plant: the pump's flow Dp w passes the throttle at its square-root drop, so the pump
+    # pressure above boost is (Dp w Rpl)^2 / p_m, not Dp w Rpl
+    p_match = 3e5
+    out = _with(gap_load_orifice_fraction=1.0, gap_load_orifice_match_Pa=p_match)
+    params = HstParams()
+    dp_Pa = out[-1, PPUMP] * 1e5 - params.Pbp_Pa
+    q_pump = params.Dp_m3_rad * out[-1, SPEED]
+    assert dp_Pa == pytest.approx((q_pump * 5e9) ** 2 / p_match, rel=0.01)
+    assert dp_Pa > 1.2 * (nominal_hst[-1, PPUMP] * 1e5 - params.Pbp_Pa)
+    # half the orifice law: between the two
+    half = _with(gap_load_orifice_fraction=0.5, gap_load_orifice_match_Pa=p_match)
+    assert nominal_hst[-1, PPUMP] < half[-1, PPUMP] < out[-1, PPUMP]
+
+
 def test_piston_ripple_is_a_line_at_the_piston_order() -> None:
     n = 2000
     out = _run(HST_GAP, HstGapParams(gap_ripple_cos=0.02), _hst_inputs(np.full(n, 5.0)))
@@ -144,6 +168,27 @@ def test_air_in_oil_softens_the_pressure_rise(nominal_hst: np.ndarray) -> None:
     assert out[-1, SPEED] == pytest.approx(nominal_hst[-1, SPEED], rel=0.01)
     assert air_stiffness_factor(100e5, 1e-3, 1.5e9) == pytest.approx(1 / (1 + 1.5e9 * 1e-3 * 1e5 / 101e5**2))
     assert air_stiffness_factor(100e5, 0.0, 1.5e9) == 1.0
+
+
+def test_polytropic_air_follows_its_gas_law() -> None:
+    # the air (p V^n constant) has the stiffness n p_abs at its volume x_air (p_atm / p_abs)^(1/n):
+    # at atmospheric pressure n times as stiff as isothermal air, and its compliance falls as
+    # p_abs^-(1 + 1/n) instead of p_abs^-2 (it shrinks less as it is compressed)
+    def compliance(p_gauge: float, exponent: float) -> float:
+        return (1.0 / air_stiffness_factor(p_gauge, 3e-3, 1.5e9, exponent) - 1.0) / 1.5e9
+
+    for p_gauge in (0.0, 10e5, 100e5):
+        p_abs = p_gauge + 1e5
+        air = 3e-3 * (1e5 / p_abs) ** (1 / 1.4)  # the air's volume at p
+        assert compliance(p_gauge, 1.4) == pytest.approx(air / (1.4 * p_abs), rel=1e-9)
+        assert compliance(p_gauge, 1.0 + 1e-9) == pytest.approx(compliance(p_gauge, 1.0), rel=1e-6)
+    assert compliance(0.0, 1.4) == pytest.approx(compliance(0.0, 1.0) / 1.4, rel=1e-9)
+    assert compliance(3e5, 1.4) / compliance(0.0, 1.4) == pytest.approx(4.0 ** -(1 + 1 / 1.4), rel=1e-9)
+    assert compliance(3e5, 1.0) / compliance(0.0, 1.0) == pytest.approx(4.0**-2, rel=1e-9)
+    # in the plant the two laws give different pressure transients from the same free air
+    iso_run = _with(gap_air_fraction=3e-3)
+    poly_run = _with(gap_air_fraction=3e-3, gap_air_polytropic_exponent=1.4)
+    assert np.max(np.abs(poly_run[300:400, PMI] - iso_run[300:400, PMI])) > 0.1
 
 
 def test_line_inertia_rings_after_a_step(nominal_hst: np.ndarray) -> None:
@@ -168,6 +213,49 @@ def test_slower_valve_delays_the_spool() -> None:
 def test_supply_droop_and_leakage_cost_speed(nominal_hst: np.ndarray) -> None:
     assert _with(gap_supply_droop_Pa_s_m3=4e10)[-1, SPEED] < 0.97 * nominal_hst[-1, SPEED]
     assert _with(gap_cross_leak_factor=5.0)[-1, SPEED] < 0.98 * nominal_hst[-1, SPEED]
+
+
+def test_supply_line_loss_grows_with_the_square_of_the_flow(nominal_hst: np.ndarray) -> None:
+    # the form: the loss is R q|q| of the flow the edge then passes, in either direction
+    gain, loss = 8 * 1.04e-8, 1.5e14
+    for p_port in (40e5, 130e5):
+        p_eff = line_loss_supply_pressure(gain, 100e5, p_port, loss)
+        q = gain * np.sign(p_eff - p_port) * np.sqrt(abs(p_eff - p_port))
+        assert 100e5 - p_eff == pytest.approx(loss * q * abs(q), rel=1e-12)
+    assert line_loss_supply_pressure(gain, 100e5, 40e5, 0.0) == 100e5
+    out = _with(gap_supply_line_loss_Pa_s2_m6=1.5e14)
+    assert out[-1, SPEED] < 0.9 * nominal_hst[-1, SPEED]
+
+
+def test_accumulator_sags_while_drawn_and_recovers_at_the_pump_flow() -> None:
+    # the form: with the valve shut the sag falls at k(p) q_pump (the gas law's stiffness at the
+    # pressure reached); within the compensator's band it settles where the pump gives what is drawn
+    k_set, q_pump, band = 1.5e10, 6e-5, 0.2e5
+    k_at = k_set * ((100e5 - 3e5 + 1e5) / 101e5) ** (1.0 + 1.0 / 1.4)
+    assert accumulator_sag_rate(3e5, 0.0, 100e5, k_set, q_pump, 1.4, band) == pytest.approx(-k_at * q_pump)
+    assert accumulator_sag_rate(0.25 * band, 0.25 * q_pump, 100e5, k_set, q_pump, 1.4, band) == 0.0
+    # in the plant: a valve drawing more than the pump gives drains the accumulator, then shut
+    current = np.concatenate([np.full(300, 3.0), np.full(900, 8.0), np.full(800, 0.0)])
+    params = HstGapParams(gap_supply_accumulator_Pa_m3=k_set, gap_supply_pump_flow_m3_s=q_pump)
+    u = _hst_inputs(current)
+    states, readings, _ = Solver(HST_GAP, params, DT, 2).run(steady_state(HST_GAP, params, u[0]), u)
+    sag = states[:, HST_GAP.state_names.index("supply_sag_Pa")]
+    assert sag[1199] > sag[299] + 5e5  # drained at 8 mA
+    nominal = _run(HST_GAP, HstGapParams(), u)
+    assert readings[1199, SPEED] < 0.95 * nominal[1199, SPEED]
+    for k in (1400, 1700):
+        rate = (sag[k + 1] - sag[k - 1]) / (2 * DT)
+        k_here = k_set * ((100e5 - sag[k] + 1e5) / 101e5) ** (1.0 + 1.0 / 1.4)
+        assert rate == pytest.approx(-k_here * q_pump, rel=0.01)
+    assert sag[-1] < sag[1199] - 5e5
+    # a fit window's start: the accumulator settled where the valve draws just the pump's flow
+    x = states[1199].copy()
+    x[HST_GAP.state_names.index("supply_sag_Pa")] = 0.0
+    p = params.to_array()
+    library().prepare_state(x, p)
+    settled = HST_GAP.evaluate_derivative(x, u[1199], p)[HST_GAP.state_names.index("supply_sag_Pa")]
+    assert abs(settled) < 1e-6 * k_set * q_pump
+    assert x[HST_GAP.state_names.index("supply_sag_Pa")] > 5e5
 
 
 def test_drive_current_ripple_is_a_line_at_its_frequency() -> None:

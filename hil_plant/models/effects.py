@@ -27,8 +27,8 @@ at much lower motor speed")::
     the unloading stiffness. |z| <= 1, so F is bounded by F_y; for x_y -> 0 it becomes Coulomb
     friction F_y sign(v).
 
-``load_valve_nonlinear`` (the loading valve's orifice characteristic at low flow; Dasgupta 2006
-sec. 5.2), in two forms, each fitted on its own (held-out data picks one)::
+``load_valve_nonlinear`` (the loading valve's flow law other than linear; Dasgupta 2006
+sec. 5.2), in three forms, each fitted on its own (held-out data picks one)::
 
     cracking:   Q = softplus(dp - p_c) / Rpl     the poppet stays shut below p_c, linear above it
                                                  (``hil_plant.models.relief.loading_valve_flow``)
@@ -37,6 +37,10 @@ sec. 5.2), in two forms, each fitted on its own (held-out data picks one)::
                                                  its seat until it reaches its stop at p_f (m: how
                                                  sharp the stop); Q ~ dp^2 / (Rpl p_f) near shut,
                                                  linear through the origin when fully open
+    orifice:    Q = (1 - a) Q_rig + a sqrt(p_m) g(dp) / Rpl
+                                                 a throttle whose flow follows the square-root law,
+                                                 its opening set by the load setting Rpl: at dp = p_m
+                                                 it passes dp / Rpl; a blends it with the rig's law
 
 ``piston_ripple`` (multi-piston flow and torque ripple; Dasgupta 2006 "dynamics of the
 multi-piston machine")::
@@ -52,6 +56,9 @@ multi-piston machine")::
 
     isothermal free air of volume fraction x_air (at atmospheric pressure) in oil of bulk modulus
     beta_oil; r the stiffness ratio of flexible hoses (r < 1). At low pressure the air dominates.
+    Polytropic air (exponent n, 1 < n <= 1.4: compressed faster than it exchanges heat) has the
+    stiffness n p_abs instead of p_abs at its volume x_air (p_atm / p_abs)^(1/n):
+    K_eff = r K / (1 + beta_oil x_air p_atm^(1/n) / (n p_abs^(1+1/n)))
 
 ``line_dynamics`` (fluid inertia in the lines; Dasgupta 2006 "fluid inertia is neglected")::
 
@@ -64,9 +71,13 @@ datasheet class)::
 
     wn_eff = r_wn wn,   zeta_eff = r_zeta zeta       (second-order spool, Dasgupta eq. 3.3)
 
-``supply_pressure_droop`` (a pressure-compensated supply that sags with the flow drawn)::
+``supply_pressure_droop`` (a supply that sags with the flow drawn), in three families::
 
-    p_S,eff = p_S - k_d q_S,  q_S = K x g(p_S,eff - p_port)     solved for q_S by Newton's method
+    flow droop:       p_S,eff = p_S - k_d q_S,  q_S = K x g(p_S,eff - p_port)   solved by Newton
+    line resistance:  p_S,eff = p_S - R q_S |q_S|                  the line in series with the edge
+    accumulator:      p_S,eff = p_S - s,  s' = k(p) (q_S - q_pump min(s / b, 1)),
+                      k(p) = k_S (p_abs / p_S,abs)^(1 + 1/n)        a gas-charged volume the pump
+                                                                   refills at its flow
 
 ``leakage_change`` (worn motor clearances)::
 
@@ -134,6 +145,17 @@ def poppet_opening(dp_Pa: float, full_open_Pa: float, stop_sharpness: float) -> 
 
 
 @njit(cache=True)
+def orifice_law_flow(dp_Pa: float, resistance_Nsm5: float, match_Pa: float, dp_lam_Pa: float) -> float:
+    """Flow of a loading valve that follows the orifice law (``load_valve_nonlinear``), m^3/s.
+
+    Q = sqrt(p_m) g(dp) / Rpl: the throttle the load setting Rpl opens passes what the linear law
+    dp / Rpl passes at dp = p_m, so doubling dp multiplies Q by sqrt 2 (g the regularised square
+    root, laminar below dp_lam, ``hil_plant.models.orifice``).
+    """
+    return math.sqrt(match_Pa) * regularised_sqrt(dp_Pa, dp_lam_Pa) / resistance_Nsm5
+
+
+@njit(cache=True)
 def displacement_ripple(angle_rad: float, order: float, cos_amp: float, sin_amp: float) -> float:
     """Relative displacement 1 + a cos(k theta) + b sin(k theta) (``piston_ripple``)."""
     phase = order * angle_rad
@@ -141,13 +163,22 @@ def displacement_ripple(angle_rad: float, order: float, cos_amp: float, sin_amp:
 
 
 @njit(cache=True)
-def air_stiffness_factor(p_gauge_Pa: float, air_fraction: float, beta_oil_Pa: float) -> float:
-    """K_eff / K of oil with entrained free air at gauge pressure p (``bulk_modulus``)."""
+def air_stiffness_factor(
+    p_gauge_Pa: float, air_fraction: float, beta_oil_Pa: float, exponent: float = 1.0
+) -> float:
+    """K_eff / K of oil with entrained free air at gauge pressure p (``bulk_modulus``).
+
+    The air (p V^n constant) of volume x_air at p_atm has the volume x_air (p_atm / p)^(1/n) and
+    the compliance dV/dp = V / (n p) at p: isothermal n = 1, polytropic n > 1 (stiffer air).
+    """
     if air_fraction <= 0.0:
         return 1.0
     # below 0.2 bar absolute the lumped air law is meaningless; the cavitation floor rules there
     p_abs = max(p_gauge_Pa + P_ATM_PA, 0.2e5)
-    return 1.0 / (1.0 + beta_oil_Pa * air_fraction * P_ATM_PA / (p_abs * p_abs))
+    if exponent == 1.0:
+        return 1.0 / (1.0 + beta_oil_Pa * air_fraction * P_ATM_PA / (p_abs * p_abs))
+    compliance = air_fraction * (P_ATM_PA / p_abs) ** (1.0 / exponent) / (exponent * p_abs)
+    return 1.0 / (1.0 + beta_oil_Pa * compliance)
 
 
 @njit(cache=True)
@@ -180,6 +211,45 @@ def drooped_supply_pressure(
         h = q - gain * regularised_sqrt(dp, dp_lam_Pa)
         q -= h / (1.0 + gain * droop_Pa_s_m3 * slope)
     return p_nominal_Pa - droop_Pa_s_m3 * q
+
+
+@njit(cache=True)
+def line_loss_supply_pressure(
+    gain: float, p_nominal_Pa: float, p_port_Pa: float, loss_Pa_s2_m6: float
+) -> float:
+    """p_S,eff = p_S - R q|q| with q = gain sqrt(p_S,eff - p_port) (``supply_pressure_droop``).
+
+    The line and the metering edge are two orifices in series: the drop shares in the ratio of
+    their squared resistances, p_S - p_S,eff = (p_S - p_port) R K^2 / (1 + R K^2), in either flow
+    direction (exact where the edge is turbulent; the same smooth share in its laminar region).
+    """
+    if loss_Pa_s2_m6 <= 0.0 or gain <= 0.0:
+        return p_nominal_Pa
+    share = loss_Pa_s2_m6 * gain * gain
+    return p_nominal_Pa - (p_nominal_Pa - p_port_Pa) * share / (1.0 + share)
+
+
+@njit(cache=True)
+def accumulator_sag_rate(
+    sag_Pa: float,
+    q_drawn_m3_s: float,
+    p_set_Pa: float,
+    stiffness_Pa_m3: float,
+    q_pump_m3_s: float,
+    gas_exponent: float,
+    band_Pa: float,
+) -> float:
+    """ds/dt of an accumulator's sag s = p_set - p below its set pressure (``supply_pressure_droop``).
+
+    The gas (p V^n constant) stiffens as it is compressed: dp/dV = n p / V = k_S (p / p_set)^(1+1/n)
+    in absolute pressures, k_S its value at p_set. The pump refills at its flow, its compensator
+    throttling it over the band as p returns to p_set (and relieving above it).
+    """
+    p_abs = max(p_set_Pa - sag_Pa + P_ATM_PA, 0.2e5)
+    ratio = p_abs / (p_set_Pa + P_ATM_PA)
+    stiffness = stiffness_Pa_m3 * ratio ** (1.0 + 1.0 / gas_exponent)
+    refill = q_pump_m3_s * min(sag_Pa / band_Pa, 1.0)
+    return stiffness * (q_drawn_m3_s - refill)
 
 
 @njit(cache=True)

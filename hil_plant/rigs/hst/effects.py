@@ -42,10 +42,15 @@ def _prepare_lines(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> No
     line_dynamics.prepare(x, p, index, library().functions["valve_port_flows"])
 
 
+def _prepare_supply(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:
+    supply_pressure_droop.prepare(x, p, index, library().functions["valve_supply_flow"])
+
+
 _A = Attachment
 _P = EffectParam
 
-#: In state order: the load's hysteresis state, then the clock (the ripples' phase), then the lines.
+#: In state order: the load's hysteresis state, then the clock (the ripples' phase), the lines, then
+#: the supply accumulator's sag.
 ATTACHMENTS: tuple[Attachment, ...] = (
     _A(
         "load_friction",
@@ -257,6 +262,31 @@ ATTACHMENTS: tuple[Attachment, ...] = (
                 log=True,
                 magnitude=False,
             ),
+            # the orifice law's share (1: a plain throttle) and the drop at which it passes what
+            # the linear law passes: about the load's drop at mid speed (0.4 bar .. 100 bar)
+            _P(
+                "LV_ORIFICE",
+                "gap_load_orifice_fraction",
+                "1",
+                0.0,
+                0.0,
+                1.0,
+                probes=(0.5, 1.0),
+                tolerance=0.03,
+            ),
+            _P(
+                "LV_ORIFICE_MATCH",
+                "gap_load_orifice_match_Pa",
+                "Pa",
+                5.0e5,
+                1.0e3,
+                1.0e8,
+                4.0e4,
+                1.0e7,
+                start=5.0e5,
+                log=True,
+                magnitude=False,
+            ),
         ),
         alternatives=True,
     ),
@@ -266,6 +296,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         params=(
             bulk_modulus.AIR_FRACTION,
             bulk_modulus.STIFFNESS_RATIO,
+            bulk_modulus.AIR_EXPONENT,
             _P("BULK_OIL", "gap_oil_bulk_modulus_Pa", "Pa", 1.5e9, 1e8, 1e10, fitted=False),
         ),
     ),
@@ -303,7 +334,10 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     ),
     _A(
         "supply_pressure_droop",
-        forms={"supply_pressure": supply_pressure_droop.supply_pressure},
+        forms={
+            "supply_pressure": supply_pressure_droop.supply_pressure,
+            "effect_states": supply_pressure_droop.effect_states,
+        },
         params=(
             _P(
                 "SUPPLY_DROOP",
@@ -317,7 +351,71 @@ ATTACHMENTS: tuple[Attachment, ...] = (
                 probes=(1e10, 4e10),
                 tolerance=1e9,
             ),
+            # a supply line's turbulent loss: 1e14 Pa s^2/m^6 costs 10 bar at 6 l/min
+            _P(
+                "SUPPLY_LINE_LOSS",
+                "gap_supply_line_loss_Pa_s2_m6",
+                "Pa s^2/m^6",
+                0.0,
+                0.0,
+                1e17,
+                0.0,
+                3e15,
+                probes=(3e13, 1.5e14),
+                tolerance=1e13,
+            ),
+            # an accumulator's stiffness n p / V at the set pressure: 1.5e10 Pa/m^3 is a 1 l gas
+            # volume at 100 bar, 1.5e11 a 0.1 l one (towards a pump-limited supply)
+            _P(
+                "SUPPLY_ACCUMULATOR",
+                "gap_supply_accumulator_Pa_m3",
+                "Pa/m^3",
+                0.0,
+                0.0,
+                1e14,
+                0.0,
+                1e13,
+                probes=(1.5e10, 1.5e11),
+                tolerance=1e9,
+            ),
+            # the pump that refills it: about the flow the motor takes at mid speed (6 l/min)
+            _P(
+                "SUPPLY_PUMP_FLOW",
+                "gap_supply_pump_flow_m3_s",
+                "m^3/s",
+                1.0e-4,
+                1.0e-7,
+                0.1,
+                1.0e-5,
+                1.0e-3,
+                start=1.0e-4,
+                log=True,
+                magnitude=False,
+            ),
+            _P("SUPPLY_GAS_EXPONENT", "gap_supply_gas_exponent", "1", 1.4, 1.0, 1.67, fitted=False),
+            _P(
+                "SUPPLY_COMPENSATOR_BAND",
+                "gap_supply_compensator_band_Pa",
+                "Pa",
+                0.2e5,
+                1e3,
+                1e7,
+                fitted=False,
+            ),
         ),
+        states=(EffectState("SUPPLY_SAG", "supply_sag_Pa", 1.0e6),),
+        # the sag sets the supply pressure the valve meters from (at the ports, or the lines'
+        # valve-side volumes); the spool and those pressures set the flow that drains it
+        jacobian={
+            "supply_sag_Pa": ("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa", "supply_sag_Pa"),
+            "spool_mA": ("supply_sag_Pa",),
+            "Pmi_Pa": ("supply_sag_Pa",),
+            "Pmo_Pa": ("supply_sag_Pa",),
+            "p_valve_a_Pa": ("supply_sag_Pa",),
+            "p_valve_b_Pa": ("supply_sag_Pa",),
+        },
+        prepare=_prepare_supply,
+        alternatives=True,
     ),
     _A(
         "leakage_change",
