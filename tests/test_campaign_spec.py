@@ -362,3 +362,30 @@ def test_a_fault_script_axis_changes_the_points_it_applies_to(tmp_path: Path) ->
     # the cross-port leak (x30 from 1 s on) costs the motor speed at the same valve current
     assert leaking["outputs"]["speed_rad_s.final"] < clean["outputs"]["speed_rad_s.final"] - 5.0
     assert leaking["outputs"]["speed_rad_s.min"] == clean["outputs"]["speed_rad_s.min"]
+
+
+def test_diagnose_points_name_the_gap_of_each_logged_rig(tmp_path: Path) -> None:
+    # a fleet of two logged presses: one as its model, one whose MR damper coil is on (a yield
+    # force the model lacks); each point diagnoses one rig's log
+    from hil_plant.campaign.run import run_serial
+
+    scenario = {"duration_s": 4.0, "inputs": {"position_cmd_mm": {"kind": "chirp", "amplitude": 4.0,
+                                                                  "f0_hz": 0.5, "f1_hz": 4.0}}}  # fmt: skip
+    _write(tmp_path, scenario, "chirp.yaml")
+    faults = str(ROOT / "configs" / "faults" / "mts_press_damper_yield_effect.yaml")
+    for name, extra in (("clean", []), ("coil_on", ["--faults", faults])):
+        argv = ["simulate", "mts_press", "--scenario", str(tmp_path / "chirp.yaml")]
+        assert main([*argv, "--out", str(tmp_path / f"{name}.csv"), *extra]) == 0
+    spec_data = {
+        "config": "mts_press",
+        "produce": "diagnose",
+        "diagnose": {"held_out_fraction": 0.4},
+        "axes": {"logs": [["clean.csv"], ["coil_on.csv"]]},
+    }
+    spec = load_spec(_write(tmp_path, spec_data))
+    clean, coil_on = run_serial(spec, expand(spec))
+    assert clean["error"] is None and coil_on["error"] is None, (clean["error"], coil_on["error"])
+    assert clean["passed"] and clean["outputs"]["verdict"] == "no_gap"
+    assert not coil_on["passed"] and coil_on["outputs"]["effect"] == "load_friction", coil_on
+    assert coil_on["outputs"]["shrink_pct"] > 30.0
+    assert coil_on["outputs"]["force_N.gap_before"] > clean["outputs"]["force_N.gap_before"]
