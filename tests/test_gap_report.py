@@ -6,6 +6,7 @@ by hand (``gap_report_case``), so no fit runs."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
 from pathlib import Path
 
@@ -153,3 +154,58 @@ def test_the_exclusive_partition_gives_each_sample_the_first_regime_it_carries()
     for k in np.flatnonzero(tagged)[:50]:
         first = next(r for r in PARTITION_ORDER if tags[r][k])
         assert partition[first][k]
+
+
+def test_a_partial_explanation_names_where_the_remainder_lives_and_the_refit_says_what_it_kept(
+    tmp_path: Path,
+) -> None:
+    from hil_plant.gap.baseline import Move
+
+    diagnosis = tiny_diagnosis()
+    best = diagnosis.ranking[0]
+    best.qualifies, best.partly = False, True
+    best.closed_where_acts_pct = 92.0
+    best.acts_in = [("force_N", "reversal")]
+    diagnosis.verdict = "partly_explained"
+    diagnosis.model_floor = [
+        {
+            "signal": "force_N",
+            "regime": "dynamic",
+            "time_share": 0.38,
+            "excess_baseline": 0.05,
+            "excess_left": 0.048,
+            "share_of_remainder": 0.9,
+            "explanation_acts": False,
+        }
+    ]
+    diagnosis.refit_kept = "some"
+    diagnosis.refit_moves = [
+        Move("damping_Ns_m", 4551.41, 24518.0, True, "alone it lowers the held-out error"),
+        Move("stiffness_N_m", 1.0e6, 1.5e6, False, "alone it grows position_mm 1.61 -> 2.40 % NRMSE"),
+    ]
+    diagnosis.refit_held_out = {"config": GAP_BEFORE, "refit": GAP_REFIT, "baseline": GAP_REFIT}
+    markdown = _report(diagnosis, tmp_path)
+    head = markdown.split("\n\n")[1]
+    assert head.startswith("**Verdict: partly explained.** **load_friction**")
+    assert "closes 92.0 % of the held-out gap above the noise floor where it acts" in head
+    assert "no library effect explains it: force_N in dynamic" in head
+    assert (
+        "- force_N in dynamic (38.0 % of the held-out time): 4.80 % NRMSE above the noise floor "
+        "(baseline 5.00 % NRMSE), 90 % of what is left: no library effect explains it" in markdown
+    )
+    assert "## The model-form floor" in markdown
+    assert "| force_N | dynamic | 38.0 % | 5.00 % | 4.80 % | 90 % | no |" in markdown
+    assert "The re-fit is kept in part." in markdown
+    assert "| `stiffness_N_m` | 1e+06 | 1.5e+06 | +50.0 % | no | alone it grows position_mm" in markdown
+    assert "| with load_friction (explains its part) |" in markdown
+    data = json.loads((tmp_path / "diagnosis.json").read_text())
+    assert data["verdict"] == "partly_explained"
+    assert data["refit"]["kept"] == "some"
+    assert [p["kept"] for p in data["refit"]["params"]] == [True, False]
+    assert data["model_form_floor"][0]["regime"] == "dynamic"
+    assert data["ranking"][0]["partly"] and data["ranking"][0]["acts_in"] == [["force_N", "reversal"]]
+    lines = _summary(data)
+    assert "  nominal re-fit refused for stiffness_N_m: it grew the held-out error beyond the noise" in lines
+    assert "  floor: force_N in dynamic: 4.80 % NRMSE above the noise (no effect explains it)" in lines
+    # every gap printed says NRMSE
+    assert "position_mm 1.61 % NRMSE -> 1.88 % NRMSE -> 1.88 % NRMSE" in markdown

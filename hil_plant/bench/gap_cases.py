@@ -81,6 +81,7 @@ class Case:
     name: str
     hidden: tuple[Hidden, ...]
     seed: int
+    start: str = "settled"  # how both recordings start (hil_plant.bench.gap_truth.STARTS)
 
 
 Strength = Callable[[float, TruthParams, SensorModel], tuple[TruthParams, SensorModel]]
@@ -122,6 +123,10 @@ STRONG: dict[str, Strength] = {
     "load_friction": lambda level, p, s: (_r(p, load_yield_Nm=3.0 * level), s),
     # outside the library: a jammed spool stops at 4.5 mA of opening (6 mA at level 0)
     "spool_travel_stop": lambda level, p, s: (_r(p, spool_stop_mA=6.0 - 1.5 * level), s),
+    # outside the library, and in one regime only: a make-up valve holds the pump line at 4 bar of
+    # charge pressure in reverse rotation, where the library's linear loading valve pulls it below
+    # atmosphere (a model-form difference, not a missing effect)
+    "pump_line_makeup": lambda level, p, s: (_r(p, makeup_Pa=4.0e5 * level), s),
 }
 
 
@@ -250,9 +255,10 @@ def _run(
     excitation: tuple[FloatArray, FloatArray],
     duration_s: float,
     seed: int,
+    start: str = "settled",
 ) -> MeasuredRun:
     current, rpl = excitation
-    states = simulate_truth(params, current, rpl, duration_s, seed)
+    states = simulate_truth(params, current, rpl, duration_s, seed, start=start)
     logged = log_signals(readings_of(states, params), sensors, seed)
     n = min(v.size for v in logged.values())
     time_s = np.arange(n, dtype=np.float64) * 1e-3
@@ -268,10 +274,11 @@ def _clean(
     excitation: tuple[FloatArray, FloatArray],
     duration_s: float,
     seed: int,
+    start: str = "settled",
 ) -> dict[str, FloatArray]:
     """Noise-free readings of a rig on an excitation (oracle, effect size)."""
     current, rpl = excitation
-    states = simulate_truth(params, current, rpl, duration_s, seed)
+    states = simulate_truth(params, current, rpl, duration_s, seed, start=start)
     logged = log_signals(readings_of(states, params), sensors, seed, noisy=False)
     return {k: v[: run.n] for k, v in logged.items()}
 
@@ -311,8 +318,8 @@ def run_case(
         rig, sensors = STRONG[hidden.effect_id](hidden.level, rig, sensors)
     fit_exc = _controller_output(_fit_excitation(fit_s, case.seed))
     held_exc = _controller_output(_held_excitation(held_s, case.seed))
-    run_a = _run(f"{case.name}/fit", rig, sensors, fit_exc, fit_s, case.seed)
-    run_b = _run(f"{case.name}/held-out", rig, sensors, held_exc, held_s, case.seed + 1)
+    run_a = _run(f"{case.name}/fit", rig, sensors, fit_exc, fit_s, case.seed, case.start)
+    run_b = _run(f"{case.name}/held-out", rig, sensors, held_exc, held_s, case.seed + 1, case.start)
     config = HstParams()
     plant = gap_plant("hst")
     # the cases run in parallel processes already: the diagnosis fits its candidates in-process
@@ -321,10 +328,12 @@ def run_case(
     measured = run_b.readings
     # the oracle: the hidden effect in its own form with its true parameters, on the true rig,
     # noise-free; what is left between it and the log is the transducers' noise
-    oracle = _clean(run_b, rig, sensors, held_exc, held_s, case.seed + 1)
+    oracle = _clean(run_b, rig, sensors, held_exc, held_s, case.seed + 1, case.start)
     gap_oracle = combined_gap({s: nrmse(measured[s], oracle[s]) for s in signals})
     if case.hidden:
-        without = _clean(run_b, _perturbed(case.seed), SensorModel(), held_exc, held_s, case.seed + 1)
+        without = _clean(
+            run_b, _perturbed(case.seed), SensorModel(), held_exc, held_s, case.seed + 1, case.start
+        )
         size = max(nrmse(oracle[s], without[s], float(np.ptp(measured[s])) or 1.0) for s in signals)
     else:
         size = 0.0

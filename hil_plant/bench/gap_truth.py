@@ -117,6 +117,11 @@ class TruthParams:
     # outside the library on purpose (tests of the "unexplained" verdict): a jammed spool whose
     # travel stops at this opening, mA equivalent (0: free)
     spool_stop_mA: float = 0.0
+    # outside the library too: a make-up (anti-cavitation) check valve from a charge line at this
+    # gauge pressure into the pump line, which reverse rotation against the loading valve would
+    # otherwise pull below atmosphere (0: none); its opening's resistance
+    makeup_Pa: float = 0.0
+    makeup_R_Nsm5: float = 2.0e8
 
 
 def _array(p: TruthParams) -> FloatArray:
@@ -166,8 +171,10 @@ _F = {f.name: i for i, f in enumerate(dataclasses.fields(TruthParams))}
     LOADY,
     LOADX,
     STOP,
+    MAKEUP,
+    MAKEUPR,
 ) = range(len(_F))
-assert len(_F) == 41
+assert len(_F) == 43
 
 
 @njit(cache=True)
@@ -342,6 +349,8 @@ def truth_derivative(
     q_load = dp_load / rpl_value(rpl, t)
     if p[KNEE] > 0.0:
         q_load *= 1.0 - math.exp(-abs(dp_load) / p[KNEE])
+    if p[MAKEUP] > 0.0 and p_pump < p[MAKEUP]:
+        q_load -= (p[MAKEUP] - p_pump) / p[MAKEUPR]
     dx[7] = _stiffness(p[KPP] * p[HOSE], p_pump, p[AIR]) * (p[DP] * omega - q_load)
     if p[DROOP] > 0.0:
         # compensator: full pump flow up to the set pressure, none at set + droop
@@ -425,6 +434,46 @@ class TruthRun:
     fine_states: FloatArray
 
 
+#: How a recording starts (``simulate_truth``): the rig settled at the first inputs; at rest with the
+#: first current already commanded (logging starts with the drive enable: the shaft still, both
+#: motor ports at half the supply, the loading line at its back pressure); or mid-motion (settled at
+#: another current, the first current applied ``MOVING_LEAD_S`` before the first sample).
+STARTS = ("settled", "rest", "moving")
+MOVING_LEAD_S = 0.06
+MOVING_OFFSET_MA = -3.0
+
+
+def _start_state(
+    params: TruthParams, p: FloatArray, current0: float, rpl0: float, settle_s: float, start: str
+) -> FloatArray:
+    """The rig's state at the first logged sample (``STARTS``)."""
+    out_every = round(TABLE_STEP_S / FINE_STEP_S)
+
+    def hold(x0: FloatArray, current: float, seconds: float) -> FloatArray:
+        n = round(seconds / TABLE_STEP_S)
+        buffer = np.zeros((n, N_STATES))
+        table = np.full(n + 2, current)
+        done = _rk4_run(
+            x0, p, table, np.full(n + 2, rpl0), np.zeros(n + 2), n, out_every, FINE_STEP_S, buffer
+        )
+        if done < n:
+            raise RuntimeError("truth simulation diverged before the run started")
+        return buffer[-1].copy()
+
+    if start == "rest":
+        return initial_state(params, current0)
+    if start == "moving":
+        before = current0 + MOVING_OFFSET_MA
+        x = hold(initial_state(params, before), before, settle_s)
+        x_start = hold(x, current0, MOVING_LEAD_S)
+    elif start == "settled":
+        x_start = hold(initial_state(params, current0), current0, settle_s)
+    else:
+        raise ValueError(f"start must be one of {STARTS}, not {start!r}")
+    x_start[6] = 0.0
+    return x_start
+
+
 def simulate_truth(
     params: TruthParams,
     current_mA: FloatArray,
@@ -432,8 +481,9 @@ def simulate_truth(
     duration_s: float,
     seed: int,
     settle_s: float = 1.5,
+    start: str = "settled",
 ) -> FloatArray:
-    """The 10 kHz states of a run (inputs given at 10 kHz), after settling at the first inputs."""
+    """The 10 kHz states of a run (inputs given at 10 kHz), started as ``start`` says (``STARTS``)."""
     rng = np.random.default_rng(seed)
     n_table = current_mA.size
     noise = np.zeros(n_table)
@@ -449,19 +499,7 @@ def simulate_truth(
         noise = params.noise_mA * coloured / (np.std(coloured) or 1.0)
     p = _array(params)
     out_every = round(TABLE_STEP_S / FINE_STEP_S)
-    # settle at the first inputs so the run starts from the rig's steady state
-    n_settle = round(settle_s / TABLE_STEP_S)
-    settle_current = np.full(n_settle + 2, current_mA[0])
-    settle_rpl = np.full(n_settle + 2, rpl_Nsm5[0])
-    x0 = initial_state(params, float(current_mA[0]))
-    buffer = np.zeros((n_settle, N_STATES))
-    done = _rk4_run(
-        x0, p, settle_current, settle_rpl, np.zeros(n_settle + 2), n_settle, out_every, FINE_STEP_S, buffer
-    )
-    if done < n_settle:
-        raise RuntimeError("truth simulation diverged while settling")
-    x_start = buffer[-1].copy()
-    x_start[6] = 0.0
+    x_start = _start_state(params, p, float(current_mA[0]), float(rpl_Nsm5[0]), settle_s, start)
     n_out = round(duration_s / TABLE_STEP_S) + 1
     states = np.zeros((n_out, N_STATES))
     done = _rk4_run(x_start, p, current_mA, rpl_Nsm5, noise, n_out, out_every, FINE_STEP_S, states)

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from hil_plant.gap.baseline import Move, held_out_scorer, judge_refit
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.effects import FitParam, PlantEffect, output_effect
 from hil_plant.gap.evaluate import Evaluator, Segment, Window
@@ -46,10 +47,12 @@ from hil_plant.gap.plants import GapPlant
 from hil_plant.gap.rank import (
     Entry,
     HeldOut,
+    calibration_pair_earns,
     finish,
     held_out_score,
     indistinguishable,
     ranking_order,
+    remainder,
     verdict,
 )
 from hil_plant.gap.regimes import BoolArray, exclusive_regimes, tag_regimes
@@ -125,6 +128,17 @@ class Diagnosis:
     not_compared: dict[str, str] = field(default_factory=dict)
     regime_time_exclusive: dict[str, float] = field(default_factory=dict)
     nominal_config: dict[str, float] = field(default_factory=dict)  # the re-fitted parameters' config values
+    # the re-fit as fitted, each parameter's move with the baseline's decision, and the held-out
+    # NRMSE per signal at the config's values, the re-fit's and the baseline's (``baseline``);
+    # ``nominal_refit`` holds the baseline's values
+    refit_fitted: dict[str, float] = field(default_factory=dict)
+    refit_moves: list[Move] = field(default_factory=list)
+    refit_kept: str = "all"
+    refit_held_out: dict[str, dict[str, float]] = field(default_factory=dict)
+    # the model-form floor: per signal and regime of the exclusive partition, the held-out excess
+    # left above ``no_gap_excess`` by the explanation (or the baseline when there is none), and
+    # whether the explanation acts there (``model_floor``)
+    model_floor: list[dict[str, Any]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         def num(x: float) -> float | None:
@@ -152,6 +166,25 @@ class Diagnosis:
             "nominal_refit": {k: num(v) for k, v in self.nominal_refit.items()},
             "nominal_config": {k: num(v) for k, v in self.nominal_config.items()},
             "gap_nominal_refit": {s: num(v) for s, v in self.gap_nominal_refit.items()},
+            "refit": {
+                "kept": self.refit_kept,
+                "fitted": {k: num(v) for k, v in self.refit_fitted.items()},
+                "params": [
+                    {
+                        "name": m.name,
+                        "config": num(m.config),
+                        "fitted": num(m.fitted),
+                        "moved_pct": num(m.moved_pct),
+                        "kept": m.kept,
+                        "why": m.why,
+                        "held_out_alone": {s: num(v) for s, v in m.alone.items()},
+                    }
+                    for m in self.refit_moves
+                ],
+                "held_out": {
+                    which: {s: num(v) for s, v in gaps.items()} for which, gaps in self.refit_held_out.items()
+                },
+            },
             "noise_floor": {s: num(v) for s, v in self.floors.items()},
             "fit_windows": {
                 "seconds": num(self.fit_windows_s),
@@ -228,11 +261,27 @@ class Diagnosis:
                     "held_out": True,
                     "within_tolerance": e.within_tolerance,
                     "qualifies": e.qualifies,
+                    "partly": e.partly,
+                    "acts_in": [list(c) for c in e.acts_in],
+                    "closed_where_acts_pct": num(e.closed_where_acts_pct),
+                    "remainder": [list(c) for c in e.remainder_cells],
                     "notes": e.notes,
                 }
                 for e in self.ranking
             ],
             "verdict": self.verdict,
+            "model_form_floor": [
+                {
+                    "signal": c["signal"],
+                    "regime": c["regime"],
+                    "time_share": num(c["time_share"]),
+                    "excess_baseline": num(c["excess_baseline"]),
+                    "excess_left": num(c["excess_left"]),
+                    "share_of_remainder": num(c["share_of_remainder"]),
+                    "explanation_acts": c["explanation_acts"],
+                }
+                for c in self.model_floor
+            ],
             "indistinguishable": self.indistinguishable,
             "not_applicable": self.not_applicable,
             "timings_s": {k: round(v, 3) for k, v in self.timings.items()},
@@ -365,7 +414,10 @@ def diagnose(
 
         raise DataError(runs[0].path, "no reading left to compare after the withheld channels")
     fit_segments, held_segments, held_text = split(runs, options.held_out_fraction)
-    evaluator = Evaluator(plant, params, runs, signals)
+    # a run's first state comes from its first samples (pressures, speed, position), but never from
+    # a withheld channel
+    start_readings = [s for s in plant.model.output_names if s not in options.exclude_signals]
+    evaluator = Evaluator(plant, params, runs, signals, start_readings=start_readings)
     nominal_params = plant.nominal_params(evaluator.params)
     regimes = [tag_regimes(run, plant.regimes) for run in runs]
 
@@ -387,11 +439,23 @@ def diagnose(
     windows = choose_windows(runs, fit_segments, energy, fit_budget, options.window_s, plant.warmup_s)
     _set_gap_scale(evaluator, runs, nominal_readings, windows, signals)
 
-    # drift of the known parameters first
+    floors = {}
+    for s in signals:
+        measured = np.concatenate([runs[g.run].readings[s][g.start : g.stop] for g in held_segments])
+        floors[s] = noise_floor(measured)
+
+    # drift of the known parameters first; the re-fit becomes the baseline only where it does not
+    # make the held-out data worse (``baseline``)
     with Stage("nominal re-fit", 1, options.quiet) as bar:
         refit = fit(evaluator, windows, nominal_params, max_nfev=options.max_nfev)
+        baseline = judge_refit(
+            held_out_scorer(evaluator, held_segments, floors, regimes),
+            _nominal_values(nominal_params),
+            refit.values,
+            floors,
+        )
         bar.advance()
-    nominal_values = {**_nominal_values(nominal_params), **refit.values}
+    nominal_values = baseline.values
     refit_readings = evaluator.set_reference(nominal_values)
     fit_data = [Segment(w.run, w.start, w.stop) for w in windows]
     gap_fit_before = _segment_gaps(runs, nominal_readings, fit_data, signals)
@@ -413,11 +477,7 @@ def diagnose(
     _set_gap_scale(evaluator, runs, refit_readings, windows, signals)
     lap("nominal re-fit")
 
-    floors = {}
-    for s in signals:
-        measured = np.concatenate([runs[g.run].readings[s][g.start : g.stop] for g in held_segments])
-        floors[s] = noise_floor(measured)
-    held_nominal = held_out_score(evaluator, held_segments, nominal_values, floors, regimes)
+    held_nominal = baseline.held
     locations = localise(runs, refit_readings, regimes, signals, plant.model.input_names)
     # the weight of a regime or stretch in the whole gap: its share of its signal's squared gap
     # times that signal's share of the squared gap over all signals (a large share of a tiny gap is
@@ -508,6 +568,7 @@ def diagnose(
                 options.explained_share,
                 by_id[entry.effects[0]].params,
                 options.min_closed_excess,
+                options.no_gap_excess,
             )
         singles = sorted((e for e in entries if e.closed_excess_pct > 0.0), key=lambda e: e.held_out.gap)
         # pairs: the best singles two by two, and the best single with what a second screen finds
@@ -554,20 +615,38 @@ def diagnose(
         fitted_pairs = fit_stage("pairs", [(members, start) for members, start, _ in specs])
         for (members, _, best_single), pair in zip(specs, fitted_pairs, strict=True):
             both = tuple(p for m in members for p in m.params)
-            finish(pair, held_nominal, options.explained_share, both, options.min_closed_excess)
+            finish(
+                pair,
+                held_nominal,
+                options.explained_share,
+                both,
+                options.min_closed_excess,
+                options.no_gap_excess,
+            )
             # parsimony: a pair must beat its better single clearly (by the margin, or by half of
             # what that single leaves when it leaves less than twice the margin), and need both
             margin = min(options.pair_margin_pct, 0.5 * max(100.0 - best_single, 0.0))
             members_on = all(not _within(pair.params, m.params) for m in members)
             if pair.closed_excess_pct < best_single + margin or not members_on:
-                pair.qualifies = False
+                pair.qualifies = pair.partly = False
                 pair.notes.append("not clearly better than its better single effect")
+            # a transducer's gain and offset soak up what any model leaves on that signal: a pair
+            # with them must beat the best single where the calibration acts
+            why = calibration_pair_earns(
+                pair, singles[0], floors, options.pair_margin_pct, options.min_closed_excess
+            )
+            if why:
+                pair.qualifies = pair.partly = False
+                pair.notes.append(why)
             entries.append(pair)
         lap("pairs")
 
     ranking = ranking_order(entries)
     result_verdict = verdict(ranking, held_nominal, floors, options.no_gap_excess)
     twins = indistinguishable(ranking, held_nominal) if result_verdict != "no_gap" else []
+    floor_cells = (
+        model_floor(ranking, held_nominal, options.no_gap_excess) if result_verdict != "no_gap" else []
+    )
     traces = _traces(evaluator, runs, held_segments, nominal_readings, nominal_values, ranking, regimes)
     lap("rank")
     n_total = sum(run.n for run in runs)
@@ -589,7 +668,7 @@ def diagnose(
         held_out=held_text,
         gap_before=gap_before,
         gap_before_all=gap_before_all,
-        nominal_refit=refit.values,
+        nominal_refit={k: nominal_values[k] for k in refit.values},
         gap_nominal_refit=held_nominal.per_signal,
         floors=floors,
         locations=locations,
@@ -613,6 +692,15 @@ def diagnose(
         not_compared=not_compared(plant, runs, signals, options),
         regime_time_exclusive=regime_time_exclusive,
         nominal_config=_nominal_values(nominal_params),
+        model_floor=floor_cells,
+        refit_fitted=dict(refit.values),
+        refit_moves=baseline.moves,
+        refit_kept=baseline.kept,
+        refit_held_out={
+            "config": dict(baseline.config.per_signal),
+            "refit": dict(baseline.refit.per_signal),
+            "baseline": dict(baseline.held.per_signal),
+        },
     )
 
 
@@ -676,6 +764,28 @@ def _fit_all(
     finally:
         _JOB_CONTEXT.clear()
     return results
+
+
+def model_floor(ranking: Sequence[Entry], baseline: HeldOut, no_gap_excess: float) -> list[dict[str, Any]]:
+    """Where a gap lives that the explanation (the first entry that qualifies or partly qualifies)
+    leaves, or the baseline when there is none: per signal and regime, largest first."""
+    best = next((e for e in ranking if e.qualifies or e.partly), None)
+    held = best.held_out if best is not None else baseline
+    cells = remainder(held, no_gap_excess)
+    energy = held.energy()
+    total = sum(energy[c] for c in cells) or 1.0
+    return [
+        {
+            "signal": s,
+            "regime": r,
+            "time_share": held.time_share.get(r, 0.0),
+            "excess_baseline": baseline.cell_excess.get(s, {}).get(r, math.nan),
+            "excess_left": held.cell_excess[s][r],
+            "share_of_remainder": energy[(s, r)] / total,
+            "explanation_acts": best is not None and (s, r) in best.acts_in,
+        }
+        for s, r in cells
+    ]
 
 
 def _leaves_no_gap(entry: Entry, floors: dict[str, float], no_gap_excess: float) -> bool:

@@ -4,7 +4,11 @@ The diagnosis asks one question thousands of times: "with these parameter values
 readings have been?". :class:`Evaluator` answers it on one compiled plant (the augmented model of
 ``hil_plant.gap.plants``), changing only the flat parameter array, in two forms:
 
-- a whole run from its steady state (the held-out evaluation, the localisation);
+- a whole run from its first state (the held-out evaluation, the localisation): the states its
+  first samples measure (``GapPlant.start_readings``: pressures, speed, position, each a line
+  fitted to its first ``START_SAMPLES`` samples and read at the first) held, the others at their
+  equilibrium with those held at the first inputs (the spool at the first command). A run may start
+  anywhere: at the drive enable with the shaft still, mid-motion, settled;
 - fit windows: short stretches of a run, each started from the state the reference trajectory had a
   warm-up time before the window (``GapPlant.warmup_s``), so a fit simulates seconds, not minutes.
   The warm-up lets the states settle to the new parameters before the comparison starts.
@@ -33,6 +37,9 @@ from hil_plant.models.effects import calibrated, delayed
 from hil_plant.solver.simulate import Solver, steady_state
 
 OUTPUT_KINDS = ("delay", "gain", "bias")
+# samples a run's first state is estimated from: a line through them, read at the first, has about
+# half the noise of one sample and lags a start in a transient by less than a millisecond
+START_SAMPLES = 5
 
 
 @dataclass(frozen=True)
@@ -91,6 +98,7 @@ class Evaluator:
         runs: Sequence[MeasuredRun],
         signals: Sequence[str],
         substeps: int | None = None,
+        start_readings: Sequence[str] | None = None,
     ) -> None:
         self.plant = plant
         self.model = plant.model
@@ -113,6 +121,9 @@ class Evaluator:
         self.inputs = [self._input_matrix(run) for run in self.runs]
         self.spans = [{s: signal_range(run.readings[s]) for s in self.signals} for run in self.runs]
         self.reference_states: list[FloatArray | None] = [None] * len(self.runs)
+        # the states each run's first samples measure (``start_readings``: the readings that may be
+        # used, None: every one logged)
+        self.start_pins = [self._measured_start(run, start_readings) for run in self.runs]
         self._cache: OrderedDict[tuple[float, ...], list[FloatArray]] = OrderedDict()
         self.simulations = 0  # simulated frames, for the cost figures
         # each signal's residual is divided by its gap scale: a fit then reduces every signal's gap
@@ -133,6 +144,26 @@ class Evaluator:
             else:
                 columns.append(np.full(run.n, self.model.input_defaults[self.model.input_names.index(name)]))
         return np.ascontiguousarray(np.column_stack(columns), dtype=np.float64)
+
+    def _measured_start(self, run: MeasuredRun, allowed: Sequence[str] | None) -> dict[int, float]:
+        """State index -> value at the first sample, from the readings that measure it."""
+        pins: dict[int, float] = {}
+        k = min(START_SAMPLES, run.n)
+        for state, reading, scale in self.plant.start_readings:
+            if state not in self.model.state_names or reading not in run.readings:
+                continue
+            if allowed is not None and reading not in allowed:
+                continue
+            values = run.readings[reading][:k]
+            if not np.all(np.isfinite(values)):
+                continue
+            if k >= 2:
+                _slope, intercept = np.polyfit(np.arange(k, dtype=np.float64), values, 1)
+                first = float(intercept)
+            else:
+                first = float(values[0])
+            pins[self.model.state_names.index(state)] = first * scale
+        return pins
 
     def _solver(self, dt_s: float) -> Solver:
         key = round(dt_s, 12)
@@ -176,27 +207,36 @@ class Evaluator:
     # simulation -------------------------------------------------------------------------------
 
     def initial_state(self, r: int, p: FloatArray, sample: int = 0) -> FloatArray:
-        """The steady state at the inputs of a sample (a run is taken to start at rest)."""
+        """A run's state at a sample: at the first, the measured states held and the others at their
+        equilibrium with them (module docstring); elsewhere the steady state at its inputs."""
         params = self.params_of(p)
         u0 = self.inputs[r][sample]
         run = self.runs[r]
-        return steady_state(self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps)
+        pins = self.start_pins[r] if sample == 0 else None
+        return steady_state(self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps, pinned=pins)
 
-    def _settled(self, x0: FloatArray, u0: FloatArray, dt_s: float) -> FloatArray:
-        """A run's first state at the solver's parameters: from the reference state, the free states
-        settled at the first inputs (the run started at rest; cheaper than a steady-state solve per
-        call), the held ones (shaft angle, piston position) kept where the reference has them, as
-        ``steady_state`` keeps them. Left free, a cylinder's piston would travel for the whole
-        settling time under a first valve command that is not zero."""
-        preroll = max(1, round(self.plant.warmup_s / dt_s))
-        states, _, done = self._solver(dt_s).run(x0, np.repeat(u0[None, :], preroll, axis=0))
-        self.simulations += preroll
-        if done < preroll:
-            return x0
-        settled = states[preroll].copy()
+    def _settled(self, r: int, x0: FloatArray, u0: FloatArray, dt_s: float) -> FloatArray:
+        """A run's first state at the solver's parameters: from the reference state, the states the
+        first samples do not measure settled at the first inputs with the measured ones held
+        (cheaper than a steady-state solve per call), the held ones (shaft angle, piston position)
+        kept where the reference has them, as ``steady_state`` keeps them. Left free, a cylinder's
+        piston would travel for the whole settling time under a first valve command that is not
+        zero."""
+        pins = self.start_pins[r]
         held = ~np.asarray(self.model.steady_free, dtype=bool)
-        settled[held] = x0[held]
-        return settled
+        x = x0.copy()
+        for index, value in pins.items():
+            held[index] = True
+            x[index] = value
+        held_values = x[held].copy()
+        solver = self._solver(dt_s)
+        preroll = max(1, round(self.plant.warmup_s / dt_s))
+        for _ in range(preroll):
+            if not solver.step(x, u0):
+                return x0
+            x[held] = held_values
+        self.simulations += preroll
+        return x
 
     def simulate_run(self, r: int, p: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(states, readings) of a whole run from its steady state; rows = samples."""
@@ -253,7 +293,7 @@ class Evaluator:
                 x0 = reference[window.warm].copy()
                 self.plant.prepare_state(x0, p)
                 if window.warm == 0:
-                    x0 = self._settled(x0, inputs[0], run.dt_s)
+                    x0 = self._settled(window.run, x0, inputs[0], run.dt_s)
             _, readings, done = solver.run(x0, inputs)
             self.simulations += inputs.shape[0]
             readings = readings[: inputs.shape[0]]

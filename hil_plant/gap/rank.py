@@ -18,8 +18,20 @@ Indistinguishable: two entries near the top whose held-out gaps differ by less t
 gap closed, and whose corrections to the model (their held-out readings minus the nominal ones)
 correlate above 0.9: the data moves both the same way, so it cannot name one over the other.
 
+Where an entry acts: the held-out data cut by signal and by regime (the exclusive partition of
+``regimes``), each cell's energy its time share times its excess squared (``E = t_r exc_sr^2``; a
+signal's cells add up to its excess squared). An entry *acts* in a cell where it closes at least
+``ACTS_SHARE`` of that cell's energy; ``closed_where_acts_pct`` is the energy it closes there over the
+energy there. A model-form error in one regime (a cell no effect touches) then does not hide an
+effect that acts in another. An entry *partly qualifies* when it does not qualify, none of its
+magnitudes is within tolerance, it closes ``explained_share`` of the energy where it acts and at
+least ``min_closed`` (as a combined NRMSE) and, on one signal at least, more than ``no_gap_excess``
+(its part would have been a gap on its own), and most of what it leaves above ``no_gap_excess`` lives
+in cells where it does not act: the remainder is elsewhere, and is named (``remainder_cells``).
+
 Verdict: ``no_gap`` when every signal's held-out excess after the nominal re-fit is below
-``no_gap_excess``; ``explained`` when the best entry qualifies; ``unexplained`` otherwise.
+``no_gap_excess``; ``explained`` when the best entry qualifies; ``partly_explained`` when none
+qualifies but one partly qualifies; ``unexplained`` otherwise.
 """
 
 from __future__ import annotations
@@ -33,8 +45,11 @@ import numpy as np
 from hil_plant.gap.effects import FitParam
 from hil_plant.gap.evaluate import Evaluator, Segment
 from hil_plant.gap.metrics import combined_gap, excess, nrmse
-from hil_plant.gap.regimes import REGIMES, BoolArray
+from hil_plant.gap.regimes import REGIMES, BoolArray, exclusive_regimes
 from hil_plant.models.base import FloatArray
+
+ACTS_SHARE = 0.25
+VERDICTS = ("no_gap", "explained", "partly_explained", "unexplained")
 
 
 @dataclass
@@ -46,6 +61,18 @@ class HeldOut:
     gap: float
     excess: float
     corrections: FloatArray  # stacked, range-normalised model readings on the held-out samples
+    # by signal and regime of the exclusive partition: the excess over the noise floor (NRMSE on
+    # the whole signal's span), and each regime's share of the held-out time
+    cell_excess: dict[str, dict[str, float]] = field(default_factory=dict)
+    time_share: dict[str, float] = field(default_factory=dict)
+
+    def energy(self) -> dict[tuple[str, str], float]:
+        """(signal, regime) -> time share times excess squared (module docstring)."""
+        return {
+            (s, r): self.time_share.get(r, 0.0) * e * e
+            for s, by in self.cell_excess.items()
+            for r, e in by.items()
+        }
 
 
 @dataclass
@@ -64,6 +91,12 @@ class Entry:
     within_tolerance: bool = False
     qualifies: bool = False
     notes: list[str] = field(default_factory=list)
+    acts_in: list[tuple[str, str]] = field(default_factory=list)  # (signal, regime) cells
+    closed_where_acts_pct: float = 0.0
+    closed_where_acts: float = 0.0  # the energy closed there, as a combined NRMSE
+    closed_where_acts_signal: float = 0.0  # the most it closes on one signal there, NRMSE
+    partly: bool = False
+    remainder_cells: list[tuple[str, str]] = field(default_factory=list)  # left above no_gap_excess
 
     @property
     def name(self) -> str:
@@ -81,6 +114,16 @@ def held_out_score(
     per_signal: dict[str, float] = {}
     by_regime: dict[str, dict[str, float]] = {}
     vectors = []
+    cell_excess: dict[str, dict[str, float]] = {}
+    partition = {
+        g.run: exclusive_regimes({k: v[g.start : g.stop] for k, v in regimes[g.run].items()})
+        for g in segments
+    }
+    n_held = sum(g.stop - g.start for g in segments)
+    time_share = {
+        regime: sum(int(np.count_nonzero(partition[g.run][regime])) for g in segments) / max(n_held, 1)
+        for regime in REGIMES
+    }
     readings_by_run: dict[int, dict[str, FloatArray]] = {}
     for segment in segments:
         if segment.run not in readings_by_run:
@@ -96,9 +139,16 @@ def held_out_score(
             mask = np.concatenate([regimes[g.run][regime][g.start : g.stop] for g in segments])
             if np.count_nonzero(mask) >= 10 and np.all(np.isfinite(model[mask])):
                 by_regime[s][regime] = nrmse(measured[mask], model[mask], span)
+        cell_excess[s] = {}
+        for regime in REGIMES:
+            mask = np.concatenate([partition[g.run][regime] for g in segments])
+            if not np.any(mask):
+                continue
+            gap_r = nrmse(measured[mask], model[mask], span) if np.all(np.isfinite(model[mask])) else math.inf
+            cell_excess[s][regime] = excess(gap_r, floors.get(s, 0.0))
     gap = combined_gap(per_signal)
     exc = combined_gap({s: excess(v, floors.get(s, 0.0)) for s, v in per_signal.items()})
-    return HeldOut(per_signal, by_regime, gap, exc, np.concatenate(vectors))
+    return HeldOut(per_signal, by_regime, gap, exc, np.concatenate(vectors), cell_excess, time_share)
 
 
 def within_tolerance(values: Mapping[str, float], params: Sequence[FitParam]) -> bool:
@@ -109,14 +159,43 @@ def within_tolerance(values: Mapping[str, float], params: Sequence[FitParam]) ->
     return all(abs(values.get(p.name, p.null) - p.null) <= p.tolerance for p in magnitudes)
 
 
+def remainder(held: HeldOut, no_gap_excess: float) -> list[tuple[str, str]]:
+    """The cells whose excess is above ``no_gap_excess``, largest energy first."""
+    energy = held.energy()
+    cells = [(s, r) for s, by in held.cell_excess.items() for r, e in by.items() if not e <= no_gap_excess]
+    return sorted(cells, key=lambda c: -energy[c])
+
+
+def where_it_acts(entry: Entry, nominal: HeldOut, no_gap_excess: float) -> None:
+    """The cells an entry acts in, what it closes there, and the remainder it leaves (module
+    docstring)."""
+    before = nominal.energy()
+    after = entry.held_out.energy()
+    acts = [c for c, e0 in before.items() if e0 > 0.0 and e0 - after.get(c, 0.0) >= ACTS_SHARE * e0]
+    entry.acts_in = sorted(acts, key=lambda c: -(before[c] - after.get(c, 0.0)))
+    there = sum(before[c] for c in acts)
+    closed = sum(before[c] - after.get(c, 0.0) for c in acts)
+    entry.closed_where_acts_pct = 100.0 * closed / there if there > 0.0 else 0.0
+    # as a combined NRMSE: the root of the closed energy over the number of signals, as
+    # ``combined_gap`` averages
+    entry.closed_where_acts = math.sqrt(max(closed, 0.0) / max(len(nominal.per_signal), 1))
+    entry.remainder_cells = remainder(entry.held_out, no_gap_excess)
+    by_signal: dict[str, float] = {}
+    for c in acts:
+        by_signal[c[0]] = by_signal.get(c[0], 0.0) + before[c] - after.get(c, 0.0)
+    entry.closed_where_acts_signal = math.sqrt(max(max(by_signal.values(), default=0.0), 0.0))
+
+
 def finish(
     entry: Entry,
     nominal: HeldOut,
     explained_share: float,
     params: Sequence[FitParam],
     min_closed: float = 0.0,
+    no_gap_excess: float | None = None,
 ) -> None:
-    """Shrink, closed excess, tolerance and qualification of an entry against the nominal re-fit."""
+    """Shrink, closed excess, tolerance and qualification of an entry against the nominal re-fit;
+    with ``no_gap_excess``, where it acts and whether it partly qualifies (module docstring)."""
     entry.shrink_pct = 100.0 * (nominal.gap - entry.held_out.gap) / nominal.gap if nominal.gap > 0 else 0.0
     if nominal.excess > 0.0:
         entry.closed_excess_pct = 100.0 * (nominal.excess - entry.held_out.excess) / nominal.excess
@@ -126,6 +205,21 @@ def finish(
         not entry.within_tolerance
         and entry.closed_excess_pct >= 100.0 * explained_share
         and closed >= min_closed
+    )
+    if no_gap_excess is None:
+        return
+    where_it_acts(entry, nominal, no_gap_excess)
+    after = entry.held_out.energy()
+    left = sum(after[c] for c in entry.remainder_cells)
+    elsewhere = sum(after[c] for c in entry.remainder_cells if c not in entry.acts_in)
+    entry.partly = (
+        not entry.qualifies
+        and not entry.within_tolerance
+        and entry.closed_where_acts_pct >= 100.0 * explained_share
+        and entry.closed_where_acts >= min_closed
+        and entry.closed_where_acts_signal > no_gap_excess
+        and bool(entry.remainder_cells)
+        and elsewhere >= 0.5 * left
     )
 
 
@@ -164,14 +258,65 @@ def indistinguishable(entries: Sequence[Entry], nominal: HeldOut, top: int = 4) 
 def verdict(
     entries: Sequence[Entry], nominal: HeldOut, floors: Mapping[str, float], no_gap_excess: float
 ) -> str:
-    """``no_gap``, ``explained`` or ``unexplained`` (module docstring)."""
+    """One of ``VERDICTS`` (module docstring)."""
     if all(excess(v, floors.get(s, 0.0)) <= no_gap_excess for s, v in nominal.per_signal.items()):
         return "no_gap"
     if any(entry.qualifies for entry in entries):
         return "explained"
+    if any(entry.partly for entry in entries):
+        return "partly_explained"
     return "unexplained"
 
 
 def ranking_order(entries: Sequence[Entry]) -> list[Entry]:
-    """Entries that qualify first, each group by held-out gap."""
-    return sorted(entries, key=lambda e: (not e.qualifies, e.held_out.gap))
+    """Entries that qualify first, by held-out gap; then those that partly qualify, by what they
+    close where they act; then the rest, by held-out gap."""
+
+    def key(e: Entry) -> tuple[int, float]:
+        if e.qualifies:
+            return (0, e.held_out.gap)
+        if e.partly:
+            return (1, -e.closed_where_acts)
+        return (2, e.held_out.gap)
+
+    return sorted(entries, key=key)
+
+
+CALIBRATION = "sensor_bias_gain"
+
+
+def calibrated_signals(entry: Entry) -> list[str]:
+    """The signals whose transducer calibration an entry moves (``gain:<s>``, ``bias:<s>``)."""
+    found = []
+    for name, value in entry.params.items():
+        kind, _, signal = name.partition(":")
+        null = 1.0 if kind == "gain" else 0.0
+        if kind in ("gain", "bias") and value != null and signal not in found:
+            found.append(signal)
+    return found
+
+
+def calibration_pair_earns(
+    pair: Entry, single: Entry, floors: Mapping[str, float], margin_pct: float, min_closed: float
+) -> str:
+    """Empty when a pair holding ``sensor_bias_gain`` beats the best single effect clearly on the
+    held-out data in the signals the calibration touches, else why not.
+
+    A gain and an offset per transducer soak up whatever a model leaves on that signal, so on those
+    signals the pair must leave at most ``1 - margin_pct / 100`` of the single's excess, and close at
+    least ``min_closed`` more of it (NRMSE)."""
+    touched = calibrated_signals(pair)
+    if CALIBRATION not in pair.effects or not touched:
+        return ""
+
+    def left(entry: Entry) -> float:
+        return combined_gap({s: excess(entry.held_out.per_signal[s], floors.get(s, 0.0)) for s in touched})
+
+    with_pair, with_single = left(pair), left(single)
+    if with_pair <= (1.0 - margin_pct / 100.0) * with_single and with_single - with_pair >= min_closed:
+        return ""
+    return (
+        f"a calibration pair must beat the best single effect ({single.name}) clearly on "
+        f"{', '.join(touched)}: it leaves {100 * with_pair:.2f} % against {100 * with_single:.2f} % "
+        f"NRMSE above the noise there; {single.name} stands"
+    )

@@ -51,10 +51,59 @@ def _nrmse(value: float | None) -> str:
 
 
 def best_entry(diagnosis: Diagnosis) -> Entry | None:
-    """The explanation (the best entry that qualifies), else the best-ranked candidate, else None."""
+    """The explanation (the best entry that qualifies, else partly qualifies), else the best-ranked
+    candidate, else None."""
     return next(
-        (e for e in diagnosis.ranking if e.qualifies), diagnosis.ranking[0] if diagnosis.ranking else None
+        (e for e in diagnosis.ranking if e.qualifies),
+        next((e for e in diagnosis.ranking if e.partly), diagnosis.ranking[0] if diagnosis.ranking else None),
     )
+
+
+def floor_lines(diagnosis: Diagnosis) -> list[str]:
+    """The model-form floor in words: per signal and regime, the gap left above the model-form
+    tolerance, and whether the explanation acts there (``Diagnosis.model_floor``)."""
+    lines = []
+    for c in diagnosis.model_floor:
+        where = (
+            "the explanation acts here but leaves this"
+            if c["explanation_acts"]
+            else "no library effect explains it"
+        )
+        lines.append(
+            f"{c['signal']} in {c['regime']} ({100 * c['time_share']:.1f} % of the held-out time): "
+            f"{_nrmse(c['excess_left'])} above the noise floor (baseline {_nrmse(c['excess_baseline'])}), "
+            f"{100 * c['share_of_remainder']:.0f} % of what is left: {where}"
+        )
+    return lines
+
+
+def refit_lines(diagnosis: Diagnosis) -> list[str]:
+    """The nominal re-fit: each parameter's move, kept or refused and why, and what the re-fit did
+    to the held-out error (``hil_plant.gap.baseline``)."""
+    held = diagnosis.refit_held_out
+    lines = []
+    if held:
+        lines.append(
+            "Held-out NRMSE with the config's values -> with every re-fitted value -> with the "
+            "baseline (the values kept): "
+            + "; ".join(
+                f"{s} {_nrmse(held['config'][s])} -> {_nrmse(held['refit'][s])} -> "
+                f"{_nrmse(held['baseline'][s])}"
+                for s in diagnosis.signals
+            )
+            + "."
+        )
+        lines.append("")
+    kept = {"all": "kept", "some": "kept in part", "none": "refused: the config's values stand"}
+    lines.append(f"The re-fit is {kept.get(diagnosis.refit_kept, diagnosis.refit_kept)}.")
+    lines.append("")
+    lines += ["| parameter | config | re-fitted | moved | kept | why |", "|---|---|---|---|---|---|"]
+    for m in diagnosis.refit_moves:
+        lines.append(
+            f"| `{m.name}` | {m.config:.6g} | {m.fitted:.6g} | {m.moved_pct:+.1f} % "
+            f"| {'yes' if m.kept else 'no'} | {m.why} |"
+        )
+    return lines
 
 
 def remaining_lines(diagnosis: Diagnosis) -> list[str]:
@@ -228,6 +277,17 @@ def verdict_lines(diagnosis: Diagnosis) -> list[str]:
             f"({best.shrink_pct:.1f} % of the whole held-out gap, combined NRMSE). "
             f"What remains above the noise floor with it (held-out):"
         )
+    elif diagnosis.verdict == "partly_explained" and best is not None:
+        elsewhere = [c for c in diagnosis.model_floor if not c["explanation_acts"]]
+        named = ", ".join(f"{c['signal']} in {c['regime']}" for c in elsewhere[:3]) or "-"
+        head = (
+            f"**Verdict: partly explained.** **{best.name}** "
+            f"({'; '.join(describe(x) for x in best.effects)}) closes "
+            f"{best.closed_where_acts_pct:.1f} % of the held-out gap above the noise floor where it "
+            f"acts ({best.closed_excess_pct:.1f} % of all of it); a remainder lives elsewhere, where "
+            f"no library effect explains it: {named}. What remains above the noise floor with it "
+            "(held-out):"
+        )
     elif diagnosis.verdict == "no_gap":
         head = (
             "**Verdict: no gap.** No signal's held-out gap after the nominal re-fit stands above its "
@@ -245,7 +305,16 @@ def verdict_lines(diagnosis: Diagnosis) -> list[str]:
                 else "What remains above the noise floor after the nominal re-fit (held-out):"
             )
         )
-    return [head, "", *(f"- {line}" for line in remaining_lines(diagnosis)), ""]
+    lines = [head, "", *(f"- {line}" for line in remaining_lines(diagnosis)), ""]
+    if diagnosis.model_floor:
+        lines += [
+            "Where the remainder lives (held-out, by signal and regime, above the model-form "
+            "tolerance of the noise floor):",
+            "",
+            *(f"- {line}" for line in floor_lines(diagnosis)),
+            "",
+        ]
+    return lines
 
 
 def signal_table(diagnosis: Diagnosis, signal: str) -> list[str]:
@@ -257,7 +326,13 @@ def signal_table(diagnosis: Diagnosis, signal: str) -> list[str]:
         ("after the nominal re-fit", diagnosis.gap_nominal_refit[signal]),
     ]
     if best is not None:
-        label = f"with {best.name}" + ("" if best.qualifies else " (best candidate, does not qualify)")
+        label = f"with {best.name}" + (
+            ""
+            if best.qualifies
+            else " (explains its part)"
+            if best.partly
+            else " (best candidate, does not qualify)"
+        )
         rows.append((label, best.held_out.per_signal[signal]))
     lines = [
         f"### {signal}",
@@ -293,12 +368,37 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
     lines += ["## The gap, signal by signal (held-out data, NRMSE)", ""]
     for s in diagnosis.signals:
         lines += signal_table(diagnosis, s)
-    lines += ["", "Nominal re-fit (drift of known parameters, not a missing effect):", ""]
+    lines += [
+        "",
+        "Nominal re-fit (drift of known parameters, not a missing effect), kept only where it does "
+        "not grow the held-out error beyond the noise floor, signal by signal; the baseline every "
+        "effect is judged against:",
+        "",
+    ]
     lines += [
         f"- `{k}` = {v:.6g}"
         + (f" (config {diagnosis.nominal_config[k]:.6g})" if k in diagnosis.nominal_config else "")
         for k, v in diagnosis.nominal_refit.items()
     ]
+    lines += ["", *refit_lines(diagnosis)]
+    if diagnosis.model_floor:
+        lines += ["", "## The model-form floor", ""]
+        lines += [
+            "Where a gap lives that the explanation leaves (or the baseline, with none), per signal "
+            "and regime of the held-out data: the excess over the noise floor in the regime (NRMSE "
+            "on the signal's whole range) and its share of what is left.",
+            "",
+            "| signal | regime | share of time | baseline, NRMSE above the floor "
+            "| left, NRMSE above the floor | share of what is left | explanation acts there |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for cell in diagnosis.model_floor:
+            lines.append(
+                f"| {cell['signal']} | {cell['regime']} | {100 * cell['time_share']:.1f} % "
+                f"| {_pct(cell['excess_baseline'])} | {_pct(cell['excess_left'])} "
+                f"| {100 * cell['share_of_remainder']:.0f} % "
+                f"| {'yes' if cell['explanation_acts'] else 'no'} |"
+            )
     lines += ["", "## Where the gap lives", ""]
     if "where" in figures:
         lines += [f"![where]({figures['where'].name})", ""]
@@ -363,7 +463,7 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
             per = " | ".join(_pct(e.held_out.per_signal[s]) for s in diagnosis.signals)
             lines.append(
                 f"| {i} | {e.name} | {per} | {e.shrink_pct:.1f} % | {e.closed_excess_pct:.1f} % "
-                f"| {'yes' if e.qualifies else 'no'} |"
+                f"| {'yes' if e.qualifies else 'partly' if e.partly else 'no'} |"
             )
         if "ranking" in figures:
             lines += ["", f"![ranking]({figures['ranking'].name})"]

@@ -7,6 +7,7 @@ command: a batch run and a real-time run of the same inputs give the same trajec
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -171,20 +172,33 @@ def steady_state(
     settle_s: float = 2.0,
     frame_s: float = DEFAULT_FRAME_S,
     substeps: int = DEFAULT_SUBSTEPS,
+    pinned: Mapping[int, float] | None = None,
 ) -> FloatArray:
     """The equilibrium of the free states at constant input u (angle and position held).
+
+    ``pinned`` (state index -> value) holds more states at given values: the equilibrium of the
+    others with those held, e.g. a run's first state with its measured pressures and speed.
 
     Settles by integration first (robust from any guess: the orifices and the Coulomb term make a
     Newton solve from far away unreliable), then polishes the free states with a root solve.
     """
     u = np.asarray(u, dtype=np.float64)
-    x = model.initial_guess(params, u).astype(np.float64)
+
+    def guess() -> FloatArray:
+        x = model.initial_guess(params, u).astype(np.float64)
+        for index, value in (pinned or {}).items():
+            x[index] = value
+        return x
+
+    x = guess()
     held = ~np.asarray(model.steady_free, dtype=bool)
+    for index in pinned or {}:
+        held[index] = True
     held_values = x[held].copy()
     solver = Solver(model, params, frame_s, substeps)
     for _ in range(round(settle_s / frame_s)):
         if not solver.step(x, u):
-            x = model.initial_guess(params, u).astype(np.float64)
+            x = guess()
             break
         x[held] = held_values
     free = ~held

@@ -100,6 +100,17 @@ def _summary(data: dict[str, Any]) -> list[str]:
         lines.append(
             f"  {s}: gap {100 * (v or 0):.2f} % NRMSE, after nominal re-fit {100 * (refit or 0):.2f} % NRMSE"
         )
+    refused = [p["name"] for p in data.get("refit", {}).get("params", []) if not p["kept"]]
+    if refused:
+        lines.append(
+            f"  nominal re-fit refused for {', '.join(refused)}: it grew the held-out error beyond the noise"
+        )
+    for item in data.get("model_form_floor", [])[:3]:
+        where = "the explanation leaves it" if item["explanation_acts"] else "no effect explains it"
+        lines.append(
+            f"  floor: {item['signal']} in {item['regime']}: {100 * (item['excess_left'] or 0):.2f} % NRMSE "
+            f"above the noise ({where})"
+        )
     for i, entry in enumerate(data["ranking"][:3], 1):
         gaps = ", ".join(f"{s} {100 * (v or 0):.2f} % NRMSE" for s, v in entry["gap_after"].items())
         lines.append(f"  {i}. {entry['effect']}: {gaps} (shrink {entry['shrink_pct']:.1f} %)")

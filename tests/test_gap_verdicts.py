@@ -1,0 +1,138 @@
+"""The rules that decide what the diagnosis says, on held-out figures built by hand (no fit runs):
+the nominal re-fit kept only where it earns its place, a calibration pair kept only where it beats
+the best single effect on the signals it touches, and an effect that closes its part while a
+remainder lives in another regime called ``partly_explained``, with the remainder named."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from hil_plant.gap.baseline import judge_refit
+from hil_plant.gap.effects import FitParam
+from hil_plant.gap.metrics import combined_gap, excess
+from hil_plant.gap.rank import Entry, HeldOut, calibration_pair_earns, finish, ranking_order, verdict
+
+FLOORS = {"speed_rad_s": 0.001, "p_pump_bar": 0.001}
+
+
+def _held(per_signal: Mapping[str, float], floors: Mapping[str, float] = FLOORS) -> HeldOut:
+    exc = combined_gap({s: excess(v, floors.get(s, 0.0)) for s, v in per_signal.items()})
+    return HeldOut(dict(per_signal), {}, combined_gap(per_signal), exc, np.zeros(2))
+
+
+def _entry(effects: tuple[str, ...], held: HeldOut, params: dict[str, float] | None = None) -> Entry:
+    return Entry(effects, params or {"gap_x": 1.0}, {}, {}, held, 1.0, 2.0)
+
+
+# the re-fit ---------------------------------------------------------------------------------------
+
+
+def _score(values: Mapping[str, float]) -> HeldOut:
+    """a lowers the speed gap; b grows the pump pressure's; c and d grow it only together."""
+    a, b, c, d = (values.get(k, 1.0) for k in "abcd")
+    speed = 0.010 - 0.005 * (a - 1.0) / 0.1 - 0.001 * (c - 1.0) - 0.001 * (d - 1.0)
+    pump = 0.005 + 0.01 * (b - 1.0) + 0.02 * (c - 1.0) * (d - 1.0)
+    return _held({"speed_rad_s": speed, "p_pump_bar": pump})
+
+
+def test_a_refit_that_grows_no_signal_beyond_the_noise_is_kept_whole() -> None:
+    baseline = judge_refit(_score, {"a": 1.0, "b": 1.0}, {"a": 1.1, "b": 1.05}, FLOORS)
+    # b grows the pump pressure's gap by 0.05 %: within its noise floor of 0.1 %
+    assert baseline.kept == "all" and baseline.values == {"a": 1.1, "b": 1.05}
+    assert all(m.kept for m in baseline.moves)
+    assert baseline.held.per_signal == baseline.refit.per_signal
+
+
+def test_a_refit_that_makes_a_signal_worse_keeps_only_the_parameters_that_do_not() -> None:
+    baseline = judge_refit(_score, {"a": 1.0, "b": 1.0}, {"a": 1.1, "b": 1.5}, FLOORS)
+    assert baseline.kept == "some"
+    assert baseline.values == {"a": 1.1, "b": 1.0}  # b's move is refused: the config's value stands
+    moves = {m.name: m for m in baseline.moves}
+    assert moves["a"].kept and not moves["b"].kept
+    assert math.isclose(moves["b"].moved_pct, 50.0)
+    assert "p_pump_bar 0.50 -> 1.00 %" in moves["b"].why
+    assert baseline.refit.per_signal["p_pump_bar"] > baseline.config.per_signal["p_pump_bar"] + 0.001
+    assert baseline.held.per_signal["p_pump_bar"] == baseline.config.per_signal["p_pump_bar"]
+    assert baseline.held.per_signal["speed_rad_s"] < baseline.config.per_signal["speed_rad_s"]
+
+
+def test_parameters_that_pass_alone_but_not_together_leave_the_config_standing() -> None:
+    config = {"c": 1.0, "d": 1.0}
+    baseline = judge_refit(_score, config, {"c": 2.0, "d": 2.0}, FLOORS)
+    assert baseline.kept == "none" and baseline.values == config
+    assert not any(m.kept for m in baseline.moves)
+    assert all("together" in m.why for m in baseline.moves)
+
+
+# calibration pairs -------------------------------------------------------------------------------
+
+
+def test_a_calibration_pair_must_beat_the_best_single_on_the_signals_it_calibrates() -> None:
+    single = _entry(("valve_dead_band",), _held({"speed_rad_s": 0.004, "p_pump_bar": 0.020}))
+    params = {"gap_dead_band_mA": 1.0, "gain:p_pump_bar": 1.02, "bias:p_pump_bar": 0.0}
+    # a little better on the calibrated signal (0.020 -> 0.019): not a clear margin
+    close = _entry(
+        ("valve_dead_band", "sensor_bias_gain"), _held({"speed_rad_s": 0.004, "p_pump_bar": 0.019}), params
+    )
+    why = calibration_pair_earns(close, single, FLOORS, 10.0, 0.0025)
+    assert "valve_dead_band stands" in why and "p_pump_bar" in why
+    clear = _entry(close.effects, _held({"speed_rad_s": 0.004, "p_pump_bar": 0.008}), params)
+    assert calibration_pair_earns(clear, single, FLOORS, 10.0, 0.0025) == ""
+    # a pair without the calibration is not this rule's to judge
+    other = _entry(("valve_dead_band", "bulk_modulus"), close.held_out)
+    assert calibration_pair_earns(other, single, FLOORS, 10.0, 0.0025) == ""
+
+
+# partly explained --------------------------------------------------------------------------------
+
+TIME = {"dynamic": 0.5, "reversal": 0.1, "steady": 0.4}
+MAGNITUDE = (FitParam("gap_x", "1", 0.0, 0.0, 10.0, tolerance=0.1),)
+
+
+def _cells(cells: dict[str, float]) -> HeldOut:
+    """One signal (speed, no noise floor) with these excesses by regime."""
+    per_signal = {"speed_rad_s": math.sqrt(sum(TIME[r] * e * e for r, e in cells.items()))}
+    held = _held(per_signal, {})
+    held.cell_excess = {"speed_rad_s": dict(cells)}
+    held.time_share = dict(TIME)
+    return held
+
+
+NOMINAL = _cells({"dynamic": 0.02, "reversal": 0.03, "steady": 0.001})
+
+
+def _finished(cells: dict[str, float], value: float = 1.0) -> Entry:
+    entry = _entry(("valve_dead_band",), _cells(cells), {"gap_x": value})
+    finish(entry, NOMINAL, 0.5, MAGNITUDE, 0.0025, 0.006)
+    return entry
+
+
+def test_an_effect_that_closes_its_regime_with_a_remainder_elsewhere_is_partly_explained() -> None:
+    entry = _finished({"dynamic": 0.002, "reversal": 0.03, "steady": 0.001})
+    # overall it closes less than half of the excess: not "explained"
+    assert not entry.qualifies and entry.closed_excess_pct < 50.0
+    assert entry.partly and entry.acts_in == [("speed_rad_s", "dynamic")]
+    assert entry.closed_where_acts_pct > 95.0
+    assert entry.remainder_cells == [("speed_rad_s", "reversal")]
+    assert verdict([entry], NOMINAL, {}, 0.006) == "partly_explained"
+
+
+def test_no_partial_explanation_where_the_effect_leaves_its_own_regime_half_open() -> None:
+    weak = _finished({"dynamic": 0.016, "reversal": 0.03, "steady": 0.001})  # 36 % of its energy
+    assert ("speed_rad_s", "dynamic") in weak.acts_in and not weak.partly
+    within = _finished({"dynamic": 0.002, "reversal": 0.03, "steady": 0.001}, value=0.05)
+    assert not within.partly  # a magnitude within the ordinary spread is not a missing effect
+    assert verdict([weak, within], NOMINAL, {}, 0.006) == "unexplained"
+
+
+def test_an_explanation_ranks_first_then_a_partial_one() -> None:
+    partial = _finished({"dynamic": 0.002, "reversal": 0.03, "steady": 0.001})
+    whole = _finished({"dynamic": 0.002, "reversal": 0.002, "steady": 0.001})
+    other = _finished({"dynamic": 0.019, "reversal": 0.029, "steady": 0.001})
+    assert whole.qualifies and not whole.remainder_cells
+    ranked = ranking_order([other, partial, whole])
+    assert ranked[0] is whole and ranked[1] is partial and ranked[2] is other
+    assert verdict([other, partial, whole], NOMINAL, {}, 0.006) == "explained"
