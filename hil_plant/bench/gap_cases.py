@@ -307,19 +307,33 @@ class CaseResult:
     error: str = ""
 
 
+def case_rig(case: Case) -> tuple[TruthParams, SensorModel]:
+    """The truth rig and transducers of a case: perturbed, its hidden effects applied."""
+    rig = _perturbed(case.seed)
+    sensors = SensorModel()
+    for hidden in case.hidden:
+        rig, sensors = STRONG[hidden.effect_id](hidden.level, rig, sensors)
+    return rig, sensors
+
+
+def case_runs(case: Case, fit_s: float = 16.0, held_s: float = 10.0) -> tuple[MeasuredRun, MeasuredRun]:
+    """The two logs of a case, as the diagnosis sees them: the fit run and the held-out run."""
+    rig, sensors = case_rig(case)
+    fit_exc = _controller_output(_fit_excitation(fit_s, case.seed))
+    held_exc = _controller_output(_held_excitation(held_s, case.seed))
+    run_a = _run(f"{case.name}/fit", rig, sensors, fit_exc, fit_s, case.seed, case.start)
+    run_b = _run(f"{case.name}/held-out", rig, sensors, held_exc, held_s, case.seed + 1, case.start)
+    return run_a, run_b
+
+
 def run_case(
     case: Case, fit_s: float = 16.0, held_s: float = 10.0, options: Options | None = None
 ) -> CaseResult:
     """Generate, diagnose and score one case."""
     started = time.perf_counter()
-    rig = _perturbed(case.seed)
-    sensors = SensorModel()
-    for hidden in case.hidden:
-        rig, sensors = STRONG[hidden.effect_id](hidden.level, rig, sensors)
-    fit_exc = _controller_output(_fit_excitation(fit_s, case.seed))
+    rig, sensors = case_rig(case)
     held_exc = _controller_output(_held_excitation(held_s, case.seed))
-    run_a = _run(f"{case.name}/fit", rig, sensors, fit_exc, fit_s, case.seed, case.start)
-    run_b = _run(f"{case.name}/held-out", rig, sensors, held_exc, held_s, case.seed + 1, case.start)
+    run_a, run_b = case_runs(case, fit_s, held_s)
     config = HstParams()
     plant = gap_plant("hst")
     # the cases run in parallel processes already: the diagnosis fits its candidates in-process
