@@ -5,29 +5,23 @@ pulls it below atmosphere (no library effect is that), and the valve has a dead 
 The nominal re-fit chases both (the flow gain takes up part of the dead band, the pump's
 displacement and friction part of the make-up valve) and makes the held-out data worse on some
 signal: it must not become the baseline there. The dead band must still be named, and the report
-must say where the gap that no effect explains lives. Short runs from the truth simulator (5 s fit,
+must say where the gap that no effect explains lives. Both logs start at the drive enable (the
+shaft still, the current already commanded). Short runs from the truth simulator (5 s fit,
 3 s held out)."""
 
 from __future__ import annotations
 
 import pytest
+from gap_quick import QUICK
 
 from hil_plant.bench.gap_cases import Case, Hidden, case_runs
-from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
+from hil_plant.gap.diagnosis import Diagnosis, diagnose
 from hil_plant.gap.plants import gap_plant
 from hil_plant.rigs.hst.equations import HstParams
 
-FAST = Options(
-    quiet=True,
-    fit_budget_s=4.0,
-    screen_budget_s=2.0,
-    top_k=1,
-    pair_from=0,
-    second_from=0,
-    max_nfev=8,
-    workers=1,
-)
-CASE = Case("makeup+dead_band", (Hidden("pump_line_makeup", 3.0), Hidden("valve_dead_band", 0.5)), 41)
+FAST = QUICK
+# both logs start from rest, at the drive enable: the effect must be named however the run starts
+CASE = Case("makeup+dead_band", (Hidden("pump_line_makeup", 3.0), Hidden("valve_dead_band", 0.5)), 41, "rest")
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,7 @@
 """Runs that start anywhere: at the drive enable (the shaft still, the current already commanded),
 mid-motion, settled. The diagnosis starts each run where its first samples say, so a clean rig is
-``no_gap`` however its logs start, and an effect in a log that starts from rest is still named.
+``no_gap`` however its logs start (an effect in logs that start from rest is named in
+``test_gap_floor``).
 
 Short runs from the truth simulator (5 s fit, 3 s held out)."""
 
@@ -8,26 +9,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gap_quick import QUICK
 
-from hil_plant.bench.gap_cases import Case, CaseResult, Hidden, run_cases
+from hil_plant.bench.gap_cases import Case, CaseResult, run_cases
 from hil_plant.bench.gap_truth import TruthParams, simulate_truth
-from hil_plant.gap.diagnosis import Options
+from hil_plant.gap.data import MeasuredRun
+from hil_plant.gap.evaluate import Evaluator
+from hil_plant.gap.plants import gap_plant
+from hil_plant.rigs.hst.equations import HstParams
 
-# one candidate fitted, no pairs: what is asked here is whether the run's start is understood
-FAST = Options(
-    quiet=True,
-    fit_budget_s=4.0,
-    screen_budget_s=2.0,
-    top_k=1,
-    pair_from=0,
-    second_from=0,
-    max_nfev=8,
-    workers=1,
-)
+FAST = QUICK
 CASES = [
     Case("none/rest", (), 11, "rest"),
     Case("none/moving", (), 11, "moving"),
-    Case("valve_dead_band@1/rest", (Hidden("valve_dead_band", 1.0),), 12, "rest"),
 ]
 
 
@@ -53,6 +47,35 @@ def test_the_truth_starts_where_it_is_told() -> None:
         simulate_truth(params, current, rpl, 0.01, seed=0, start="anywhere")
 
 
+def test_a_run_starts_where_its_first_samples_say() -> None:
+    # logged at the drive enable: 5 mA commanded, the shaft still, both ports at 50 bar
+    n = 40
+    readings = {
+        "p_motor_in_bar": np.full(n, 50.0),
+        "p_motor_out_bar": np.linspace(50.0, 49.0, n),  # already falling: read at the first sample
+        "p_pump_bar": np.full(n, 10.0),
+        "speed_rad_s": np.zeros(n),
+        "flow_in_lpm": np.zeros(n),
+    }
+    inputs = {"valve_current_mA": np.full(n, 5.0), "load_resistance_Nsm5": np.full(n, 5e9)}
+    run = MeasuredRun("enable", np.arange(n) * 1e-3, inputs, readings)
+    plant = gap_plant("hst")
+    names = plant.model.state_names
+    evaluator = Evaluator(plant, HstParams(), [run], ["speed_rad_s"])
+    x0 = evaluator.initial_state(0, evaluator.base)
+    assert x0[names.index("Pmi_Pa")] == pytest.approx(50e5, rel=1e-6)
+    assert x0[names.index("Pmo_Pa")] == pytest.approx(50e5, rel=1e-6)
+    assert x0[names.index("p_valve_a_Pa")] == pytest.approx(50e5, rel=1e-6)  # level with its port
+    assert x0[names.index("Ppp_Pa")] == pytest.approx(10e5, rel=1e-6)
+    assert x0[names.index("omega_rad_s")] == pytest.approx(0.0, abs=1e-9)
+    assert x0[names.index("spool_mA")] == pytest.approx(5.0, rel=1e-3)  # no reading: the command's
+    # a withheld channel says nothing of the start: the speed is then the first input's steady one
+    withheld = Evaluator(plant, HstParams(), [run], ["p_pump_bar"], start_readings=["p_pump_bar"])
+    x1 = withheld.initial_state(0, withheld.base)
+    assert x1[names.index("omega_rad_s")] > 5.0
+    assert x1[names.index("Ppp_Pa")] == pytest.approx(10e5, rel=1e-6)
+
+
 @pytest.mark.parametrize("case", ["none/rest", "none/moving"])
 def test_a_clean_rig_has_no_gap_however_its_logs_start(results: dict[str, CaseResult], case: str) -> None:
     r = results[case]
@@ -60,9 +83,3 @@ def test_a_clean_rig_has_no_gap_however_its_logs_start(results: dict[str, CaseRe
     # started at the steady state of its first input instead, the rest case showed 1-2 % on every
     # signal and came out unexplained
     assert r.verdict == "no_gap", (r.verdict, r.ranking, r.gap_nominal)
-
-
-def test_an_effect_in_a_log_that_starts_from_rest_is_named(results: dict[str, CaseResult]) -> None:
-    r = results["valve_dead_band@1/rest"]
-    assert not r.error, r.error
-    assert r.verdict == "explained" and r.top1, (r.verdict, r.ranking)

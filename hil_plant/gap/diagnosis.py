@@ -9,14 +9,16 @@ Stages (each a module of ``hil_plant.gap``)::
                spread evenly over it, up to ``fit_budget_s`` seconds of data (a fit then simulates
                seconds, not minutes)
     re-fit     the nominal drift parameters alone (``GapPlant.nominal``): the gap they close is drift,
-               not a missing effect
+               not a missing effect; a re-fitted value is kept only where it grows no signal's
+               held-out gap beyond the noise (``baseline``), else the config's stands
     localise   where the re-fitted model's gap lives: by signal, regime, time and frequency
     screen     every effect of the library scored by linearised sensitivity (``screen``)
     fit        the ``top_k`` most promising effects fitted with the nominal parameters free
     pairs      unless the best single leaves no gap: the best singles two by two, and the best single
                with the ``second_from`` effects a second screen finds in the gap it leaves (two
                effects present together; a weaker one hides behind the stronger in the first screen)
-    rank       every fit scored on the held-out data; verdict (``rank``)
+    rank       every fit scored on the held-out data, by signal and regime; verdict, and the
+               model-form floor: where a gap lives that the explanation leaves (``rank``)
 
 All gaps are NRMSE (``metrics``). The held-out figures are what the ranking and the verdict use.
 """

@@ -5,10 +5,12 @@ readings have been?". :class:`Evaluator` answers it on one compiled plant (the a
 ``hil_plant.gap.plants``), changing only the flat parameter array, in two forms:
 
 - a whole run from its first state (the held-out evaluation, the localisation): the states its
-  first samples measure (``GapPlant.start_readings``: pressures, speed, position, each a line
-  fitted to its first ``START_SAMPLES`` samples and read at the first) held, the others at their
-  equilibrium with those held at the first inputs (the spool at the first command). A run may start
-  anywhere: at the drive enable with the shaft still, mid-motion, settled;
+  first samples measure (``GapPlant.start_readings``: pressures, speed, position) solved so that the
+  model's readings there equal the measured ones (each a line fitted to its first ``START_SAMPLES``
+  samples and read at the first; through the model's outputs, so a transducer offset among the
+  parameters is taken off) and held, the others at their equilibrium with those held at the first
+  inputs (the spool at the first command). A run may start anywhere: at the drive enable with the
+  shaft still, mid-motion, settled;
 - fit windows: short stretches of a run, each started from the state the reference trajectory had a
   warm-up time before the window (``GapPlant.warmup_s``), so a fit simulates seconds, not minutes.
   The warm-up lets the states settle to the new parameters before the comparison starts.
@@ -34,12 +36,21 @@ from hil_plant.gap.metrics import signal_range
 from hil_plant.gap.plants import GapPlant
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.models.effects import calibrated, delayed
-from hil_plant.solver.simulate import Solver, steady_state
+from hil_plant.solver.simulate import Solver, compiled_for, steady_state
 
 OUTPUT_KINDS = ("delay", "gain", "bias")
 # samples a run's first state is estimated from: a line through them, read at the first, has about
 # half the noise of one sample and lags a start in a transient by less than a millisecond
 START_SAMPLES = 5
+
+
+@dataclass(frozen=True)
+class _StartPlan:
+    """A run's first samples: (state, output, measured value) to solve, (state, leader, factor) to
+    copy."""
+
+    solved: list[tuple[int, int, float]]
+    followers: list[tuple[int, int, float]]
 
 
 @dataclass(frozen=True)
@@ -123,7 +134,7 @@ class Evaluator:
         self.reference_states: list[FloatArray | None] = [None] * len(self.runs)
         # the states each run's first samples measure (``start_readings``: the readings that may be
         # used, None: every one logged)
-        self.start_pins = [self._measured_start(run, start_readings) for run in self.runs]
+        self.start_plans = [self._start_plan(run, start_readings) for run in self.runs]
         self._cache: OrderedDict[tuple[float, ...], list[FloatArray]] = OrderedDict()
         self.simulations = 0  # simulated frames, for the cost figures
         # each signal's residual is divided by its gap scale: a fit then reduces every signal's gap
@@ -145,14 +156,16 @@ class Evaluator:
                 columns.append(np.full(run.n, self.model.input_defaults[self.model.input_names.index(name)]))
         return np.ascontiguousarray(np.column_stack(columns), dtype=np.float64)
 
-    def _measured_start(self, run: MeasuredRun, allowed: Sequence[str] | None) -> dict[int, float]:
-        """State index -> value at the first sample, from the readings that measure it."""
-        pins: dict[int, float] = {}
+    def _start_plan(self, run: MeasuredRun, allowed: Sequence[str] | None) -> _StartPlan:
+        """What a run's first samples say of its first state (``GapPlant.start_readings``)."""
+        solved: list[tuple[int, int, float]] = []
+        used: set[str] = set()
         k = min(START_SAMPLES, run.n)
-        for state, reading, scale in self.plant.start_readings:
-            if state not in self.model.state_names or reading not in run.readings:
+        names, outputs = self.model.state_names, self.model.output_names
+        for state, reading in self.plant.start_readings:
+            if state not in names or reading not in outputs or reading not in run.readings:
                 continue
-            if allowed is not None and reading not in allowed:
+            if (allowed is not None and reading not in allowed) or reading in used:
                 continue
             values = run.readings[reading][:k]
             if not np.all(np.isfinite(values)):
@@ -162,7 +175,51 @@ class Evaluator:
                 first = float(intercept)
             else:
                 first = float(values[0])
-            pins[self.model.state_names.index(state)] = first * scale
+            solved.append((names.index(state), outputs.index(reading), first))
+            used.add(reading)
+        leaders = {names[i] for i, _, _ in solved}
+        followers = [
+            (names.index(state), names.index(leader), factor)
+            for state, leader, factor in self.plant.start_followers
+            if state in names and leader in leaders
+        ]
+        return _StartPlan(solved, followers)
+
+    def start_pins(self, r: int, p: FloatArray, x: FloatArray, u0: FloatArray) -> dict[int, float]:
+        """State index -> value at run r's first sample: the measured states, solved from ``x`` so
+        that the model's readings at ``p`` equal the measured ones (two Newton steps: the readings
+        are affine in their states, up to an offset or gain among the parameters), and the states
+        that start level with them."""
+        plan = self.start_plans[r]
+        if not plan.solved:
+            return {}
+        outputs = compiled_for(self.model)[0].outputs
+        states = np.array([i for i, _, _ in plan.solved])
+        columns = np.array([j for _, j, _ in plan.solved])
+        target = np.array([v for _, _, v in plan.solved])
+        scales = np.asarray(self.model.state_scales, dtype=np.float64)[states]
+        x = np.array(x, dtype=np.float64)
+        x[states] = np.where(np.isfinite(x[states]), x[states], 0.0)
+        y = np.empty(self.model.n_outputs)
+
+        def readings(state: FloatArray) -> FloatArray:
+            outputs(state, u0, p, y)
+            return y[columns].copy()
+
+        for _ in range(2):
+            base = readings(x)
+            jac = np.empty((states.size, states.size))
+            for k, (i, h) in enumerate(zip(states, 1e-6 * scales, strict=True)):
+                trial = x.copy()
+                trial[i] += h
+                jac[:, k] = (readings(trial) - base) / h
+            step = np.linalg.lstsq(jac, target - base, rcond=None)[0]
+            if not np.all(np.isfinite(step)):
+                break
+            x[states] += step
+        pins = {int(i): float(x[i]) for i in states}
+        for state, leader, factor in plan.followers:
+            pins[state] = factor * pins[leader]
         return pins
 
     def _solver(self, dt_s: float) -> Solver:
@@ -212,7 +269,9 @@ class Evaluator:
         params = self.params_of(p)
         u0 = self.inputs[r][sample]
         run = self.runs[r]
-        pins = self.start_pins[r] if sample == 0 else None
+        pins = None
+        if sample == 0:
+            pins = self.start_pins(r, p, self.model.initial_guess(params, u0), u0)
         return steady_state(self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps, pinned=pins)
 
     def _settled(self, r: int, x0: FloatArray, u0: FloatArray, dt_s: float) -> FloatArray:
@@ -222,14 +281,14 @@ class Evaluator:
         kept where the reference has them, as ``steady_state`` keeps them. Left free, a cylinder's
         piston would travel for the whole settling time under a first valve command that is not
         zero."""
-        pins = self.start_pins[r]
+        solver = self._solver(dt_s)
+        pins = self.start_pins(r, solver.p, x0, u0)
         held = ~np.asarray(self.model.steady_free, dtype=bool)
         x = x0.copy()
         for index, value in pins.items():
             held[index] = True
             x[index] = value
         held_values = x[held].copy()
-        solver = self._solver(dt_s)
         preroll = max(1, round(self.plant.warmup_s / dt_s))
         for _ in range(preroll):
             if not solver.step(x, u0):
@@ -239,7 +298,7 @@ class Evaluator:
         return x
 
     def simulate_run(self, r: int, p: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(states, readings) of a whole run from its steady state; rows = samples."""
+        """(states, readings) of a whole run from its first state (``initial_state``); rows = samples."""
         run = self.runs[r]
         x0 = self.initial_state(r, p)
         solver = self._solver(run.dt_s)

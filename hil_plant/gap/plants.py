@@ -58,10 +58,12 @@ class GapPlant:
     # (switch, reading): a 0/1 parameter turned on whenever every run logs that reading (the
     # piston ripple phased by the logged shaft angle rather than by the model's drifting one)
     reading_switches: tuple[tuple[str, str], ...] = ()
-    # (state, reading, state units per reading unit): the states a run's first samples measure. A
-    # run starts where its readings say (at the drive enable, mid-motion, settled), the other states
-    # at their equilibrium with those held (``hil_plant.gap.evaluate.Evaluator.initial_state``)
-    start_readings: tuple[tuple[str, str, float], ...] = ()
+    # (state, reading): the states a run's first samples measure, solved through the model's
+    # readings. A run starts where its readings say (at the drive enable, mid-motion, settled), the
+    # other states at their equilibrium with those held (``hil_plant.gap.evaluate.Evaluator``);
+    # (state, leader, factor): states that start at factor times a measured one
+    start_readings: tuple[tuple[str, str], ...] = ()
+    start_followers: tuple[tuple[str, str, float], ...] = ()
 
     def nominal_params(self, params: ModelParams) -> tuple[FitParam, ...]:
         """The nominal drift parameters as fit parameters around the config's values."""
@@ -133,17 +135,16 @@ def hst_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
         # of any speed error (1 % of 25 rad/s is 4 rad over a 16 s run, many periods of an
         # 18-per-revolution line), so a phase fitted on one run would not hold on another
         reading_switches=(("gap_ripple_angle_ref", "angle_rad"),),
-        # the line's valve-side pressures start at the port's: a line carries no pressure drop
-        # worth a state's estimate at the first sample
         start_readings=(
-            ("Pmi_Pa", "p_motor_in_bar", 1.0e5),
-            ("Pmo_Pa", "p_motor_out_bar", 1.0e5),
-            ("Ppp_Pa", "p_pump_bar", 1.0e5),
-            ("omega_rad_s", "speed_rad_s", 1.0),
-            ("angle_rad", "angle_rad", 1.0),
-            ("p_valve_a_Pa", "p_motor_in_bar", 1.0e5),
-            ("p_valve_b_Pa", "p_motor_out_bar", 1.0e5),
+            ("Pmi_Pa", "p_motor_in_bar"),
+            ("Pmo_Pa", "p_motor_out_bar"),
+            ("Ppp_Pa", "p_pump_bar"),
+            ("omega_rad_s", "speed_rad_s"),
+            ("angle_rad", "angle_rad"),
         ),
+        # the lines' valve-side pressures start at the ports': a line carries no pressure drop
+        # worth a state's estimate at the first sample
+        start_followers=(("p_valve_a_Pa", "Pmi_Pa", 1.0), ("p_valve_b_Pa", "Pmo_Pa", 1.0)),
     )
 
 
@@ -193,7 +194,11 @@ def press_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
         regimes=spec.regimes,
         prepare_state=prepare_state,
         warmup_s=0.3,
-        start_readings=(("position_m", "position_mm", 1.0e-3),),
+        # no state from the first samples: the press holds its position in closed loop, and a
+        # displacement transducer's offset cannot be told from a position there; started at the
+        # loop's equilibrium (the measured one moved the MR damper's held-out force gap from 6.7 %
+        # to 8.7 %)
+        start_readings=(),
         fit_budget_s=10.0,
         screen_budget_s=6.0,
         not_applicable={
@@ -230,16 +235,16 @@ def cylinder_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
             "piston_ripple": "the pump is a constant-flow source, the actuator a cylinder",
             "load_valve_nonlinear": "the cylinder rig has no loading valve",
         },
-        # the built-in PID's position filter starts at the measured position, as the rig's own
-        # initial guess starts it at the configured one
         start_readings=(
-            ("p1_Pa", "p_a_bar", 1.0e5),
-            ("p2_Pa", "p_b_bar", 1.0e5),
-            ("ps_Pa", "p_supply_bar", 1.0e5),
-            ("velocity_m_s", "velocity_mm_s", 1.0e-3),
-            ("position_m", "position_mm", 1.0e-3),
-            ("pid_filter_mm", "position_mm", 1.0),
+            ("p1_Pa", "p_a_bar"),
+            ("p2_Pa", "p_b_bar"),
+            ("ps_Pa", "p_supply_bar"),
+            ("velocity_m_s", "velocity_mm_s"),
+            ("position_m", "position_mm"),
         ),
+        # the built-in PID's position filter starts at the measured position (in mm), as the rig's
+        # own initial guess starts it at the configured one
+        start_followers=(("pid_filter_mm", "position_m", 1000.0),),
     )
 
 
