@@ -125,7 +125,10 @@ def test_no_partial_explanation_where_the_effect_leaves_its_own_regime_half_open
     assert ("speed_rad_s", "dynamic") in weak.acts_in and not weak.partly
     within = _finished({"dynamic": 0.002, "reversal": 0.03, "steady": 0.001}, value=0.05)
     assert not within.partly  # a magnitude within the ordinary spread is not a missing effect
-    assert verdict([weak, within], NOMINAL, {}, 0.006) == "unexplained"
+    # closing one regime by spoiling another (a calibration fitted to one regime) is no part closed
+    spoils = _finished({"dynamic": 0.002, "reversal": 0.06, "steady": 0.001})
+    assert spoils.closed_where_acts_pct > 95.0 and not spoils.partly
+    assert verdict([weak, within, spoils], NOMINAL, {}, 0.006) == "unexplained"
 
 
 def test_an_explanation_ranks_first_then_a_partial_one() -> None:

@@ -26,7 +26,8 @@ energy there. A model-form error in one regime (a cell no effect touches) then d
 effect that acts in another. An entry *partly qualifies* when it does not qualify, none of its
 magnitudes is within tolerance, it closes ``explained_share`` of the energy where it acts and at
 least ``min_closed`` (as a combined NRMSE) and, on one signal at least, more than ``no_gap_excess``
-(its part would have been a gap on its own), and most of what it leaves above ``no_gap_excess`` lives
+(its part would have been a gap on its own), it adds elsewhere at most ``ACTS_SHARE`` of the
+energy it closes, and most of what it leaves above ``no_gap_excess`` lives
 in cells where it does not act: the remainder is elsewhere, and is named (``remainder_cells``).
 
 Verdict: ``no_gap`` when every signal's held-out excess after the nominal re-fit is below
@@ -95,6 +96,8 @@ class Entry:
     closed_where_acts_pct: float = 0.0
     closed_where_acts: float = 0.0  # the energy closed there, as a combined NRMSE
     closed_where_acts_signal: float = 0.0  # the most it closes on one signal there, NRMSE
+    closed_energy: float = 0.0  # the energy it closes where it acts
+    worse_elsewhere: float = 0.0  # the energy it adds where it does not act
     partly: bool = False
     remainder_cells: list[tuple[str, str]] = field(default_factory=list)  # left above no_gap_excess
 
@@ -184,6 +187,9 @@ def where_it_acts(entry: Entry, nominal: HeldOut, no_gap_excess: float) -> None:
     for c in acts:
         by_signal[c[0]] = by_signal.get(c[0], 0.0) + before[c] - after.get(c, 0.0)
     entry.closed_where_acts_signal = math.sqrt(max(max(by_signal.values(), default=0.0), 0.0))
+    # what it makes worse where it does not act (a calibration fitted to one regime spoils others)
+    entry.worse_elsewhere = sum(max(after.get(c, 0.0) - e0, 0.0) for c, e0 in before.items() if c not in acts)
+    entry.closed_energy = closed
 
 
 def finish(
@@ -218,6 +224,7 @@ def finish(
         and entry.closed_where_acts_pct >= 100.0 * explained_share
         and entry.closed_where_acts >= min_closed
         and entry.closed_where_acts_signal > no_gap_excess
+        and entry.worse_elsewhere <= ACTS_SHARE * entry.closed_energy
         and bool(entry.remainder_cells)
         and elsewhere >= 0.5 * left
     )
