@@ -49,3 +49,23 @@ def test_an_evaluator_pickles_to_one_that_simulates_the_same(tmp_path: Path) -> 
     for signal in signals:
         np.testing.assert_array_equal(theirs[signal], ours[signal])
     assert not np.allclose(ours["speed_rad_s"], evaluator.run_readings(0, {})["speed_rad_s"])
+
+
+def test_a_pickled_evaluator_keeps_the_readings_its_runs_start_from(tmp_path: Path) -> None:
+    # a withheld reading must not pin the start on a worker either (Evaluator's start_readings)
+    log = tmp_path / "run.csv"
+    scenario = ROOT / "configs" / "scenarios" / "hst_current_step.yaml"
+    argv = ["simulate", "hst", "--scenario", str(scenario), "--duration", "0.3", "--out", str(log), "--json"]
+    assert main(argv) == 0
+    config = load_config(resolve_config("hst"))
+    plant = gap_plant("hst")
+    model = config.model
+    run = read_measured(
+        log, model.input_names, config.initial_inputs, plant.required_inputs, model.output_names
+    )
+    evaluator = Evaluator(plant, config.params, [run], ["speed_rad_s"], start_readings=["p_pump_bar"])
+    copy = pickle.loads(pickle.dumps(evaluator))
+    assert copy._start_readings == ("p_pump_bar",)
+    np.testing.assert_array_equal(
+        copy.initial_state(0, copy.base), evaluator.initial_state(0, evaluator.base)
+    )

@@ -4,7 +4,13 @@ The diagnosis asks one question thousands of times: "with these parameter values
 readings have been?". :class:`Evaluator` answers it on one compiled plant (the augmented model of
 ``hil_plant.gap.plants``), changing only the flat parameter array, in two forms:
 
-- a whole run from its steady state (the held-out evaluation, the localisation);
+- a whole run from its first state (the held-out evaluation, the localisation): the states its
+  first samples measure (``GapPlant.start_readings``: pressures, speed, position) solved so that the
+  model's readings there equal the measured ones (each a line fitted to its first ``START_SAMPLES``
+  samples and read at the first; through the model's outputs, so a transducer offset among the
+  parameters is taken off) and held, the others at their equilibrium with those held at the first
+  inputs (the spool at the first command). A run may start anywhere: at the drive enable with the
+  shaft still, mid-motion, settled;
 - fit windows: short stretches of a run, each started from the state the reference trajectory had a
   warm-up time before the window (``GapPlant.warmup_s``), so a fit simulates seconds, not minutes.
   The warm-up lets the states settle to the new parameters before the comparison starts.
@@ -31,9 +37,21 @@ from hil_plant.gap.metrics import signal_range
 from hil_plant.gap.plants import GapPlant
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.models.effects import calibrated, delayed
-from hil_plant.solver.simulate import Solver, steady_state
+from hil_plant.solver.simulate import Solver, compiled_for, steady_state
 
 OUTPUT_KINDS = ("delay", "gain", "bias")
+# samples a run's first state is estimated from: a line through them, read at the first, has about
+# half the noise of one sample and lags a start in a transient by less than a millisecond
+START_SAMPLES = 5
+
+
+@dataclass(frozen=True)
+class _StartPlan:
+    """A run's first samples: (state, output, measured value) to solve, (state, leader, factor) to
+    copy."""
+
+    solved: list[tuple[int, int, float]]
+    followers: list[tuple[int, int, float]]
 
 
 @dataclass(frozen=True)
@@ -92,10 +110,12 @@ class Evaluator:
         runs: Sequence[MeasuredRun],
         signals: Sequence[str],
         substeps: int | None = None,
+        start_readings: Sequence[str] | None = None,
     ) -> None:
         self.plant = plant
         self.model = plant.model
         self._given_params = params  # what __reduce__ rebuilds from (make_params' class is made at run time)
+        self._start_readings = None if start_readings is None else tuple(start_readings)
         self.params = plant.make_params(params)
         switches = {
             name: True
@@ -115,6 +135,9 @@ class Evaluator:
         self.inputs = [self._input_matrix(run) for run in self.runs]
         self.spans = [{s: signal_range(run.readings[s]) for s in self.signals} for run in self.runs]
         self.reference_states: list[FloatArray | None] = [None] * len(self.runs)
+        # the states each run's first samples measure (``start_readings``: the readings that may be
+        # used, None: every one logged)
+        self.start_plans = [self._start_plan(run, start_readings) for run in self.runs]
         self._cache: OrderedDict[tuple[float, ...], list[FloatArray]] = OrderedDict()
         self.simulations = 0  # simulated frames, for the cost figures
         # each signal's residual is divided by its gap scale: a fit then reduces every signal's gap
@@ -129,7 +152,15 @@ class Evaluator:
         state = (list(self.reference_states), dict(self.gap_scale))
         return (
             _rebuilt,
-            (self.plant.name, self._given_params, self.runs, self.signals, self.substeps, state),
+            (
+                self.plant.name,
+                self._given_params,
+                self.runs,
+                self.signals,
+                self.substeps,
+                state,
+                self._start_readings,
+            ),
         )
 
     def _input_matrix(self, run: MeasuredRun) -> FloatArray:
@@ -146,6 +177,72 @@ class Evaluator:
             else:
                 columns.append(np.full(run.n, self.model.input_defaults[self.model.input_names.index(name)]))
         return np.ascontiguousarray(np.column_stack(columns), dtype=np.float64)
+
+    def _start_plan(self, run: MeasuredRun, allowed: Sequence[str] | None) -> _StartPlan:
+        """What a run's first samples say of its first state (``GapPlant.start_readings``)."""
+        solved: list[tuple[int, int, float]] = []
+        used: set[str] = set()
+        k = min(START_SAMPLES, run.n)
+        names, outputs = self.model.state_names, self.model.output_names
+        for state, reading in self.plant.start_readings:
+            if state not in names or reading not in outputs or reading not in run.readings:
+                continue
+            if (allowed is not None and reading not in allowed) or reading in used:
+                continue
+            values = run.readings[reading][:k]
+            if not np.all(np.isfinite(values)):
+                continue
+            if k >= 2:
+                _slope, intercept = np.polyfit(np.arange(k, dtype=np.float64), values, 1)
+                first = float(intercept)
+            else:
+                first = float(values[0])
+            solved.append((names.index(state), outputs.index(reading), first))
+            used.add(reading)
+        leaders = {names[i] for i, _, _ in solved}
+        followers = [
+            (names.index(state), names.index(leader), factor)
+            for state, leader, factor in self.plant.start_followers
+            if state in names and leader in leaders
+        ]
+        return _StartPlan(solved, followers)
+
+    def start_pins(self, r: int, p: FloatArray, x: FloatArray, u0: FloatArray) -> dict[int, float]:
+        """State index -> value at run r's first sample: the measured states, solved from ``x`` so
+        that the model's readings at ``p`` equal the measured ones (two Newton steps: the readings
+        are affine in their states, up to an offset or gain among the parameters), and the states
+        that start level with them."""
+        plan = self.start_plans[r]
+        if not plan.solved:
+            return {}
+        outputs = compiled_for(self.model)[0].outputs
+        states = np.array([i for i, _, _ in plan.solved])
+        columns = np.array([j for _, j, _ in plan.solved])
+        target = np.array([v for _, _, v in plan.solved])
+        scales = np.asarray(self.model.state_scales, dtype=np.float64)[states]
+        x = np.array(x, dtype=np.float64)
+        x[states] = np.where(np.isfinite(x[states]), x[states], 0.0)
+        y = np.empty(self.model.n_outputs)
+
+        def readings(state: FloatArray) -> FloatArray:
+            outputs(state, u0, p, y)
+            return y[columns].copy()
+
+        for _ in range(2):
+            base = readings(x)
+            jac = np.empty((states.size, states.size))
+            for k, (i, h) in enumerate(zip(states, 1e-6 * scales, strict=True)):
+                trial = x.copy()
+                trial[i] += h
+                jac[:, k] = (readings(trial) - base) / h
+            step = np.linalg.lstsq(jac, target - base, rcond=None)[0]
+            if not np.all(np.isfinite(step)):
+                break
+            x[states] += step
+        pins = {int(i): float(x[i]) for i in states}
+        for state, leader, factor in plan.followers:
+            pins[state] = factor * pins[leader]
+        return pins
 
     def _solver(self, dt_s: float) -> Solver:
         key = round(dt_s, 12)
@@ -189,30 +286,41 @@ class Evaluator:
     # simulation -------------------------------------------------------------------------------
 
     def initial_state(self, r: int, p: FloatArray, sample: int = 0) -> FloatArray:
-        """The steady state at the inputs of a sample (a run is taken to start at rest)."""
+        """A run's state at a sample: at the first, the measured states held and the others at their
+        equilibrium with them (module docstring); elsewhere the steady state at its inputs."""
         params = self.params_of(p)
         u0 = self.inputs[r][sample]
         run = self.runs[r]
-        return steady_state(self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps)
+        pins = None
+        if sample == 0:
+            pins = self.start_pins(r, p, self.model.initial_guess(params, u0), u0)
+        return steady_state(self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps, pinned=pins)
 
-    def _settled(self, x0: FloatArray, u0: FloatArray, dt_s: float) -> FloatArray:
-        """A run's first state at the solver's parameters: from the reference state, the free states
-        settled at the first inputs (the run started at rest; cheaper than a steady-state solve per
-        call), the held ones (shaft angle, piston position) kept where the reference has them, as
-        ``steady_state`` keeps them. Left free, a cylinder's piston would travel for the whole
-        settling time under a first valve command that is not zero."""
-        preroll = max(1, round(self.plant.warmup_s / dt_s))
-        states, _, done = self._solver(dt_s).run(x0, np.repeat(u0[None, :], preroll, axis=0))
-        self.simulations += preroll
-        if done < preroll:
-            return x0
-        settled = states[preroll].copy()
+    def _settled(self, r: int, x0: FloatArray, u0: FloatArray, dt_s: float) -> FloatArray:
+        """A run's first state at the solver's parameters: from the reference state, the states the
+        first samples do not measure settled at the first inputs with the measured ones held
+        (cheaper than a steady-state solve per call), the held ones (shaft angle, piston position)
+        kept where the reference has them, as ``steady_state`` keeps them. Left free, a cylinder's
+        piston would travel for the whole settling time under a first valve command that is not
+        zero."""
+        solver = self._solver(dt_s)
+        pins = self.start_pins(r, solver.p, x0, u0)
         held = ~np.asarray(self.model.steady_free, dtype=bool)
-        settled[held] = x0[held]
-        return settled
+        x = x0.copy()
+        for index, value in pins.items():
+            held[index] = True
+            x[index] = value
+        held_values = x[held].copy()
+        preroll = max(1, round(self.plant.warmup_s / dt_s))
+        for _ in range(preroll):
+            if not solver.step(x, u0):
+                return x0
+            x[held] = held_values
+        self.simulations += preroll
+        return x
 
     def simulate_run(self, r: int, p: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(states, readings) of a whole run from its steady state; rows = samples."""
+        """(states, readings) of a whole run from its first state (``initial_state``); rows = samples."""
         run = self.runs[r]
         x0 = self.initial_state(r, p)
         solver = self._solver(run.dt_s)
@@ -266,7 +374,7 @@ class Evaluator:
                 x0 = reference[window.warm].copy()
                 self.plant.prepare_state(x0, p)
                 if window.warm == 0:
-                    x0 = self._settled(x0, inputs[0], run.dt_s)
+                    x0 = self._settled(window.run, x0, inputs[0], run.dt_s)
             _, readings, done = solver.run(x0, inputs)
             self.simulations += inputs.shape[0]
             readings = readings[: inputs.shape[0]]
@@ -314,10 +422,11 @@ def _rebuilt(
     signals: Sequence[str],
     substeps: int,
     state: tuple[list[FloatArray | None], dict[str, float]],
+    start_readings: Sequence[str] | None = None,
 ) -> Evaluator:
     """An ``Evaluator`` unpickled (``Evaluator.__reduce__``)."""
     from hil_plant.gap.plants import gap_plant
 
-    evaluator = Evaluator(gap_plant(plant_name), params, runs, signals, substeps)
+    evaluator = Evaluator(gap_plant(plant_name), params, runs, signals, substeps, start_readings)
     evaluator.reference_states, evaluator.gap_scale = list(state[0]), dict(state[1])
     return evaluator

@@ -1,0 +1,85 @@
+"""Runs that start anywhere: at the drive enable (the shaft still, the current already commanded),
+mid-motion, settled. The diagnosis starts each run where its first samples say, so a clean rig is
+``no_gap`` however its logs start (an effect in logs that start from rest is named in
+``test_gap_floor``).
+
+Short runs from the truth simulator (5 s fit, 3 s held out)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gap_quick import QUICK
+
+from hil_plant.bench.gap_cases import Case, CaseResult, run_cases
+from hil_plant.bench.gap_truth import TruthParams, simulate_truth
+from hil_plant.gap.data import MeasuredRun
+from hil_plant.gap.evaluate import Evaluator
+from hil_plant.gap.plants import gap_plant
+from hil_plant.rigs.hst.equations import HstParams
+
+FAST = QUICK
+CASES = [
+    Case("none/rest", (), 11, "rest"),
+    Case("none/moving", (), 11, "moving"),
+]
+
+
+@pytest.fixture(scope="module")
+def results() -> dict[str, CaseResult]:
+    return {r.case: r for r in run_cases(CASES, fit_s=5.0, held_s=3.0, workers=2, options=FAST)}
+
+
+def test_the_truth_starts_where_it_is_told() -> None:
+    n = 2000
+    current = np.full(n + 2, 5.0)
+    rpl = np.full(n + 2, 5e9)
+    params = TruthParams()
+    rest = simulate_truth(params, current, rpl, 0.01, seed=0, start="rest")
+    moving = simulate_truth(params, current, rpl, 0.01, seed=0, start="moving")
+    settled = simulate_truth(params, current, rpl, 0.01, seed=0)
+    speed = 5
+    assert rest[0, speed] == 0.0 and rest[-1, speed] > 0.5  # accelerating from standstill
+    # mid-motion: on its way from the speed of a lower current to that of this one
+    assert 0.5 < moving[0, speed] < settled[0, speed] - 0.5
+    assert abs(settled[-1, speed] - settled[0, speed]) < 0.05
+    with pytest.raises(ValueError, match="start must be one of"):
+        simulate_truth(params, current, rpl, 0.01, seed=0, start="anywhere")
+
+
+def test_a_run_starts_where_its_first_samples_say() -> None:
+    # logged at the drive enable: 5 mA commanded, the shaft still, both ports at 50 bar
+    n = 40
+    readings = {
+        "p_motor_in_bar": np.full(n, 50.0),
+        "p_motor_out_bar": np.linspace(50.0, 49.0, n),  # already falling: read at the first sample
+        "p_pump_bar": np.full(n, 10.0),
+        "speed_rad_s": np.zeros(n),
+        "flow_in_lpm": np.zeros(n),
+    }
+    inputs = {"valve_current_mA": np.full(n, 5.0), "load_resistance_Nsm5": np.full(n, 5e9)}
+    run = MeasuredRun("enable", np.arange(n, dtype=np.float64) * 1e-3, inputs, readings)
+    plant = gap_plant("hst")
+    names = plant.model.state_names
+    evaluator = Evaluator(plant, HstParams(), [run], ["speed_rad_s"])
+    x0 = evaluator.initial_state(0, evaluator.base)
+    assert x0[names.index("Pmi_Pa")] == pytest.approx(50e5, rel=1e-6)
+    assert x0[names.index("Pmo_Pa")] == pytest.approx(50e5, rel=1e-6)
+    assert x0[names.index("p_valve_a_Pa")] == pytest.approx(50e5, rel=1e-6)  # level with its port
+    assert x0[names.index("Ppp_Pa")] == pytest.approx(10e5, rel=1e-6)
+    assert x0[names.index("omega_rad_s")] == pytest.approx(0.0, abs=1e-9)
+    assert x0[names.index("spool_mA")] == pytest.approx(5.0, rel=1e-3)  # no reading: the command's
+    # a withheld channel says nothing of the start: the speed is then the first input's steady one
+    withheld = Evaluator(plant, HstParams(), [run], ["p_pump_bar"], start_readings=["p_pump_bar"])
+    x1 = withheld.initial_state(0, withheld.base)
+    assert x1[names.index("omega_rad_s")] > 5.0
+    assert x1[names.index("Ppp_Pa")] == pytest.approx(10e5, rel=1e-6)
+
+
+@pytest.mark.parametrize("case", ["none/rest", "none/moving"])
+def test_a_clean_rig_has_no_gap_however_its_logs_start(results: dict[str, CaseResult], case: str) -> None:
+    r = results[case]
+    assert not r.error, r.error
+    # started at the steady state of its first input instead, the rest case showed 1-2 % on every
+    # signal and came out unexplained
+    assert r.verdict == "no_gap", (r.verdict, r.ranking, r.gap_nominal)
