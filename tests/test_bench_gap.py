@@ -64,6 +64,7 @@ def test_the_truth_integrator_agrees_with_radau() -> None:
     [
         (["--cases", "0"], "--cases"),
         (["--workers", "0"], "--workers"),
+        (["--family", "tractor"], "--family"),
         (["--duration", "5"], "unrecognized arguments: --duration"),  # a loop benchmark's option
     ],
 )
@@ -76,3 +77,22 @@ def test_bench_gap_refuses_options_that_make_no_sense(
         status = int(exit_.code or 0)
     err = capsys.readouterr().err
     assert status == 2 and message in err and "Traceback" not in err
+
+
+def test_every_case_family_is_there_and_its_cases_are_distinct() -> None:
+    from hil_plant.bench.gap_cases import FAMILIES, family_cases
+    from hil_plant.gap.effects import EFFECT_IDS
+
+    everything = family_cases("all")
+    assert {c.family for c in everything} == set(FAMILIES)
+    assert len({(c.family, c.name, c.seed) for c in everything}) == len(everything)
+    starts = family_cases("hst_starts")
+    assert {c.start for c in starts} == {"rest", "moving"}  # logs that start anywhere
+    assert any(not c.hidden for c in starts)  # clean rigs from rest: a false alarm there counts
+    cylinder = family_cases("cylinder")
+    assert all(h.effect_id in EFFECT_IDS for c in cylinder for h in c.hidden)
+    assert sum(not c.hidden for c in cylinder) >= 5
+    # a model-form difference outside the library beside a library effect
+    mixed = [c for c in family_cases("hst_model_form") if len(c.hidden) == 2]
+    assert mixed and all(c.hidden[0].effect_id not in EFFECT_IDS for c in mixed)
+    assert all(c.hidden[1].effect_id in EFFECT_IDS for c in mixed)

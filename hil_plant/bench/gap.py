@@ -10,7 +10,9 @@ parameter recovery error and the median gap closure relative to the oracle.
 Each case has a 16 s fit run and a 9.6 s held-out run (``FIT_RUN_S``, ``HELD_OUT_RUN_S``: the case
 set is defined with them, so they are not options). Options of ``hil-plant bench gap``::
 
-    --cases N      run every k-th default case so that about N are run (default: all)
+    --family F     the case family (``gap_cases.FAMILIES``: hst, hst_starts, hst_model_form,
+                   cylinder), or all of them (default); each is scored on its own too
+    --cases N      run every k-th case of the family so that about N are run (default: all)
     --seed K       seed of the case set (default 0)
     --workers W    cases run at once, processes (default 2)
     --scheduler A  the cases as tasks on the Dask cluster at A (tcp://host:8786), not a fork pool;
@@ -28,7 +30,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from hil_plant.bench.gap_cases import CaseResult, default_cases, run_cases, summarise
+from hil_plant.bench.gap_cases import (
+    FAMILIES,
+    CaseResult,
+    family_cases,
+    run_cases,
+    summarise,
+    summarise_families,
+)
 from hil_plant.errors import ConfigError
 
 FIT_RUN_S = 16.0
@@ -45,7 +54,10 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
         raise ConfigError("--cases", f"must be at least 1, got {wanted}")
     if workers < 1:
         raise ConfigError("--workers", f"must be at least 1, got {workers}")
-    cases = default_cases(int(getattr(args, "seed", 0)))
+    family = getattr(args, "family", "all") or "all"
+    if family != "all" and family not in FAMILIES:
+        raise ConfigError("--family", f"must be all or one of {', '.join(FAMILIES)}, got {family!r}")
+    cases = family_cases(family, int(getattr(args, "seed", 0)))
     if wanted:
         step = max(1, len(cases) // int(wanted))
         cases = cases[::step][: int(wanted)]
@@ -66,6 +78,9 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
     scheduler = getattr(args, "scheduler", None)
     results = run_cases(cases, fit_s, held_s, workers, show, scheduler=scheduler)
     summary = summarise(results)
+    summary["family"] = family
+    families = summarise_families(results)
+    summary["families"] = families
     summary["fit_run_s"] = fit_s
     summary["held_out_run_s"] = held_s
     summary["wall_s"] = round(time.perf_counter() - started, 1)
@@ -94,6 +109,19 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
             gc=summary["gap_closure_vs_oracle_median"],
         )
     )
+    for name, figures in families.items():
+        sys.stdout.write(
+            f"  family {name:<15} {figures['cases']:3d} cases: top-1 {figures['top1_above_threshold']} on "
+            f"{figures['single_above_threshold']} above the threshold, false alarms "
+            f"{figures['false_alarm_rate']} of {figures['clean_cases']} clean"
+            + (
+                f", effect named beside a model-form difference {figures['model_form_effect_named']} "
+                f"of {figures['model_form_cases']}"
+                if figures["model_form_cases"]
+                else ""
+            )
+            + "\n"
+        )
     json_path = getattr(args, "json", None)
     if json_path:
         document = {"summary": summary, "cases": [dataclasses.asdict(r) for r in results]}

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from hil_plant.bench.gap_cases_cylinder import cylinder_case_runs, cylinder_recovery
 from hil_plant.bench.gap_truth import (
     TABLE_STEP_S,
     SensorModel,
@@ -52,7 +53,8 @@ from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
 from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.metrics import combined_gap, nrmse
 from hil_plant.gap.plants import gap_plant
-from hil_plant.models.base import FloatArray
+from hil_plant.models.base import FloatArray, ModelParams
+from hil_plant.rigs.cylinder.equations import CylinderParams
 from hil_plant.rigs.hst.equations import HstParams
 
 DETECTABLE = 0.01
@@ -82,6 +84,9 @@ class Case:
     hidden: tuple[Hidden, ...]
     seed: int
     start: str = "settled"  # how both recordings start (hil_plant.bench.gap_truth.STARTS)
+    # the truth simulator: "hst" (hil_plant.bench.gap_truth) or "cylinder" (gap_truth_cylinder,
+    # whose cases draw their own start and excitations from the seed)
+    family: str = "hst"
 
 
 Strength = Callable[[float, TruthParams, SensorModel], tuple[TruthParams, SensorModel]]
@@ -185,6 +190,62 @@ def blind_set() -> list[Case]:
         Case("sensor_bias_gain@1", (Hidden("sensor_bias_gain", 1.0),), 15),
         Case("spool_travel_stop@1", (Hidden("spool_travel_stop", 1.0),), 21),
     ]
+
+
+#: The case families of the benchmark, each scored on its own: the hst rig settled at its first
+#: inputs (the set above), the hst rig logged from the drive enable or mid-motion, the same with a
+#: model-form difference of the truth in one regime and an effect in another, and the cylinder rig.
+FAMILIES = ("hst", "hst_starts", "hst_model_form", "cylinder")
+
+
+def start_cases(seed: int = 0) -> list[Case]:
+    """The hst rig logged from rest (the drive enable) and mid-motion: clean rigs, and each effect
+    at full strength, the two starts alternating."""
+    cases = []
+    for k in range(3):
+        for start in ("rest", "moving"):
+            cases.append(Case(f"none_{start}_{k}", (), seed + 1100 + 2 * k + (start == "moving"), start))
+    for i, effect_id in enumerate(EFFECT_IDS):
+        start = ("rest", "moving")[i % 2]
+        cases.append(Case(f"{effect_id}@1_{start}", (Hidden(effect_id, 1.0),), seed + 1200 + i, start))
+    return [dataclasses.replace(c, family="hst_starts") for c in cases]
+
+
+def model_form_cases(seed: int = 0) -> list[Case]:
+    """A model-form difference in one regime (the pump line's make-up valve in reverse rotation:
+    outside the library) alone, and with an effect that acts elsewhere."""
+    cases = [Case("pump_line_makeup", (Hidden("pump_line_makeup", 1.0),), seed + 1300)]
+    for k, effect_id in enumerate(("valve_dead_band", "sensor_delay", "leakage_change", "bulk_modulus")):
+        hidden = (Hidden("pump_line_makeup", 1.0), Hidden(effect_id, 1.0))
+        cases.append(Case(f"pump_line_makeup+{effect_id}", hidden, seed + 1310 + k))
+    return [dataclasses.replace(c, family="hst_model_form") for c in cases]
+
+
+def cylinder_cases(seed: int = 0) -> list[Case]:
+    """The cylinder rig: six clean rigs and each of its effects at half and full strength; each
+    case's seed draws its excitations and its start (``hil_plant.bench.gap_cases_cylinder``)."""
+    from hil_plant.bench.gap_cases_cylinder import CYLINDER_STRONG
+
+    cases = [Case(f"cyl_none_{k}", (), seed + 2000 + k) for k in range(6)]
+    for i, effect_id in enumerate(sorted(CYLINDER_STRONG)):
+        for j, level in enumerate((0.5, 1.0)):
+            cases.append(
+                Case(f"cyl_{effect_id}@{level:g}", (Hidden(effect_id, level),), seed + 2100 + 10 * i + j)
+            )
+    return [dataclasses.replace(c, family="cylinder") for c in cases]
+
+
+def family_cases(family: str, seed: int = 0) -> list[Case]:
+    """The cases of one family (``FAMILIES``), or of every family (``all``)."""
+    makers = {
+        "hst": default_cases,
+        "hst_starts": start_cases,
+        "hst_model_form": model_form_cases,
+        "cylinder": cylinder_cases,
+    }
+    if family == "all":
+        return [case for name in FAMILIES for case in makers[name](seed)]
+    return makers[family](seed)
 
 
 def _perturbed(seed: int) -> TruthParams:
@@ -305,6 +366,8 @@ class CaseResult:
     closure_vs_oracle: float | None = None
     wall_s: float = 0.0
     error: str = ""
+    family: str = "hst"
+    start: str = "settled"
 
 
 def case_rig(case: Case) -> tuple[TruthParams, SensorModel]:
@@ -326,29 +389,85 @@ def case_runs(case: Case, fit_s: float = 16.0, held_s: float = 10.0) -> tuple[Me
     return run_a, run_b
 
 
+@dataclass
+class CaseData:
+    """What a case gives the diagnosis and its scoring: the rig's logs, the config the diagnosis
+    is run against, and the noise-free held-out readings with and without the hidden effects."""
+
+    plant: str
+    config: ModelParams
+    runs: tuple[MeasuredRun, MeasuredRun]  # fit, held-out
+    oracle: dict[str, FloatArray]  # the hidden effects in their own forms, true parameters, noise-free
+    without: dict[str, FloatArray] | None  # the same rig without them (None: nothing hidden)
+    # (effect id, library parameter, true value) where the library and the truth share a parameter
+    recoveries: list[tuple[str, str, float]] = field(default_factory=list)
+
+
+def _hst_data(case: Case, fit_s: float, held_s: float) -> CaseData:
+    rig, sensors = case_rig(case)
+    held_exc = _controller_output(_held_excitation(held_s, case.seed))
+    run_a, run_b = case_runs(case, fit_s, held_s)
+    oracle = _clean(run_b, rig, sensors, held_exc, held_s, case.seed + 1, case.start)
+    without = None
+    if case.hidden:
+        without = _clean(
+            run_b, _perturbed(case.seed), SensorModel(), held_exc, held_s, case.seed + 1, case.start
+        )
+    recoveries = []
+    for hidden in case.hidden:
+        shared = _recovery(hidden.effect_id, rig)
+        if shared is not None:
+            recoveries.append((hidden.effect_id, *shared))
+    return CaseData("hst", HstParams(), (run_a, run_b), oracle, without, recoveries)
+
+
+def _cylinder_data(case: Case) -> CaseData:
+    hidden = tuple((h.effect_id, h.level) for h in case.hidden)
+    runs = cylinder_case_runs(case.name, hidden, case.seed)
+    _, oracle = cylinder_case_runs(case.name, hidden, case.seed, noisy=False)
+    without = None
+    if hidden:
+        _, clean = cylinder_case_runs(case.name, hidden, case.seed, noisy=False, effects=False)
+        without = clean.readings
+    recoveries = []
+    for effect_id, level in hidden:
+        shared = cylinder_recovery(effect_id, level)
+        if shared is not None:
+            recoveries.append((effect_id, *shared))
+    return CaseData("cylinder", CylinderParams(), runs, oracle.readings, without, recoveries)
+
+
+def case_data(case: Case, fit_s: float = 16.0, held_s: float = 10.0) -> CaseData:
+    """The logs and references of a case of either family (``Case.family``)."""
+    if case.family == "cylinder":
+        return _cylinder_data(case)  # its run lengths are the family's own
+    return _hst_data(case, fit_s, held_s)
+
+
 def run_case(
     case: Case, fit_s: float = 16.0, held_s: float = 10.0, options: Options | None = None
 ) -> CaseResult:
     """Generate, diagnose and score one case."""
     started = time.perf_counter()
-    rig, sensors = case_rig(case)
-    held_exc = _controller_output(_held_excitation(held_s, case.seed))
-    run_a, run_b = case_runs(case, fit_s, held_s)
-    config = HstParams()
-    plant = gap_plant("hst")
+    data = case_data(case, fit_s, held_s)
+    run_b = data.runs[1]
+    plant = gap_plant(data.plant)
     # the cases run in parallel processes already: the diagnosis fits its candidates in-process
-    diagnosis: Diagnosis = diagnose(plant, config, [run_a, run_b], options or Options(quiet=True, workers=1))
+    diagnosis: Diagnosis = diagnose(
+        plant, data.config, list(data.runs), options or Options(quiet=True, workers=1)
+    )
     signals = diagnosis.signals
     measured = run_b.readings
     # the oracle: the hidden effect in its own form with its true parameters, on the true rig,
     # noise-free; what is left between it and the log is the transducers' noise
-    oracle = _clean(run_b, rig, sensors, held_exc, held_s, case.seed + 1, case.start)
-    gap_oracle = combined_gap({s: nrmse(measured[s], oracle[s]) for s in signals})
-    if case.hidden:
-        without = _clean(
-            run_b, _perturbed(case.seed), SensorModel(), held_exc, held_s, case.seed + 1, case.start
+    oracle = data.oracle
+    gap_oracle = combined_gap({s: nrmse(measured[s], oracle[s][: run_b.n]) for s in signals})
+    if data.without is not None:
+        without = data.without
+        size = max(
+            nrmse(oracle[s][: run_b.n], without[s][: run_b.n], float(np.ptp(measured[s])) or 1.0)
+            for s in signals
         )
-        size = max(nrmse(oracle[s], without[s], float(np.ptp(measured[s])) or 1.0) for s in signals)
     else:
         size = 0.0
     ids = [h.effect_id for h in case.hidden]
@@ -377,12 +496,22 @@ def run_case(
             math.sqrt(max(v * v - diagnosis.floors[s] ** 2, 0.0))
             for s, v in diagnosis.nominal_held_out.per_signal.items()
         ),
+        family=case.family,
+        start=case.start,
     )
+    inside = [i for i in ids if i in EFFECT_IDS]
     if not ids:
         result.false_alarm = explained
-    elif any(i not in EFFECT_IDS for i in ids):
+    elif len(inside) < len(ids) and not inside:
         # an effect outside the library: naming any library effect is a false explanation
         result.false_alarm = explained
+    elif len(inside) < len(ids):
+        # a model-form difference outside the library in one regime and a library effect in
+        # another: the effect must be named, as an explanation of all or of its part
+        named = diagnosis.verdict in ("explained", "partly_explained")
+        result.top1 = bool(named and first is not None and inside[0] in first.effects)
+        result.top1_strict = bool(named and first is not None and first.effects == (inside[0],))
+        result.top3 = any(inside[0] in e.effects for e in diagnosis.ranking[:3])
     elif len(ids) == 1:
         truth_id = ids[0]
         result.top1 = bool(explained and first is not None and truth_id in first.effects)
@@ -391,15 +520,13 @@ def run_case(
     else:
         result.pair_found = bool(explained and first is not None and set(first.effects) == set(ids))
         result.top3 = all(any(i in e.effects for e in diagnosis.ranking[:3]) for i in ids)
-    for hidden in case.hidden:
-        shared = _recovery(hidden.effect_id, rig)
-        entry = next((e for e in diagnosis.ranking if hidden.effect_id in e.effects), None)
-        if shared is None or entry is None:
+    for effect_id, name, true_value in data.recoveries:
+        entry = next((e for e in diagnosis.ranking if effect_id in e.effects), None)
+        if entry is None:
             continue
-        name, true_value = shared
         fitted = _recovered(name, entry.params)
         if fitted is not None and true_value != 0.0:
-            result.param_errors[hidden.effect_id] = abs(fitted - true_value) / abs(true_value)
+            result.param_errors[effect_id] = abs(fitted - true_value) / abs(true_value)
     possible = result.gap_nominal - result.gap_oracle
     if ids and all(i in EFFECT_IDS for i in ids) and possible > 1e-4:
         result.closure_vs_oracle = (result.gap_nominal - result.gap_diagnosis) / possible
@@ -430,6 +557,8 @@ def _run_case_safe(args: tuple[Case, float, float, Options | None]) -> CaseResul
             math.nan,
             False,
             error=f"{type(err).__name__}: {err}",
+            family=case.family,
+            start=case.start,
         )
 
 
@@ -481,11 +610,17 @@ def _rate(values: Sequence[bool | None]) -> float | None:
 
 def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
     """The benchmark figures (module docstring)."""
-    outside = [r for r in results if any(i not in EFFECT_IDS for i in r.hidden)]
+    outside = [r for r in results if r.hidden and all(i not in EFFECT_IDS for i in r.hidden)]
+    # a model-form difference outside the library with a library effect elsewhere
+    mixed = [
+        r
+        for r in results
+        if any(i not in EFFECT_IDS for i in r.hidden) and any(i in EFFECT_IDS for i in r.hidden)
+    ]
     singles = [r for r in results if len(r.hidden) == 1 and r not in outside]
     above = [r for r in singles if r.detectable]
     clean = [r for r in results if not r.hidden]
-    pairs = [r for r in results if len(r.hidden) == 2]
+    pairs = [r for r in results if len(r.hidden) == 2 and r not in mixed]
     errors = [e for r in results for e in r.param_errors.values()]
     closures = [r.closure_vs_oracle for r in results if r.closure_vs_oracle is not None and r.detectable]
     # sub-threshold cases explained by a wrong effect are false explanations too
@@ -520,6 +655,8 @@ def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
         "clean_cases": len(clean),
         "outside_library_unexplained": _rate([r.verdict == "unexplained" for r in outside]),
         "outside_library_cases": len(outside),
+        "model_form_effect_named": _rate([r.top1 for r in mixed]),
+        "model_form_cases": len(mixed),
         "pair_found": _rate([r.pair_found for r in pairs]),
         "pair_both_in_top3": _rate([r.top3 for r in pairs]),
         "param_error_median": round(float(np.median(errors)), 4) if errors else None,
@@ -532,3 +669,9 @@ def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
         if results
         else None,
     }
+
+
+def summarise_families(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
+    """The figures of each case family on its own (``FAMILIES``), for the families present."""
+    present = [f for f in FAMILIES if any(r.family == f for r in results)]
+    return {family: summarise([r for r in results if r.family == family]) for family in present}

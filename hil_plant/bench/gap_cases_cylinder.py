@@ -2,12 +2,13 @@
 (``hil_plant.bench.gap_truth_cylinder``), each with its own randomly drawn excitations and its own
 start, diagnosed against the shipped cylinder config.
 
-A case's rig has its nominal parameters perturbed by up to +-3 % (valve flow, areas, volumes, bulk
-modulus, pump flow, friction), 0 or 1 hidden effect at a level of its strong magnitude
-(``CYLINDER_STRONG``), and two logs: a fit run (12 s) and a held-out run (8 s), each drawn at random
-from command steps between random levels, steps with load-force steps on top, and sweeps through
-zero. A run starts settled (the valve shut, the piston held), at the drive enable (the chambers not
-yet balanced) or mid-motion (``gap_truth_cylinder.STARTS``), the case's seed choosing which.
+A case's rig has its nominal parameters perturbed by up to +-3 % (valve flow and lag, volumes, bulk
+modulus, pump flow, friction; the piston's areas by +-0.3 %), 0 or 1 hidden effect at a level of
+its strong magnitude (``CYLINDER_STRONG``), and two logs: a fit run (12 s) and a held-out run
+(8 s), each drawn at random from command steps between random levels, steps with load-force steps
+on top, and sweeps through zero. A run starts settled (the valve shut, the piston held), at the
+drive enable (the chambers not yet balanced) or mid-motion (``gap_truth_cylinder.STARTS``), the
+case's seed choosing which.
 """
 
 from __future__ import annotations
@@ -30,7 +31,10 @@ from hil_plant.gap.data import MeasuredRun
 
 FIT_RUN_S = 12.0
 HELD_OUT_RUN_S = 8.0
-PERTURBED = ("Qn", "A1", "A2", "V01", "V02", "beta", "Qs", "Fc", "visc", "tau")
+#: the nominal parameters a case perturbs by up to +-3 %; the piston's areas by up to +-0.3 % (a
+#: machined bore and rod: the rig's areas are known far better than its oil, valve and seals)
+PERTURBED = ("Qn", "V01", "V02", "beta", "Qs", "Fc", "visc", "tau")
+PERTURBED_FINE = ("A1", "A2")
 #: the fit run's excitation kinds, and the held-out run's (another kind, or the same with new draws)
 FIT_KINDS = ("steps", "load_steps")
 HELD_KINDS = ("sweep", "steps", "load_steps")
@@ -82,6 +86,9 @@ def draw(seed: int) -> CylinderDraw:
     rng = np.random.default_rng(seed)
     base = CylinderTruthParams()
     changes = {name: getattr(base, name) * (1.0 + rng.uniform(-0.03, 0.03)) for name in PERTURBED}
+    changes.update(
+        {name: getattr(base, name) * (1.0 + rng.uniform(-0.003, 0.003)) for name in PERTURBED_FINE}
+    )
     return CylinderDraw(
         rig=_r(base, **changes),
         fit_kind=str(rng.choice(FIT_KINDS)),

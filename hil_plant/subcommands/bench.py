@@ -47,6 +47,13 @@ def _loop_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _gap_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
+        "--family",
+        default="all",
+        help="the case family: hst (the rig settled), hst_starts (from rest or mid-motion), "
+        "hst_model_form (a model-form difference beside an effect), cylinder; default all, each "
+        "scored on its own too",
+    )
+    parser.add_argument(
         "--cases", type=int, help="run about this many of the default cases, spread evenly (default: all)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the case set (default 0)")
