@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install everything the tests need on a fresh machine, then run ruff, mypy and the whole test suite:
-# on the host (where the vcan-marked tests skip) and, side by side with it, the vcan-marked tests on a
-# real kernel vcan0 inside a small VM (tools/vcan_vm.py; natively where vcan0 exists).
+# first on the host (where the vcan-marked tests skip), then the vcan-marked tests on a real kernel
+# vcan0 inside a small VM (tools/vcan_vm.py; natively where vcan0 exists).
 # This is the README's test command; .ci/run calls it. Arguments go to the host pytest run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -32,20 +32,12 @@ echo "== ruff"
 .venv/bin/ruff format --check .
 echo "== mypy"
 .venv/bin/mypy
-# The vcan tests run in a VM under software emulation, mostly on one core, and the host run mostly
-# on the other: started side by side, the whole run takes about the longer of the two, not their sum.
-# The VM's output is kept in a file and printed after the host run, so the two do not interleave.
-vcan_log=$(mktemp)
-.venv/bin/python tools/vcan_vm.py --timeout 2700 >"$vcan_log" 2>&1 &
-vcan_pid=$!
-trap 'kill "$vcan_pid" 2>/dev/null || true; rm -f "$vcan_log"' EXIT
-echo "== pytest (the vcan tests run beside it in the VM)"
+echo "== pytest"
 status=0
 .venv/bin/pytest -q "$@" || status=$?
-vcan_status=0
-wait "$vcan_pid" || vcan_status=$?
 echo "== pytest -m vcan (real SocketCAN vcan0)"
-cat "$vcan_log"
+vcan_status=0
+.venv/bin/python tools/vcan_vm.py --timeout 2700 || vcan_status=$?
 if [ "$status" -ne 0 ]; then
     exit "$status"
 fi
