@@ -68,10 +68,20 @@ def test_bad_effect_entries_fail_at_load(tmp_path: Path, entry: dict[str, object
         parse_fault_script({"faults": [entry]}, config, str(tmp_path / "faults.yaml"))
 
 
-def test_a_rig_without_an_effect_library_says_so() -> None:
+def test_an_effect_the_rig_does_not_carry_is_refused_with_those_it_carries() -> None:
     config = load_config(resolve_config("mts_press"))
-    with pytest.raises(ConfigError, match="rig mts_press carries no effects that can be attached"):
+    carried = r"rig mts_press carries no effect 'valve_dead_band' \(it carries: load_friction, "
+    with pytest.raises(ConfigError, match=carried):
         parse_fault_script({"faults": [DEAD_BAND]}, config, "inline")
+
+
+def test_a_rig_without_an_effect_library_says_so() -> None:
+    import dataclasses
+
+    config = load_config(resolve_config("mts_press"))
+    bare = dataclasses.replace(config, rig=dataclasses.replace(config.rig, effects=None))
+    with pytest.raises(ConfigError, match="rig mts_press carries no effects that can be attached"):
+        parse_fault_script({"faults": [DEAD_BAND]}, bare, "inline")
 
 
 def test_an_acceptance_plan_attaches_the_effects_its_steps_ramp(tmp_path: Path) -> None:
