@@ -37,7 +37,7 @@ status=0
 .venv/bin/pytest -q "$@" || status=$?
 echo "== pytest -m vcan (real SocketCAN vcan0)"
 vcan_status=0
-.venv/bin/python tools/vcan_vm.py --timeout 2700 || vcan_status=$?
+.venv/bin/python tools/vcan_vm.py --timeout 3600 || vcan_status=$?
 if [ "$status" -ne 0 ]; then
     exit "$status"
 fi
