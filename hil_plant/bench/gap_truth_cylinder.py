@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from hil_plant.bench.gap_truth import TABLE_STEP_S, _g, _opening, _stiffness
+from hil_plant.bench.gap_truth import TABLE_STEP_S, _g, _interp, _opening, _stiffness
 from hil_plant.models.base import FloatArray
 
 FINE_STEP_S = 5.0e-6
@@ -154,18 +154,6 @@ _F = {f.name: i for i, f in enumerate(dataclasses.fields(CylinderTruthParams))}
     LOADX,
 ) = range(len(_F))
 assert len(_F) == 34
-
-
-@njit(cache=True)
-def _interp(table: FloatArray, t: float) -> float:
-    pos = t / TABLE_STEP_S
-    k = int(pos)
-    if k >= table.shape[0] - 1:
-        return table[table.shape[0] - 1]
-    if k < 0:
-        return table[0]
-    w = pos - k
-    return table[k] * (1.0 - w) + table[k + 1] * w
 
 
 @njit(cache=True)
