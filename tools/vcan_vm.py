@@ -221,10 +221,20 @@ mv "$out/pytest_rc.tmp" "$out/pytest_rc"
 """
 
 
+# Every compiled entry of every rig: the frame step, the batch loop (simulate, acceptance) and the
+# readings. One the host leaves out, the guest compiles itself: a single function took 12 minutes
+# under software emulation on a loaded machine.
 WARM_UP_CODE = (
+    "import numpy as np\n"
     "from hil_plant.rigs import get_rig, rig_names\n"
-    "from hil_plant.solver.simulate import compiled_for\n"
-    "for name in rig_names(): compiled_for(get_rig(name).model)\n"
+    "from hil_plant.solver.simulate import Solver\n"
+    "for name in rig_names():\n"
+    "    model = get_rig(name).model\n"
+    "    solver = Solver(model, model.params_type())\n"
+    "    x = np.asarray(model.state_scales, dtype=np.float64).copy()\n"
+    "    u = np.asarray(model.input_defaults, dtype=np.float64)\n"
+    "    solver.readings(x, u)\n"
+    "    solver.run(x, np.tile(u, (2, 1)))\n"
 )
 
 
