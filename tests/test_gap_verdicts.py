@@ -139,3 +139,37 @@ def test_an_explanation_ranks_first_then_a_partial_one() -> None:
     ranked = ranking_order([other, partial, whole])
     assert ranked[0] is whole and ranked[1] is partial and ranked[2] is other
     assert verdict([other, partial, whole], NOMINAL, {}, 0.006) == "explained"
+
+
+# the span of a reading that barely moves --------------------------------------------------------
+
+
+def test_a_supply_on_its_relief_valve_is_scored_against_its_level_not_its_narrow_range() -> None:
+    from hil_plant.gap.metrics import LEVEL_SHARE, noise_floor, nrmse, signal_range
+
+    rng = np.random.default_rng(7)
+    t = np.arange(0.0, 8.0, 1.0e-3)
+    # 60 bar on the relief valve, sagging 0.4 bar while the piston moves, a 0.03 bar transducer
+    supply = 60.0 - 0.2 * (1.0 + np.sin(2.0 * np.pi * 0.5 * t))
+    measured = supply + rng.normal(0.0, 0.03, t.size)
+    model = supply + 0.008  # 8 mbar off: a quarter of the transducer's noise
+    span = signal_range(measured)
+    assert span == LEVEL_SHARE * float(np.max(np.abs(measured)))
+    gap = nrmse(measured, model)
+    floor = noise_floor(measured)
+    assert excess(gap, floor) < 0.006  # no gap, where the 0.5 bar range made it one
+    narrow = float(np.ptp(measured))
+    assert excess(nrmse(measured, model, narrow), noise_floor(measured, narrow)) > 0.006
+    # a 1 bar model error on the same supply is still a gap
+    assert excess(nrmse(measured, supply + 1.0), floor) > 0.1
+
+
+def test_a_reading_that_moves_keeps_its_own_range() -> None:
+    from hil_plant.gap.metrics import signal_range
+
+    speed = np.linspace(-40.0, 80.0, 500)
+    pressure = np.linspace(50.0, 54.0, 500)  # 4 bar of 54: more than 5 % of its level
+    assert signal_range(speed) == float(np.ptp(speed))
+    assert signal_range(pressure) == float(np.ptp(pressure))
+    assert signal_range(np.zeros(10)) == 1.0
+    assert signal_range(np.array([])) == 1.0

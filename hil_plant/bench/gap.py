@@ -67,7 +67,9 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
     def show(result: CaseResult) -> None:
         flag = {True: "hit", False: "miss", None: "-"}[result.top1 if result.hidden else result.false_alarm]
         if not result.hidden:
-            flag = "false alarm" if result.false_alarm else "clean"
+            flag = (
+                "false alarm" if result.false_alarm else "clean" if result.verdict == "no_gap" else "gap said"
+            )
         first = result.ranking[0] if result.ranking else "-"
         sys.stdout.write(
             f"  {result.case:<44} {result.verdict:<11} size {100 * result.effect_size:6.2f} %  "
@@ -94,7 +96,7 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
     sys.stdout.write(
         "top-1 {t1} (strict {t1s}, {vis} where the effect survives the nominal re-fit), top-3 {t3} on {n} "
         "single-effect cases above {thr:g} % NRMSE; "
-        "false alarms {fa} of {nc} clean; pairs found {pf}; parameter error median {pe}; "
+        "false alarms {fa} of {nc} clean (no_gap {ng}); pairs found {pf}; parameter error median {pe}; "
         "gap closure vs oracle median {gc}\n".format(
             t1=summary["top1_above_threshold"],
             t1s=summary["top1_strict_above_threshold"],
@@ -104,6 +106,7 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
             thr=100 * summary["detectable_nrmse"],
             fa=summary["false_alarm_rate"],
             nc=summary["clean_cases"],
+            ng=summary["clean_no_gap_rate"],
             pf=summary["pair_found"],
             pe=summary["param_error_median"],
             gc=summary["gap_closure_vs_oracle_median"],
@@ -113,7 +116,8 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
         sys.stdout.write(
             f"  family {name:<15} {figures['cases']:3d} cases: top-1 {figures['top1_above_threshold']} on "
             f"{figures['single_above_threshold']} above the threshold, false alarms "
-            f"{figures['false_alarm_rate']} of {figures['clean_cases']} clean"
+            f"{figures['false_alarm_rate']} of {figures['clean_cases']} clean "
+            f"(no_gap {figures['clean_no_gap_rate']})"
             + (
                 f", effect named beside a model-form difference {figures['model_form_effect_named']} "
                 f"of {figures['model_form_cases']}"

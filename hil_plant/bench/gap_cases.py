@@ -51,7 +51,7 @@ from hil_plant.bench.gap_truth import (
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
 from hil_plant.gap.effects import EFFECT_IDS
-from hil_plant.gap.metrics import combined_gap, nrmse
+from hil_plant.gap.metrics import combined_gap, nrmse, signal_range
 from hil_plant.gap.plants import gap_plant
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.rigs.cylinder.equations import CylinderParams
@@ -465,8 +465,7 @@ def run_case(
     if data.without is not None:
         without = data.without
         size = max(
-            nrmse(oracle[s][: run_b.n], without[s][: run_b.n], float(np.ptp(measured[s])) or 1.0)
-            for s in signals
+            nrmse(oracle[s][: run_b.n], without[s][: run_b.n], signal_range(measured[s])) for s in signals
         )
     else:
         size = 0.0
@@ -651,6 +650,8 @@ def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
         "top1_all_single": _rate([r.top1 for r in singles]),
         "top3_all_single": _rate([r.top3 for r in singles]),
         "false_alarm_rate": _rate([r.false_alarm for r in clean]),
+        # a clean rig called unexplained names no effect, but it still says a gap is there
+        "clean_no_gap_rate": _rate([r.verdict == "no_gap" for r in clean]),
         "wrong_explanation_below_threshold": _rate(wrong_below),
         "clean_cases": len(clean),
         "outside_library_unexplained": _rate([r.verdict == "unexplained" for r in outside]),

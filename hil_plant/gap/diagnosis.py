@@ -44,7 +44,7 @@ from hil_plant.gap.effects import FitParam, PlantEffect, output_effect
 from hil_plant.gap.evaluate import Evaluator, Segment, Window
 from hil_plant.gap.fit import FitResult, fit
 from hil_plant.gap.localise import RegimeShare, SignalLocation, localise
-from hil_plant.gap.metrics import combined_gap, excess, noise_floor, nrmse
+from hil_plant.gap.metrics import combined_gap, excess, noise_floor, nrmse, signal_range
 from hil_plant.gap.plants import GapPlant
 from hil_plant.gap.rank import (
     Entry,
@@ -878,7 +878,7 @@ def _energy(
     for run, model in zip(runs, readings, strict=True):
         e = np.zeros(run.n)
         for s in signals:
-            d = (run.readings[s] - model[s]) / (float(np.ptp(run.readings[s])) or 1.0)
+            d = (run.readings[s] - model[s]) / signal_range(run.readings[s])
             e += np.where(np.isfinite(d), d * d, 0.0)
         found.append(e)
     return found

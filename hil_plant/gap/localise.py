@@ -26,6 +26,7 @@ import numpy as np
 from scipy.signal import coherence, find_peaks, welch
 
 from hil_plant.gap.data import MeasuredRun
+from hil_plant.gap.metrics import signal_range
 from hil_plant.gap.regimes import REGIMES, BoolArray, exclusive_regimes, intervals
 from hil_plant.models.base import FloatArray
 
@@ -100,7 +101,7 @@ def residuals(
     """Per run, the range-normalised residual of ``signal`` (non-finite model values count as 0)."""
     found = []
     for run, readings in zip(runs, model, strict=True):
-        span = float(np.ptp(run.readings[signal])) or 1.0
+        span = signal_range(run.readings[signal])
         e = (run.readings[signal] - readings[signal]) / span
         found.append(np.where(np.isfinite(e), e, 0.0))
     return found

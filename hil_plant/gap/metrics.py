@@ -2,8 +2,9 @@
 
 Definitions (per signal s, over the samples k of a segment)::
 
-    NRMSE_s  = sqrt(mean_k (y_meas - y_model)^2) / (max_k y_meas - min_k y_meas)
-    floor_s  = sigma_noise / (max y_meas - min y_meas)
+    span_s   = max(max_k y_meas - min_k y_meas, LEVEL_SHARE * max_k |y_meas|)
+    NRMSE_s  = sqrt(mean_k (y_meas - y_model)^2) / span_s
+    floor_s  = sigma_noise / span_s
     sigma_noise = std(second difference of y_meas) / sqrt(6)
     gap      = sqrt(mean_s NRMSE_s^2)                         the combined gap used for ranking
     excess_s = sqrt(max(NRMSE_s^2 - floor_s^2, 0))           the part of the gap above the noise
@@ -12,6 +13,12 @@ The range normalisation is the one the real-data checks of the MTS press use (23
 force model on the later 40 % of the 1 A run). The noise estimate assumes white measurement noise on
 a signal that is smooth at the sampling rate: the second difference of a smooth signal is tiny, that
 of white noise has variance 6 sigma^2. Quantisation adds its q^2/12 automatically.
+
+The span has a floor at ``LEVEL_SHARE`` of the reading's level: a reading that barely moves (a supply
+on its relief valve, 0.5 bar wide at 60 bar; a pressure a regulator holds) would otherwise turn a few
+millibar, a sixth of its transducer's noise, into a 1 % gap, and its noise floor into most of its
+NRMSE, where the excess sqrt(NRMSE^2 - floor^2) is decided by a percent of error in the noise
+estimate. Every reading that moves by more than 5 % of its level keeps its own range.
 """
 
 from __future__ import annotations
@@ -23,10 +30,17 @@ import numpy as np
 
 from hil_plant.models.base import FloatArray
 
+#: the least span of a reading, as a share of its largest magnitude (module docstring)
+LEVEL_SHARE = 0.05
+
 
 def signal_range(measured: FloatArray) -> float:
-    """max - min of a measured signal; a constant signal gets 1 so it cannot divide by zero."""
-    span = float(np.max(measured) - np.min(measured)) if measured.size else 0.0
+    """The span a gap is normalised by: max - min of a measured signal, and at least ``LEVEL_SHARE`` of
+    its largest magnitude (module docstring); a signal constant at zero gets 1 so it cannot divide by
+    zero."""
+    if not measured.size:
+        return 1.0
+    span = max(float(np.max(measured) - np.min(measured)), LEVEL_SHARE * float(np.max(np.abs(measured))))
     return span if span > 0.0 else 1.0
 
 

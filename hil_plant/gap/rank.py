@@ -45,7 +45,7 @@ import numpy as np
 
 from hil_plant.gap.effects import FitParam
 from hil_plant.gap.evaluate import Evaluator, Segment
-from hil_plant.gap.metrics import combined_gap, excess, nrmse
+from hil_plant.gap.metrics import combined_gap, excess, nrmse, signal_range
 from hil_plant.gap.regimes import REGIMES, BoolArray, exclusive_regimes
 from hil_plant.models.base import FloatArray
 
@@ -134,7 +134,7 @@ def held_out_score(
     for s in evaluator.signals:
         measured = np.concatenate([evaluator.runs[g.run].readings[s][g.start : g.stop] for g in segments])
         model = np.concatenate([readings_by_run[g.run][s][g.start : g.stop] for g in segments])
-        span = float(np.ptp(measured)) or 1.0
+        span = signal_range(measured)
         per_signal[s] = nrmse(measured, model, span) if np.all(np.isfinite(model)) else math.inf
         vectors.append(np.where(np.isfinite(model), model, 0.0) / span)
         by_regime[s] = {}

@@ -32,7 +32,7 @@ import numpy as np
 
 from hil_plant.gap.diagnosis import Diagnosis
 from hil_plant.gap.effects import describe
-from hil_plant.gap.metrics import excess
+from hil_plant.gap.metrics import excess, signal_range
 from hil_plant.gap.rank import Entry
 from hil_plant.gap.regimes import PARTITION_ORDER, REGIMES
 
@@ -213,7 +213,7 @@ def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
         energy = np.zeros(t.size)
         for s in signals:
             d = traces["signals"][s]
-            span = float(np.ptp(d["measured"])) or 1.0
+            span = signal_range(np.asarray(d["measured"]))
             energy += ((d["measured"] - d["refit"]) / span) ** 2
         width = min(t.size, max(10, round(0.6 / max(t[1] - t[0], 1e-9)))) if t.size > 1 else 1
         if t.size > width:
