@@ -221,6 +221,17 @@ def test_a_stopped_campaign_resumes_without_recomputing_its_finished_points(
     for point_id, record in before.items():
         assert after[point_id]["run"] == record["run"]  # the same run: not computed again
     assert len({r["run"]["run_id"] for r in after.values()}) == 6
+    # a point that recorded an error (the machine's, say) is run again on the next resume
+    broken = out / "points" / "p00004.json"
+    record = json.loads(broken.read_text())
+    broken.write_text(json.dumps({**record, "passed": False, "error": "MemoryError: the worker's"}))
+    assert main(args) == 0
+    third = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert (third["finished"], third["ran"], third["resumed"]) == (6, 1, 5)
+    rerun = _points(out)
+    assert rerun["p00004"]["error"] is None and rerun["p00004"]["run"] != record["run"]
+    _same_as_serial(rerun, serial)
+    after = rerun
     # the same folder from a changed spec is refused
     changed = _spec()
     changed["seed"] = 12

@@ -2,7 +2,8 @@
 the engine, write each point as it finishes, then the table, the report and the summary.
 
 ``run_campaign`` returns the summary (what ``--json`` prints). Points already in ``DIR`` are not run
-again; a KeyboardInterrupt writes the table and report of what finished, then goes on up.
+again, except those that recorded an error; a KeyboardInterrupt writes the table and report of what
+finished, then goes on up.
 """
 
 from __future__ import annotations
@@ -75,7 +76,9 @@ def run_campaign(
     wanted = points[:limit] if limit is not None else points
     store = CampaignStore(out_dir, spec)
     known = {p.point_id for p in points}
-    records = {k: v for k, v in store.finished().items() if k in known}
+    # a point that raised is run again: its error may have been the machine's (memory, a file
+    # system), and one that raises again records its error again
+    records = {k: v for k, v in store.finished().items() if k in known and not v.get("error")}
     todo = [p for p in wanted if p.point_id not in records]
     by_id = {p.point_id: p for p in todo}
     resumed = sum(1 for p in wanted if p.point_id in records)
