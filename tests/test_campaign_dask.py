@@ -241,6 +241,45 @@ def test_a_stopped_campaign_resumes_without_recomputing_its_finished_points(
     assert _points(out) == after
 
 
+def test_a_ctrl_c_keeps_the_finished_points_with_their_table_and_report_and_the_cli_says_so(
+    tmp_path: Path,
+    tiny: tuple[Path, dict[str, dict[str, Any]]],
+    cluster: Cluster,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import hil_plant.campaign.run as campaign_run
+
+    path, serial = tiny
+    out = tmp_path / "out"
+    real = campaign_run.run_campaign
+
+    def interrupted(*args: Any, **kwargs: Any) -> dict[str, Any]:
+        seen: list[str] = []
+
+        def ctrl_c(record: dict[str, Any], engine: Engine) -> None:
+            seen.append(record["id"])
+            if len(seen) == 2:
+                raise KeyboardInterrupt  # what the terminal's Ctrl-C raises in the client
+
+        return real(*args, **kwargs, on_point=ctrl_c)
+
+    monkeypatch.setattr(campaign_run, "run_campaign", interrupted)
+    args = ["campaign", str(path), "--scheduler", cluster.address, "--out", str(out), "--quiet"]
+    assert main(args) == 130
+    assert f"campaign stopped: 2 finished points are kept in {out}" in capsys.readouterr().err
+    kept = _points(out)
+    assert len(kept) == 2
+    pq = pytest.importorskip("pyarrow.parquet")
+    assert sorted(pq.read_table(out / "results.parquet").column("point").to_pylist()) == sorted(kept)
+    assert (out / "report.html").is_file()
+    monkeypatch.setattr(campaign_run, "run_campaign", real)
+    assert main([*args, "--json"]) == 0
+    resumed = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert (resumed["finished"], resumed["ran"], resumed["resumed"]) == (6, 4, 2)
+    _same_as_serial(_points(out), serial)
+
+
 def test_the_engine_gives_back_a_task_that_raised_as_its_error(cluster: Cluster) -> None:
     with Engine(cluster.address) as engine:
         got = {item: (result, error) for item, result, error in engine.unordered(int, ["7", "x"], retries=0)}

@@ -11,7 +11,8 @@ Each finished point is written to ``DIR`` at once; a run with the same ``DIR`` r
 only the points not there (``DIR`` from another spec is refused). It prints a one-screen summary
 (``--json``: one JSON line) and writes ``DIR/results.parquet`` (``results.csv`` without pyarrow)
 and ``DIR/report.html``. Exit status 0: every point finished and passed; 1: some failed or were
-lost; 2: a bad spec or bad arguments.
+lost; 2: a bad spec or bad arguments; 130: stopped by Ctrl-C (what finished is kept, with its table
+and report, and the same command resumes).
 """
 
 from __future__ import annotations
@@ -85,7 +86,17 @@ def campaign_command(args: argparse.Namespace) -> int:
     if not engine_available():
         raise ConfigError("campaign", MISSING)
     progress = None if args.quiet else ProgressBar(sys.stderr, 1, every_step=False)
-    summary = run_campaign(spec, args.out, args.scheduler, args.workers, args.limit, progress)
+    try:
+        summary = run_campaign(spec, args.out, args.scheduler, args.workers, args.limit, progress)
+    except KeyboardInterrupt:
+        from hil_plant.campaign.store import CampaignStore
+
+        kept = len(CampaignStore(args.out, spec).finished())
+        sys.stderr.write(
+            f"\ncampaign stopped: {kept} finished points are kept in {args.out}, with its results and "
+            "report of them; the same command resumes\n"
+        )
+        return 130
     report(args, summary, _lines)
     complete = summary["finished"] >= summary["points_wanted"] and not summary["lost"]
     return 0 if complete and summary["failed"] == 0 else 1
