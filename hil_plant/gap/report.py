@@ -441,7 +441,14 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
         lines.append(f"- {loc.signal}: lines {peaks}; bands {bands}; coherence {coh}")
     if "spectrum" in figures:
         lines += ["", f"![spectrum]({figures['spectrum'].name})"]
-    lines += ["", "## Which effect", "", "Screen (linearised, share of the fit windows' squared gap):", ""]
+    lines += [
+        "",
+        "## Which effect",
+        "",
+        "Screen (linearised: the share of the fit windows' squared gap, left by the nominal parameters, "
+        "that the effect removes):",
+        "",
+    ]
     lines += ["| effect | share of squared gap explained | what it is |", "|---|---|---|"]
     for c in diagnosis.screen:
         lines.append(f"| {c.effect_id} | {100 * c.explained:.1f} % | {describe(c.effect_id)} |")

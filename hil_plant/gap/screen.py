@@ -8,7 +8,13 @@ scored by what is left of r_0 after the best linear correction::
 
     d_m     = r_0 - r(m)                      the change the effect makes at magnitude m
     left_e  = min over m of  min( |(I - P[N]) r(m)|^2,  |(I - P[N, d_m]) r_0|^2 )
-    explained_e = (|(I - P[N]) r_0|^2 - left_e) / |r_0|^2
+    explained_e = (|(I - P[N]) r_0|^2 - left_e) / |(I - P[N]) r_0|^2
+
+The share is of what the nominal parameters leave, not of r_0: where the re-fit was refused on the
+held-out data (``baseline``), r_0 is the config's gap and holds the rig's drift, which the nominal
+directions take on the windows; an effect that removes half of what they leave must not look like
+1 % of r_0 (a supply droop at 30 bar, whose re-fit moved the supply setting by 8 % and was refused,
+was screened out at 1.3 % of r_0 while it removed 57 % of what the drift left).
 
 P[A] is the least-squares projection onto the columns of A. The first form takes the probe as it
 is and lets the nominal parameters re-adjust; the second lets the magnitude scale too (the gap's
@@ -48,7 +54,8 @@ class Candidate:
     """What the screen found for one effect."""
 
     effect_id: str
-    explained: float  # share of the windows' squared gap a fit of this effect could remove
+    explained: float  # share of what the nominal parameters leave of the windows' squared gap that
+    # a fit of this effect could remove
     left: float  # what would be left (sum of NRMSE^2 on the windows)
     start: dict[str, float]  # effect parameter values to start its fit from
     simulations: int = 0
@@ -246,7 +253,7 @@ def screen(
                 evaluator, windows, weights, nominal_values, effect, r0, n_cols, lines or []
             )
         candidate.effect_id = effect.effect_id
-        candidate.explained = max(base_left - candidate.left, 0.0) / total
+        candidate.explained = max(base_left - candidate.left, 0.0) / (base_left or total)
         found.append(candidate)
         if advance is not None:
             advance()
