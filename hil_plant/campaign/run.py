@@ -76,12 +76,12 @@ def run_campaign(
     wanted = points[:limit] if limit is not None else points
     store = CampaignStore(out_dir, spec)
     known = {p.point_id for p in points}
-    # a point that raised is run again: its error may have been the machine's (memory, a file
-    # system), and one that raises again records its error again
-    records = {k: v for k, v in store.finished().items() if k in known and not v.get("error")}
-    todo = [p for p in wanted if p.point_id not in records]
+    records = {k: v for k, v in store.finished().items() if k in known}
+    # a wanted point that raised is run again: its error may have been the machine's (memory, a
+    # file system); until it finishes again its old record stands, in the table too
+    todo = [p for p in wanted if p.point_id not in records or records[p.point_id].get("error")]
     by_id = {p.point_id: p for p in todo}
-    resumed = sum(1 for p in wanted if p.point_id in records)
+    resumed = len(wanted) - len(todo)
     lost: list[str] = []
     ran = 0
     n_workers = 0

@@ -47,11 +47,13 @@ def add_subparser(subparsers: Any) -> None:
 def _lines(summary: dict[str, Any]) -> list[str]:
     rate = summary["pass_rate"]
     shown = f"{100 * rate:.1f} %" if rate is not None else "-"
+    workers = summary["workers"]
     lines = [
         f"{summary['campaign']}: {summary['passed']} of {summary['finished']} points passed ({shown}); "
         f"{summary['points_total']} in the spec, {summary['ran']} run now, {summary['resumed']} resumed, "
         f"{summary['errors']} errors, {len(summary['lost'])} lost",
-        f"  wall {summary['wall_s']:.1f} s on {summary['workers']} workers ({summary['scheduler']})",
+        f"  wall {summary['wall_s']:.1f} s on {workers} worker{'' if workers == 1 else 's'} "
+        f"({summary['scheduler']})",
     ]
     failing = [w for w in summary["worst"] if not w["passed"]]
     if failing:
