@@ -262,7 +262,7 @@ def test_a_ctrl_c_keeps_the_finished_points_with_their_table_and_report_and_the_
             if len(seen) == 2:
                 raise KeyboardInterrupt  # what the terminal's Ctrl-C raises in the client
 
-        return real(*args, **kwargs, on_point=ctrl_c)
+        return real(*args, **{**kwargs, "on_point": ctrl_c})
 
     monkeypatch.setattr(campaign_run, "run_campaign", interrupted)
     args = ["campaign", str(path), "--scheduler", cluster.address, "--out", str(out), "--quiet"]
