@@ -91,9 +91,13 @@ def campaign_command(args: argparse.Namespace) -> int:
     try:
         summary = run_campaign(spec, args.out, args.scheduler, args.workers, args.limit, progress)
     except KeyboardInterrupt:
-        from hil_plant.campaign.store import CampaignStore
+        from pathlib import Path
 
-        kept = len(CampaignStore(args.out, spec).finished())
+        from hil_plant.campaign.store import CAMPAIGN_JSON, CampaignStore
+
+        # stopped before the folder was made: nothing to count, and no folder to make now
+        started = (Path(args.out) / CAMPAIGN_JSON).is_file()
+        kept = len(CampaignStore(args.out, spec).finished()) if started else 0
         sys.stderr.write(
             f"\ncampaign stopped: {kept} finished points are kept in {args.out}, with its results and "
             "report of them; the same command resumes\n"
