@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install everything the tests need on a fresh machine, then run ruff, mypy and the whole test suite:
-# first on the host (where the vcan-marked tests skip), then the vcan-marked tests on a real kernel
-# vcan0 inside a small VM (tools/vcan_vm.py; natively where vcan0 exists).
+# on the host (where the vcan-marked tests skip) and, beside it, the vcan-marked tests on a real
+# kernel vcan0 inside a small VM (tools/vcan_vm.py; natively where vcan0 exists).
 # This is the README's test command; .ci/run calls it. Arguments go to the host pytest run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -32,12 +32,22 @@ echo "== ruff"
 .venv/bin/ruff format --check .
 echo "== mypy"
 .venv/bin/mypy
-echo "== pytest"
+# The vcan tests run in an emulated guest that keeps one of the two cores busy for half an hour,
+# while the host suite is one process on the other: they run side by side, and the guest's output
+# is printed after the host's.
+vm_log=$(mktemp)
+.venv/bin/python tools/vcan_vm.py --timeout 3600 >"$vm_log" 2>&1 &
+vm_pid=$!
+trap 'kill -TERM "$vm_pid" 2>/dev/null; wait "$vm_pid" 2>/dev/null; rm -f "$vm_log"; exit 130' INT TERM
+echo "== pytest (the vcan VM starts beside it)"
 status=0
 .venv/bin/pytest -q "$@" || status=$?
-echo "== pytest -m vcan (real SocketCAN vcan0)"
 vcan_status=0
-.venv/bin/python tools/vcan_vm.py --timeout 3600 || vcan_status=$?
+wait "$vm_pid" || vcan_status=$?
+trap - INT TERM
+echo "== pytest -m vcan (real SocketCAN vcan0)"
+cat "$vm_log"
+rm -f "$vm_log"
 if [ "$status" -ne 0 ]; then
     exit "$status"
 fi

@@ -208,6 +208,13 @@ if ! {{ modprobe vcan && ip link add dev vcan0 type vcan && ip link set up vcan0
     exit 1
 fi
 export PYTHONDONTWRITEBYTECODE=1 HYPOTHESIS_STORAGE_DIRECTORY="$out/hypothesis"
+# python-can imports its MF4 support, and with it asammdf and pandas, at `import can` wherever the
+# mf4 extra is installed. Under software emulation that is most of every process's start (about
+# 45 s of each), and no vcan test writes MF4: the guest's processes see asammdf as absent.
+mkdir -p "$out/site/asammdf"
+echo 'raise ImportError("asammdf is left out of the vcan guest (tools/vcan_vm.py)")' \
+    >"$out/site/asammdf/__init__.py"
+export PYTHONPATH="$out/site${{PYTHONPATH:+:$PYTHONPATH}}"
 # numba's compiled plants, warmed on the host for a generic CPU: compiling them under software
 # emulation takes minutes per process
 export NUMBA_CACHE_DIR="$out/numba_cache" NUMBA_CPU_NAME=generic
@@ -239,13 +246,23 @@ WARM_UP_CODE = (
 
 
 def warm_numba_cache(results_dir: Path) -> None:
-    """Compile the plants on the host into a cache the guest reads (same paths, generic CPU).
+    """Byte-compile the project, and compile the plants on the host into a cache the guest reads
+    (same paths, generic CPU).
 
     numba keys its cache on the CPU it compiled for; the emulated guest's CPU differs from the host's,
     so both compile for the generic x86-64 target. A failure here only costs the guest time.
     """
     env = dict(os.environ, NUMBA_CACHE_DIR=str(results_dir / "numba_cache"), NUMBA_CPU_NAME="generic")
     try:
+        # The tree is read-only in the guest, so a module without its bytecode is compiled again in
+        # every process that imports it, under emulation.
+        subprocess.run(
+            [str(project_python()), "-m", "compileall", "-q", "hil_plant", "tools"],
+            cwd=REPO_ROOT,
+            check=True,
+            capture_output=True,
+            timeout=600,
+        )
         subprocess.run(
             [str(project_python()), "-c", WARM_UP_CODE],
             cwd=REPO_ROOT,
@@ -255,7 +272,7 @@ def warm_numba_cache(results_dir: Path) -> None:
             timeout=600,
         )
     except (OSError, subprocess.SubprocessError) as err:
-        print(f"vcan VM: warming numba's cache failed ({err}); the guest compiles itself", file=sys.stderr)
+        print(f"vcan VM: warming the caches failed ({err}); the guest compiles itself", file=sys.stderr)
 
 
 def guest_pytest_timeout_s(timeout_s: float) -> float:
@@ -445,9 +462,16 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     return args
 
 
+def _exit_on_sigterm(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the vcan tests natively or in the VM; return the exit status described above."""
     args = parse_args(argv)
+    # Stopped from outside (the test command's own clean-up when the host suite is interrupted):
+    # unwind, so that the guest's QEMU, in a session of its own, is stopped and not left running.
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     pytest_args: list[str] = list(args.pytest_args)
     if VCAN_SYSFS.exists() and not args.force_vm:
         return run_native(pytest_args, args.timeout)

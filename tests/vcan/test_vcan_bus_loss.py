@@ -21,7 +21,9 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -48,16 +50,6 @@ def _wait_for(what: str, condition: Callable[[], bool], timeout_s: float) -> Non
         if time.monotonic() > deadline:
             pytest.fail(f"{what}: not within {timeout_s:.0f} s")
         time.sleep(POLL_S)  # a polling interval, not a wait for time to pass
-
-
-@pytest.fixture
-def vcan0_restored() -> Iterator[None]:
-    if shutil.which("ip") is None or os.geteuid() != 0:
-        pytest.skip("needs root and iproute2 to delete and re-create vcan0")
-    yield
-    if not Path(f"/sys/class/net/{CHANNEL}").exists():
-        _ip("link", "add", "dev", CHANNEL, "type", "vcan")
-        _ip("link", "set", "up", CHANNEL)
 
 
 def _csv_rows(path: Path) -> int:
@@ -89,34 +81,128 @@ def _text(path: Path) -> str:
         return ""
 
 
-def test_vcan0_deleted_under_a_running_plant(vcan0_restored: None, tmp_path: Path) -> None:
-    log_dir = tmp_path / "log"
-    env = _plant_env(tmp_path)
-    command = _plant_command(log_dir, "continue")
-    with open(tmp_path / "plant.out", "wb") as out, open(tmp_path / "plant.err", "wb") as err:
-        plant = subprocess.Popen(command, cwd=REPO_ROOT, stdout=out, stderr=err, env=env)
-        try:
-            csv_path = log_dir / "signals.csv"
-            _wait_for("plant running", lambda: _csv_rows(csv_path) > 60, READY_TIMEOUT_S)
-            _ip("link", "del", "dev", CHANNEL)
-            # The plant must outlive the loss: it says so, and its log keeps growing.
-            _wait_for(
-                "bus lost said", lambda: " lost at t = " in _text(tmp_path / "plant.err"), EVENT_TIMEOUT_S
-            )
-            rows_at_message = _csv_rows(csv_path)
-            _wait_for("plant alive after the loss", lambda: _csv_rows(csv_path) > rows_at_message + 100,
-                      EVENT_TIMEOUT_S)  # fmt: skip
-            assert plant.poll() is None
-            plant.send_signal(signal.SIGTERM)
-            code = plant.wait(timeout=EXIT_TIMEOUT_S)
-        finally:
-            if plant.poll() is None:
-                plant.kill()
-                plant.wait(timeout=EXIT_TIMEOUT_S)
-    stderr = (tmp_path / "plant.err").read_text(errors="replace")
-    assert code == 0, stderr[-2000:]
+@dataclass
+class PlantRun:
+    """One ``hil-plant run`` under the bus loss, with its output in files."""
+
+    popen: subprocess.Popen[bytes]
+    log_dir: Path
+    err_path: Path
+    exit_code: int | None = None
+
+    @property
+    def stderr(self) -> str:
+        return _text(self.err_path)
+
+    def summary(self) -> dict[str, Any]:
+        result: dict[str, Any] = json.loads((self.log_dir / "summary.json").read_text(encoding="utf-8"))
+        return result
+
+    def running(self) -> bool:
+        return _csv_rows(self.log_dir / "signals.csv") > 60
+
+    def stop(self) -> None:
+        if self.popen.poll() is None:
+            self.popen.kill()
+            self.popen.wait(timeout=EXIT_TIMEOUT_S)
+
+
+def _start(folder: Path, on_loss: str, controller: str) -> PlantRun:
+    folder.mkdir(parents=True)
+    log_dir = folder / "log"
+    with open(folder / "plant.out", "wb") as out, open(folder / "plant.err", "wb") as err:
+        popen = subprocess.Popen(
+            _plant_command(log_dir, on_loss, controller), cwd=REPO_ROOT, stdout=out, stderr=err,
+            env=_plant_env(folder),
+        )  # fmt: skip
+    return PlantRun(popen, log_dir, folder / "plant.err")
+
+
+@dataclass
+class BusLoss:
+    """Three plants on vcan0 when it was deleted, one per ``--on-bus-loss`` policy."""
+
+    continuing: PlantRun
+    stopping: PlantRun
+    reconnecting: PlantRun
+    controller_frames_accepted: int
+
+
+@pytest.fixture(scope="module")
+def bus_loss(tmp_path_factory: pytest.TempPathFactory) -> Iterator[BusLoss]:
+    """All three plants start together (a process start costs most of a minute in the emulated
+    guest, and they overlap), vcan0 is deleted under them once, and then re-created."""
+    import can
+
+    from hil_plant.bus.plant_maps import PLANT_STATE_RUNNING
+    from hil_plant.controllers import ReferenceController
+
+    if shutil.which("ip") is None or os.geteuid() != 0:
+        pytest.skip("needs root and iproute2 to delete and re-create vcan0")
+    folder = tmp_path_factory.mktemp("bus_loss")
+    continuing = _start(folder / "continue", "continue", "--with-controller")
+    stopping = _start(folder / "stop", "stop", "--with-controller")
+    # No in-process controller: its own bus would be lost with vcan0. The controller is this test,
+    # on a bus it opens on the re-created vcan0.
+    reconnecting = _start(folder / "reconnect", "reconnect", "--no-controller")
+    plants = (continuing, stopping, reconnecting)
+    controller_bus: can.BusABC | None = None
+    try:
+        for plant in plants:
+            _wait_for(f"plant {plant.log_dir.parent.name} running", plant.running, READY_TIMEOUT_S)
+        _ip("link", "del", "dev", CHANNEL)
+        # --on-bus-loss stop: the run ends by itself, naming the lost bus.
+        stopping.exit_code = stopping.popen.wait(timeout=EVENT_TIMEOUT_S)
+        # continue: the plant outlives the loss; it says so, and its log keeps growing.
+        _wait_for("bus lost said", lambda: " lost at t = " in continuing.stderr, EVENT_TIMEOUT_S)
+        rows_at_message = _csv_rows(continuing.log_dir / "signals.csv")
+        _wait_for(
+            "plant alive after the loss",
+            lambda: _csv_rows(continuing.log_dir / "signals.csv") > rows_at_message + 100,
+            EVENT_TIMEOUT_S,
+        )
+        assert continuing.popen.poll() is None
+        # reconnect: an attempt while vcan0 is gone fails (and is counted); then vcan0 comes back.
+        _wait_for("bus lost said", lambda: " lost at t = " in reconnecting.stderr, EVENT_TIMEOUT_S)
+        _wait_for("a failed attempt said", lambda: "attempt 1 failed" in reconnecting.stderr, EVENT_TIMEOUT_S)
+        _ip("link", "add", "dev", CHANNEL, "type", "vcan")
+        _ip("link", "set", "up", CHANNEL)
+        _wait_for("reconnected said", lambda: "reconnected at t = " in reconnecting.stderr, EVENT_TIMEOUT_S)
+        # The loop runs again: a controller on the new vcan0 hears the plant and, commanding it,
+        # brings it from its safe state back to Running (the RX time-out recovers as usual). The
+        # continuing plant's socket belonged to the deleted vcan0: it stays lost and silent.
+        controller_bus = can.Bus(interface="socketcan", channel=CHANNEL)
+        controller = ReferenceController("hst", controller_bus, setpoint=50.0)
+        began = time.monotonic()
+        deadline = began + EVENT_TIMEOUT_S
+        while controller.plant_state != PLANT_STATE_RUNNING:
+            if time.monotonic() > deadline or reconnecting.popen.poll() is not None:
+                why = reconnecting.stderr[-2000:]
+                pytest.fail(f"plant back to Running: not within {EVENT_TIMEOUT_S:.0f} s: {why}")
+            controller.step(time.monotonic() - began)
+            time.sleep(0.002)  # the controller's polling interval, not a wait for time to pass
+        for plant in (continuing, reconnecting):
+            plant.popen.send_signal(signal.SIGTERM)
+        for plant in (continuing, reconnecting):
+            plant.exit_code = plant.popen.wait(timeout=EXIT_TIMEOUT_S)
+        frames_accepted = controller.frames_accepted
+    finally:
+        if controller_bus is not None:
+            controller_bus.shutdown()
+        for plant in plants:
+            plant.stop()
+        if not Path(f"/sys/class/net/{CHANNEL}").exists():  # for the tests that follow in this guest
+            _ip("link", "add", "dev", CHANNEL, "type", "vcan")
+            _ip("link", "set", "up", CHANNEL)
+    yield BusLoss(continuing, stopping, reconnecting, frames_accepted)
+
+
+def test_vcan0_deleted_under_a_running_plant(bus_loss: BusLoss) -> None:
+    plant = bus_loss.continuing
+    stderr = plant.stderr
+    assert plant.exit_code == 0, stderr[-2000:]
     assert "Traceback" not in stderr
-    summary = json.loads((log_dir / "summary.json").read_text(encoding="utf-8"))
+    summary = plant.summary()
     assert summary["bus"]["tx_errors"] + summary["bus"]["rx_errors"] > 0
     assert summary["state"] == "Safe"
     assert summary["bus"]["bus_lost"] is True
@@ -125,80 +211,24 @@ def test_vcan0_deleted_under_a_running_plant(vcan0_restored: None, tmp_path: Pat
     assert "warning: bus socketcan vcan0 lost at t = " in stderr and "continuing" in stderr
 
 
-def test_vcan0_deleted_stops_the_plant_with_a_clear_message(vcan0_restored: None, tmp_path: Path) -> None:
-    log_dir = tmp_path / "log"
-    env = _plant_env(tmp_path)
-    command = _plant_command(log_dir, "stop")
-    plant = subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
-    try:
-        _wait_for("plant running", lambda: _csv_rows(log_dir / "signals.csv") > 60, READY_TIMEOUT_S)
-        _ip("link", "del", "dev", CHANNEL)
-        # --on-bus-loss stop (the default is continue): the run ends by itself, naming the lost bus.
-        _, stderr_bytes = plant.communicate(timeout=EVENT_TIMEOUT_S)
-    finally:
-        if plant.poll() is None:
-            plant.kill()
-            plant.communicate(timeout=EXIT_TIMEOUT_S)
-    stderr = stderr_bytes.decode(errors="replace")
-    assert plant.returncode == 3, stderr[-2000:]
+def test_vcan0_deleted_stops_the_plant_with_a_clear_message(bus_loss: BusLoss) -> None:
+    plant = bus_loss.stopping
+    stderr = plant.stderr
+    assert plant.exit_code == 3, stderr[-2000:]
     assert "Traceback" not in stderr
     assert "error: bus: lost socketcan vcan0" in stderr and "stopping" in stderr
-    summary = json.loads((log_dir / "summary.json").read_text(encoding="utf-8"))
+    summary = plant.summary()
     assert summary["state"] == "Safe" and summary["bus"]["bus_lost"] is True
     assert summary["final"]["commands"]["valve_current_mA"] == 0.0
 
 
-def test_vcan0_deleted_and_recreated_the_plant_reconnects(vcan0_restored: None, tmp_path: Path) -> None:
-    import can
-
-    from hil_plant.bus.plant_maps import PLANT_STATE_RUNNING
-    from hil_plant.controllers import ReferenceController
-
-    log_dir = tmp_path / "log"
-    env = _plant_env(tmp_path)
-    # No in-process controller: its own bus would be lost with vcan0. The controller is this test,
-    # on a bus it opens on the re-created vcan0.
-    command = _plant_command(log_dir, "reconnect", controller="--no-controller")
-    err_path = tmp_path / "plant.err"
-    with open(tmp_path / "plant.out", "wb") as out, open(err_path, "wb") as err:
-        plant = subprocess.Popen(command, cwd=REPO_ROOT, stdout=out, stderr=err, env=env)
-        controller_bus: can.BusABC | None = None
-        try:
-            _wait_for("plant running", lambda: _csv_rows(log_dir / "signals.csv") > 60, READY_TIMEOUT_S)
-            _ip("link", "del", "dev", CHANNEL)
-            _wait_for("bus lost said", lambda: " lost at t = " in _text(err_path), EVENT_TIMEOUT_S)
-            # An attempt while vcan0 is gone fails (and is counted); then vcan0 comes back.
-            _wait_for("a failed attempt said", lambda: "attempt 1 failed" in _text(err_path), EVENT_TIMEOUT_S)
-            _ip("link", "add", "dev", CHANNEL, "type", "vcan")
-            _ip("link", "set", "up", CHANNEL)
-            _wait_for("reconnected said", lambda: "reconnected at t = " in _text(err_path), EVENT_TIMEOUT_S)
-            # The loop runs again: a controller on the new vcan0 hears the plant and, commanding it,
-            # brings it from its safe state back to Running (the RX time-out recovers as usual).
-            controller_bus = can.Bus(interface="socketcan", channel=CHANNEL)
-            controller = ReferenceController("hst", controller_bus, setpoint=50.0)
-            began = time.monotonic()
-            deadline = began + EVENT_TIMEOUT_S
-            while controller.plant_state != PLANT_STATE_RUNNING:
-                if time.monotonic() > deadline or plant.poll() is not None:
-                    pytest.fail(
-                        f"plant back to Running: not within {EVENT_TIMEOUT_S:.0f} s: "
-                        f"{_text(err_path)[-2000:]}"
-                    )
-                controller.step(time.monotonic() - began)
-                time.sleep(0.002)  # the controller's polling interval, not a wait for time to pass
-            assert controller.frames_accepted > 0
-            plant.send_signal(signal.SIGTERM)
-            code = plant.wait(timeout=EXIT_TIMEOUT_S)
-        finally:
-            if controller_bus is not None:
-                controller_bus.shutdown()
-            if plant.poll() is None:
-                plant.kill()
-                plant.wait(timeout=EXIT_TIMEOUT_S)
-    stderr = _text(err_path)
-    assert code == 0, stderr[-2000:]
+def test_vcan0_deleted_and_recreated_the_plant_reconnects(bus_loss: BusLoss) -> None:
+    plant = bus_loss.reconnecting
+    stderr = plant.stderr
+    assert plant.exit_code == 0, stderr[-2000:]
     assert "Traceback" not in stderr
-    summary = json.loads((log_dir / "summary.json").read_text(encoding="utf-8"))
+    assert bus_loss.controller_frames_accepted > 0
+    summary = plant.summary()
     bus = summary["bus"]
     assert [event["event"] for event in bus["events"]] == ["bus lost", "bus reconnected"]
     lost, reconnected = bus["events"]

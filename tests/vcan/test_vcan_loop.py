@@ -9,7 +9,8 @@ reference controller (``tools/reference_controller.py``) run as separate process
   cantools, with a correct E2E CRC;
 - killing the controller drives the plant to its safe state, seen in the PlantStatus frames on the
   bus and in the plant's summary;
-- a valve command hand-built for ``cansend`` (CRC from ``hil_plant.bus.e2e``) is applied.
+- a valve command hand-built for ``cansend`` (CRC from ``hil_plant.bus.e2e``) is applied, after
+  ``cangen``'s babble on an ID the plant does not receive, which the kernel filters out.
 
 These run inside an emulated VM where Python is several times slower: they check function, never
 timing. The plant runs at 50 Hz (``--rate-hz``): under QEMU's software emulation a model step costs
@@ -240,11 +241,12 @@ def closed_loop(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> It
     dump = start([candump, "-L", CHANNEL], folder, "candump", env)
     dump_out = dump.stdout_path
     plant = start(plant_command(folder / "plant", "--rx-timeout-cycles", "1000"), folder, "plant", env)
-    controller: Process | None = None
+    # Started together, so that their starts overlap (most of a minute each in the emulated guest):
+    # the controller idles until the plant's feedback arrives.
+    controller: Process | None = start(controller_command(), folder, "controller", env)
     try:
         signals_csv = folder / "plant" / "signals.csv"
         wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant.popen)
-        controller = start(controller_command(), folder, "controller", env)
 
         def settled() -> bool:
             rows = csv_rows(signals_csv)[-SETTLED_ROWS:]
@@ -338,42 +340,24 @@ def valve_command_payload(current_mA: float, counter: int) -> bytes:
     return bytes(payload)
 
 
-def test_valve_command_from_cansend_is_applied(tmp_path: Path, cache_dir: Path) -> None:
-    cansend = require_tool("cansend")
-    env = child_env(cache_dir)
-    # A timeout far beyond the test: the one command must hold.
-    plant = start(plant_command(tmp_path / "plant", "--rx-timeout-cycles", "1000000"), tmp_path, "plant", env)
-    try:
-        signals_csv = tmp_path / "plant" / "signals.csv"
-        wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant.popen)
-        payload = valve_command_payload(8.0, counter=0)
-        subprocess.run([cansend, CHANNEL, f"100#{payload.hex().upper()}"], check=True, timeout=EXIT_TIMEOUT_S)
-
-        def applied_and_accelerating() -> bool:
-            rows = [row for row in csv_rows(signals_csv) if row["valve_current_mA"] == 8.0]
-            return len(rows) > 10 and rows[-1]["speed_rad_s"] > 60.0
-
-        wait_for("8 mA applied", applied_and_accelerating, EVENT_TIMEOUT_S, plant.popen)
-        assert plant.stop() == 0
-        summary = plant.last_json()
-    finally:
-        plant.stop()
-        report_processes({"plant": plant}, tmp_path / "plant" / "signals.csv")
-    assert summary["bus"]["codec"]["accepted"] == 1
-    assert summary["final"]["commands"]["valve_current_mA"] == 8.0
-    assert summary["state"] == "Running"
+@dataclass
+class HandCommandRun:
+    summary: dict[str, Any]
+    peak_speed_at_8mA_rad_s: float
 
 
-def test_babble_on_other_ids_is_filtered_in_the_kernel(tmp_path: Path, cache_dir: Path) -> None:
-    """bus.rx_filter: plant_ids (the default) on SocketCAN: cangen's 500 frames on an ID the plant
-    does not receive never reach it (the kernel drops them: no unknown_id, one frame received), the
-    interface's own counters show them, and a valve command on its ID still arrives."""
+@pytest.fixture(scope="module")
+def hand_command(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> Iterator[HandCommandRun]:
+    """One plant (a process start costs most of a minute in the emulated guest): cangen babbles
+    500 frames on an ID the plant does not receive, then one valve command from cansend."""
     cangen = require_tool("cangen")
     cansend = require_tool("cansend")
+    folder = tmp_path_factory.mktemp("hand_command")
     env = child_env(cache_dir)
-    plant = start(plant_command(tmp_path / "plant", "--rx-timeout-cycles", "1000000"), tmp_path, "plant", env)
+    # A timeout far beyond the test: the one command must hold.
+    plant = start(plant_command(folder / "plant", "--rx-timeout-cycles", "1000000"), folder, "plant", env)
+    signals_csv = folder / "plant" / "signals.csv"
     try:
-        signals_csv = tmp_path / "plant" / "signals.csv"
         wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant.popen)
         subprocess.run(
             [cangen, CHANNEL, "-I", "600", "-L", "8", "-g", "1", "-n", "500"],
@@ -382,17 +366,36 @@ def test_babble_on_other_ids_is_filtered_in_the_kernel(tmp_path: Path, cache_dir
         )
         payload = valve_command_payload(8.0, counter=0)
         subprocess.run([cansend, CHANNEL, f"100#{payload.hex().upper()}"], check=True, timeout=EXIT_TIMEOUT_S)
+        peak_speed = [0.0]
 
-        def applied() -> bool:
-            return len([row for row in csv_rows(signals_csv) if row["valve_current_mA"] == 8.0]) > 5
+        def applied_and_accelerating() -> bool:
+            rows = [row for row in csv_rows(signals_csv) if row["valve_current_mA"] == 8.0]
+            if rows:
+                peak_speed[0] = max(peak_speed[0], max(row["speed_rad_s"] for row in rows))
+            return len(rows) > 10 and rows[-1]["speed_rad_s"] > 60.0
 
-        wait_for("8 mA applied", applied, EVENT_TIMEOUT_S, plant.popen)
+        wait_for("8 mA applied", applied_and_accelerating, EVENT_TIMEOUT_S, plant.popen)
         assert plant.stop() == 0
         summary = plant.last_json()
     finally:
         plant.stop()
-        report_processes({"plant": plant}, tmp_path / "plant" / "signals.csv")
-    bus = summary["bus"]
+        report_processes({"plant": plant}, signals_csv)
+    yield HandCommandRun(summary, peak_speed[0])
+
+
+def test_valve_command_from_cansend_is_applied(hand_command: HandCommandRun) -> None:
+    summary = hand_command.summary
+    assert hand_command.peak_speed_at_8mA_rad_s > 60.0
+    assert summary["bus"]["codec"]["accepted"] == 1
+    assert summary["final"]["commands"]["valve_current_mA"] == 8.0
+    assert summary["state"] == "Running"
+
+
+def test_babble_on_other_ids_is_filtered_in_the_kernel(hand_command: HandCommandRun) -> None:
+    """bus.rx_filter: plant_ids (the default) on SocketCAN: cangen's 500 frames on an ID the plant
+    does not receive never reach it (the kernel drops them: no unknown_id, one frame received), the
+    interface's own counters show them, and the valve command on its ID still arrives."""
+    bus = hand_command.summary["bus"]
     assert bus["rx_filter"]["mode"] == "plant_ids"
     assert bus["rx_filter"]["applied_in"] == "kernel"
     assert bus["codec"]["unknown_id"] == 0
