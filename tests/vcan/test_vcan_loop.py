@@ -243,7 +243,7 @@ def closed_loop(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> It
     plant = start(plant_command(folder / "plant", "--rx-timeout-cycles", "1000"), folder, "plant", env)
     # Started together, so that their starts overlap (most of a minute each in the emulated guest):
     # the controller idles until the plant's feedback arrives.
-    controller: Process | None = start(controller_command(), folder, "controller", env)
+    controller = start(controller_command(), folder, "controller", env)
     try:
         signals_csv = folder / "plant" / "signals.csv"
         wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant.popen)
@@ -276,8 +276,7 @@ def closed_loop(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> It
         assert plant.stop() == 0, plant.stderr_path.read_text()[-2000:]
         plant_summary = plant.last_json()
     finally:
-        if controller is not None:
-            controller.stop(signal.SIGKILL)
+        controller.stop(signal.SIGKILL)
         plant.stop()
         dump.stop()
         # Shown by pytest when the scenario fails: what each process said, and where the plant was.
