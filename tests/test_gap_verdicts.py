@@ -9,10 +9,19 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
+import pytest
 
 from hil_plant.gap.baseline import judge_refit
 from hil_plant.gap.effects import FitParam
-from hil_plant.gap.metrics import combined_gap, excess
+from hil_plant.gap.metrics import (
+    LEVEL_SHARE,
+    combined_gap,
+    excess,
+    has_level,
+    noise_floor,
+    nrmse,
+    signal_range,
+)
 from hil_plant.gap.rank import Entry, HeldOut, calibration_pair_earns, finish, ranking_order, verdict
 
 FLOORS = {"speed_rad_s": 0.001, "p_pump_bar": 0.001}
@@ -145,8 +154,6 @@ def test_an_explanation_ranks_first_then_a_partial_one() -> None:
 
 
 def test_a_supply_on_its_relief_valve_is_scored_against_its_level_not_its_narrow_range() -> None:
-    from hil_plant.gap.metrics import LEVEL_SHARE, noise_floor, nrmse, signal_range
-
     rng = np.random.default_rng(7)
     t = np.arange(0.0, 8.0, 1.0e-3)
     # 60 bar on the relief valve, sagging 0.4 bar while the piston moves, a 0.03 bar transducer
@@ -165,11 +172,26 @@ def test_a_supply_on_its_relief_valve_is_scored_against_its_level_not_its_narrow
 
 
 def test_a_reading_that_moves_keeps_its_own_range() -> None:
-    from hil_plant.gap.metrics import signal_range
-
     speed = np.linspace(-40.0, 80.0, 500)
     pressure = np.linspace(50.0, 54.0, 500)  # 4 bar of 54: more than 5 % of its level
     assert signal_range(speed) == float(np.ptp(speed))
     assert signal_range(pressure) == float(np.ptp(pressure))
     assert signal_range(np.zeros(10)) == 1.0
     assert signal_range(np.array([])) == 1.0
+
+
+def test_a_position_is_scored_against_its_range_however_far_from_zero_it_is_held() -> None:
+    t = np.arange(0.0, 4.0, 1.0e-3)
+    # a piston held at 150 mm, moving +-1.5 mm in a limit cycle; the model misses the cycle's size
+    position = 150.0 + 1.5 * np.sin(2.0 * np.pi * 1.0 * t)
+    model = 150.0 + 1.0 * np.sin(2.0 * np.pi * 1.0 * t)
+    assert signal_range(position, "position_mm") == pytest.approx(3.0, rel=1e-6)
+    gap = nrmse(position, model, name="position_mm")
+    assert gap == pytest.approx(0.5 / np.sqrt(2.0) / 3.0, rel=1e-3)  # 11.8 % of its 3 mm
+    assert noise_floor(position, name="position_mm") < 1e-3
+    # the same numbers as a pressure, whose zero is physical, are scored against 5 % of the level
+    assert signal_range(position, "p_a_bar") == pytest.approx(LEVEL_SHARE * 151.5, rel=1e-6)
+    assert nrmse(position, model, name="p_a_bar") < 0.5 * gap
+    assert not has_level("position_mm") and not has_level("angle_rad") and not has_level("x_piston_m")
+    assert has_level("speed_rad_s") and has_level("velocity_mm_s") and has_level("force_N")
+    assert has_level("torque_Nm") and has_level("valve_current_mA") and has_level("")

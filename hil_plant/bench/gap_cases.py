@@ -461,11 +461,11 @@ def run_case(
     # the oracle: the hidden effect in its own form with its true parameters, on the true rig,
     # noise-free; what is left between it and the log is the transducers' noise
     oracle = data.oracle
-    gap_oracle = combined_gap({s: nrmse(measured[s], oracle[s][: run_b.n]) for s in signals})
+    gap_oracle = combined_gap({s: nrmse(measured[s], oracle[s][: run_b.n], name=s) for s in signals})
     if data.without is not None:
         without = data.without
         size = max(
-            nrmse(oracle[s][: run_b.n], without[s][: run_b.n], signal_range(measured[s])) for s in signals
+            nrmse(oracle[s][: run_b.n], without[s][: run_b.n], signal_range(measured[s], s)) for s in signals
         )
     else:
         size = 0.0

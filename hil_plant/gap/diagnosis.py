@@ -446,7 +446,7 @@ def diagnose(
     floors = {}
     for s in signals:
         measured = np.concatenate([runs[g.run].readings[s][g.start : g.stop] for g in held_segments])
-        floors[s] = noise_floor(measured)
+        floors[s] = noise_floor(measured, name=s)
 
     # drift of the known parameters first; the re-fit becomes the baseline only where it does not
     # make the held-out data worse (``baseline``)
@@ -866,8 +866,8 @@ def _set_gap_scale(
     for s in signals:
         measured = np.concatenate([runs[w.run].readings[s][w.start : w.stop] for w in windows])
         model = np.concatenate([readings[w.run][s][w.start : w.stop] for w in windows])
-        window_gap = nrmse(measured, model) if np.all(np.isfinite(model)) else 1.0
-        evaluator.gap_scale[s] = max(window_gap, 2.0 * noise_floor(measured), 1e-4)
+        window_gap = nrmse(measured, model, name=s) if np.all(np.isfinite(model)) else 1.0
+        evaluator.gap_scale[s] = max(window_gap, 2.0 * noise_floor(measured, name=s), 1e-4)
 
 
 def _energy(
@@ -878,7 +878,7 @@ def _energy(
     for run, model in zip(runs, readings, strict=True):
         e = np.zeros(run.n)
         for s in signals:
-            d = (run.readings[s] - model[s]) / signal_range(run.readings[s])
+            d = (run.readings[s] - model[s]) / signal_range(run.readings[s], s)
             e += np.where(np.isfinite(d), d * d, 0.0)
         found.append(e)
     return found
@@ -899,7 +899,7 @@ def _segment_gaps(
     for s in signals:
         measured = np.concatenate([runs[g.run].readings[s][g.start : g.stop] for g in segments])
         model = np.concatenate([readings[g.run][s][g.start : g.stop] for g in segments])
-        gaps[s] = nrmse(measured, model) if np.all(np.isfinite(model)) else math.inf
+        gaps[s] = nrmse(measured, model, name=s) if np.all(np.isfinite(model)) else math.inf
     return gaps
 
 

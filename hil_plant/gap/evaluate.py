@@ -133,7 +133,7 @@ class Evaluator:
         self.substeps = substeps or plant.substeps
         self._solvers: dict[float, Solver] = {}
         self.inputs = [self._input_matrix(run) for run in self.runs]
-        self.spans = [{s: signal_range(run.readings[s]) for s in self.signals} for run in self.runs]
+        self.spans = [{s: signal_range(run.readings[s], s) for s in self.signals} for run in self.runs]
         self.reference_states: list[FloatArray | None] = [None] * len(self.runs)
         # the states each run's first samples measure (``start_readings``: the readings that may be
         # used, None: every one logged)

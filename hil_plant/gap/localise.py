@@ -101,7 +101,7 @@ def residuals(
     """Per run, the range-normalised residual of ``signal`` (non-finite model values count as 0)."""
     found = []
     for run, readings in zip(runs, model, strict=True):
-        span = signal_range(run.readings[signal])
+        span = signal_range(run.readings[signal], signal)
         e = (run.readings[signal] - readings[signal]) / span
         found.append(np.where(np.isfinite(e), e, 0.0))
     return found

@@ -2,7 +2,7 @@
 
 Definitions (per signal s, over the samples k of a segment)::
 
-    span_s   = max(max_k y_meas - min_k y_meas, LEVEL_SHARE * max_k |y_meas|)
+    span_s   = max(max_k y_meas - min_k y_meas, LEVEL_SHARE * max_k |y_meas|)   (range alone: positions)
     NRMSE_s  = sqrt(mean_k (y_meas - y_model)^2) / span_s
     floor_s  = sigma_noise / span_s
     sigma_noise = std(second difference of y_meas) / sqrt(6)
@@ -19,6 +19,10 @@ on its relief valve, 0.5 bar wide at 60 bar; a pressure a regulator holds) would
 millibar, a sixth of its transducer's noise, into a 1 % gap, and its noise floor into most of its
 NRMSE, where the excess sqrt(NRMSE^2 - floor^2) is decided by a percent of error in the noise
 estimate. Every reading that moves by more than 5 % of its level keeps its own range.
+
+A position (a reading whose name ends in a length or an angle, ``position_mm``) has no level: its
+zero is where the transducer was mounted, not a physical zero, so a piston held at 150 mm and moving
+by 3 mm is scored against its 3 mm. A pressure, a speed, a force or a current keeps the floor.
 """
 
 from __future__ import annotations
@@ -32,23 +36,33 @@ from hil_plant.models.base import FloatArray
 
 #: the least span of a reading, as a share of its largest magnitude (module docstring)
 LEVEL_SHARE = 0.05
+#: the units a position's name ends in (module docstring): its range alone is its span
+POSITION_UNITS = ("_m", "_mm", "_um", "_rad", "_deg")
 
 
-def signal_range(measured: FloatArray) -> float:
-    """The span a gap is normalised by: max - min of a measured signal, and at least ``LEVEL_SHARE`` of
-    its largest magnitude (module docstring); a signal constant at zero gets 1 so it cannot divide by
-    zero."""
+def has_level(name: str) -> bool:
+    """Whether a reading's zero is physical (a pressure, a speed), so its level floors its span; an
+    unnamed reading is taken to have one."""
+    return not name.endswith(POSITION_UNITS)
+
+
+def signal_range(measured: FloatArray, name: str = "") -> float:
+    """The span a gap is normalised by: max - min of the reading ``name``, and at least ``LEVEL_SHARE``
+    of its largest magnitude where its zero is physical (module docstring); a signal constant at
+    zero gets 1 so it cannot divide by zero."""
     if not measured.size:
         return 1.0
-    span = max(float(np.max(measured) - np.min(measured)), LEVEL_SHARE * float(np.max(np.abs(measured))))
+    span = float(np.max(measured) - np.min(measured))
+    if has_level(name):
+        span = max(span, LEVEL_SHARE * float(np.max(np.abs(measured))))
     return span if span > 0.0 else 1.0
 
 
-def nrmse(measured: FloatArray, model: FloatArray, span: float | None = None) -> float:
-    """RMS error over the measured range (see module docstring); nan for an empty segment."""
+def nrmse(measured: FloatArray, model: FloatArray, span: float | None = None, name: str = "") -> float:
+    """RMS error over the span of the reading ``name`` (module docstring); nan for an empty segment."""
     if measured.size == 0:
         return math.nan
-    scale = signal_range(measured) if span is None else span
+    scale = signal_range(measured, name) if span is None else span
     return float(np.sqrt(np.mean((measured - model) ** 2)) / scale)
 
 
@@ -62,9 +76,9 @@ def noise_sigma(measured: FloatArray) -> float:
     return 1.4826 * mad / math.sqrt(6.0)
 
 
-def noise_floor(measured: FloatArray, span: float | None = None) -> float:
-    """The NRMSE that noise alone leaves between a perfect model and the measurement."""
-    scale = signal_range(measured) if span is None else span
+def noise_floor(measured: FloatArray, span: float | None = None, name: str = "") -> float:
+    """The NRMSE that noise alone leaves between a perfect model and the reading ``name``."""
+    scale = signal_range(measured, name) if span is None else span
     return noise_sigma(measured) / scale
 
 

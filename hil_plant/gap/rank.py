@@ -134,7 +134,7 @@ def held_out_score(
     for s in evaluator.signals:
         measured = np.concatenate([evaluator.runs[g.run].readings[s][g.start : g.stop] for g in segments])
         model = np.concatenate([readings_by_run[g.run][s][g.start : g.stop] for g in segments])
-        span = signal_range(measured)
+        span = signal_range(measured, s)
         per_signal[s] = nrmse(measured, model, span) if np.all(np.isfinite(model)) else math.inf
         vectors.append(np.where(np.isfinite(model), model, 0.0) / span)
         by_regime[s] = {}

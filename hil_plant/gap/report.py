@@ -213,7 +213,7 @@ def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
         energy = np.zeros(t.size)
         for s in signals:
             d = traces["signals"][s]
-            span = signal_range(np.asarray(d["measured"]))
+            span = signal_range(np.asarray(d["measured"]), s)
             energy += ((d["measured"] - d["refit"]) / span) ** 2
         width = min(t.size, max(10, round(0.6 / max(t[1] - t[0], 1e-9)))) if t.size > 1 else 1
         if t.size > width:
