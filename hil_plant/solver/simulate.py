@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.optimize
 
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
 from hil_plant.solver.rosenbrock import CompiledPlant, Workspace, specialise
@@ -180,7 +179,8 @@ def steady_state(
     others with those held, e.g. a run's first state with its measured pressures and speed.
 
     Settles by integration first (robust from any guess: the orifices and the Coulomb term make a
-    Newton solve from far away unreliable), then polishes the free states with a root solve.
+    Newton solve from far away unreliable), then polishes the free states with Newton's method
+    (``newton_polish``).
     """
     u = np.asarray(u, dtype=np.float64)
 
@@ -214,10 +214,58 @@ def steady_state(
         # scale each derivative by its state's scale so that pressures and the spool weigh alike
         return dxdt[free] / scales
 
-    solution = scipy.optimize.root(residual, x[free] / scales, method="hybr", tol=1e-12)
-    if solution.success and np.all(np.isfinite(solution.x)):
-        candidate = x.copy()
-        candidate[free] = solution.x * scales
-        if np.linalg.norm(residual(solution.x)) <= np.linalg.norm(residual(x[free] / scales)):
-            x = candidate
+    z0 = x[free] / scales
+    z = newton_polish(residual, z0)
+    if np.all(np.isfinite(z)) and np.linalg.norm(residual(z)) <= np.linalg.norm(residual(z0)):
+        x = x.copy()
+        x[free] = z * scales
     return x
+
+
+def newton_polish(
+    residual: Any, z0: FloatArray, step_tol: float = 1e-12, max_iterations: int = 50
+) -> FloatArray:
+    """A root of ``residual`` near ``z0``: Newton's method on a forward-difference Jacobian, each step
+    halved until the residual's norm falls.
+
+    A polish after settling by integration, so it starts close. The step is a least-squares one,
+    because a closed valve or a state at rest leaves the Jacobian singular. Written here rather than
+    taken from ``scipy.optimize``, because every plant start needs it: importing scipy's solvers
+    costs most of a second on the host, and a minute in an emulated guest.
+    """
+    z = np.array(z0, dtype=np.float64)
+    r = np.asarray(residual(z), dtype=np.float64)
+    norm = float(np.linalg.norm(r))
+    n = z.size
+    jacobian = np.empty((r.size, n))
+    for _ in range(max_iterations):
+        if not np.isfinite(norm) or norm == 0.0:
+            break
+        for j in range(n):
+            h = 1e-7 * max(1.0, abs(z[j]))
+            shifted = z.copy()
+            shifted[j] += h
+            jacobian[:, j] = (np.asarray(residual(shifted)) - r) / h
+        if not np.all(np.isfinite(jacobian)):
+            break
+        # States that nothing depends on and that depend on nothing (an effect's state at its null
+        # value) are left out of the solve, so that attaching a null effect moves no bit.
+        rows = np.any(jacobian != 0.0, axis=1)
+        columns = np.any(jacobian != 0.0, axis=0)
+        step = np.zeros(n)
+        step[columns] = np.linalg.lstsq(jacobian[np.ix_(rows, columns)], -r[rows], rcond=None)[0]
+        scale = 1.0
+        while scale > 1e-4:
+            trial = z + scale * step
+            r_trial = np.asarray(residual(trial), dtype=np.float64)
+            norm_trial = float(np.linalg.norm(r_trial))
+            if np.isfinite(norm_trial) and norm_trial < norm:
+                break
+            scale *= 0.5
+        else:
+            break  # no step lowers the residual: as close as rounding allows
+        moved = float(np.linalg.norm(trial - z))
+        z, r, norm = trial, r_trial, norm_trial
+        if moved <= step_tol * (float(np.linalg.norm(z)) + step_tol):
+            break
+    return z
