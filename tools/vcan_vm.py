@@ -209,8 +209,9 @@ if ! {{ modprobe vcan && ip link add dev vcan0 type vcan && ip link set up vcan0
 fi
 export PYTHONDONTWRITEBYTECODE=1 HYPOTHESIS_STORAGE_DIRECTORY="$out/hypothesis"
 # python-can imports its MF4 support, and with it asammdf and pandas, at `import can` wherever the
-# mf4 extra is installed. Under software emulation that is most of every process's start (about
-# 45 s of each), and no vcan test writes MF4: the guest's processes see asammdf as absent.
+# mf4 extra is installed. Under software emulation that is most of every process's start (`import
+# can` took 88 s with it and 28 s without, in one guest), and no vcan test writes MF4: the guest's
+# processes see asammdf as absent.
 mkdir -p "$out/site/asammdf"
 echo 'raise ImportError("asammdf is left out of the vcan guest (tools/vcan_vm.py)")' \
     >"$out/site/asammdf/__init__.py"
