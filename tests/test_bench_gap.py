@@ -20,7 +20,18 @@ FAST = Options(
 
 @pytest.fixture(scope="module")
 def results() -> list[CaseResult]:
-    return run_cases(blind_set(), fit_s=6.0, held_s=4.0, workers=2, options=FAST)
+    seen: list[tuple[int, str]] = []
+    found = run_cases(
+        blind_set(),
+        fit_s=6.0,
+        held_s=4.0,
+        workers=2,
+        options=FAST,
+        finished=lambda i, r: seen.append((i, r.case)),
+    )
+    # each case is reported once as it finishes, with its index (what `bench gap --out` keeps by)
+    assert sorted(seen) == [(i, r.case) for i, r in enumerate(found)]
+    return found
 
 
 def test_no_false_alarm_on_the_clean_rig(results: list[CaseResult]) -> None:

@@ -18,6 +18,10 @@ set is defined with them, so they are not options). Options of ``hil-plant bench
     --scheduler A  the cases as tasks on the Dask cluster at A (tcp://host:8786), not a fork pool;
                    same figures: each case is independent and the summary reads them in order
     --json FILE    also write the summary and every case's result to FILE
+    --out DIR      keep each finished case's result in DIR/cases/ as it finishes; the same command
+                   resumes there and runs only the cases not yet finished (a folder made with
+                   another family, seed or case count is refused). The results belong to the code
+                   that computed them: a folder is for one version of hil_plant.
 """
 
 from __future__ import annotations
@@ -78,7 +82,24 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
         sys.stdout.flush()
 
     scheduler = getattr(args, "scheduler", None)
-    results = run_cases(cases, fit_s, held_s, workers, show, scheduler=scheduler)
+    out = getattr(args, "out", None)
+    kept: dict[int, CaseResult] = {}
+    if out:
+        settings = {"family": family, "seed": int(getattr(args, "seed", 0)), "cases": wanted}
+        kept = resume_folder(Path(out), settings, [case.name for case in cases])
+        if kept:
+            sys.stdout.write(f"  resumed {len(kept)} finished cases from {out}\n")
+    todo = [(index, case) for index, case in enumerate(cases) if index not in kept]
+
+    def keep(position: int, result: CaseResult) -> None:
+        if out:
+            write_case(Path(out), todo[position][0], result)
+
+    fresh = run_cases(
+        [case for _, case in todo], fit_s, held_s, workers, show, scheduler=scheduler, finished=keep
+    )
+    by_index = {**kept, **{index: result for (index, _), result in zip(todo, fresh, strict=True)}}
+    results = [by_index[index] for index in range(len(cases))]
     summary = summarise(results)
     summary["family"] = family
     families = summarise_families(results)
@@ -131,3 +152,51 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
         document = {"summary": summary, "cases": [dataclasses.asdict(r) for r in results]}
         Path(json_path).write_text(json.dumps(document, indent=1, default=str) + "\n")
     return summary
+
+
+def _case_path(folder: Path, index: int) -> Path:
+    return folder / "cases" / f"{index:03d}.json"
+
+
+def write_case(folder: Path, index: int, result: CaseResult) -> None:
+    """One finished case's result, written whole or not at all (a rename), so a stop loses none."""
+    path = _case_path(folder, index)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(".json.partial")
+    partial.write_text(json.dumps(dataclasses.asdict(result), indent=1) + "\n", encoding="utf-8")
+    partial.replace(path)
+
+
+def resume_folder(folder: Path, settings: dict[str, Any], names: list[str]) -> dict[int, CaseResult]:
+    """The finished cases kept in ``folder`` by a run with the same ``settings``, by case index;
+    a new folder is made ready. A folder made with other settings, or holding a result that is
+    not this case set's, is refused (``ConfigError``): its cases would be another benchmark's."""
+    where = str(folder / "bench.json")
+    marker = folder / "bench.json"
+    if not marker.exists():
+        if folder.exists() and any(folder.iterdir()):
+            raise ConfigError(str(folder), "not empty and not a gap benchmark's folder (no bench.json)")
+        folder.mkdir(parents=True, exist_ok=True)
+        marker.write_text(json.dumps(settings, indent=1) + "\n", encoding="utf-8")
+        return {}
+    try:
+        made_with = json.loads(marker.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise ConfigError(where, f"cannot be read: {err}") from None
+    if made_with != settings:
+        raise ConfigError(where, f"made with {made_with}, not {settings}: use another --out folder")
+    kept: dict[int, CaseResult] = {}
+    fields = {f.name for f in dataclasses.fields(CaseResult)}
+    for index, name in enumerate(names):
+        path = _case_path(folder, index)
+        if not path.exists():
+            continue
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            result = CaseResult(**{key: value for key, value in data.items() if key in fields})
+        except (OSError, ValueError, TypeError) as err:
+            raise ConfigError(str(path), f"not a case result: {err}") from None
+        if result.case != name:
+            raise ConfigError(str(path), f"holds case {result.case!r}, where this case set has {name!r}")
+        kept[index] = result
+    return kept

@@ -569,12 +569,21 @@ def run_cases(
     progress: Callable[[CaseResult], None] | None = None,
     options: Options | None = None,
     scheduler: str | None = None,
+    finished: Callable[[int, CaseResult], None] | None = None,
 ) -> list[CaseResult]:
     """Run the cases, ``workers`` at a time (processes: each case is independent); with
     ``scheduler`` as tasks on that Dask cluster instead (``hil_plant.campaign.engine``), its
     workers as many as it has. The results are in the cases' order either way, so the summary's
-    figures do not depend on which finished first; ``progress`` sees them as they finish."""
+    figures do not depend on which finished first; ``progress`` sees them as they finish, and
+    ``finished`` sees each with its index among ``cases``."""
     jobs = [(case, fit_s, held_s, options) for case in cases]
+
+    def report(index: int, result: CaseResult) -> None:
+        if finished:
+            finished(index, result)
+        if progress:
+            progress(result)
+
     results: list[CaseResult] = []
     if scheduler is not None:
         from hil_plant.campaign.engine import Engine
@@ -584,21 +593,18 @@ def run_cases(
             for (index, job), result, error in engine.unordered(_run_indexed_case, list(enumerate(jobs))):
                 # a case lost on the cluster is scored here, never dropped
                 by_index[index] = result if error is None and result is not None else _run_case_safe(job)
-                if progress:
-                    progress(by_index[index])
+                report(index, by_index[index])
         return [by_index[i] for i in range(len(jobs))]
     if workers <= 1:
-        for job in jobs:
+        for index, job in enumerate(jobs):
             results.append(_run_case_safe(job))
-            if progress:
-                progress(results[-1])
+            report(index, results[-1])
         return results
     context = multiprocessing.get_context("fork")
     with context.Pool(workers) as pool:
-        for result in pool.imap(_run_case_safe, jobs):
+        for index, result in enumerate(pool.imap(_run_case_safe, jobs)):
             results.append(result)
-            if progress:
-                progress(result)
+            report(index, result)
     return results
 
 

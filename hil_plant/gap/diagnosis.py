@@ -483,37 +483,7 @@ def diagnose(
 
     held_nominal = baseline.held
     locations = localise(runs, refit_readings, regimes, signals, plant.model.input_names)
-    # the weight of a regime or stretch in the whole gap: its share of its signal's squared gap
-    # times that signal's share of the squared gap over all signals (a large share of a tiny gap is
-    # not where the gap lives)
-    all_energy = {s: held_nominal.per_signal[s] ** 2 for s in signals}
-    total_energy = sum(all_energy.values()) or 1.0
-    where: list[dict[str, Any]] = []
-    for loc in locations:
-        for share in loc.regimes:
-            if share.time_fraction <= 0.0 or share.share_of_gap <= 0.0:
-                continue
-            first, last = _regime_extent(runs, regimes, share.regime)
-            where.append(
-                {
-                    "signal": loc.signal,
-                    "regime": share.regime,
-                    "run": first[0],
-                    "t_start_s": first[1],
-                    "t_end_s": last[1],
-                    "share_of_gap": share.share_of_gap,
-                    "time_share": share.time_fraction,
-                    "share_of_total": share.share_of_gap * all_energy[loc.signal] / total_energy,
-                }
-            )
-    where.sort(key=lambda item: -float(item["share_of_total"]))
-    stretches = []
-    for loc in locations:
-        for item in loc.stretches:
-            stretches.append(
-                {**item, "share_of_total": item["share_of_gap"] * all_energy[loc.signal] / total_energy}
-            )
-    stretches = sorted(stretches, key=lambda item: -item["share_of_total"])[:12]
+    where, stretches = _where(runs, regimes, locations, held_nominal, signals)
     lap("localise")
 
     effects = _effects(plant, evaluator, options)
@@ -536,112 +506,17 @@ def diagnose(
         math.sqrt(max(v * v - floors[s] ** 2, 0.0)) <= options.no_gap_excess
         for s, v in held_nominal.per_signal.items()
     )
-
-    def fit_stage(stage: str, jobs: Sequence[tuple[list[PlantEffect], dict[str, float]]]) -> list[Entry]:
-        """The fits of one stage (singles, pairs) on the fit windows, with its progress bar."""
-        with Stage(stage, len(jobs), options.quiet) as bar:
-            return _fit_all(
-                evaluator, windows, nominal_params, held_segments, floors, regimes, options, jobs, bar.advance
-            )
-
     if gap_present:
-        chosen = [c for c in candidates if c.explained > 0.02][: options.top_k]
-        jobs: list[tuple[list[PlantEffect], dict[str, float]]] = []
-        for c in chosen:
-            full = by_id[c.effect_id]
-            by_id[c.effect_id] = _restricted(full, c)
-            jobs.append(([by_id[c.effect_id]], {**nominal_values, **c.start}))
-            for only, start in c.variants:
-                variant = dataclasses.replace(full, params=tuple(p for p in full.params if p.name in only))
-                jobs.append(([variant], {**nominal_values, **start}))
-        fitted = fit_stage("fit", jobs)
-        # one entry per effect: of its variants (which transducer), the better on held-out data
-        best: dict[str, tuple[Entry, PlantEffect]] = {}
-        for (job_effects, _), entry in zip(jobs, fitted, strict=True):
-            held = best.get(entry.effects[0])
-            if held is None or entry.held_out.gap < held[0].held_out.gap:
-                best[entry.effects[0]] = (entry, job_effects[0])
-        for effect_id, (entry, effect) in best.items():
-            by_id[effect_id] = effect
-            entries.append(entry)
-        lap("fit")
-        for entry in entries:
-            finish(
-                entry,
-                held_nominal,
-                options.explained_share,
-                by_id[entry.effects[0]].params,
-                options.min_closed_excess,
-                options.no_gap_excess,
-            )
-        singles = sorted((e for e in entries if e.closed_excess_pct > 0.0), key=lambda e: e.held_out.gap)
-        # pairs: the best singles two by two, and the best single with what a second screen finds
-        # in the gap it leaves (forward selection: a weaker second effect hides behind the first in
-        # the first screen, e.g. a supply droop behind a five-fold leakage)
-        specs: list[tuple[list[PlantEffect], dict[str, float], float]] = []
-        done = (
-            bool(singles)
-            and singles[0].qualifies
-            and _leaves_no_gap(singles[0], floors, options.no_gap_excess)
+        fits = _Fits(
+            evaluator, windows, nominal_params, held_segments, floors, regimes, options, held_nominal
         )
-        if singles and not done:
-            for a, b in itertools.combinations(singles[: options.pair_from], 2):
-                # from the better single as fitted, the other effect at half its single magnitude:
-                # two effects that each explained the same part of the gap must not start doubled
-                half = {
-                    p.name: p.null + 0.5 * (b.params[p.name] - p.null) if p.magnitude else b.params[p.name]
-                    for p in by_id[b.effects[0]].params
-                    if p.name in b.params
-                }
-                start = {**nominal_values, **a.nominal, **half, **a.params}
-                best_single = max(a.closed_excess_pct, b.closed_excess_pct)
-                specs.append(([by_id[a.effects[0]], by_id[b.effects[0]]], start, best_single))
-            leader = singles[0]
-            leader_values = {**nominal_values, **leader.nominal, **leader.params}
-            paired = {frozenset(e.effect_id for e in spec[0]) for spec in specs}
-            originals = {e.effect_id: e for e in effects}
-            rest = [e for e in effects if e.effect_id != leader.effects[0]]
-            with Stage("second screen", len(rest), options.quiet) as bar:
-                seconds = screen(
-                    evaluator, screen_windows, nominal_params, leader_values, rest, bar.advance, record
-                )
-            for c in [c for c in seconds if c.explained > 0.02][: options.second_from]:
-                if frozenset((leader.effects[0], c.effect_id)) in paired:
-                    continue
-                second = _restricted(originals[c.effect_id], c)
-                specs.append(
-                    (
-                        [by_id[leader.effects[0]], second],
-                        {**leader_values, **c.start},
-                        leader.closed_excess_pct,
-                    )
-                )
-        fitted_pairs = fit_stage("pairs", [(members, start) for members, start, _ in specs])
+        entries = fits.singles(candidates, by_id, nominal_values)
+        lap("fit")
+        singles = sorted((e for e in entries if e.closed_excess_pct > 0.0), key=lambda e: e.held_out.gap)
+        specs = fits.pair_specs(singles, by_id, effects, nominal_values, screen_windows, record)
+        fitted_pairs = fits.stage("pairs", [(members, start) for members, start, _ in specs])
         for (members, _, best_single), pair in zip(specs, fitted_pairs, strict=True):
-            both = tuple(p for m in members for p in m.params)
-            finish(
-                pair,
-                held_nominal,
-                options.explained_share,
-                both,
-                options.min_closed_excess,
-                options.no_gap_excess,
-            )
-            # parsimony: a pair must beat its better single clearly (by the margin, or by half of
-            # what that single leaves when it leaves less than twice the margin), and need both
-            margin = min(options.pair_margin_pct, 0.5 * max(100.0 - best_single, 0.0))
-            members_on = all(not _within(pair.params, m.params) for m in members)
-            if pair.closed_excess_pct < best_single + margin or not members_on:
-                pair.qualifies = pair.partly = False
-                pair.notes.append("not clearly better than its better single effect")
-            # a transducer's gain and offset soak up what any model leaves on that signal: a pair
-            # with them must beat the best single where the calibration acts
-            why = calibration_pair_earns(
-                pair, singles[0], floors, options.pair_margin_pct, options.min_closed_excess
-            )
-            if why:
-                pair.qualifies = pair.partly = False
-                pair.notes.append(why)
+            fits.judge_pair(pair, members, best_single, singles[0])
             entries.append(pair)
         lap("pairs")
 
@@ -653,16 +528,8 @@ def diagnose(
     )
     traces = _traces(evaluator, runs, held_segments, nominal_readings, nominal_values, ranking, regimes)
     lap("rank")
-    n_total = sum(run.n for run in runs)
-    regime_time = {
-        regime: sum(int(np.count_nonzero(tags[regime])) for tags in regimes) / n_total
-        for regime in regimes[0]
-    }
-    partition = [exclusive_regimes(tags) for tags in regimes]
-    regime_time_exclusive = {
-        regime: sum(int(np.count_nonzero(tags[regime])) for tags in partition) / n_total
-        for regime in partition[0]
-    }
+    regime_time = _time_shares(runs, regimes)
+    regime_time_exclusive = _time_shares(runs, [exclusive_regimes(tags) for tags in regimes])
     notes = [note for run in runs for note in run.notes]
     return Diagnosis(
         plant=plant.name,
@@ -706,6 +573,195 @@ def diagnose(
             "baseline": dict(baseline.held.per_signal),
         },
     )
+
+
+def _time_shares(runs: Sequence[MeasuredRun], tags: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """Each regime's share of all the samples of the runs."""
+    n_total = sum(run.n for run in runs)
+    return {regime: sum(int(np.count_nonzero(t[regime])) for t in tags) / n_total for regime in tags[0]}
+
+
+def _where(
+    runs: Sequence[MeasuredRun],
+    regimes: Sequence[dict[str, Any]],
+    locations: Sequence[Any],
+    held_nominal: HeldOut,
+    signals: Sequence[str],
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Where the gap lives, by signal and regime and by stretch, largest share of the whole first.
+
+    The weight of a regime or stretch in the whole gap is its share of its signal's squared gap
+    times that signal's share of the squared gap over all signals (a large share of a tiny gap is
+    not where the gap lives)."""
+    all_energy = {s: held_nominal.per_signal[s] ** 2 for s in signals}
+    total_energy = sum(all_energy.values()) or 1.0
+    where: list[dict[str, Any]] = []
+    for loc in locations:
+        for share in loc.regimes:
+            if share.time_fraction <= 0.0 or share.share_of_gap <= 0.0:
+                continue
+            first, last = _regime_extent(runs, regimes, share.regime)
+            where.append(
+                {
+                    "signal": loc.signal,
+                    "regime": share.regime,
+                    "run": first[0],
+                    "t_start_s": first[1],
+                    "t_end_s": last[1],
+                    "share_of_gap": share.share_of_gap,
+                    "time_share": share.time_fraction,
+                    "share_of_total": share.share_of_gap * all_energy[loc.signal] / total_energy,
+                }
+            )
+    where.sort(key=lambda item: -float(item["share_of_total"]))
+    stretches = []
+    for loc in locations:
+        for item in loc.stretches:
+            stretches.append(
+                {**item, "share_of_total": item["share_of_gap"] * all_energy[loc.signal] / total_energy}
+            )
+    stretches = sorted(stretches, key=lambda item: -item["share_of_total"])[:12]
+    return where, stretches
+
+
+@dataclasses.dataclass
+class _Fits:
+    """The fits of the effects (singles, then pairs) on the fit windows, judged on held-out data."""
+
+    evaluator: Evaluator
+    windows: Sequence[Window]
+    nominal_params: Sequence[FitParam]
+    held_segments: Sequence[Segment]
+    floors: dict[str, float]
+    regimes: Sequence[dict[str, Any]]
+    options: Options
+    held_nominal: HeldOut
+
+    def stage(self, stage: str, jobs: Sequence[tuple[list[PlantEffect], dict[str, float]]]) -> list[Entry]:
+        """The fits of one stage, with its progress bar."""
+        with Stage(stage, len(jobs), self.options.quiet) as bar:
+            return _fit_all(
+                self.evaluator,
+                self.windows,
+                self.nominal_params,
+                self.held_segments,
+                self.floors,
+                self.regimes,
+                self.options,
+                jobs,
+                bar.advance,
+            )
+
+    def finish(self, entry: Entry, params: Sequence[FitParam]) -> None:
+        options = self.options
+        finish(
+            entry,
+            self.held_nominal,
+            options.explained_share,
+            params,
+            options.min_closed_excess,
+            options.no_gap_excess,
+        )
+
+    def singles(
+        self, candidates: Sequence[Candidate], by_id: dict[str, PlantEffect], nominal_values: dict[str, float]
+    ) -> list[Entry]:
+        """The screen's leaders fitted one by one, each of its variants (which transducer) apart and the
+        better on held-out data kept; ``by_id`` takes the effect as it was fitted."""
+        chosen = [c for c in candidates if c.explained > 0.02][: self.options.top_k]
+        jobs: list[tuple[list[PlantEffect], dict[str, float]]] = []
+        for c in chosen:
+            full = by_id[c.effect_id]
+            by_id[c.effect_id] = _restricted(full, c)
+            jobs.append(([by_id[c.effect_id]], {**nominal_values, **c.start}))
+            for only, start in c.variants:
+                variant = dataclasses.replace(full, params=tuple(p for p in full.params if p.name in only))
+                jobs.append(([variant], {**nominal_values, **start}))
+        fitted = self.stage("fit", jobs)
+        best: dict[str, tuple[Entry, PlantEffect]] = {}
+        for (job_effects, _), entry in zip(jobs, fitted, strict=True):
+            held = best.get(entry.effects[0])
+            if held is None or entry.held_out.gap < held[0].held_out.gap:
+                best[entry.effects[0]] = (entry, job_effects[0])
+        entries = []
+        for effect_id, (entry, effect) in best.items():
+            by_id[effect_id] = effect
+            entries.append(entry)
+        for entry in entries:
+            self.finish(entry, by_id[entry.effects[0]].params)
+        return entries
+
+    def pair_specs(
+        self,
+        singles: Sequence[Entry],
+        by_id: dict[str, PlantEffect],
+        effects: Sequence[PlantEffect],
+        nominal_values: dict[str, float],
+        screen_windows: Sequence[Window],
+        record: Sequence[Window],
+    ) -> list[tuple[list[PlantEffect], dict[str, float], float]]:
+        """The pairs worth fitting, each with its start and its better single's closed share: the best
+        singles two by two, and the best single with what a second screen finds in the gap it leaves
+        (forward selection: a weaker second effect hides behind the first in the first screen, e.g. a
+        supply droop behind a five-fold leakage). None where the best single leaves no gap."""
+        options = self.options
+        specs: list[tuple[list[PlantEffect], dict[str, float], float]] = []
+        done = (
+            bool(singles)
+            and singles[0].qualifies
+            and _leaves_no_gap(singles[0], self.floors, options.no_gap_excess)
+        )
+        if not singles or done:
+            return specs
+        for a, b in itertools.combinations(singles[: options.pair_from], 2):
+            # from the better single as fitted, the other effect at half its single magnitude:
+            # two effects that each explained the same part of the gap must not start doubled
+            half = {
+                p.name: p.null + 0.5 * (b.params[p.name] - p.null) if p.magnitude else b.params[p.name]
+                for p in by_id[b.effects[0]].params
+                if p.name in b.params
+            }
+            start = {**nominal_values, **a.nominal, **half, **a.params}
+            best_single = max(a.closed_excess_pct, b.closed_excess_pct)
+            specs.append(([by_id[a.effects[0]], by_id[b.effects[0]]], start, best_single))
+        leader = singles[0]
+        leader_values = {**nominal_values, **leader.nominal, **leader.params}
+        paired = {frozenset(e.effect_id for e in spec[0]) for spec in specs}
+        originals = {e.effect_id: e for e in effects}
+        rest = [e for e in effects if e.effect_id != leader.effects[0]]
+        with Stage("second screen", len(rest), options.quiet) as bar:
+            seconds = screen(
+                self.evaluator, screen_windows, self.nominal_params, leader_values, rest, bar.advance, record
+            )
+        for c in [c for c in seconds if c.explained > 0.02][: options.second_from]:
+            if frozenset((leader.effects[0], c.effect_id)) in paired:
+                continue
+            second = _restricted(originals[c.effect_id], c)
+            specs.append(
+                ([by_id[leader.effects[0]], second], {**leader_values, **c.start}, leader.closed_excess_pct)
+            )
+        return specs
+
+    def judge_pair(
+        self, pair: Entry, members: Sequence[PlantEffect], best_single: float, leader: Entry
+    ) -> None:
+        """A fitted pair's standing: it must beat its better single clearly (by the margin, or by half
+        of what that single leaves when it leaves less than twice the margin) and need both members;
+        and a pair with a transducer's gain and offset, which soak up what any model leaves on that
+        signal, must beat the best single where the calibration acts."""
+        options = self.options
+        self.finish(pair, tuple(p for m in members for p in m.params))
+        margin = min(options.pair_margin_pct, 0.5 * max(100.0 - best_single, 0.0))
+        members_on = all(not _within(pair.params, m.params) for m in members)
+        if pair.closed_excess_pct < best_single + margin or not members_on:
+            pair.qualifies = pair.partly = False
+            pair.notes.append("not clearly better than its better single effect")
+        why = calibration_pair_earns(
+            pair, leader, self.floors, options.pair_margin_pct, options.min_closed_excess
+        )
+        if why:
+            pair.qualifies = pair.partly = False
+            pair.notes.append(why)
 
 
 _JOB_CONTEXT: dict[str, Any] = {}

@@ -19,10 +19,11 @@ import dataclasses
 import importlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from hil_plant.gap.effects import EFFECT_IDS, FitParam, PlantEffect
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
-from hil_plant.models.compose import Attachment
+from hil_plant.models.compose import Attachment, ComposedModel
 from hil_plant.rigs import get_rig
 from hil_plant.rigs.spec import DiagnosisSpec, NominalParam, RegimeSpec, Rig
 
@@ -115,20 +116,37 @@ def plant_effects(attachments: Sequence[Attachment]) -> dict[str, PlantEffect]:
     return found
 
 
-def hst_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
-    """The hst rig with every effect of ``hil_plant.rigs.hst.effects`` attached."""
-    from hil_plant.rigs.hst.effects import library
-
-    composed = library()
+def library_plant(
+    rig: Rig,
+    spec: DiagnosisSpec,
+    composed: ComposedModel,
+    effects: dict[str, PlantEffect] | None = None,
+    **specific: Any,
+) -> GapPlant:
+    """The gap plant of a rig composed with its effect library (``composed``, a rig's ``library()``):
+    what every rig shares, with the rig's ``specific`` fields (start readings, budgets, ...) and its
+    ``effects`` where it adapts them (the effects of its attachments otherwise)."""
     return GapPlant(
         name=rig.name,
         model=composed.model,
         make_params=_augment(composed.model.params_type),
         required_inputs=spec.required_inputs,
         nominal=spec.nominal,
-        effects=plant_effects(composed.attachments),
+        effects=plant_effects(composed.attachments) if effects is None else effects,
         regimes=spec.regimes,
         prepare_state=composed.prepare_state,
+        **specific,
+    )
+
+
+def hst_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
+    """The hst rig with every effect of ``hil_plant.rigs.hst.effects`` attached."""
+    from hil_plant.rigs.hst.effects import library
+
+    return library_plant(
+        rig,
+        spec,
+        library(),
         not_compared=("angle_rad",),
         # the ripple is locked to the real shaft: the model's angle drifts from it by the integral
         # of any speed error (1 % of 25 rad/s is 4 rad over a 16 s run, many periods of an
@@ -164,15 +182,11 @@ def press_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
         effects[effect_id] = dataclasses.replace(
             effects[effect_id], params=(*effects[effect_id].params, coupling)
         )
-    return GapPlant(
-        name=rig.name,
-        model=composed.model,
-        make_params=_augment(composed.model.params_type),
-        required_inputs=spec.required_inputs,
-        nominal=spec.nominal,
-        effects=effects,
-        regimes=spec.regimes,
-        prepare_state=composed.prepare_state,
+    return library_plant(
+        rig,
+        spec,
+        composed,
+        effects,
         warmup_s=0.3,
         # no state from the first samples: the press holds its position in closed loop, and a
         # displacement transducer's offset cannot be told from a position there; started at the
@@ -198,18 +212,10 @@ def cylinder_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
     """The cylinder rig with every effect of ``hil_plant.rigs.cylinder.effects`` attached."""
     from hil_plant.rigs.cylinder.effects import library
 
-    composed = library()
-    model = composed.model
-    effects = plant_effects(composed.attachments)
-    return GapPlant(
-        name=rig.name,
-        model=model,
-        make_params=_augment(model.params_type),
-        required_inputs=spec.required_inputs,
-        nominal=spec.nominal,
-        effects=effects,
-        regimes=spec.regimes,
-        prepare_state=composed.prepare_state,
+    return library_plant(
+        rig,
+        spec,
+        library(),
         not_applicable={
             "line_dynamics": "the rig's lines are lumped into the chamber volumes V01, V02 (as in the paper)",
             "piston_ripple": "the pump is a constant-flow source, the actuator a cylinder",

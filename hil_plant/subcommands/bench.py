@@ -66,6 +66,12 @@ def _gap_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--json", metavar="FILE", help="also write the summary and every case's result to FILE as JSON"
     )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        help="keep each finished case's result in DIR; the same command resumes there, running only "
+        "the cases not yet finished (the whole benchmark takes hours)",
+    )
 
 
 def _overhead_arguments(parser: argparse.ArgumentParser) -> None:
