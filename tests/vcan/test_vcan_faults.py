@@ -9,7 +9,9 @@ the fault is on; both go back when the bench switches it off; the run's summary 
 and the end.
 
 Inside the emulated VM Python is slow: nothing waits a fixed time, every wait polls a file with a
-generous time-out, and the checks are on function, never on timing.
+generous time-out, and the checks are on function, never on timing. The plant runs at 50 Hz, as in
+``test_vcan_loop``: the guest cannot keep the 1 kHz default, and reading the candump of a 1 kHz
+plant every quarter second kept its CPU busy (the test took five minutes).
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ CHANNEL = "vcan0"
 READY_TIMEOUT_S = 600.0  # the plant's first start in the guest compiles its model
 EVENT_TIMEOUT_S = 180.0
 EXIT_TIMEOUT_S = 120.0
-POLL_S = 0.25
+POLL_S = 1.0
 FAULT_ID = 5
 STUCK_SPEED_RAD_S = 12.5
 HST_FEEDBACK_FAST = 0x180
@@ -151,7 +153,8 @@ def test_a_fault_trigger_from_cansend_switches_a_fault_in_the_running_plant(tmp_
     plant_command = [
         sys.executable, "-m", "hil_plant.cli", "run", "hst", "--json",
         "--interface", "socketcan", "--channel", CHANNEL, "--no-controller", "--duration", "0",
-        "--rx-timeout-cycles", "1000000", "--log", str(tmp_path / "plant"), "--faults", str(script),
+        "--rate-hz", "50", "--rx-timeout-cycles", "1000000", "--log", str(tmp_path / "plant"),
+        "--faults", str(script),
     ]  # fmt: skip
     plant = Child(plant_command, tmp_path, "plant", env)
     try:
