@@ -120,3 +120,15 @@ def test_a_folder_of_another_case_set_or_of_something_else_is_refused(
     err = capsys.readouterr().err
     assert status == 2 and "holds case 'other'" in err
     assert len(asked) == 1  # no case ran in any of the refused commands
+
+
+def test_a_case_that_raised_is_run_again(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "bench"
+    asked: list[list[str]] = []
+    monkeypatch.setattr(gap, "run_cases", stand_in(asked))
+    gap.run_gap_bench(bench_args(out, cases=3))
+    path = out / "cases" / "001.json"
+    path.write_text(json.dumps({**json.loads(path.read_text()), "error": "MemoryError: out of memory"}))
+    gap.run_gap_bench(bench_args(out, cases=3))
+    assert asked[1] == [asked[0][1]]
+    assert json.loads(path.read_text())["error"] == ""

@@ -20,8 +20,9 @@ set is defined with them, so they are not options). Options of ``hil-plant bench
     --json FILE    also write the summary and every case's result to FILE
     --out DIR      keep each finished case's result in DIR/cases/ as it finishes; the same command
                    resumes there and runs only the cases not yet finished (a folder made with
-                   another family, seed or case count is refused). The results belong to the code
-                   that computed them: a folder is for one version of hil_plant.
+                   another family, seed or case count is refused; a case that raised is run
+                   again). The results belong to the code that computed them: a folder is for
+                   one version of hil_plant.
 """
 
 from __future__ import annotations
@@ -198,5 +199,7 @@ def resume_folder(folder: Path, settings: dict[str, Any], names: list[str]) -> d
             raise ConfigError(str(path), f"not a case result: {err}") from None
         if result.case != name:
             raise ConfigError(str(path), f"holds case {result.case!r}, where this case set has {name!r}")
+        if result.error:
+            continue  # a case that raised (the machine's memory, a file system) is run again
         kept[index] = result
     return kept

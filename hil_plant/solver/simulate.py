@@ -231,7 +231,8 @@ def newton_polish(
     A polish after settling by integration, so it starts close. The step is a least-squares one,
     because a closed valve or a state at rest leaves the Jacobian singular. Written here rather than
     taken from ``scipy.optimize``, because every plant start needs it: importing scipy's solvers
-    costs most of a second on the host, and a minute in an emulated guest.
+    costs about 0.6 s on the host beyond what numba loads anyway, and most of a minute in an
+    emulated guest.
     """
     z = np.array(z0, dtype=np.float64)
     r = np.asarray(residual(z), dtype=np.float64)
