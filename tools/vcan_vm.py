@@ -256,11 +256,12 @@ def warm_numba_cache(results_dir: Path) -> None:
     env = dict(os.environ, NUMBA_CACHE_DIR=str(results_dir / "numba_cache"), NUMBA_CPU_NAME="generic")
     try:
         # The tree is read-only in the guest, so a module without its bytecode is compiled again in
-        # every process that imports it, under emulation.
+        # every process that imports it, under emulation. What cannot be compiled is left as it is:
+        # a stray file must not cost the plants their warm cache.
         subprocess.run(
             [str(project_python()), "-m", "compileall", "-q", "hil_plant", "tools"],
             cwd=REPO_ROOT,
-            check=True,
+            check=False,
             capture_output=True,
             timeout=600,
         )
