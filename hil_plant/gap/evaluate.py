@@ -37,7 +37,7 @@ from hil_plant.gap.metrics import signal_range
 from hil_plant.gap.plants import GapPlant
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.models.effects import calibrated, delayed
-from hil_plant.solver.simulate import Solver, compiled_for, steady_state
+from hil_plant.solver.simulate import Solver, compiled_for, forward_jacobian, steady_state
 
 OUTPUT_KINDS = ("delay", "gain", "bias")
 # samples a run's first state is estimated from: a line through them, read at the first, has about
@@ -230,11 +230,7 @@ class Evaluator:
 
         for _ in range(2):
             base = readings(x)
-            jac = np.empty((states.size, states.size))
-            for k, (i, h) in enumerate(zip(states, 1e-6 * scales, strict=True)):
-                trial = x.copy()
-                trial[i] += h
-                jac[:, k] = (readings(trial) - base) / h
+            jac = forward_jacobian(readings, x, base, 1e-6 * scales, at=states.tolist())
             step = np.linalg.lstsq(jac, target - base, rcond=None)[0]
             if not np.all(np.isfinite(step)):
                 break

@@ -7,7 +7,7 @@ command: a batch run and a real-time run of the same inputs give the same trajec
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -222,6 +222,20 @@ def steady_state(
     return x
 
 
+def forward_jacobian(
+    f: Any, x: FloatArray, f_x: FloatArray, steps: FloatArray, at: Sequence[int] | None = None
+) -> FloatArray:
+    """Forward differences of ``f`` at ``x`` (``f_x`` = f(x)): column k is
+    (f(x + h_k e_i) - f_x) / h_k for the k-th index i of ``at`` (every index of ``x`` when None)."""
+    indices = range(x.size) if at is None else at
+    jacobian = np.empty((f_x.size, len(indices)))
+    for k, (i, h) in enumerate(zip(indices, steps, strict=True)):
+        shifted = x.copy()
+        shifted[i] += h
+        jacobian[:, k] = (np.asarray(f(shifted)) - f_x) / h
+    return jacobian
+
+
 def newton_polish(
     residual: Any, z0: FloatArray, step_tol: float = 1e-12, max_iterations: int = 50
 ) -> FloatArray:
@@ -238,15 +252,10 @@ def newton_polish(
     r = np.asarray(residual(z), dtype=np.float64)
     norm = float(np.linalg.norm(r))
     n = z.size
-    jacobian = np.empty((r.size, n))
     for _ in range(max_iterations):
         if not np.isfinite(norm) or norm == 0.0:
             break
-        for j in range(n):
-            h = 1e-7 * max(1.0, abs(z[j]))
-            shifted = z.copy()
-            shifted[j] += h
-            jacobian[:, j] = (np.asarray(residual(shifted)) - r) / h
+        jacobian = forward_jacobian(residual, z, r, 1e-7 * np.maximum(1.0, np.abs(z)))
         if not np.all(np.isfinite(jacobian)):
             break
         # States that nothing depends on and that depend on nothing (an effect's state at its null
