@@ -172,8 +172,8 @@ def resume_folder(folder: Path, settings: dict[str, Any], names: list[str]) -> d
     """The finished cases kept in ``folder`` by a run with the same ``settings``, by case index;
     a new folder is made ready. A folder made with other settings, or holding a result that is
     not this case set's, is refused (``ConfigError``): its cases would be another benchmark's."""
-    where = str(folder / "bench.json")
     marker = folder / "bench.json"
+    where = str(marker)
     if not marker.exists():
         if folder.exists() and any(folder.iterdir()):
             raise ConfigError(str(folder), "not empty and not a gap benchmark's folder (no bench.json)")

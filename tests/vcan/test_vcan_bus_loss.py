@@ -88,7 +88,6 @@ class PlantRun:
     popen: subprocess.Popen[bytes]
     log_dir: Path
     err_path: Path
-    exit_code: int | None = None
 
     @property
     def stderr(self) -> str:
@@ -152,7 +151,7 @@ def bus_loss(tmp_path_factory: pytest.TempPathFactory) -> Iterator[BusLoss]:
             _wait_for(f"plant {plant.log_dir.parent.name} running", plant.running, READY_TIMEOUT_S)
         _ip("link", "del", "dev", CHANNEL)
         # --on-bus-loss stop: the run ends by itself, naming the lost bus.
-        stopping.exit_code = stopping.popen.wait(timeout=EVENT_TIMEOUT_S)
+        stopping.popen.wait(timeout=EVENT_TIMEOUT_S)
         # continue: the plant outlives the loss; it says so, and its log keeps growing.
         _wait_for("bus lost said", lambda: " lost at t = " in continuing.stderr, EVENT_TIMEOUT_S)
         rows_at_message = _csv_rows(continuing.log_dir / "signals.csv")
@@ -184,7 +183,7 @@ def bus_loss(tmp_path_factory: pytest.TempPathFactory) -> Iterator[BusLoss]:
         for plant in (continuing, reconnecting):
             plant.popen.send_signal(signal.SIGTERM)
         for plant in (continuing, reconnecting):
-            plant.exit_code = plant.popen.wait(timeout=EXIT_TIMEOUT_S)
+            plant.popen.wait(timeout=EXIT_TIMEOUT_S)
         frames_accepted = controller.frames_accepted
     finally:
         if controller_bus is not None:
@@ -200,7 +199,7 @@ def bus_loss(tmp_path_factory: pytest.TempPathFactory) -> Iterator[BusLoss]:
 def test_vcan0_deleted_under_a_running_plant(bus_loss: BusLoss) -> None:
     plant = bus_loss.continuing
     stderr = plant.stderr
-    assert plant.exit_code == 0, stderr[-2000:]
+    assert plant.popen.returncode == 0, stderr[-2000:]
     assert "Traceback" not in stderr
     summary = plant.summary()
     assert summary["bus"]["tx_errors"] + summary["bus"]["rx_errors"] > 0
@@ -214,7 +213,7 @@ def test_vcan0_deleted_under_a_running_plant(bus_loss: BusLoss) -> None:
 def test_vcan0_deleted_stops_the_plant_with_a_clear_message(bus_loss: BusLoss) -> None:
     plant = bus_loss.stopping
     stderr = plant.stderr
-    assert plant.exit_code == 3, stderr[-2000:]
+    assert plant.popen.returncode == 3, stderr[-2000:]
     assert "Traceback" not in stderr
     assert "error: bus: lost socketcan vcan0" in stderr and "stopping" in stderr
     summary = plant.summary()
@@ -225,7 +224,7 @@ def test_vcan0_deleted_stops_the_plant_with_a_clear_message(bus_loss: BusLoss) -
 def test_vcan0_deleted_and_recreated_the_plant_reconnects(bus_loss: BusLoss) -> None:
     plant = bus_loss.reconnecting
     stderr = plant.stderr
-    assert plant.exit_code == 0, stderr[-2000:]
+    assert plant.popen.returncode == 0, stderr[-2000:]
     assert "Traceback" not in stderr
     assert bus_loss.controller_frames_accepted > 0
     summary = plant.summary()

@@ -342,7 +342,7 @@ def valve_command_payload(current_mA: float, counter: int) -> bytes:
 @dataclass
 class HandCommandRun:
     summary: dict[str, Any]
-    peak_speed_at_8mA_rad_s: float
+    rows_at_8mA: list[dict[str, float]]  # the signal rows with the hand-sent command applied
 
 
 @pytest.fixture(scope="module")
@@ -365,26 +365,28 @@ def hand_command(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> I
         )
         payload = valve_command_payload(8.0, counter=0)
         subprocess.run([cansend, CHANNEL, f"100#{payload.hex().upper()}"], check=True, timeout=EXIT_TIMEOUT_S)
-        peak_speed = [0.0]
+
+        def rows_at_8mA() -> list[dict[str, float]]:
+            return [row for row in csv_rows(signals_csv) if row["valve_current_mA"] == 8.0]
 
         def applied_and_accelerating() -> bool:
-            rows = [row for row in csv_rows(signals_csv) if row["valve_current_mA"] == 8.0]
-            if rows:
-                peak_speed[0] = max(peak_speed[0], max(row["speed_rad_s"] for row in rows))
+            rows = rows_at_8mA()
             return len(rows) > 10 and rows[-1]["speed_rad_s"] > 60.0
 
         wait_for("8 mA applied", applied_and_accelerating, EVENT_TIMEOUT_S, plant.popen)
+        applied = rows_at_8mA()
         assert plant.stop() == 0
         summary = plant.last_json()
     finally:
         plant.stop()
         report_processes({"plant": plant}, signals_csv)
-    yield HandCommandRun(summary, peak_speed[0])
+    yield HandCommandRun(summary, applied)
 
 
 def test_valve_command_from_cansend_is_applied(hand_command: HandCommandRun) -> None:
     summary = hand_command.summary
-    assert hand_command.peak_speed_at_8mA_rad_s > 60.0
+    rows = hand_command.rows_at_8mA
+    assert len(rows) > 10 and rows[-1]["speed_rad_s"] > 60.0
     assert summary["bus"]["codec"]["accepted"] == 1
     assert summary["final"]["commands"]["valve_current_mA"] == 8.0
     assert summary["state"] == "Running"
