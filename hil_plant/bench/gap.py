@@ -66,8 +66,15 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
     if wanted:
         step = max(1, len(cases) // int(wanted))
         cases = cases[::step][: int(wanted)]
+    out = getattr(args, "out", None)
+    kept: dict[int, CaseResult] = {}
+    if out:  # a folder that is refused is refused before anything is said or run
+        settings = {"family": family, "seed": int(getattr(args, "seed", 0)), "cases": wanted}
+        kept = resume_folder(Path(out), settings, [case.name for case in cases])
     started = time.perf_counter()
     sys.stdout.write(f"gap benchmark: {len(cases)} cases, fit run {fit_s:g} s, held-out run {held_s:g} s\n")
+    if kept:
+        sys.stdout.write(f"  resumed {len(kept)} finished cases from {out}\n")
 
     def show(result: CaseResult) -> None:
         flag = {True: "hit", False: "miss", None: "-"}[result.top1 if result.hidden else result.false_alarm]
@@ -83,13 +90,6 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
         sys.stdout.flush()
 
     scheduler = getattr(args, "scheduler", None)
-    out = getattr(args, "out", None)
-    kept: dict[int, CaseResult] = {}
-    if out:
-        settings = {"family": family, "seed": int(getattr(args, "seed", 0)), "cases": wanted}
-        kept = resume_folder(Path(out), settings, [case.name for case in cases])
-        if kept:
-            sys.stdout.write(f"  resumed {len(kept)} finished cases from {out}\n")
     todo = [(index, case) for index, case in enumerate(cases) if index not in kept]
 
     def keep(position: int, result: CaseResult) -> None:
