@@ -15,7 +15,6 @@ arrives), and ``accept`` ends by itself.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -25,13 +24,12 @@ from typing import Any
 import pytest
 import yaml
 
+from .children import CHANNEL, REPO_ROOT, Child, child_env
+
 pytestmark = pytest.mark.vcan
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-CHANNEL = "vcan0"
 # Generous for an emulated guest (a cold numba cache means minutes); the plan is 65 s of wall time.
 ACCEPT_TIMEOUT_S = 900.0
-EXIT_TIMEOUT_S = 120.0
 # Long steps and loose limits: in the emulated guest the controller process gets the CPU in bursts
 # (it reads a few hundred of the plant's frames a second, tens of milliseconds late), so the loop
 # is slow and rough; what is checked is that it gets there, not how fast.
@@ -63,66 +61,45 @@ PLAN: dict[str, Any] = {
 
 
 def test_accept_in_real_time_against_the_reference_controller_process(tmp_path: Path) -> None:
-    # The environment as given: in the VM, tools/vcan_vm.py points NUMBA_CACHE_DIR at the plant
-    # models it compiled on the host (compiling them under emulation takes minutes per process).
-    env = dict(os.environ)
-    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    # In the VM, tools/vcan_vm.py points NUMBA_CACHE_DIR at the plant models it compiled on the
+    # host, and that wins (compiling them under emulation takes minutes per process).
+    env = child_env(tmp_path / "numba_cache")
     env["PYTHONFAULTHANDLER"] = "1"
     plan = tmp_path / "vcan_short.yaml"
     plan.write_text(yaml.safe_dump(PLAN, sort_keys=False))
     report = tmp_path / "report"
-    controller_out = open(tmp_path / "controller.out", "wb")  # noqa: SIM115 (closed below)
-    controller_err = open(tmp_path / "controller.err", "wb")  # noqa: SIM115
-    controller = subprocess.Popen(
+    controller = Child(
         [sys.executable, str(REPO_ROOT / "tools" / "reference_controller.py"),
          "--plant", "hst", "--interface", "socketcan", "--channel", CHANNEL, "--setpoint", "50"],
-        cwd=REPO_ROOT, stdout=controller_out, stderr=controller_err, env=env,
+        tmp_path, "controller", env,
     )  # fmt: skip
-    accept_out = tmp_path / "accept.out"
-    accept_err = tmp_path / "accept.err"
     try:
-        with open(accept_out, "w") as out, open(accept_err, "w") as err:
-            accept = subprocess.Popen(
-                [sys.executable, "-m", "hil_plant.cli", "accept", str(plan),
-                 "--interface", "socketcan", "--channel", CHANNEL,
-                 # the guest's scheduling stalls would trip the 3 ms default now and then
-                 "--rx-timeout-cycles", "300", "--report", str(report),
-                 "--no-plots"],  # the plots are checked on the host; drawing them in the guest is slow
-                cwd=REPO_ROOT, env=env, stdout=out, stderr=err, text=True,
-            )  # fmt: skip
-            try:
-                accept.wait(timeout=ACCEPT_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                # SIGABRT: faulthandler writes where every thread was to stderr before it ends.
-                accept.send_signal(signal.SIGABRT)
-                try:
-                    accept.wait(timeout=EXIT_TIMEOUT_S)
-                except subprocess.TimeoutExpired:
-                    accept.kill()
-                    accept.wait(timeout=EXIT_TIMEOUT_S)
-                pytest.fail(
-                    f"hil-plant accept did not end within {ACCEPT_TIMEOUT_S:.0f} s; stderr:\n"
-                    f"{accept_err.read_text(errors='replace')[-3000:]}"
-                )
-    finally:
-        if controller.poll() is None:
-            controller.send_signal(signal.SIGTERM)
+        accept = Child(
+            [sys.executable, "-m", "hil_plant.cli", "accept", str(plan),
+             "--interface", "socketcan", "--channel", CHANNEL,
+             # the guest's scheduling stalls would trip the 3 ms default now and then
+             "--rx-timeout-cycles", "300", "--report", str(report),
+             "--no-plots"],  # the plots are checked on the host; drawing them in the guest is slow
+            tmp_path, "accept", env,
+        )  # fmt: skip
         try:
-            controller.wait(timeout=EXIT_TIMEOUT_S)
+            accept.popen.wait(timeout=ACCEPT_TIMEOUT_S)
         except subprocess.TimeoutExpired:
-            controller.kill()
-            controller.wait(timeout=EXIT_TIMEOUT_S)
-        controller_out.close()
-        controller_err.close()
-    controller_text = (tmp_path / "controller.out").read_text(errors="replace")
-    accept_stdout = accept_out.read_text(errors="replace")
+            # SIGABRT: faulthandler writes where every thread was to stderr before it ends.
+            accept.stop(signal.SIGABRT)
+            late = f"hil-plant accept did not end within {ACCEPT_TIMEOUT_S:.0f} s"
+            pytest.fail(f"{late}; stderr:\n{accept.stderr[-3000:]}")
+        accept.stop()
+    finally:
+        controller.stop()
+    controller_text = controller.stdout
+    accept_stdout = accept.stdout
     why = (
-        f"accept exited {accept.returncode}\n--- stdout\n{accept_stdout[-4000:]}\n--- stderr\n"
-        f"{accept_err.read_text(errors='replace')[-3000:]}\n--- controller\n{controller_text[-2000:]}"
-        f"{(tmp_path / 'controller.err').read_text(errors='replace')[-2000:]}"
+        f"accept exited {accept.popen.returncode}\n--- stdout\n{accept_stdout[-4000:]}\n--- stderr\n"
+        f"{accept.stderr[-3000:]}\n--- controller\n{controller_text[-2000:]}{controller.stderr[-2000:]}"
     )
     # A verdict, not a crash: 0 (all passed) or 1 (some failed); 2 and 3 are a bad plan or bus.
-    assert accept.returncode in (0, 1), why
+    assert accept.popen.returncode in (0, 1), why
     assert accept_stdout.strip().splitlines()[-1].startswith("vcan_short: "), why
     results = json.loads((report / "results.json").read_text())
     assert results["mode"]["simulated_time"] is False
@@ -147,5 +124,5 @@ def test_accept_in_real_time_against_the_reference_controller_process(tmp_path: 
     # milliseconds old, and the loop does not settle). Where it kept its cycle, the plan must pass.
     scheduler = summary["scheduler"]
     if scheduler["overruns"] < 0.1 * scheduler["frames"]:
-        assert accept.returncode == 0, why
+        assert accept.popen.returncode == 0, why
         assert results["verdict"] == "pass"

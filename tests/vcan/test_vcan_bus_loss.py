@@ -20,21 +20,19 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from .children import CHANNEL, EXIT_TIMEOUT_S, Child, child_env, wait_for
+
 pytestmark = pytest.mark.vcan
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-CHANNEL = "vcan0"
 READY_TIMEOUT_S = 600.0
 EVENT_TIMEOUT_S = 120.0
-EXIT_TIMEOUT_S = 120.0
-POLL_S = 0.5
 # 50 Hz and a wide RX timeout: the emulated guest cannot keep the 1 kHz default (see test_vcan_loop).
 PLANT_RATE_HZ = "50"
 RX_TIMEOUT_CYCLES = "200"
@@ -44,26 +42,11 @@ def _ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, timeout=30)
 
 
-def _wait_for(what: str, condition: Callable[[], bool], timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            pytest.fail(f"{what}: not within {timeout_s:.0f} s")
-        time.sleep(POLL_S)  # a polling interval, not a wait for time to pass
-
-
 def _csv_rows(path: Path) -> int:
     try:
         return path.read_text(encoding="utf-8").count("\n")
     except FileNotFoundError:
         return 0
-
-
-def _plant_env(tmp_path: Path) -> dict[str, str]:
-    # a numba cache the VM runner warmed on the host wins: compiling in the guest takes minutes
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
-    env.setdefault("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
-    return env
 
 
 def _plant_command(log_dir: Path, on_loss: str, controller: str = "--with-controller") -> list[str]:
@@ -74,24 +57,14 @@ def _plant_command(log_dir: Path, on_loss: str, controller: str = "--with-contro
     ]  # fmt: skip
 
 
-def _text(path: Path) -> str:
-    try:
-        return path.read_text(errors="replace")
-    except FileNotFoundError:
-        return ""
+class PlantRun(Child):
+    """One ``hil-plant run`` under the bus loss, its logs in ``folder/log``."""
 
-
-@dataclass
-class PlantRun:
-    """One ``hil-plant run`` under the bus loss, with its output in files."""
-
-    popen: subprocess.Popen[bytes]
-    log_dir: Path
-    err_path: Path
-
-    @property
-    def stderr(self) -> str:
-        return _text(self.err_path)
+    def __init__(self, folder: Path, on_loss: str, controller: str) -> None:
+        self.log_dir = folder / "log"
+        # the numba cache the VM runner warmed on the host wins: compiling in the guest takes minutes
+        env = child_env(folder / "numba")
+        super().__init__(_plant_command(self.log_dir, on_loss, controller), folder, "plant", env)
 
     def summary(self) -> dict[str, Any]:
         result: dict[str, Any] = json.loads((self.log_dir / "summary.json").read_text(encoding="utf-8"))
@@ -99,22 +72,6 @@ class PlantRun:
 
     def running(self) -> bool:
         return _csv_rows(self.log_dir / "signals.csv") > 60
-
-    def stop(self) -> None:
-        if self.popen.poll() is None:
-            self.popen.kill()
-            self.popen.wait(timeout=EXIT_TIMEOUT_S)
-
-
-def _start(folder: Path, on_loss: str, controller: str) -> PlantRun:
-    folder.mkdir(parents=True)
-    log_dir = folder / "log"
-    with open(folder / "plant.out", "wb") as out, open(folder / "plant.err", "wb") as err:
-        popen = subprocess.Popen(
-            _plant_command(log_dir, on_loss, controller), cwd=REPO_ROOT, stdout=out, stderr=err,
-            env=_plant_env(folder),
-        )  # fmt: skip
-    return PlantRun(popen, log_dir, folder / "plant.err")
 
 
 @dataclass
@@ -139,34 +96,47 @@ def bus_loss(tmp_path_factory: pytest.TempPathFactory) -> Iterator[BusLoss]:
     if shutil.which("ip") is None or os.geteuid() != 0:
         pytest.skip("needs root and iproute2 to delete and re-create vcan0")
     folder = tmp_path_factory.mktemp("bus_loss")
-    continuing = _start(folder / "continue", "continue", "--with-controller")
-    stopping = _start(folder / "stop", "stop", "--with-controller")
+    continuing = PlantRun(folder / "continue", "continue", "--with-controller")
+    stopping = PlantRun(folder / "stop", "stop", "--with-controller")
     # No in-process controller: its own bus would be lost with vcan0. The controller is this test,
     # on a bus it opens on the re-created vcan0.
-    reconnecting = _start(folder / "reconnect", "reconnect", "--no-controller")
+    reconnecting = PlantRun(folder / "reconnect", "reconnect", "--no-controller")
     plants = (continuing, stopping, reconnecting)
     controller_bus: can.BusABC | None = None
     try:
         for plant in plants:
-            _wait_for(f"plant {plant.log_dir.parent.name} running", plant.running, READY_TIMEOUT_S)
+            wait_for(f"plant {plant.log_dir.parent.name} running", plant.running, READY_TIMEOUT_S, plant)
         _ip("link", "del", "dev", CHANNEL)
         # --on-bus-loss stop: the run ends by itself, naming the lost bus.
         stopping.popen.wait(timeout=EVENT_TIMEOUT_S)
         # continue: the plant outlives the loss; it says so, and its log keeps growing.
-        _wait_for("bus lost said", lambda: " lost at t = " in continuing.stderr, EVENT_TIMEOUT_S)
+        wait_for("bus lost said", lambda: " lost at t = " in continuing.stderr, EVENT_TIMEOUT_S, continuing)
         rows_at_message = _csv_rows(continuing.log_dir / "signals.csv")
-        _wait_for(
+        wait_for(
             "plant alive after the loss",
             lambda: _csv_rows(continuing.log_dir / "signals.csv") > rows_at_message + 100,
             EVENT_TIMEOUT_S,
+            continuing,
         )
         assert continuing.popen.poll() is None
         # reconnect: an attempt while vcan0 is gone fails (and is counted); then vcan0 comes back.
-        _wait_for("bus lost said", lambda: " lost at t = " in reconnecting.stderr, EVENT_TIMEOUT_S)
-        _wait_for("a failed attempt said", lambda: "attempt 1 failed" in reconnecting.stderr, EVENT_TIMEOUT_S)
+        wait_for(
+            "bus lost said", lambda: " lost at t = " in reconnecting.stderr, EVENT_TIMEOUT_S, reconnecting
+        )
+        wait_for(
+            "a failed attempt said",
+            lambda: "attempt 1 failed" in reconnecting.stderr,
+            EVENT_TIMEOUT_S,
+            reconnecting,
+        )
         _ip("link", "add", "dev", CHANNEL, "type", "vcan")
         _ip("link", "set", "up", CHANNEL)
-        _wait_for("reconnected said", lambda: "reconnected at t = " in reconnecting.stderr, EVENT_TIMEOUT_S)
+        wait_for(
+            "reconnected said",
+            lambda: "reconnected at t = " in reconnecting.stderr,
+            EVENT_TIMEOUT_S,
+            reconnecting,
+        )
         # The loop runs again: a controller on the new vcan0 hears the plant and, commanding it,
         # brings it from its safe state back to Running (the RX time-out recovers as usual). The
         # continuing plant's socket belonged to the deleted vcan0: it stays lost and silent.
@@ -189,7 +159,7 @@ def bus_loss(tmp_path_factory: pytest.TempPathFactory) -> Iterator[BusLoss]:
         if controller_bus is not None:
             controller_bus.shutdown()
         for plant in plants:
-            plant.stop()
+            plant.stop(signal.SIGKILL)
         if not Path(f"/sys/class/net/{CHANNEL}").exists():  # for the tests that follow in this guest
             _ip("link", "add", "dev", CHANNEL, "type", "vcan")
             _ip("link", "set", "up", CHANNEL)

@@ -25,17 +25,14 @@ from __future__ import annotations
 
 import csv
 import io
-import json
-import os
 import shutil
 import signal
 import subprocess
 import sys
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any, cast
+from typing import Any, cast
 
 import can
 import pytest
@@ -43,16 +40,24 @@ import pytest
 from hil_plant.bus.dbc import e2e_data_id, load_dbc
 from hil_plant.bus.e2e import e2e_crc
 
+from .children import (
+    CHANNEL,
+    EXIT_TIMEOUT_S,
+    REPO_ROOT,
+    Child,
+    candump_frames,
+    child_env,
+    read_tail,
+    require_tool,
+    wait_for,
+)
+
 pytestmark = pytest.mark.vcan
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-CHANNEL = "vcan0"
 # Generous bounds for a software-emulated guest: the plant's first start compiles its model.
 READY_TIMEOUT_S = 600.0
 SETTLE_TIMEOUT_S = 360.0
 EVENT_TIMEOUT_S = 120.0
-EXIT_TIMEOUT_S = 120.0
-POLL_S = 1.0
 SPEED_SETPOINT_RAD_S = 50.0
 PLANT_RATE_HZ = 50
 # Gentler than the tuned 0.2 / 4: the guest's loops run late by tens of milliseconds, and a loop
@@ -65,75 +70,6 @@ HST_FEEDBACK_FAST = 0x180
 PLANT_STATUS = 0x1A0
 PLANT_STATE_RUNNING = 1
 PLANT_STATE_SAFE = 3
-
-
-def require_tool(name: str) -> str:
-    path = shutil.which(name)
-    if path is None:
-        pytest.skip(f"{name} not found: install can-utils (tools/install_vm_deps.sh)")
-    return path
-
-
-def wait_for(
-    what: str, condition: Callable[[], bool], timeout_s: float, *processes: subprocess.Popen[Any]
-) -> None:
-    """Poll ``condition`` until it holds; fail after ``timeout_s`` or when a process died."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        for process in processes:
-            if process.poll() is not None:
-                pytest.fail(f"{what}: {process.args!r} exited with {process.returncode}")
-        if time.monotonic() > deadline:
-            pytest.fail(f"{what}: not within {timeout_s:.0f} s")
-        time.sleep(POLL_S)  # a polling interval, not a wait for time to pass
-
-
-@dataclass
-class Process:
-    """A child process with its output in files."""
-
-    popen: subprocess.Popen[bytes]
-    stdout_path: Path
-    stderr_path: Path
-    handles: tuple[IO[bytes], IO[bytes]]
-
-    def stop(self, sig: int = signal.SIGTERM) -> int:
-        if self.popen.poll() is None:
-            self.popen.send_signal(sig)
-        try:
-            code = self.popen.wait(timeout=EXIT_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            self.popen.kill()
-            code = self.popen.wait(timeout=EXIT_TIMEOUT_S)
-        for handle in self.handles:
-            handle.close()
-        return code
-
-    def last_json(self) -> dict[str, Any]:
-        lines = self.stdout_path.read_text().strip().splitlines()
-        assert lines, f"no output from {self.popen.args!r}; stderr: {self.stderr_path.read_text()[-2000:]}"
-        result: dict[str, Any] = json.loads(lines[-1])
-        return result
-
-
-def start(command: list[str], folder: Path, name: str, env: dict[str, str]) -> Process:
-    folder.mkdir(parents=True, exist_ok=True)
-    stdout_path = folder / f"{name}.out"
-    stderr_path = folder / f"{name}.err"
-    out = open(stdout_path, "wb")  # noqa: SIM115 (closed by Process.stop)
-    err = open(stderr_path, "wb")  # noqa: SIM115
-    popen = subprocess.Popen(command, cwd=REPO_ROOT, stdout=out, stderr=err, env=env)
-    return Process(popen, stdout_path, stderr_path, (out, err))
-
-
-def child_env(cache_dir: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    # The project tree is read-only in the guest: numba keeps its compiled model in a writable
-    # folder, so that at most the first plant start of the session compiles. A cache the VM runner
-    # already provides (warmed on the host) wins.
-    env.setdefault("NUMBA_CACHE_DIR", str(cache_dir))
-    env["PYTHONDONTWRITEBYTECODE"] = "1"
-    return env
 
 
 def plant_command(log_dir: Path, *extra: str) -> list[str]:
@@ -155,21 +91,6 @@ def controller_command() -> list[str]:
     ]  # fmt: skip
 
 
-def read_tail(path: Path, max_bytes: int) -> str:
-    """The complete lines among the last ``max_bytes`` of a file that is still being written."""
-    try:
-        with open(path, "rb") as handle:
-            handle.seek(0, os.SEEK_END)
-            size = handle.tell()
-            handle.seek(max(0, size - max_bytes))
-            data = handle.read().decode("utf-8", errors="replace")
-    except FileNotFoundError:
-        return ""
-    if size > max_bytes:
-        data = data[data.find("\n") + 1 :]  # the first line is cut
-    return data[: data.rfind("\n") + 1]  # and so may be the last (a partial flush)
-
-
 def csv_rows(path: Path, max_bytes: int = 16_000) -> list[dict[str, float]]:
     """The last complete rows of a signals CSV that is still being written."""
     try:
@@ -186,15 +107,6 @@ def csv_rows(path: Path, max_bytes: int = 16_000) -> list[dict[str, float]]:
     return [{key: float(value) for key, value in row.items()} for row in rows]
 
 
-def candump_frames(path: Path, max_bytes: int | None = None) -> list[can.Message]:
-    """Frames of a ``candump -L`` file (its last ``max_bytes`` only, when given)."""
-    text = read_tail(path, max_bytes if max_bytes is not None else 1 << 40)
-    complete = path.with_name(path.stem + ".complete.log")
-    complete.write_text(text)
-    with can.LogReader(complete) as reader:
-        return list(reader)
-
-
 def decode(frame: can.Message) -> dict[str, Any]:
     decoded = load_dbc().database.decode_message(
         frame.arbitration_id, bytes(frame.data), decode_choices=False
@@ -202,16 +114,12 @@ def decode(frame: can.Message) -> dict[str, Any]:
     return cast(dict[str, Any], decoded)
 
 
-def report_processes(processes: dict[str, Process | None], signals_csv: Path) -> None:
+def report_processes(processes: dict[str, Child | None], signals_csv: Path) -> None:
     """Print the tail of each process's output and the last signal rows to stderr."""
     for name, process in processes.items():
         if process is None:
             continue
-        for path in (process.stdout_path, process.stderr_path):
-            try:
-                text = path.read_text(errors="replace")
-            except OSError:
-                continue
+        for path, text in ((process.stdout_path, process.stdout), (process.stderr_path, process.stderr)):
             sys.stderr.write(f"--- {name} {path.name} (last 3000 characters)\n{text[-3000:]}\n")
     keys = ("time_s", "valve_current_mA", "speed_rad_s", "plant_state", "rx_timeout", "overrun_count")
     for row in csv_rows(signals_csv)[-10:]:
@@ -238,15 +146,15 @@ def closed_loop(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> It
     folder = tmp_path_factory.mktemp("closed_loop")
     env = child_env(cache_dir)
     candump_log = folder / "candump.log"
-    dump = start([candump, "-L", CHANNEL], folder, "candump", env)
+    dump = Child([candump, "-L", CHANNEL], folder, "candump", env)
     dump_out = dump.stdout_path
-    plant = start(plant_command(folder / "plant", "--rx-timeout-cycles", "1000"), folder, "plant", env)
+    plant = Child(plant_command(folder / "plant", "--rx-timeout-cycles", "1000"), folder, "plant", env)
     # Started together, so that their starts overlap (most of a minute each in the emulated guest):
     # the controller idles until the plant's feedback arrives.
-    controller = start(controller_command(), folder, "controller", env)
+    controller = Child(controller_command(), folder, "controller", env)
     try:
         signals_csv = folder / "plant" / "signals.csv"
-        wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant.popen)
+        wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant)
 
         def settled() -> bool:
             rows = csv_rows(signals_csv)[-SETTLED_ROWS:]
@@ -256,7 +164,7 @@ def closed_loop(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> It
                 for row in rows
             )
 
-        wait_for("closed loop settled", settled, SETTLE_TIMEOUT_S, plant.popen, controller.popen)
+        wait_for("closed loop settled", settled, SETTLE_TIMEOUT_S, plant, controller)
         settled_rows = csv_rows(signals_csv)[-SETTLED_ROWS:]
         # The controller dies without a word: no more valve commands.
         controller.stop(signal.SIGKILL)
@@ -272,8 +180,8 @@ def closed_loop(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> It
                     return False
             return False
 
-        wait_for("PlantStatus says Safe", plant_says_safe, EVENT_TIMEOUT_S, plant.popen)
-        assert plant.stop() == 0, plant.stderr_path.read_text()[-2000:]
+        wait_for("PlantStatus says Safe", plant_says_safe, EVENT_TIMEOUT_S, plant)
+        assert plant.stop() == 0, plant.stderr[-2000:]
         plant_summary = plant.last_json()
     finally:
         controller.stop(signal.SIGKILL)
@@ -354,10 +262,10 @@ def hand_command(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> I
     folder = tmp_path_factory.mktemp("hand_command")
     env = child_env(cache_dir)
     # A timeout far beyond the test: the one command must hold.
-    plant = start(plant_command(folder / "plant", "--rx-timeout-cycles", "1000000"), folder, "plant", env)
+    plant = Child(plant_command(folder / "plant", "--rx-timeout-cycles", "1000000"), folder, "plant", env)
     signals_csv = folder / "plant" / "signals.csv"
     try:
-        wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant.popen)
+        wait_for("plant up", lambda: len(csv_rows(signals_csv)) > 10, READY_TIMEOUT_S, plant)
         subprocess.run(
             [cangen, CHANNEL, "-I", "600", "-L", "8", "-g", "1", "-n", "500"],
             check=True,
@@ -373,7 +281,7 @@ def hand_command(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> I
             rows = rows_at_8mA()
             return len(rows) > 10 and rows[-1]["speed_rad_s"] > 60.0
 
-        wait_for("8 mA applied", applied_and_accelerating, EVENT_TIMEOUT_S, plant.popen)
+        wait_for("8 mA applied", applied_and_accelerating, EVENT_TIMEOUT_S, plant)
         applied = rows_at_8mA()
         assert plant.stop() == 0
         summary = plant.last_json()

@@ -9,7 +9,6 @@ every wait is on a frame or a line, with a time-out generous enough for a softwa
 from __future__ import annotations
 
 import queue
-import shutil
 import subprocess
 import threading
 from collections.abc import Iterator
@@ -19,9 +18,10 @@ from typing import IO
 import can
 import pytest
 
+from .children import CHANNEL, require_tool
+
 pytestmark = pytest.mark.vcan
 
-CHANNEL = "vcan0"
 # Python in the emulated guest is several times slower than on the host: time-outs bound a failure,
 # they never measure speed.
 RECV_TIMEOUT_S = 10.0
@@ -41,14 +41,6 @@ def bus_pair() -> Iterator[tuple[can.BusABC, can.BusABC]]:
     finally:
         sender.shutdown()
         receiver.shutdown()
-
-
-def require_tool(name: str) -> str:
-    """Path of a can-utils program, or skip with the reason."""
-    path = shutil.which(name)
-    if path is None:
-        pytest.skip(f"{name} not found: install can-utils (tools/install_vm_deps.sh)")
-    return path
 
 
 def frame(index: int) -> can.Message:
