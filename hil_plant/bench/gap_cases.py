@@ -51,7 +51,7 @@ from hil_plant.bench.gap_truth import (
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
 from hil_plant.gap.effects import EFFECT_IDS
-from hil_plant.gap.metrics import combined_gap, nrmse, signal_range
+from hil_plant.gap.metrics import combined_gap, excess, nrmse, signal_range
 from hil_plant.gap.plants import gap_plant
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.rigs.cylinder.equations import CylinderParams
@@ -492,8 +492,7 @@ def run_case(
         else diagnosis.nominal_held_out.gap,
         gap_oracle=gap_oracle,
         visible_excess=max(
-            math.sqrt(max(v * v - diagnosis.floors[s] ** 2, 0.0))
-            for s, v in diagnosis.nominal_held_out.per_signal.items()
+            excess(v, diagnosis.floors[s]) for s, v in diagnosis.nominal_held_out.per_signal.items()
         ),
         family=case.family,
         start=case.start,

@@ -503,8 +503,7 @@ def diagnose(
     by_id = {e.effect_id: e for e in effects}
     entries: list[Entry] = []
     gap_present = not all(
-        math.sqrt(max(v * v - floors[s] ** 2, 0.0)) <= options.no_gap_excess
-        for s, v in held_nominal.per_signal.items()
+        excess(v, floors[s]) <= options.no_gap_excess for s, v in held_nominal.per_signal.items()
     )
     if gap_present:
         fits = _Fits(
