@@ -11,7 +11,7 @@ Each case has a 16 s fit run and a 9.6 s held-out run (``FIT_RUN_S``, ``HELD_OUT
 set is defined with them, so they are not options). Options of ``hil-plant bench gap``::
 
     --family F     the case family (``gap_cases.FAMILIES``: hst, hst_starts, hst_model_form,
-                   cylinder), or all of them (default); each is scored on its own too
+                   cylinder, hst_forms), or all of them (default); each is scored on its own too
     --cases N      run every k-th case of the family so that about N are run (default: all)
     --seed K       seed of the case set (default 0)
     --workers W    cases run at once, processes (default 2)

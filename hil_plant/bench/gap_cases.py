@@ -76,6 +76,9 @@ def _kinematic_fundamental() -> float:
 class Hidden:
     effect_id: str
     level: float
+    # the physical family the truth makes the effect in ("": its form in ``STRONG``; else a key of
+    # ``FORMS``): the library must name the effect however the rig shows it
+    form: str = ""
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,34 @@ STRONG: dict[str, Strength] = {
     # charge pressure in reverse rotation, where the library's linear loading valve pulls it below
     # atmosphere (a model-form difference, not a missing effect)
     "pump_line_makeup": lambda level, p, s: (_r(p, makeup_Pa=4.0e5 * level), s),
+}
+
+
+#: The same effects in their other physical families (``hil_plant.bench.gap_truth``'s second table),
+#: each formed otherwise than the library's form of that family: (effect id, form) -> strength.
+FORMS: dict[tuple[str, str], Strength] = {
+    # a throttle: laminar below 4 bar at level 0.5, below 1 bar at level 1 (square-root law above)
+    ("load_valve_nonlinear", "orifice"): lambda level, p, s: (
+        _r(p, orifice_transition_Pa=1.0e5 + 6.0e5 * (1.0 - level)),
+        s,
+    ),
+    # a relief poppet that cracks at 1.5 bar (level 0.5) or 3 bar (level 1)
+    ("load_valve_nonlinear", "cracking"): lambda level, p, s: (_r(p, crack_Pa=3.0e5 * level), s),
+    # a supply hose losing 12.5 bar (level 0.5) or 25 bar (level 1) at 3e-4 m^3/s
+    ("supply_pressure_droop", "line"): lambda level, p, s: (
+        _r(p, supply_line_R_Pa_s2_m6=25.0e5 * level / (3.0e-4) ** 2),
+        s,
+    ),
+    # a pump of 1.4e-4 m^3/s (level 0.5) or 1.2e-4 m^3/s (level 1) of flow: the valve draws more at speed
+    ("supply_pressure_droop", "pump_limited"): lambda level, p, s: (
+        _r(p, pump_limit_m3_s=1.6e-4 - 0.4e-4 * level),
+        s,
+    ),
+    ("bulk_modulus", "isothermal"): lambda level, p, s: (
+        _r(p, air_fraction=0.02 * level, hose_ratio=1.0 - 0.4 * level, air_exponent=1.0),
+        s,
+    ),
+    ("friction_stiction", "static"): lambda level, p, s: (_r(p, stribeck_excess_Nm=5.0 * level), s),
 }
 
 
@@ -194,8 +225,9 @@ def blind_set() -> list[Case]:
 
 #: The case families of the benchmark, each scored on its own: the hst rig settled at its first
 #: inputs (the set above), the hst rig logged from the drive enable or mid-motion, the same with a
-#: model-form difference of the truth in one regime and an effect in another, and the cylinder rig.
-FAMILIES = ("hst", "hst_starts", "hst_model_form", "cylinder")
+#: model-form difference of the truth in one regime and an effect in another, the cylinder rig, and
+#: the hst rig with effects in their other physical families (``FORMS``).
+FAMILIES = ("hst", "hst_starts", "hst_model_form", "cylinder", "hst_forms")
 
 
 def start_cases(seed: int = 0) -> list[Case]:
@@ -221,6 +253,18 @@ def model_form_cases(seed: int = 0) -> list[Case]:
     return [dataclasses.replace(c, family="hst_model_form") for c in cases]
 
 
+def form_cases(seed: int = 0) -> list[Case]:
+    """The hst rig with each effect of ``FORMS`` in its other physical family, at half and full
+    strength: the orifice-law and cracking loading valve, the supply hose and the pump-limited
+    supply, isothermal air, and a static friction map."""
+    cases = []
+    for i, (effect_id, form) in enumerate(FORMS):
+        for j, level in enumerate((0.5, 1.0)):
+            hidden = (Hidden(effect_id, level, form),)
+            cases.append(Case(f"{effect_id}~{form}@{level:g}", hidden, seed + 1400 + 10 * i + j))
+    return [dataclasses.replace(c, family="hst_forms") for c in cases]
+
+
 def cylinder_cases(seed: int = 0) -> list[Case]:
     """The cylinder rig: six clean rigs and each of its effects at half and full strength; each
     case's seed draws its excitations and its start (``hil_plant.bench.gap_cases_cylinder``)."""
@@ -242,6 +286,7 @@ def family_cases(family: str, seed: int = 0) -> list[Case]:
         "hst_starts": start_cases,
         "hst_model_form": model_form_cases,
         "cylinder": cylinder_cases,
+        "hst_forms": form_cases,
     }
     if family == "all":
         return [case for name in FAMILIES for case in makers[name](seed)]
@@ -375,7 +420,8 @@ def case_rig(case: Case) -> tuple[TruthParams, SensorModel]:
     rig = _perturbed(case.seed)
     sensors = SensorModel()
     for hidden in case.hidden:
-        rig, sensors = STRONG[hidden.effect_id](hidden.level, rig, sensors)
+        strength = FORMS[hidden.effect_id, hidden.form] if hidden.form else STRONG[hidden.effect_id]
+        rig, sensors = strength(hidden.level, rig, sensors)
     return rig, sensors
 
 
@@ -415,7 +461,8 @@ def _hst_data(case: Case, fit_s: float, held_s: float) -> CaseData:
         )
     recoveries = []
     for hidden in case.hidden:
-        shared = _recovery(hidden.effect_id, rig)
+        # a parameter is shared with the library's form of the truth's default family only
+        shared = None if hidden.form else _recovery(hidden.effect_id, rig)
         if shared is not None:
             recoveries.append((hidden.effect_id, *shared))
     return CaseData("hst", HstParams(), (run_a, run_b), oracle, without, recoveries)

@@ -32,6 +32,26 @@ drive_current_noise   50 Hz mains ripple, its 100 Hz harmonic and      one sinus
 load_friction         Bouc-Wen n = 2, beta = 0.25 on the pump shaft    Bouc-Wen n, beta fitted (Dahl)
 ===================== ================================================ ===============================
 
+Other physical families of the same effects (``Hidden.form`` in ``hil_plant.bench.gap_cases``; the
+``hst_forms`` case family), each written otherwise than the library's form of that family:
+
+===================== ================================================ ===============================
+effect ~ form         truth                                            library
+===================== ================================================ ===============================
+load_valve_nonlinear  a throttle from laminar to turbulent flow:       (1 - a) dp/Rpl + a sqrt(p_m)
+~orifice              Q = dp/Rpl sqrt((p_m + p_t) / (|dp| + p_t))      g(dp)/Rpl, a and p_m fitted
+load_valve_nonlinear  a spring-loaded poppet: lift (|dp| - p_c)_+      softplus(dp - p_c) / Rpl
+~cracking             (hyperbolic corner), Q = lift sqrt(|dp|) scaled
+                      to dp/Rpl at p_m
+supply_pressure_droop a supply hose: inertance, turbulent and          static R q|q| in series
+~line                 laminar loss, a volume at the valve's P port
+supply_pressure_droop a fixed pump of limited flow, relieved at the    accumulator with a large
+~pump_limited         set pressure, feeding a small volume             stiffness, refilled by the pump
+bulk_modulus          isothermal air (n = 1) with the Merritt mixing   isothermal air (its own
+~isothermal           law, the oil's gas release and hoses             compliance law)
+friction_stiction     a static map: exponential Stribeck decay         Gaussian Stribeck decay
+~static               (T_c + T_x exp(-|w|/w_s)) tanh(w/0.02)
+
 The nominal part is also written independently (Dasgupta 2006 eqs. 3.1-3.8): a different orifice
 regularisation (dp / (dp^2 + d^2)^(1/4)), a different low-pressure stiffness law, Coulomb friction
 as tanh over 0.02 rad/s. Integration: classical explicit Runge-Kutta 4 at 5 us (200 steps per 1 ms
@@ -55,7 +75,7 @@ from hil_plant.models.base import FloatArray
 
 FINE_STEP_S = 5.0e-6
 TABLE_STEP_S = 1.0e-4  # inputs and sensor dynamics at 10 kHz
-N_STATES = 19
+N_STATES = 20
 PISTONS = 9
 
 
@@ -122,6 +142,28 @@ class TruthParams:
     # otherwise pull below atmosphere (0: none); its opening's resistance
     makeup_Pa: float = 0.0
     makeup_R_Nsm5: float = 2.0e8
+    # load_valve_nonlinear ~ orifice: laminar-turbulent transition pressure (0: the linear law) and
+    # the pressure drop at which the throttle passes what the linear law passes
+    orifice_transition_Pa: float = 0.0
+    orifice_match_Pa: float = 10.0e5
+    # load_valve_nonlinear ~ cracking: a spring-loaded poppet's cracking pressure (0: none)
+    crack_Pa: float = 0.0
+    # supply_pressure_droop ~ line: the supply hose's turbulent loss (0: no hose), its laminar loss,
+    # inertance, and the stiffness of the volume at the valve's P port
+    supply_line_R_Pa_s2_m6: float = 0.0
+    supply_line_laminar_Nsm5: float = 2.0e9
+    supply_line_L_kg_m4: float = 2.0e8
+    supply_port_K_Pa_m3: float = 1.5e14
+    # supply_pressure_droop ~ pump_limited: the pump's flow (0: an ideal supply), the stiffness of the
+    # volume it feeds and the relief valve's resistance above the set pressure
+    pump_limit_m3_s: float = 0.0
+    pump_volume_K_Pa_m3: float = 3.0e12
+    relief_R_Nsm5: float = 5.0e8
+    # bulk_modulus: the free air's polytropic exponent (1.4 adiabatic, 1 isothermal)
+    air_exponent: float = 1.4
+    # friction_stiction ~ static: breakaway excess of an exponential Stribeck map (0: none)
+    stribeck_excess_Nm: float = 0.0
+    stribeck_speed_rad_s: float = 2.0
 
 
 def _array(p: TruthParams) -> FloatArray:
@@ -173,8 +215,21 @@ _F = {f.name: i for i, f in enumerate(dataclasses.fields(TruthParams))}
     STOP,
     MAKEUP,
     MAKEUPR,
+    OTRANS,
+    OMATCH,
+    CRACK,
+    SLR,
+    SLLAM,
+    SLL,
+    SPK,
+    PLIM,
+    PVK,
+    RELR,
+    AIRN,
+    SEXC,
+    SSPD,
 ) = range(len(_F))
-assert len(_F) == 43
+assert len(_F) == 56
 
 
 @njit(cache=True)
@@ -185,14 +240,14 @@ def _g(dp: float) -> float:
 
 
 @njit(cache=True)
-def _stiffness(k: float, p: float, air: float) -> float:
-    """Bulk stiffness at gauge pressure p: free air (adiabatic, Merritt's mixture law) and a
-    low-pressure loss of stiffness as the oil releases dissolved gas."""
+def _stiffness(k: float, p: float, air: float, n: float = 1.4) -> float:
+    """Bulk stiffness at gauge pressure p: free air (polytropic exponent n, Merritt's mixture law)
+    and a low-pressure loss of stiffness as the oil releases dissolved gas."""
     p_abs = max(p + 1.0e5, 1.0e3)
     factor = p_abs * p_abs / (p_abs * p_abs + 0.3e5 * 0.3e5)
     if air > 0.0:
         beta = 1.5e9
-        factor /= 1.0 + air * beta / (1.4 * p_abs) * (1.0e5 / p_abs) ** (1.0 / 1.4)
+        factor /= 1.0 + air * beta / (n * p_abs) * (1.0e5 / p_abs) ** (1.0 / n)
     return k * factor
 
 
@@ -239,6 +294,26 @@ def _interp(table: FloatArray, t: float) -> float:
 
 
 @njit(cache=True)
+def _supply_state(p: FloatArray) -> bool:
+    """Whether the supply pressure at the valve is a state (x[10]) of a supply form."""
+    return p[DROOP] > 0.0 or p[SLR] > 0.0 or p[PLIM] > 0.0
+
+
+@njit(cache=True)
+def _poppet_flow(dp: float, rpl: float, crack: float, match: float) -> float:
+    """A spring-loaded poppet: its lift grows with the pressure above cracking (a hyperbolic corner
+    0.2 bar wide), its flow with the lift and the square root of the drop; it passes what the linear
+    law dp/Rpl passes at dp = match."""
+    corner = 0.2e5
+    over = abs(dp) - crack
+    lift = 0.5 * (over + math.sqrt(over * over + corner * corner))
+    over_m = match - crack
+    lift_m = 0.5 * (over_m + math.sqrt(over_m * over_m + corner * corner))
+    scale = match / (rpl * lift_m * math.sqrt(match))
+    return math.copysign(scale * lift * math.sqrt(abs(dp)), dp)
+
+
+@njit(cache=True)
 def truth_derivative(
     t: float,
     x: FloatArray,
@@ -272,7 +347,7 @@ def truth_derivative(
 
     p_in, p_out, omega, theta, p_pump = x[3], x[4], x[5], x[6], x[7]
     lines = p[LINEL] > 0.0
-    p_sup = x[10] if p[DROOP] > 0.0 else p[PSUP]
+    p_sup = x[10] if _supply_state(p) else p[PSUP]
     p_va = x[14] if lines else p_in
     p_vb = x[18] if lines else p_out
     opening = _opening(spool, p[OVL], p[CLR])
@@ -308,21 +383,21 @@ def truth_derivative(
         half_r = 0.5 * p[LINER]
         qa1, qa2, pam = x[11], x[12], x[13]
         qb1, qb2, pbm = x[15], x[16], x[17]
-        dx[14] = _stiffness(k3, p_va, p[AIR]) * (q_in - qa1)
+        dx[14] = _stiffness(k3, p_va, p[AIR], p[AIRN]) * (q_in - qa1)
         dx[11] = (p_va - pam - half_r * qa1) / half_l
-        dx[13] = _stiffness(k3, pam, p[AIR]) * (qa1 - qa2)
+        dx[13] = _stiffness(k3, pam, p[AIR], p[AIRN]) * (qa1 - qa2)
         dx[12] = (pam - p_in - half_r * qa2) / half_l
-        dx[3] = _stiffness(k3, p_in, p[AIR]) * (qa2 - leak_in - leak_x - disp * omega)
-        dx[4] = _stiffness(k3, p_out, p[AIR]) * (leak_x + disp * omega - leak_out - qb1)
+        dx[3] = _stiffness(k3, p_in, p[AIR], p[AIRN]) * (qa2 - leak_in - leak_x - disp * omega)
+        dx[4] = _stiffness(k3, p_out, p[AIR], p[AIRN]) * (leak_x + disp * omega - leak_out - qb1)
         dx[15] = (p_out - pbm - half_r * qb1) / half_l
-        dx[17] = _stiffness(k3, pbm, p[AIR]) * (qb1 - qb2)
+        dx[17] = _stiffness(k3, pbm, p[AIR], p[AIRN]) * (qb1 - qb2)
         dx[16] = (pbm - p_vb - half_r * qb2) / half_l
-        dx[18] = _stiffness(k3, p_vb, p[AIR]) * (qb2 - q_out)
+        dx[18] = _stiffness(k3, p_vb, p[AIR], p[AIRN]) * (qb2 - q_out)
     else:
         for k in range(11, 19):
             dx[k] = 0.0
-        dx[3] = _stiffness(k_port, p_in, p[AIR]) * (q_in - leak_in - leak_x - disp * omega)
-        dx[4] = _stiffness(k_port, p_out, p[AIR]) * (leak_x + disp * omega - leak_out - q_out)
+        dx[3] = _stiffness(k_port, p_in, p[AIR], p[AIRN]) * (q_in - leak_in - leak_x - disp * omega)
+        dx[4] = _stiffness(k_port, p_out, p[AIR], p[AIRN]) * (leak_x + disp * omega - leak_out - q_out)
 
     if p[LUG] > 0.0:
         z = x[8]
@@ -332,7 +407,10 @@ def truth_derivative(
         friction = p[LUGS0] * z + p[LUGS1] * dz + p[RL] * omega
     else:
         dx[8] = 0.0
-        friction = p[TST] * math.tanh(omega / 0.02) + p[RL] * omega
+        coulomb = p[TST]
+        if p[SEXC] > 0.0:
+            coulomb += p[SEXC] * math.exp(-abs(omega) / p[SSPD])
+        friction = coulomb * math.tanh(omega / 0.02) + p[RL] * omega
     load_torque = 0.0
     if p[LOADY] > 0.0:
         zl = x[9]
@@ -349,13 +427,27 @@ def truth_derivative(
     q_load = dp_load / rpl_value(rpl, t)
     if p[KNEE] > 0.0:
         q_load *= 1.0 - math.exp(-abs(dp_load) / p[KNEE])
+    if p[OTRANS] > 0.0:
+        q_load *= math.sqrt((p[OMATCH] + p[OTRANS]) / (abs(dp_load) + p[OTRANS]))
+    if p[CRACK] > 0.0:
+        q_load = _poppet_flow(dp_load, rpl_value(rpl, t), p[CRACK], p[OMATCH])
     if p[MAKEUP] > 0.0 and p_pump < p[MAKEUP]:
         q_load -= (p[MAKEUP] - p_pump) / p[MAKEUPR]
-    dx[7] = _stiffness(p[KPP] * p[HOSE], p_pump, p[AIR]) * (p[DP] * omega - q_load)
+    dx[7] = _stiffness(p[KPP] * p[HOSE], p_pump, p[AIR], p[AIRN]) * (p[DP] * omega - q_load)
+    dx[19] = 0.0
     if p[DROOP] > 0.0:
         # compensator: full pump flow up to the set pressure, none at set + droop
         opening_c = min(max((p[PSUP] + 0.5 * p[DROOP] - p_sup) / p[DROOP], 0.0), 1.0)
         dx[10] = p[KACC] * (p[QPUMP] * opening_c - q_supply - 1.0e-12 * p_sup)
+    elif p[SLR] > 0.0:
+        # the hose from an ideal source at the set pressure to the volume at the valve's P port
+        q_line = x[19]
+        dx[19] = (p[PSUP] - p_sup - (p[SLR] * abs(q_line) + p[SLLAM]) * q_line) / p[SLL]
+        dx[10] = p[SPK] * (q_line - q_supply)
+    elif p[PLIM] > 0.0:
+        # the pump's whole flow goes to the valve, or over the relief valve once at its setting
+        q_relief = max(p_sup - p[PSUP], 0.0) / p[RELR]
+        dx[10] = p[PVK] * (p[PLIM] - q_supply - q_relief)
     else:
         dx[10] = 0.0
 
@@ -403,7 +495,7 @@ def _rk4_run(
             for i in range(n):
                 x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
             # the oil cannot hold tension: pressures stay above -0.9 bar gauge
-            for i in (3, 4, 7, 13, 14, 17, 18):
+            for i in (3, 4, 7, 10, 13, 14, 17, 18):
                 if x[i] < -0.9e5:
                     x[i] = -0.9e5
             t += h
@@ -536,7 +628,8 @@ def readings_of(states: FloatArray, params: TruthParams) -> dict[str, FloatArray
     if p.spool_stop_mA > 0.0:
         opening = np.clip(opening, -p.spool_stop_mA, p.spool_stop_mA)
     lines = p.line_inertance > 0.0
-    p_sup = states[:, 10] if p.comp_droop_Pa > 0.0 else np.full(states.shape[0], p.Psup)
+    supply_state = p.comp_droop_Pa > 0.0 or p.supply_line_R_Pa_s2_m6 > 0.0 or p.pump_limit_m3_s > 0.0
+    p_sup = states[:, 10] if supply_state else np.full(states.shape[0], p.Psup)
     p_va = states[:, 14] if lines else states[:, 3]
     g = np.vectorize(_g)
     q_in = np.where(
@@ -621,8 +714,10 @@ def reference_check(params: TruthParams, duration_s: float = 0.2) -> dict[str, A
 
     t_eval = np.arange(n_out) * TABLE_STEP_S
     # typical magnitudes of the states (pilot, spool, rate, pressures, speed, angle, friction
-    # states, supply, line flows and pressures)
-    scale = np.array([1, 1, 1e3, 1e6, 1e6, 10, 1, 1e6, 1, 1, 1e6, 1e-5, 1e-5, 1e6, 1e6, 1e-5, 1e-5, 1e6, 1e6])
+    # states, supply, line flows and pressures, the supply hose's flow)
+    scale = np.array(
+        [1, 1, 1e3, 1e6, 1e6, 10, 1, 1e6, 1, 1, 1e6, 1e-5, 1e-5, 1e6, 1e6, 1e-5, 1e-5, 1e6, 1e6, 1e-5]
+    )
     sol = solve_ivp(
         rhs, (0.0, t_eval[-1]), x_start, method="Radau", t_eval=t_eval, rtol=1e-8, atol=1e-8 * scale
     )
