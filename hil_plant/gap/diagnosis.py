@@ -62,6 +62,13 @@ from hil_plant.gap.screen import Candidate, screen
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.progress import Stage
 
+#: The share of the screen windows' gap an effect must be able to remove to be fitted at all.
+SCREEN_MIN_EXPLAINED = 0.02
+
+
+def _worth_fitting(candidates: Sequence[Candidate]) -> bool:
+    return any(c.explained > SCREEN_MIN_EXPLAINED for c in candidates)
+
 
 @dataclass(frozen=True)
 class Options:
@@ -498,13 +505,25 @@ def diagnose(
         candidates = screen(
             evaluator, screen_windows, nominal_params, nominal_values, effects, bar.advance, record
         )
+    gap_present = not all(
+        excess(v, floors[s]) <= options.no_gap_excess for s, v in held_nominal.per_signal.items()
+    )
+    if gap_present and not _worth_fitting(candidates):
+        # The screen lets the nominal parameters re-adjust, linearised, on its few seconds of
+        # windows; there they can mimic an effect that the re-fit on the whole fit data did not
+        # take (a pressure transducer's 5 % gain and 2 bar offset, which the supply setting and
+        # the flow gain reproduced on one 2 s window of a log from rest, left the gap to the
+        # screen as explained by drift). A gap the re-fit left, with nothing worth fitting, is
+        # screened again with the nominal parameters held.
+        with Stage("screen (nominal held)", len(effects), options.quiet) as bar:
+            candidates = screen(
+                evaluator, screen_windows, nominal_params, nominal_values, effects, bar.advance, record,
+                hold_nominal=True,
+            )  # fmt: skip
     lap("screen")
 
     by_id = {e.effect_id: e for e in effects}
     entries: list[Entry] = []
-    gap_present = not all(
-        excess(v, floors[s]) <= options.no_gap_excess for s, v in held_nominal.per_signal.items()
-    )
     if gap_present:
         fits = _Fits(
             evaluator, windows, nominal_params, held_segments, floors, regimes, options, held_nominal
@@ -667,7 +686,7 @@ class _Fits:
     ) -> list[Entry]:
         """The screen's leaders fitted one by one, each of its variants (which transducer) apart and the
         better on held-out data kept; ``by_id`` takes the effect as it was fitted."""
-        chosen = [c for c in candidates if c.explained > 0.02][: self.options.top_k]
+        chosen = [c for c in candidates if c.explained > SCREEN_MIN_EXPLAINED][: self.options.top_k]
         jobs: list[tuple[list[PlantEffect], dict[str, float]]] = []
         for c in chosen:
             full = by_id[c.effect_id]
@@ -732,7 +751,7 @@ class _Fits:
             seconds = screen(
                 self.evaluator, screen_windows, self.nominal_params, leader_values, rest, bar.advance, record
             )
-        for c in [c for c in seconds if c.explained > 0.02][: options.second_from]:
+        for c in [c for c in seconds if c.explained > SCREEN_MIN_EXPLAINED][: options.second_from]:
             if frozenset((leader.effects[0], c.effect_id)) in paired:
                 continue
             second = _restricted(originals[c.effect_id], c)

@@ -228,13 +228,18 @@ def screen(
     effects: Sequence[PlantEffect],
     advance: Callable[[], None] | None = None,
     record: Sequence[Window] | None = None,
+    hold_nominal: bool = False,
 ) -> list[Candidate]:
     """Score every effect (module docstring); sorted, most promising first. ``record``: the
-    contiguous fit data, on which spectral lines are refined (default: the windows)."""
+    contiguous fit data, on which spectral lines are refined (default: the windows).
+    ``hold_nominal``: the nominal parameters stay where they are (no N), and the shares are of r_0."""
     weights = evaluator.window_weights(windows)
     r0 = evaluator.residual_vector(windows, nominal_values, weights)
     total = float(r0 @ r0) or 1e-300
-    n_cols = nominal_sensitivity(evaluator, windows, weights, nominal, nominal_values, r0)
+    if hold_nominal:
+        n_cols = Directions.empty(r0.size)
+    else:
+        n_cols = nominal_sensitivity(evaluator, windows, weights, nominal, nominal_values, r0)
     base_left, _ = residual_after(r0, n_cols)
     lines: list[float] | None = None
     found = []
@@ -254,6 +259,8 @@ def screen(
             )
         candidate.effect_id = effect.effect_id
         candidate.explained = max(base_left - candidate.left, 0.0) / (base_left or total)
+        if hold_nominal:
+            candidate.note += ", nominal parameters held"
         found.append(candidate)
         if advance is not None:
             advance()
