@@ -628,8 +628,7 @@ def readings_of(states: FloatArray, params: TruthParams) -> dict[str, FloatArray
     if p.spool_stop_mA > 0.0:
         opening = np.clip(opening, -p.spool_stop_mA, p.spool_stop_mA)
     lines = p.line_inertance > 0.0
-    supply_state = p.comp_droop_Pa > 0.0 or p.supply_line_R_Pa_s2_m6 > 0.0 or p.pump_limit_m3_s > 0.0
-    p_sup = states[:, 10] if supply_state else np.full(states.shape[0], p.Psup)
+    p_sup = states[:, 10] if _supply_state(_array(p)) else np.full(states.shape[0], p.Psup)
     p_va = states[:, 14] if lines else states[:, 3]
     g = np.vectorize(_g)
     q_in = np.where(
