@@ -696,6 +696,7 @@ class _Fits:
                 variant = dataclasses.replace(full, params=tuple(p for p in full.params if p.name in only))
                 jobs.append(([variant], {**nominal_values, **start}))
         fitted = self.stage("fit", jobs)
+        fitted = self._from_config(jobs, fitted)
         best: dict[str, tuple[Entry, PlantEffect]] = {}
         for (job_effects, _), entry in zip(jobs, fitted, strict=True):
             held = best.get(entry.effects[0])
@@ -708,6 +709,39 @@ class _Fits:
         for entry in entries:
             self.finish(entry, by_id[entry.effects[0]].params)
         return entries
+
+    def _from_config(
+        self, jobs: Sequence[tuple[list[PlantEffect], dict[str, float]]], fitted: Sequence[Entry]
+    ) -> list[Entry]:
+        """Each fit again from the config's nominal values, where they do better on held-out data.
+
+        A kept re-fit may have half-absorbed an effect in the nominal parameters (a seal's stiction
+        as more Coulomb and less viscous friction); an effect's fit starts there and, beside the
+        effect, the drift it no longer needs is a local minimum it seldom leaves (on a cylinder with
+        bristle friction: 6 % of the held-out gap closed, 61 % with the same effect parameters and
+        the config's friction). Where the effect's parameters with the config's nominal values do
+        better on held-out data than the fit, the fit is run again from there, and the better of the
+        two on held-out data stands."""
+        config = _nominal_values(self.nominal_params)
+        again: list[int] = []
+        for k, entry in enumerate(fitted):
+            if all(entry.nominal.get(name, value) == value for name, value in config.items()):
+                continue
+            reset = held_out_score(
+                self.evaluator, self.held_segments, {**entry.params, **config}, self.floors, self.regimes
+            )
+            if reset.gap < entry.held_out.gap:
+                again.append(k)
+        if not again:
+            return list(fitted)
+        refits = self.stage(
+            "fit (config nominal)", [(jobs[k][0], {**config, **fitted[k].params}) for k in again]
+        )
+        chosen = list(fitted)
+        for k, entry in zip(again, refits, strict=True):
+            if entry.held_out.gap < chosen[k].held_out.gap:
+                chosen[k] = entry
+        return chosen
 
     def pair_specs(
         self,

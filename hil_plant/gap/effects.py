@@ -69,6 +69,7 @@ class FitParam:
     log: bool = False  # fitted in log space (a positive value spanning decades)
     magnitude: bool = True
     tolerance: float = 0.0  # |value - null| that ordinary parameter spread explains
+    only_with: str | None = None  # a shape of one alternative form alone: that form's magnitude
 
     def initial(self) -> float:
         if self.start is not None:
@@ -96,6 +97,10 @@ class PlantEffect:
     @property
     def is_output(self) -> bool:
         return self.effect_id in OUTPUT_EFFECTS
+
+    def shapes_of(self, magnitude: str) -> tuple[FitParam, ...]:
+        """The shape parameters of the form whose magnitude is ``magnitude``."""
+        return tuple(p for p in self.params if not p.magnitude and p.only_with in (None, magnitude))
 
 
 def output_effect(

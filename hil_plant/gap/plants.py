@@ -106,6 +106,7 @@ def plant_effects(attachments: Sequence[Attachment]) -> dict[str, PlantEffect]:
                 log=param.log,
                 magnitude=param.magnitude,
                 tolerance=param.tolerance,
+                only_with=param.only_with,
             )
             for param in attachment.params
             if param.fitted

@@ -284,11 +284,15 @@ def _points(effect: PlantEffect, lines: Sequence[float]) -> list[list[dict[str, 
         return [[{**shapes, m.name: m.probes[0]} for m in magnitudes if m.probes]]
     # a shape with probes of its own (a Stribeck speed) is probed at each: the change a magnitude
     # makes points another way at each shape, and a probe at the wrong one explains nothing
-    shaped = [p for p in effect.params if not p.magnitude and p.unit != "Hz" and p.probes]
-    grid: list[dict[str, float]] = [shapes]
-    for p in shaped:
-        grid = [{**g, p.name: v} for g in grid for v in p.probes]
-    return [[{**g, m.name: probe}] for g in grid for m in magnitudes for probe in m.probes]
+    points: list[list[dict[str, float]]] = []
+    for m in magnitudes:
+        own = effect.shapes_of(m.name)
+        grid: list[dict[str, float]] = [{p.name: shapes[p.name] for p in own if p.name in shapes}]
+        for p in own:
+            if p.unit != "Hz" and p.probes:
+                grid = [{**g, p.name: v} for g in grid for v in p.probes]
+        points += [[{**g, m.name: probe}] for g in grid for probe in m.probes]
+    return points
 
 
 def _screen_plant_effect(
@@ -349,12 +353,11 @@ def _screen_plant_effect(
                 best = Candidate(effect.effect_id, 0.0, left, start, note=f"probe {point}")
     best.simulations = sims
     if effect.alternatives and by_magnitude:
-        shapes = tuple(p.name for p in effect.params if not p.magnitude)
         first = min(by_magnitude, key=lambda name: by_magnitude[name][0])
-        best.only = (first, *shapes)
+        best.only = (first, *(p.name for p in effect.shapes_of(first)))
         for name, (_, start) in by_magnitude.items():
             if name != first:
-                best.variants.append(((name, *shapes), start))
+                best.variants.append(((name, *(p.name for p in effect.shapes_of(name))), start))
     return best
 
 

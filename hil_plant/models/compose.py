@@ -71,6 +71,8 @@ class EffectParam:
     ``fit_low``/``fit_high``: the range the diagnosis searches (default: the physical range).
     ``probes``, ``start``, ``log``, ``magnitude``, ``tolerance``: see ``hil_plant.gap.effects.FitParam``.
     ``fitted=False``: a switch or constant of the form, never fitted (a piston count, a flag).
+    ``only_with``: a shape that shapes one alternative form alone (a bristle stiffness), named by
+    that form's magnitude; the other forms are screened and fitted without it.
     """
 
     role: str
@@ -88,6 +90,8 @@ class EffectParam:
     tolerance: float = 0.0
     fitted: bool = True
     boolean: bool = False
+    # a shape of one of an effect's alternative forms only: that form's magnitude (its ``name``)
+    only_with: str | None = None
 
 
 @dataclass(frozen=True)

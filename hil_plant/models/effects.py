@@ -18,6 +18,17 @@ at much lower motor speed")::
 
     T_break breakaway torque or force above the Coulomb level T_c; w_str Stribeck speed
 
+  or, where the seals' bristles (presliding) carry the friction, the LuGre form (Canudas de Wit,
+  Olsson, Astrom, Lischinsky 1995, eqs. 1-4) in place of the rig's Coulomb term::
+
+    F = w + (sigma_1 / sigma_0) w',   w' = sigma_0 (v - |v| w / g(v)),
+    g(v) = F_c + (F_break - F_c) exp(-(v / v_str)^2)
+
+    w = sigma_0 z the bristles' force (N or N m; z their mean deflection), sigma_0 their stiffness
+    (N/m or N m/rad), sigma_1 their damping (N s/m or N m s/rad). Sliding steadily, w = g(v) sign(v)
+    and F is the Stribeck map above; in presliding the drive sits on the bristles' spring and
+    damper, which a static map cannot give.
+
 ``load_friction`` (yield, Coulomb or hysteretic friction of the driven load; Bouc-Wen form)::
 
     F = F_y z,   z' = (v / x_y) (1 - |z|^n (beta sign(v z) + 1 - beta))
@@ -116,6 +127,21 @@ def stribeck_excess(speed: float, breakaway_excess: float, v_stribeck: float, v_
         return 0.0
     ratio = speed / v_stribeck
     return breakaway_excess * math.exp(-ratio * ratio) * math.tanh(speed / v_reg)
+
+
+@njit(cache=True)
+def lugre_level(speed: float, coulomb: float, breakaway_excess: float, v_stribeck: float) -> float:
+    """g(v) of the LuGre friction (``friction_stiction``): the force it settles to sliding at ``speed``."""
+    ratio = speed / v_stribeck
+    return coulomb + breakaway_excess * math.exp(-ratio * ratio)
+
+
+@njit(cache=True)
+def lugre_rate(bristle_force: float, speed: float, level: float, stiffness: float) -> float:
+    """w' of the LuGre friction's bristle force w = sigma_0 z (``friction_stiction``)."""
+    if level <= 0.0:
+        return 0.0
+    return stiffness * (speed - abs(speed) * bristle_force / level)
 
 
 @njit(cache=True)

@@ -133,11 +133,27 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     ),
     _A(
         "friction_stiction",
-        forms={"friction_excess": friction_stiction.friction_excess},
+        # the static map, or the seals' bristles (LuGre) in place of the rig's Coulomb term
+        forms={
+            "friction_excess": friction_stiction.bristle_friction_excess,
+            "effect_states": friction_stiction.bristle_states,
+        },
         params=(
             _P(
                 "STIC_EXCESS",
                 "gap_stiction_excess_N",
+                "N",
+                0.0,
+                0.0,
+                1e5,
+                0.0,
+                2000.0,
+                probes=(20.0, 80.0),
+                tolerance=2.0,
+            ),
+            _P(
+                "LUGRE_EXCESS",
+                "gap_bristle_excess_N",
                 "N",
                 0.0,
                 0.0,
@@ -160,7 +176,47 @@ ATTACHMENTS: tuple[Attachment, ...] = (
                 log=True,
                 magnitude=False,
             ),
+            # a seal's bristles: 1e6 N/m bends them 15 um under the rig's 15 N of Coulomb friction,
+            # and 1e3 N s/m damps the 10 kg piston on them to a sixth of critical; the piston's
+            # presliding resonance moves with the stiffness, and a fit started half a decade
+            # from it finds it seldom, so the screen probes it in half-decades
+            _P(
+                "LUGRE_STIFFNESS",
+                "gap_bristle_stiffness_N_m",
+                "N/m",
+                1.0e6,
+                1.0e2,
+                1.0e10,
+                1.0e4,
+                1.0e8,
+                probes=(3.0e5, 1.0e6, 3.0e6, 1.0e7),
+                start=1.0e6,
+                log=True,
+                magnitude=False,
+                only_with="gap_bristle_excess_N",
+            ),
+            _P(
+                "LUGRE_DAMPING",
+                "gap_bristle_damping_Ns_m",
+                "N s/m",
+                1.0e3,
+                1.0,
+                1.0e6,
+                10.0,
+                1.0e5,
+                start=1.0e3,
+                log=True,
+                magnitude=False,
+                only_with="gap_bristle_excess_N",
+            ),
         ),
+        states=(EffectState("LUGRE_W", "bristle_force_N", 10.0),),
+        jacobian={
+            "velocity_m_s": ("bristle_force_N",),
+            "bristle_force_N": ("velocity_m_s", "bristle_force_N"),
+        },
+        prepare=friction_stiction.prepare,
+        alternatives=True,
     ),
     _A(
         "bulk_modulus",

@@ -250,7 +250,7 @@ def _pump_flow(q_m3_s: float, p: FloatArray) -> float:
     return q_m3_s
 
 
-def _friction_excess(velocity_m_s: float, p: FloatArray) -> float:
+def _friction_excess(velocity_m_s: float, x: FloatArray, p: FloatArray) -> float:
     """site friction_excess: friction force beyond Coulomb and viscous, N."""
     return 0.0
 
@@ -316,7 +316,7 @@ def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: Float
         p1 * p[_A1]
         - p2 * p[_A2]
         - friction_force(v, p[_FC], p[_VISC], p[_VREG], 0.0, 0.0)
-        - site_friction_excess(v, p)
+        - site_friction_excess(v, x, p)
         - site_load_reaction(x, p)
         - u[2]
         + end_stop_force(y, v, p[_STROKE], p[_KSTOP], p[_DSTOP], p[_WSTOP])
@@ -343,7 +343,7 @@ SITES = (
     Site("leakage_conductances", _leakage_conductances),
     Site("port_stiffness", _port_stiffness, params={"BULK_OIL": "bulk_modulus_Pa"}),
     Site("pump_flow", _pump_flow),
-    Site("friction_excess", _friction_excess, params={"V_REG": "friction_v_reg_m_s"}),
+    Site("friction_excess", _friction_excess, params={"V_REG": "friction_v_reg_m_s", "COULOMB": "coulomb_N"}),
     Site("load_reaction", _load_reaction),
     Site("effect_states", _effect_states, states={"SPEED_STATE": "velocity_m_s"}, chain=True),
 )

@@ -213,7 +213,7 @@ def _port_flows(
     return q_in, q_out, 1.0
 
 
-def _friction_excess(omega_rad_s: float, p: FloatArray) -> float:
+def _friction_excess(omega_rad_s: float, x: FloatArray, p: FloatArray) -> float:
     """site friction_excess: friction torque beyond Coulomb and viscous (eq. 3.6), N m."""
     return 0.0
 
@@ -301,7 +301,7 @@ def hst_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray
     torque = (
         displacement_torque(p_in, p_out, displacement)
         - friction_force(omega, p[_TST], p[_RL], p[_VREG], 0.0, 0.0)
-        - site_friction_excess(omega, p)
+        - site_friction_excess(omega, x, p)
         - displacement_torque(p_pump, p[_PBP], p[_DP])
         - site_load_reaction(x, p)
     )

@@ -95,7 +95,7 @@ def _load_reaction(x: FloatArray, p: FloatArray) -> float:
     return 0.0
 
 
-def _friction_excess(velocity_m_s: float, p: FloatArray) -> float:
+def _friction_excess(velocity_m_s: float, x: FloatArray, p: FloatArray) -> float:
     """site friction_excess: the actuator's own friction, N (before the load cell)."""
     return 0.0
 
@@ -121,7 +121,7 @@ def press_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArr
     """dx/dt of the press (module docstring)."""
     position, velocity = x[0], x[1]
     command = p[_G] * u[0] * M_PER_MM
-    extra = site_load_reaction(x, p) + site_friction_excess(velocity, p)
+    extra = site_load_reaction(x, p) + site_friction_excess(velocity, x, p)
     tau = site_spool_lag(p[_TAU], p)
     dxdt[0] = velocity
     dxdt[1] = (p[_K] * (command - position) - velocity - extra / p[_BH]) / tau

@@ -1,0 +1,189 @@
+"""``friction_stiction`` in its second form, the seals' bristles (LuGre): sliding steadily it is the
+static Stribeck map, at rest it holds a force below the breakaway on the bristles' spring instead of
+creeping, and the diagnosis screens and fits it apart from the static map. And the effects' fits
+started again from the config's nominal values where a kept re-fit half-absorbed the effect."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+import hil_plant.gap.diagnosis as diagnosis_module
+from hil_plant.gap.effects import FitParam, PlantEffect
+from hil_plant.gap.plants import plant_effects
+from hil_plant.gap.rank import Entry, HeldOut
+from hil_plant.gap.screen import _points
+from hil_plant.models.effects import lugre_level, lugre_rate, stribeck_excess
+from hil_plant.rigs.cylinder.effects import ATTACHMENTS, attach
+from hil_plant.rigs.cylinder.equations import CylinderParams
+
+COULOMB_N, EXCESS_N, V_STRIBECK_M_S, V_REG_M_S = 15.0, 40.0, 0.01, 5.0e-3
+SIGMA0_N_M, SIGMA1_NS_M = 1.0e6, 1.0e3
+
+
+def _cylinder(effects: tuple[str, ...] = ("friction_stiction",), **effect: float) -> tuple[Any, Any]:
+    composed = attach(list(effects))
+    params = composed.model.params_type(**{**vars(CylinderParams(pid_enabled=False)), **effect})
+    return composed, params
+
+
+def _acceleration(
+    composed: Any, params: Any, velocity_m_s: float, bristle_force_N: float
+) -> tuple[float, float]:
+    model = composed.model
+    u = np.asarray(model.input_defaults, dtype=np.float64)
+    x = np.asarray(model.initial_guess(params, u), dtype=np.float64)
+    names = model.state_names
+    x[names.index("position_m")] = 0.1
+    x[names.index("velocity_m_s")] = velocity_m_s
+    if "bristle_force_N" in names:
+        x[names.index("bristle_force_N")] = bristle_force_N
+    dxdt = np.empty(model.n_states)
+    composed.functions["derivative"](x, u, params.to_array(), dxdt)
+    rate = dxdt[names.index("bristle_force_N")] if "bristle_force_N" in names else 0.0
+    return float(dxdt[names.index("velocity_m_s")]), float(rate)
+
+
+@pytest.mark.parametrize("speed_m_s", [0.004, 0.012, -0.03, 0.2])
+def test_sliding_steadily_the_bristles_give_the_static_map(speed_m_s: float) -> None:
+    bristle, p_b = _cylinder(
+        gap_bristle_excess_N=EXCESS_N,
+        gap_stribeck_speed_m_s=V_STRIBECK_M_S,
+        gap_bristle_stiffness_N_m=SIGMA0_N_M,
+        gap_bristle_damping_Ns_m=SIGMA1_NS_M,
+    )
+    static, p_s = _cylinder(gap_stiction_excess_N=EXCESS_N, gap_stribeck_speed_m_s=V_STRIBECK_M_S)
+    level = lugre_level(speed_m_s, COULOMB_N, EXCESS_N, V_STRIBECK_M_S)
+    a_bristle, rate = _acceleration(bristle, p_b, speed_m_s, math.copysign(level, speed_m_s))
+    a_static, _ = _acceleration(static, p_s, speed_m_s, 0.0)
+    assert rate == pytest.approx(0.0, abs=1e-6)
+    # the static map's Coulomb and breakaway terms turn with tanh(v / v_reg), the bristles' with
+    # sign(v): they part only within a few v_reg of zero
+    force_apart_N = (COULOMB_N + EXCESS_N * math.exp(-((speed_m_s / V_STRIBECK_M_S) ** 2))) * (
+        1.0 - math.tanh(abs(speed_m_s) / V_REG_M_S)
+    )
+    mass_kg = float(bristle.model.input_defaults[1])
+    assert a_bristle == pytest.approx(a_static, abs=1.01 * force_apart_N / mass_kg + 1e-9)
+
+
+def test_at_its_null_value_the_bristle_form_leaves_the_rigs_coulomb_friction() -> None:
+    bristle, p_b = _cylinder()
+    bare, p_bare = _cylinder(())
+    for speed in (0.0, 0.002, -0.05):
+        a, rate = _acceleration(bristle, p_b, speed, 3.0)
+        assert rate == 0.0
+        assert a == _acceleration(bare, p_bare, speed, 0.0)[0]
+
+
+def _held_mass(force_N: float, bristles: bool, t_s: float = 0.5, dt_s: float = 2.0e-6) -> float:
+    """Travel of 10 kg pushed by ``force_N`` from rest, on the bristles or on the static map."""
+    mass, x, v, w = 10.0, 0.0, 0.0, 0.0
+    for _ in range(round(t_s / dt_s)):
+        if bristles:
+            level = lugre_level(v, COULOMB_N, EXCESS_N, V_STRIBECK_M_S)
+            rate = lugre_rate(w, v, level, SIGMA0_N_M)
+            friction = w + SIGMA1_NS_M / SIGMA0_N_M * rate
+            w += rate * dt_s
+        else:
+            friction = COULOMB_N * math.tanh(v / V_REG_M_S) + stribeck_excess(
+                v, EXCESS_N, V_STRIBECK_M_S, V_REG_M_S
+            )
+        v += (force_N - friction) / mass * dt_s
+        x += v * dt_s
+    return x
+
+
+def test_below_the_breakaway_the_bristles_hold_where_the_static_map_creeps() -> None:
+    # 20 N: above the 15 N Coulomb level, and below the 55 N breakaway even with the step's overshoot
+    early, late = _held_mass(20.0, bristles=True, t_s=0.2), _held_mass(20.0, bristles=True, t_s=0.5)
+    # on the bristles the mass comes to rest on their deflection, tens of micrometres
+    assert 0.0 < early < 1.0e-4 and abs(late - early) < 1.0e-6
+    # the regularised static map cannot hold a force above its Coulomb level at rest: it creeps
+    creep = _held_mass(20.0, bristles=False, t_s=0.5) - _held_mass(20.0, bristles=False, t_s=0.2)
+    assert creep > 1.0e-4
+    # above the breakaway the bristles let go and the mass slides
+    assert _held_mass(80.0, bristles=True, t_s=0.2) > 0.05
+
+
+def test_the_screen_probes_each_form_with_its_own_shapes() -> None:
+    effect = plant_effects(ATTACHMENTS)["friction_stiction"]
+    assert effect.alternatives
+    points = [point for group in _points(effect, []) for point in group]
+    static = [pt for pt in points if "gap_stiction_excess_N" in pt]
+    bristle = [pt for pt in points if "gap_bristle_excess_N" in pt]
+    assert len(static) == 2 and all("gap_bristle_stiffness_N_m" not in pt for pt in static)
+    stiffness = sorted({pt["gap_bristle_stiffness_N_m"] for pt in bristle})
+    assert len(bristle) == 2 * len(stiffness) and len(stiffness) >= 3
+    assert all(b / a <= 3.5 for a, b in itertools.pairwise(stiffness))
+    assert {p.name for p in effect.shapes_of("gap_stiction_excess_N")} == {"gap_stribeck_speed_m_s"}
+
+
+def _held(gap: float) -> HeldOut:
+    return HeldOut({"velocity_mm_s": gap}, {}, gap, gap, np.zeros(1))
+
+
+def _fits(nominal: tuple[FitParam, ...], held: HeldOut) -> Any:
+    """The fits' stage with nothing to simulate: the held-out score and the fits are stood in."""
+    evaluator: Any = None
+    return diagnosis_module._Fits(
+        evaluator, [], nominal, [], {}, [], diagnosis_module.Options(quiet=True), held
+    )
+
+
+def _entry(params: dict[str, float], nominal: dict[str, float], gap: float) -> Entry:
+    return Entry(("friction_stiction",), params, {}, nominal, _held(gap), 1.0, 2.0)
+
+
+def test_a_fit_stuck_in_the_re_fits_drift_is_fitted_again_from_the_config(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    nominal = (
+        FitParam("coulomb_N", "N", 15.0, 0.0, 100.0),
+        FitParam("viscous_Ns_m", "N s/m", 150.0, 75.0, 300.0),
+    )
+    effect = PlantEffect("friction_stiction", (FitParam("gap_bristle_excess_N", "N", 0.0, 0.0, 100.0),))
+    drifted = _entry({"gap_bristle_excess_N": 40.0}, {"coulomb_N": 28.0, "viscous_Ns_m": 75.0}, 0.06)
+    settled = _entry({"gap_bristle_excess_N": 30.0}, {"coulomb_N": 15.0, "viscous_Ns_m": 150.0}, 0.05)
+    scored: list[dict[str, float]] = []
+
+    def score(evaluator: Any, segments: Any, values: dict[str, float], floors: Any, regimes: Any) -> HeldOut:
+        scored.append(dict(values))
+        return _held(0.03)
+
+    refit = _entry({"gap_bristle_excess_N": 58.0}, {"coulomb_N": 16.0, "viscous_Ns_m": 151.0}, 0.02)
+    stages: list[list[Any]] = []
+    fits = _fits(nominal, drifted.held_out)
+    monkeypatch.setattr(diagnosis_module, "held_out_score", score)
+
+    def stage(name: str, jobs: list[Any]) -> list[Entry]:
+        stages.append(list(jobs))
+        return [refit]
+
+    monkeypatch.setattr(fits, "stage", stage)
+    jobs: list[tuple[list[PlantEffect], dict[str, float]]] = [([effect], {}), ([effect], {})]
+    chosen = fits._from_config(jobs, [drifted, settled])
+    # only the fit whose nominal values drifted is scored from the config, and fitted again there
+    assert scored == [{"gap_bristle_excess_N": 40.0, "coulomb_N": 15.0, "viscous_Ns_m": 150.0}]
+    assert stages == [[([effect], {"coulomb_N": 15.0, "viscous_Ns_m": 150.0, "gap_bristle_excess_N": 40.0})]]
+    assert chosen == [refit, settled]
+
+
+def test_a_fit_from_the_config_that_does_worse_on_held_out_data_is_not_taken(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    nominal = (FitParam("coulomb_N", "N", 15.0, 0.0, 100.0),)
+    effect = PlantEffect("friction_stiction", (FitParam("gap_bristle_excess_N", "N", 0.0, 0.0, 100.0),))
+    drifted = _entry({"gap_bristle_excess_N": 40.0}, {"coulomb_N": 28.0}, 0.04)
+    fits = _fits(nominal, drifted.held_out)
+    better_reset = _held(0.03)
+    monkeypatch.setattr(diagnosis_module, "held_out_score", lambda *a: better_reset)
+    monkeypatch.setattr(fits, "stage", lambda name, jobs: [_entry({}, {"coulomb_N": 15.0}, 0.05)])
+    assert fits._from_config([([effect], {})], [drifted]) == [drifted]
+    worse_reset = _held(0.05)
+    monkeypatch.setattr(diagnosis_module, "held_out_score", lambda *a: worse_reset)
+    monkeypatch.setattr(fits, "stage", lambda name, jobs: pytest.fail("fitted again without cause"))
+    assert fits._from_config([([effect], {})], [drifted]) == [drifted]
