@@ -11,7 +11,7 @@ how the diagnosis fits them (``hil_plant.rigs.hst.effects``).
 module                     sites                               effect id (``hil_plant.gap.effects``)
 =========================  ==================================  =====================================
 ``valve_dead_band``        valve_opening                       valve_dead_band
-``friction_stiction``      friction_excess                     friction_stiction
+``friction_stiction``      friction_excess, effect_states      friction_stiction
 ``load_valve_nonlinear``   load_flow                           load_valve_nonlinear
 ``piston_ripple``          displacement                        piston_ripple
 ``bulk_modulus``           port_stiffness                      bulk_modulus

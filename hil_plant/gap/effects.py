@@ -37,7 +37,7 @@ EFFECT_IDS: tuple[str, ...] = (
 
 DESCRIPTIONS: dict[str, str] = {
     "valve_dead_band": "valve dead band: the ports stay shut until the spool passes its lap",
-    "friction_stiction": "Coulomb/stiction/Stribeck friction of the drive at low speed",
+    "friction_stiction": "stiction/Stribeck friction of the drive at low speed: a static map or bristles",
     "load_valve_nonlinear": "loading valve's flow law: cracking pressure, progressive poppet or orifice",
     "piston_ripple": "multi-piston flow and torque ripple of the hydrostatic unit",
     "bulk_modulus": "air in the oil or compliant hoses: a softer, pressure-dependent fluid stiffness",

@@ -286,10 +286,10 @@ def _points(effect: PlantEffect, lines: Sequence[float]) -> list[list[dict[str, 
     # makes points another way at each shape, and a probe at the wrong one explains nothing
     points: list[list[dict[str, float]]] = []
     for m in magnitudes:
-        own = effect.shapes_of(m.name)
-        grid: list[dict[str, float]] = [{p.name: shapes[p.name] for p in own if p.name in shapes}]
+        own = effect.shapes_of(m.name)  # no frequency among them: that case returned above
+        grid: list[dict[str, float]] = [{p.name: p.initial() for p in own}]
         for p in own:
-            if p.unit != "Hz" and p.probes:
+            if p.probes:
                 grid = [{**g, p.name: v} for g in grid for v in p.probes]
         points += [[{**g, m.name: probe}] for g in grid for probe in m.probes]
     return points

@@ -9,6 +9,7 @@ every rig; the forms are in
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import partial
 
 from hil_plant.effects import (
@@ -28,6 +29,21 @@ __all__ = ["ATTACHMENTS", "attach", "library"]
 
 _A = Attachment
 _P = EffectParam
+
+#: The breakaway force above the Coulomb level, of the static friction map (and, renamed, of the
+#: bristle form)
+_BREAKAWAY = _P(
+    "STIC_EXCESS",
+    "gap_stiction_excess_N",
+    "N",
+    0.0,
+    0.0,
+    1e5,
+    0.0,
+    2000.0,
+    probes=(20.0, 80.0),
+    tolerance=2.0,
+)
 
 #: In state order: the clock (the command ripple's phase), then the load's hysteresis state.
 ATTACHMENTS: tuple[Attachment, ...] = (
@@ -139,30 +155,9 @@ ATTACHMENTS: tuple[Attachment, ...] = (
             "effect_states": friction_stiction.bristle_states,
         },
         params=(
-            _P(
-                "STIC_EXCESS",
-                "gap_stiction_excess_N",
-                "N",
-                0.0,
-                0.0,
-                1e5,
-                0.0,
-                2000.0,
-                probes=(20.0, 80.0),
-                tolerance=2.0,
-            ),
-            _P(
-                "LUGRE_EXCESS",
-                "gap_bristle_excess_N",
-                "N",
-                0.0,
-                0.0,
-                1e5,
-                0.0,
-                2000.0,
-                probes=(20.0, 80.0),
-                tolerance=2.0,
-            ),
+            _BREAKAWAY,
+            # the same breakaway above Coulomb, carried by the bristles
+            replace(_BREAKAWAY, role="LUGRE_EXCESS", name="gap_bristle_excess_N"),
             _P(
                 "STIC_SPEED",
                 "gap_stribeck_speed_m_s",
