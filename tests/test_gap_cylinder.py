@@ -80,3 +80,19 @@ def test_a_cylinder_valve_dead_band_is_named_and_fitted() -> None:
     assert first.effects[0] == "valve_dead_band"
     assert first.params["gap_dead_band_frac"] == pytest.approx(0.015, rel=0.25)
     assert first.closed_excess_pct > 80.0
+
+
+def test_a_cylinder_off_its_config_within_its_tolerances_has_no_gap() -> None:
+    # oil 4 % softer than the config says (its hoses, the air it holds), a bore 0.3 % larger and a
+    # rod side 0.3 % smaller than drawn: nothing is wrong with this rig, and the re-fit must say so
+    nominal = CylinderParams()
+    truth = {
+        "bulk_modulus_Pa": 0.96 * nominal.bulk_modulus_Pa,
+        "A1_m2": 1.003 * nominal.A1_m2,
+        "A2_m2": 0.997 * nominal.A2_m2,
+    }
+    result = _diagnose(**truth)
+    assert result.verdict == "no_gap", (result.gap_nominal_refit, [e.name for e in result.ranking])
+    # and it takes the oil's stiffness at least half-way from the config towards the rig's
+    fitted, true = result.nominal_refit["bulk_modulus_Pa"], truth["bulk_modulus_Pa"]
+    assert abs(fitted - true) < 0.5 * abs(nominal.bulk_modulus_Pa - true)
