@@ -14,8 +14,9 @@ from gap_quick import QUICK
 from hil_plant.bench.gap_cases import Case, CaseResult, run_cases
 from hil_plant.bench.gap_truth import TruthParams, simulate_truth
 from hil_plant.gap.data import MeasuredRun
-from hil_plant.gap.evaluate import Evaluator
+from hil_plant.gap.evaluate import Evaluator, Window
 from hil_plant.gap.plants import gap_plant
+from hil_plant.rigs.cylinder.equations import CylinderParams
 from hil_plant.rigs.hst.equations import HstParams
 
 FAST = QUICK
@@ -83,3 +84,36 @@ def test_a_clean_rig_has_no_gap_however_its_logs_start(results: dict[str, CaseRe
     # started at the steady state of its first input instead, the rest case showed 1-2 % on every
     # signal and came out unexplained
     assert r.verdict == "no_gap", (r.verdict, r.ranking, r.gap_nominal)
+
+
+def test_a_fit_window_starts_at_the_measured_position_not_the_reference_drift() -> None:
+    # a cylinder moving out slowly under a small valve opening; the log's position runs 2 mm ahead
+    # of what the config model integrates from the same start (a rig a little faster than its
+    # model): a window started from the reference trajectory would begin 2 mm off
+    plant = gap_plant("cylinder")
+    n, dt_s = 1500, 1e-3
+    inputs = {
+        "valve_cmd_pct": np.full(n, 3.0),
+        "load_mass_kg": np.full(n, 10.0),
+        "load_force_N": np.zeros(n),
+        "position_setpoint_mm": np.full(n, 100.0),
+    }
+    time_s = np.arange(n, dtype=np.float64) * dt_s
+    names = ["spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "position_mm", "velocity_mm_s"]
+    # the model's own run from 100 mm: what the rig would log if it matched the config
+    first = MeasuredRun("model", time_s, inputs, {name: np.zeros(n) for name in names})
+    first.readings["position_mm"][:] = 100.0
+    model = Evaluator(plant, CylinderParams(), [first], names).run_readings(0, {})
+    logged = {name: np.array(series) for name, series in model.items()}
+    logged["position_mm"] = logged["position_mm"] + np.linspace(0.0, 2.0, n)
+    run = MeasuredRun("ahead", time_s, inputs, logged)
+    evaluator = Evaluator(plant, CylinderParams(), [run], names)
+    evaluator.set_reference({})
+    warm = 1000
+    [window] = evaluator.window_readings([Window(0, warm, warm + 200, warm)], {})
+    reference = evaluator.run_readings(0, {})
+    assert logged["position_mm"][warm] - reference["position_mm"][warm] > 1.0  # the reference drifted
+    assert window["position_mm"][0] == pytest.approx(logged["position_mm"][warm], abs=1e-3)
+    # the states a warm-up settles start from the reference as before
+    assert window["p_a_bar"][0] == pytest.approx(reference["p_a_bar"][warm], rel=1e-6)
+    assert window["velocity_mm_s"][0] == pytest.approx(reference["velocity_mm_s"][warm], rel=1e-6)

@@ -13,7 +13,9 @@ readings have been?". :class:`Evaluator` answers it on one compiled plant (the a
   shaft still, mid-motion, settled;
 - fit windows: short stretches of a run, each started from the state the reference trajectory had a
   warm-up time before the window (``GapPlant.warmup_s``), so a fit simulates seconds, not minutes.
-  The warm-up lets the states settle to the new parameters before the comparison starts.
+  The warm-up lets the states settle to the new parameters before the comparison starts; the
+  measured states it cannot settle (integrators: the piston's position) start where the data has
+  them there, as a run's first state does, not where the reference has drifted to.
 
 Output effects (``sensor_delay``, ``sensor_bias_gain``) are applied to the simulated readings after
 the simulation; their parameters are named ``delay:<signal>`` (s), ``gain:<signal>`` (1) and
@@ -48,10 +50,23 @@ START_SAMPLES = 5
 @dataclass(frozen=True)
 class _StartPlan:
     """A run's first samples: (state, output, measured value) to solve, (state, leader, factor) to
-    copy."""
+    copy; ``readings`` names the reading of each solved state, for a window's start elsewhere."""
 
     solved: list[tuple[int, int, float]]
     followers: list[tuple[int, int, float]]
+    readings: tuple[str, ...] = ()
+
+
+def measured_at(values: FloatArray, sample: int) -> float:
+    """A reading at a sample: a line through ``START_SAMPLES`` samples from there, read at the
+    first (nan where they are not all finite)."""
+    stretch = values[sample : sample + START_SAMPLES]
+    if stretch.size == 0 or not np.all(np.isfinite(stretch)):
+        return math.nan
+    if stretch.size < 2:
+        return float(stretch[0])
+    _slope, intercept = np.polyfit(np.arange(stretch.size, dtype=np.float64), stretch, 1)
+    return float(intercept)
 
 
 @dataclass(frozen=True)
@@ -181,31 +196,25 @@ class Evaluator:
     def _start_plan(self, run: MeasuredRun, allowed: Sequence[str] | None) -> _StartPlan:
         """What a run's first samples say of its first state (``GapPlant.start_readings``)."""
         solved: list[tuple[int, int, float]] = []
-        used: set[str] = set()
-        k = min(START_SAMPLES, run.n)
+        used: list[str] = []
         names, outputs = self.model.state_names, self.model.output_names
         for state, reading in self.plant.start_readings:
             if state not in names or reading not in outputs or reading not in run.readings:
                 continue
             if (allowed is not None and reading not in allowed) or reading in used:
                 continue
-            values = run.readings[reading][:k]
-            if not np.all(np.isfinite(values)):
+            first = measured_at(run.readings[reading], 0)
+            if not math.isfinite(first):
                 continue
-            if k >= 2:
-                _slope, intercept = np.polyfit(np.arange(k, dtype=np.float64), values, 1)
-                first = float(intercept)
-            else:
-                first = float(values[0])
             solved.append((names.index(state), outputs.index(reading), first))
-            used.add(reading)
+            used.append(reading)
         leaders = {names[i] for i, _, _ in solved}
         followers = [
             (names.index(state), names.index(leader), factor)
             for state, leader, factor in self.plant.start_followers
             if state in names and leader in leaders
         ]
-        return _StartPlan(solved, followers)
+        return _StartPlan(solved, followers, tuple(used))
 
     def start_pins(self, r: int, p: FloatArray, x: FloatArray, u0: FloatArray) -> dict[int, float]:
         """State index -> value at run r's first sample: the measured states, solved from ``x`` so
@@ -213,12 +222,45 @@ class Evaluator:
         are affine in their states, up to an offset or gain among the parameters), and the states
         that start level with them."""
         plan = self.start_plans[r]
-        if not plan.solved:
+        return self._solved_pins(plan, plan.solved, p, x, u0, shift_followers=False)
+
+    def held_pins(
+        self, r: int, p: FloatArray, x: FloatArray, u0: FloatArray, sample: int
+    ) -> dict[int, float]:
+        """As ``start_pins``, at ``sample`` and for the measured states a steady state holds (an
+        integrator: the piston's position, the shaft's angle) only. A warm-up settles the others
+        from any start; these keep whatever they start with, so a window started from the
+        reference trajectory would carry the config model's drift (half a millimetre after 8 s of
+        a cylinder's load steps) into every candidate's comparison. A state that follows one of
+        them (the position filter of the rig's PID) moves with it by as much, keeping its lag."""
+        plan = self.start_plans[r]
+        free = self.model.steady_free
+        run = self.runs[r]
+        wanted = []
+        for (state, column, _first), reading in zip(plan.solved, plan.readings, strict=True):
+            if free[state]:
+                continue
+            value = measured_at(run.readings[reading], sample)
+            if math.isfinite(value):
+                wanted.append((state, column, value))
+        return self._solved_pins(plan, wanted, p, x, u0, shift_followers=True)
+
+    def _solved_pins(
+        self,
+        plan: _StartPlan,
+        solved: Sequence[tuple[int, int, float]],
+        p: FloatArray,
+        x: FloatArray,
+        u0: FloatArray,
+        shift_followers: bool,
+    ) -> dict[int, float]:
+        if not solved:
             return {}
+        before = np.array(x, dtype=np.float64)
         outputs = compiled_for(self.model)[0].outputs
-        states = np.array([i for i, _, _ in plan.solved])
-        columns = np.array([j for _, j, _ in plan.solved])
-        target = np.array([v for _, _, v in plan.solved])
+        states = np.array([i for i, _, _ in solved])
+        columns = np.array([j for _, j, _ in solved])
+        target = np.array([v for _, _, v in solved])
         scales = np.asarray(self.model.state_scales, dtype=np.float64)[states]
         x = np.array(x, dtype=np.float64)
         x[states] = np.where(np.isfinite(x[states]), x[states], 0.0)
@@ -237,7 +279,12 @@ class Evaluator:
             x[states] += step
         pins = {int(i): float(x[i]) for i in states}
         for state, leader, factor in plan.followers:
-            pins[state] = factor * pins[leader]
+            if leader not in pins:
+                continue
+            if shift_followers and np.isfinite(before[leader]) and np.isfinite(before[state]):
+                pins[state] = float(before[state]) + factor * (pins[leader] - float(before[leader]))
+            else:
+                pins[state] = factor * pins[leader]
         return pins
 
     def _solver(self, dt_s: float) -> Solver:
@@ -368,6 +415,10 @@ class Evaluator:
                 x0 = self.initial_state(window.run, p, window.warm)
             else:
                 x0 = reference[window.warm].copy()
+                if window.warm > 0:
+                    # the integrators start where the data has them (``held_pins``)
+                    for index, value in self.held_pins(window.run, p, x0, inputs[0], window.warm).items():
+                        x0[index] = value
                 self.plant.prepare_state(x0, p)
                 if window.warm == 0:
                     x0 = self._settled(window.run, x0, inputs[0], run.dt_s)
