@@ -66,7 +66,6 @@ def test_a_run_starts_where_its_first_samples_say() -> None:
     x0 = evaluator.initial_state(0, evaluator.base)
     assert x0[names.index("Pmi_Pa")] == pytest.approx(50e5, rel=1e-6)
     assert x0[names.index("Pmo_Pa")] == pytest.approx(50e5, rel=1e-6)
-    assert x0[names.index("p_valve_a_Pa")] == pytest.approx(50e5, rel=1e-6)  # level with its port
     assert x0[names.index("Ppp_Pa")] == pytest.approx(10e5, rel=1e-6)
     assert x0[names.index("omega_rad_s")] == pytest.approx(0.0, abs=1e-9)
     assert x0[names.index("spool_mA")] == pytest.approx(5.0, rel=1e-3)  # no reading: the command's
@@ -117,3 +116,29 @@ def test_a_fit_window_starts_at_the_measured_position_not_the_reference_drift() 
     # the states a warm-up settles start from the reference as before
     assert window["p_a_bar"][0] == pytest.approx(reference["p_a_bar"][warm], rel=1e-6)
     assert window["velocity_mm_s"][0] == pytest.approx(reference["velocity_mm_s"][warm], rel=1e-6)
+
+
+def test_a_run_logged_in_motion_starts_with_its_lines_carrying_the_motor_flow() -> None:
+    # the motor turning at a constant current, the lines' fluid inertia on (line_dynamics): at the
+    # first sample each line carries what the valve passes. Held level with its port, a line would
+    # start empty of flow, and the first milliseconds would spike the outlet by a hundred bar
+    plant = gap_plant("hst")
+    names = plant.model.state_names
+    n, dt_s = 300, 1e-3
+    inputs = {"valve_current_mA": np.full(n, 5.0), "load_resistance_Nsm5": np.full(n, 5e9)}
+    time_s = np.arange(n, dtype=np.float64) * dt_s
+    signals = ["p_motor_in_bar", "p_motor_out_bar", "p_pump_bar", "speed_rad_s", "flow_in_lpm"]
+    lines = {"gap_line_inertance_kg_m4": 4.0e8}
+    # the log: the model with its lines, settled at the first input with every state free
+    blank = MeasuredRun("settled", time_s, inputs, {s: np.zeros(n) for s in signals})
+    settled = Evaluator(plant, HstParams(), [blank], signals, start_readings=[]).run_readings(0, lines)
+    run = MeasuredRun("moving", time_s, inputs, {s: np.array(v) for s, v in settled.items()})
+    evaluator = Evaluator(plant, HstParams(), [run], signals)
+    x0 = evaluator.initial_state(0, evaluator.param_array(lines))
+    assert run.readings["speed_rad_s"][0] > 10.0
+    q_motor_m3_s = run.readings["flow_in_lpm"][0] / 6.0e4
+    assert x0[names.index("q_line_a_m3_s")] == pytest.approx(q_motor_m3_s, rel=0.02)
+    assert x0[names.index("q_line_b_m3_s")] > 0.5 * q_motor_m3_s  # the outlet returns most of it
+    model = evaluator.run_readings(0, lines)
+    for s in ("p_motor_in_bar", "p_motor_out_bar"):
+        assert np.max(np.abs(model[s] - run.readings[s])) < 0.05  # bar, over the first 0.3 s

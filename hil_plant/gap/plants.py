@@ -160,9 +160,10 @@ def hst_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
             ("omega_rad_s", "speed_rad_s"),
             ("angle_rad", "angle_rad"),
         ),
-        # the lines' valve-side pressures start at the ports': a line carries no pressure drop
-        # worth a state's estimate at the first sample
-        start_followers=(("p_valve_a_Pa", "Pmi_Pa", 1.0), ("p_valve_b_Pa", "Pmo_Pa", 1.0)),
+        # the lines' valve-side pressures and flows are left to the start's equilibrium with the
+        # measured port pressures: held level with the ports, a line carries no flow (its drop
+        # R q is zero), and a motor turning at the first sample then starts with its lines empty
+        # of flow, a pressure spike of a hundred bar in the first milliseconds of every run
     )
 
 
