@@ -44,6 +44,7 @@ from scipy.signal import find_peaks, welch
 
 from hil_plant.gap.effects import FitParam, PlantEffect
 from hil_plant.gap.evaluate import Evaluator, Window
+from hil_plant.gap.regimes import BoolArray
 from hil_plant.models.base import FloatArray
 
 DELAY_GRID_S: tuple[float, ...] = (0.0005, 0.001, 0.002, 0.003, 0.005, 0.008, 0.012, 0.02, 0.03, 0.05)
@@ -131,7 +132,7 @@ def nominal_sensitivity(
     return found
 
 
-def _signal_rows(evaluator: Evaluator, windows: Sequence[Window]) -> dict[str, FloatArray]:
+def _signal_rows(evaluator: Evaluator, windows: Sequence[Window]) -> dict[str, BoolArray]:
     """Row masks of the stacked residual for each signal (the order of residual_vector)."""
     total = sum(w.n for w in windows) * len(evaluator.signals)
     masks = {s: np.zeros(total, dtype=bool) for s in evaluator.signals}
