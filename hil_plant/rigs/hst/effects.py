@@ -16,6 +16,7 @@ datasheet spread gives (leakage within about 30 %, stiffness within 15 %).
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 from functools import partial
 
 from hil_plant.effects import (
@@ -49,8 +50,23 @@ def _prepare_supply(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> N
 _A = Attachment
 _P = EffectParam
 
-#: In state order: the load's hysteresis state, then the clock (the ripples' phase), the lines, then
-#: the supply accumulator's sag.
+#: The breakaway torque above the Coulomb level, of the static friction map (and, renamed, of the
+#: bristle form)
+_BREAKAWAY = _P(
+    "STIC_EXCESS",
+    "gap_stiction_excess_Nm",
+    "N m",
+    0.0,
+    0.0,
+    100.0,
+    0.0,
+    30.0,
+    probes=(1.0, 4.0),
+    tolerance=0.2,
+)
+
+#: In state order: the load's hysteresis state, then the clock (the ripples' phase), the lines, the
+#: bristles' torque, then the supply accumulator's sag.
 ATTACHMENTS: tuple[Attachment, ...] = (
     _A(
         "load_friction",
@@ -193,20 +209,16 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     ),
     _A(
         "friction_stiction",
-        forms={"friction_excess": friction_stiction.friction_excess},
+        # the static map, or the shaft seals' and pistons' bristles (LuGre) in place of the rig's
+        # Coulomb term
+        forms={
+            "friction_excess": friction_stiction.bristle_friction_excess,
+            "effect_states": friction_stiction.bristle_states,
+        },
         params=(
-            _P(
-                "STIC_EXCESS",
-                "gap_stiction_excess_Nm",
-                "N m",
-                0.0,
-                0.0,
-                100.0,
-                0.0,
-                30.0,
-                probes=(1.0, 4.0),
-                tolerance=0.2,
-            ),
+            _BREAKAWAY,
+            # the same breakaway above Coulomb, carried by the bristles
+            replace(_BREAKAWAY, role="LUGRE_EXCESS", name="gap_bristle_excess_Nm"),
             _P(
                 "STIC_SPEED",
                 "gap_stribeck_speed_rad_s",
@@ -221,7 +233,46 @@ ATTACHMENTS: tuple[Attachment, ...] = (
                 log=True,
                 magnitude=False,
             ),
+            # bristles that bend a milliradian under the rig's 2.5 N m of Coulomb friction, damped to a
+            # sixth of critical on the motor's and pump's 0.014 kg m^2 (2 sqrt(sigma_0 J) / 6); the
+            # presliding resonance moves with the stiffness, so the screen probes it in half-decades
+            _P(
+                "LUGRE_STIFFNESS",
+                "gap_bristle_stiffness_Nm_rad",
+                "N m/rad",
+                2.5e3,
+                1.0,
+                1.0e7,
+                10.0,
+                1.0e6,
+                probes=(8.0e2, 2.5e3, 8.0e3, 2.5e4),
+                start=2.5e3,
+                log=True,
+                magnitude=False,
+                only_with="gap_bristle_excess_Nm",
+            ),
+            _P(
+                "LUGRE_DAMPING",
+                "gap_bristle_damping_Nms_rad",
+                "N m s/rad",
+                2.0,
+                1.0e-3,
+                1.0e4,
+                1.0e-2,
+                1.0e3,
+                start=2.0,
+                log=True,
+                magnitude=False,
+                only_with="gap_bristle_excess_Nm",
+            ),
         ),
+        states=(EffectState("LUGRE_W", "bristle_torque_Nm", 1.0),),
+        jacobian={
+            "omega_rad_s": ("bristle_torque_Nm",),
+            "bristle_torque_Nm": ("omega_rad_s", "bristle_torque_Nm"),
+        },
+        prepare=friction_stiction.prepare,
+        alternatives=True,
     ),
     _A(
         "load_valve_nonlinear",

@@ -346,7 +346,7 @@ SITES = (
         params={"PORT_STIFFNESS": "Kpm_Nm5", "P_CAVITATION": "p_cavitation_Pa"},
         states={"PORT_A_STATE": "Pmi_Pa", "PORT_B_STATE": "Pmo_Pa"},
     ),
-    Site("friction_excess", _friction_excess, params={"V_REG": "friction_v_reg_rad_s"}),
+    Site("friction_excess", _friction_excess, params={"V_REG": "friction_v_reg_rad_s", "COULOMB": "Tst_Nm"}),
     Site("load_reaction", _load_reaction),
     Site("load_flow", _load_flow, params={"DP_LAM": "orifice_dp_lam_Pa"}),
     Site(
