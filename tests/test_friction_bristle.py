@@ -80,10 +80,10 @@ RIGS = {
 
 
 def _composed(
-    rig: _Rig, effects: tuple[str, ...] = ("friction_stiction",), **effect: float
+    rig: _Rig, values: dict[str, float] | None = None, effects: tuple[str, ...] = ("friction_stiction",)
 ) -> tuple[Any, Any]:
     composed = rig.attach(list(effects))
-    params = composed.model.params_type(**{**vars(rig.params), **effect})
+    params = composed.model.params_type(**{**vars(rig.params), **(values or {})})
     return composed, params
 
 
@@ -115,8 +115,8 @@ def test_sliding_steadily_the_bristles_give_the_static_map(
 ) -> None:
     rig = RIGS[rig_name]
     speed = speed_ratio * speed_scale
-    bristle, p_b = _composed(rig, **rig.effect(bristles=True))
-    static, p_s = _composed(rig, **rig.effect(bristles=False))
+    bristle, p_b = _composed(rig, rig.effect(bristles=True))
+    static, p_s = _composed(rig, rig.effect(bristles=False))
     level = lugre_level(speed, rig.coulomb, rig.excess, rig.v_stribeck)
     a_bristle, rate = _acceleration(bristle, p_b, speed, math.copysign(level, speed), rig)
     a_static, _ = _acceleration(static, p_s, speed, 0.0, rig)
@@ -129,7 +129,7 @@ def test_sliding_steadily_the_bristles_give_the_static_map(
     assert a_bristle == pytest.approx(a_static, abs=1.01 * apart / rig.inertia + 1e-9)
     # and the form acts: both differ from the rig without it near the breakaway
     if abs(speed_ratio) < 2.0:
-        bare, p_bare = _composed(rig, ())
+        bare, p_bare = _composed(rig, effects=())
         a_bare, _ = _acceleration(bare, p_bare, speed, 0.0, rig)
         assert abs(a_bristle - a_bare) > 0.2 * rig.excess / rig.inertia
 
@@ -138,7 +138,7 @@ def test_sliding_steadily_the_bristles_give_the_static_map(
 def test_at_its_null_value_the_bristle_form_leaves_the_rigs_coulomb_friction(rig_name: str) -> None:
     rig = RIGS[rig_name]
     bristle, p_b = _composed(rig)
-    bare, p_bare = _composed(rig, ())
+    bare, p_bare = _composed(rig, effects=())
     for speed in (0.0, 0.2 * rig.v_stribeck, -5.0 * rig.v_stribeck):
         a, rate = _acceleration(bristle, p_b, speed, 0.2 * rig.coulomb, rig)
         assert rate == 0.0
