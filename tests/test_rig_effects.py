@@ -105,6 +105,7 @@ def test_effect_states_come_after_the_rig_states_with_their_scales() -> None:
         "q_line_a_m3_s",
         "p_valve_b_Pa",
         "q_line_b_m3_s",
+        "bristle_torque_Nm",
         "supply_sag_Pa",
     )
     assert model.input_names[: HST.n_inputs] == HST.input_names
