@@ -118,6 +118,71 @@ def test_a_fit_window_starts_at_the_measured_position_not_the_reference_drift() 
     assert window["velocity_mm_s"][0] == pytest.approx(reference["velocity_mm_s"][warm], rel=1e-6)
 
 
+def test_a_fit_window_takes_the_measured_position_again_at_its_first_compared_sample() -> None:
+    # as above, the log's position running 2 mm ahead of the model over 1.5 s; the warm-up is
+    # 0.3 s, over which the log moves 0.4 mm more than the model does. The window's comparison must
+    # start where the log has the piston then, not where the candidate's warm-up has carried it
+    plant = gap_plant("cylinder")
+    n, dt_s = 1500, 1e-3
+    inputs = {
+        "valve_cmd_pct": np.full(n, 3.0),
+        "load_mass_kg": np.full(n, 10.0),
+        "load_force_N": np.zeros(n),
+        "position_setpoint_mm": np.full(n, 100.0),
+    }
+    time_s = np.arange(n, dtype=np.float64) * dt_s
+    names = ["spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "position_mm", "velocity_mm_s"]
+    first = MeasuredRun("model", time_s, inputs, {name: np.zeros(n) for name in names})
+    first.readings["position_mm"][:] = 100.0
+    model = Evaluator(plant, CylinderParams(), [first], names).run_readings(0, {})
+    logged = {name: np.array(series) for name, series in model.items()}
+    logged["position_mm"] = logged["position_mm"] + np.linspace(0.0, 2.0, n)
+    run = MeasuredRun("ahead", time_s, inputs, logged)
+    evaluator = Evaluator(plant, CylinderParams(), [run], names)
+    evaluator.set_reference({})
+    warm, start = 900, 1200
+    [window] = evaluator.window_readings([Window(0, start, start + 200, warm)], {})
+    assert window["position_mm"][0] == pytest.approx(logged["position_mm"][start], abs=1e-3)
+    # it moves on from there as the model moves: 200 samples later, by the model's own travel
+    travel = model["position_mm"][start + 199] - model["position_mm"][start]
+    assert window["position_mm"][199] - window["position_mm"][0] == pytest.approx(travel, rel=0.02)
+    # the warm-up's own end, before the new start, is where the model's travel from warm took it
+    [whole] = evaluator.window_readings([Window(0, warm, start + 200, warm)], {})
+    assert abs(whole["position_mm"][start - warm] - logged["position_mm"][start]) > 0.3
+
+
+def test_a_position_reading_weighs_no_more_in_a_fit_than_the_largest_gap() -> None:
+    # the gap scales weigh each signal's residual; a cylinder's position, the integral of its
+    # speed, keeps a scale of at least a quarter of the largest signal's
+    from hil_plant.gap.diagnosis import INTEGRATOR_SCALE_SHARE, _set_gap_scale
+
+    plant = gap_plant("cylinder")
+    n, dt_s = 1500, 1e-3
+    inputs = {
+        "valve_cmd_pct": 3.0 * np.sin(np.arange(n) * 2e-3 * np.pi),
+        "load_mass_kg": np.full(n, 10.0),
+        "load_force_N": np.zeros(n),
+        "position_setpoint_mm": np.full(n, 100.0),
+    }
+    time_s = np.arange(n, dtype=np.float64) * dt_s
+    names = ["spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "position_mm", "velocity_mm_s"]
+    first = MeasuredRun("model", time_s, inputs, {name: np.zeros(n) for name in names})
+    first.readings["position_mm"][:] = 100.0
+    model = Evaluator(plant, CylinderParams(), [first], names).run_readings(0, {})
+    logged = {name: np.array(series) for name, series in model.items()}
+    logged["p_a_bar"] = logged["p_a_bar"] * 1.1 + 1.0  # a large gap on one pressure only
+    run = MeasuredRun("rig", time_s, inputs, logged)
+    evaluator = Evaluator(plant, CylinderParams(), [run], names)
+    assert evaluator.integrator_readings() == ["position_mm"]
+    readings = evaluator.set_reference({})
+    _set_gap_scale(evaluator, [run], readings, [Window(0, 0, n, 0)], names)
+    largest = evaluator.gap_scale["p_a_bar"]
+    assert largest == max(evaluator.gap_scale.values()) and largest > 0.05
+    assert evaluator.gap_scale["position_mm"] == pytest.approx(INTEGRATOR_SCALE_SHARE * largest)
+    # the other signals keep their own gap (twice the noise floor at least)
+    assert evaluator.gap_scale["p_b_bar"] < INTEGRATOR_SCALE_SHARE * largest
+
+
 def test_a_run_logged_in_motion_starts_with_its_lines_carrying_the_motor_flow() -> None:
     # the motor turning at a constant current, the lines' fluid inertia on (line_dynamics): at the
     # first sample each line carries what the valve passes. Held level with its port, a line would

@@ -64,6 +64,8 @@ from hil_plant.progress import Stage
 
 #: The share of the screen windows' gap an effect must be able to remove to be fitted at all.
 SCREEN_MIN_EXPLAINED = 0.02
+#: The least gap scale of an integrator's reading, as a share of the largest (``_set_gap_scale``).
+INTEGRATOR_SCALE_SHARE = 0.25
 
 
 def _worth_fitting(candidates: Sequence[Candidate]) -> bool:
@@ -970,12 +972,23 @@ def _set_gap_scale(
     windows: Sequence[Window],
     signals: Sequence[str],
 ) -> None:
-    """Each signal's gap on the windows (at least twice its noise floor): the fits' relative weights."""
+    """Each signal's gap on the windows (at least twice its noise floor): the fits' relative weights.
+
+    A reading of an integrator (``Evaluator.integrator_readings``: a cylinder's position) has a
+    scale of at least ``INTEGRATOR_SCALE_SHARE`` of the largest one. Its error is the integral of
+    the speed error, which the speed reading charges already; with the small gap of a position
+    that the model tracks well (0.24 % of its range against 4.8 % on the bore-side pressure, on a
+    cylinder with stick-slip), one slip that a candidate places differently would otherwise
+    outweigh every pressure: the true bristle friction cost more than none on the fit windows."""
     for s in signals:
         measured = np.concatenate([runs[w.run].readings[s][w.start : w.stop] for w in windows])
         model = np.concatenate([readings[w.run][s][w.start : w.stop] for w in windows])
         window_gap = nrmse(measured, model, name=s) if np.all(np.isfinite(model)) else 1.0
         evaluator.gap_scale[s] = max(window_gap, 2.0 * noise_floor(measured, name=s), 1e-4)
+    largest = max((evaluator.gap_scale[s] for s in signals), default=0.0)
+    for s in evaluator.integrator_readings():
+        if s in evaluator.gap_scale:
+            evaluator.gap_scale[s] = max(evaluator.gap_scale[s], INTEGRATOR_SCALE_SHARE * largest)
 
 
 def _energy(

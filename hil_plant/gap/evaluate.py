@@ -216,6 +216,17 @@ class Evaluator:
         ]
         return _StartPlan(solved, followers, tuple(used))
 
+    def integrator_readings(self) -> list[str]:
+        """The compared readings that measure an integrator (a state no steady state settles: a
+        cylinder's position), each where every run's first samples have it."""
+        free = self.model.steady_free
+        found: list[str] = []
+        for plan in self.start_plans:
+            for (state, _column, _value), reading in zip(plan.solved, plan.readings, strict=True):
+                if not free[state] and reading in self.signals and reading not in found:
+                    found.append(reading)
+        return found
+
     def start_pins(self, r: int, p: FloatArray, x: FloatArray, u0: FloatArray) -> dict[int, float]:
         """State index -> value at run r's first sample: the measured states, solved from ``x`` so
         that the model's readings at ``p`` equal the measured ones (two Newton steps: the readings
@@ -399,7 +410,8 @@ class Evaluator:
         return found
 
     def _window_raw(self, windows: Sequence[Window], p: FloatArray) -> list[FloatArray]:
-        key = (*tuple(p.tolist()), *(w.warm for w in windows), *(w.stop for w in windows))
+        # the start too: the integrators are set again there (``_warmed_readings``)
+        key = (*tuple(p.tolist()), *(float(i) for w in windows for i in (w.warm, w.start, w.stop)))
         cached = self._cache.get(key)
         if cached is not None:
             self._cache.move_to_end(key)
@@ -422,16 +434,45 @@ class Evaluator:
                 self.plant.prepare_state(x0, p)
                 if window.warm == 0:
                     x0 = self._settled(window.run, x0, inputs[0], run.dt_s)
-            _, readings, done = solver.run(x0, inputs)
+            lead = window.start - window.warm if window.warm > 0 else 0
+            readings = self._warmed_readings(window, solver, x0, inputs, lead, p)
             self.simulations += inputs.shape[0]
-            readings = readings[: inputs.shape[0]]
-            if done < inputs.shape[0]:
-                readings[done:] = np.nan
             raw.append(readings)  # rows: samples warm..stop-1
         self._cache[key] = raw
         if len(self._cache) > 64:
             self._cache.popitem(last=False)
         return raw
+
+    def _warmed_readings(
+        self, window: Window, solver: Solver, x0: FloatArray, inputs: FloatArray, lead: int, p: FloatArray
+    ) -> FloatArray:
+        """A window's readings from ``x0`` at its warm-up start (nan from a divergence on). The
+        integrators are set where the data has them again at the first compared sample
+        (``held_pins``): over the warm-up they carry every speed error of the candidate, and a
+        stick-slip model that breaks away once where the rig did not (or a few milliseconds
+        apart) would start the window a slip's travel off, an offset its position reading then
+        charges at every sample though the speed reading has already charged the slip."""
+        n = inputs.shape[0]
+        free = self.model.steady_free
+        held = any(not free[state] for state, _, _ in self.start_plans[window.run].solved)
+        if not (held and 0 < lead < n):
+            _, readings, done = solver.run(x0, inputs)
+            readings = readings[:n]
+            if done < n:
+                readings[done:] = np.nan
+            return readings
+        states, first, done = solver.run(x0, inputs[:lead])
+        readings = np.full((n, self.model.n_outputs), np.nan)
+        readings[:done] = first[:done]
+        if done < lead:
+            return readings
+        x = states[lead].copy()
+        pins = self.held_pins(window.run, p, x, inputs[lead], window.start)
+        for index, value in pins.items():
+            x[index] = value
+        _, rest, done = solver.run(x, inputs[lead:])
+        readings[lead : lead + done] = rest[:done]
+        return readings
 
     # residuals --------------------------------------------------------------------------------
 
