@@ -16,6 +16,7 @@ from hil_plant.bench.gap_truth import TruthParams, simulate_truth
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.evaluate import Evaluator, Window
 from hil_plant.gap.plants import gap_plant
+from hil_plant.models.base import FloatArray
 from hil_plant.rigs.cylinder.equations import CylinderParams
 from hil_plant.rigs.hst.equations import HstParams
 
@@ -85,29 +86,45 @@ def test_a_clean_rig_has_no_gap_however_its_logs_start(results: dict[str, CaseRe
     assert r.verdict == "no_gap", (r.verdict, r.ranking, r.gap_nominal)
 
 
-def test_a_fit_window_starts_at_the_measured_position_not_the_reference_drift() -> None:
-    # a cylinder moving out slowly under a small valve opening; the log's position runs 2 mm ahead
-    # of what the config model integrates from the same start (a rig a little faster than its
-    # model): a window started from the reference trajectory would begin 2 mm off
-    plant = gap_plant("cylinder")
-    n, dt_s = 1500, 1e-3
+CYLINDER_READINGS = ["spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "position_mm", "velocity_mm_s"]
+
+
+def _cylinder_logs(command_pct: FloatArray) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
+    """(inputs, readings) of the config model's own run from 100 mm under ``command_pct`` at 1 kHz:
+    what the rig would log if it matched the config."""
+    n = command_pct.size
     inputs = {
-        "valve_cmd_pct": np.full(n, 3.0),
+        "valve_cmd_pct": command_pct,
         "load_mass_kg": np.full(n, 10.0),
         "load_force_N": np.zeros(n),
         "position_setpoint_mm": np.full(n, 100.0),
     }
-    time_s = np.arange(n, dtype=np.float64) * dt_s
-    names = ["spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "position_mm", "velocity_mm_s"]
-    # the model's own run from 100 mm: what the rig would log if it matched the config
-    first = MeasuredRun("model", time_s, inputs, {name: np.zeros(n) for name in names})
+    first = MeasuredRun("model", _time_s(n), inputs, {name: np.zeros(n) for name in CYLINDER_READINGS})
     first.readings["position_mm"][:] = 100.0
-    model = Evaluator(plant, CylinderParams(), [first], names).run_readings(0, {})
+    model = Evaluator(gap_plant("cylinder"), CylinderParams(), [first], CYLINDER_READINGS).run_readings(0, {})
+    return inputs, {name: np.array(series) for name, series in model.items()}
+
+
+def _time_s(n: int) -> FloatArray:
+    return np.arange(n, dtype=np.float64) * 1e-3
+
+
+def _position_ahead() -> tuple[Evaluator, dict[str, FloatArray], dict[str, FloatArray]]:
+    """A cylinder moving out slowly under a small valve opening, its logged position running 2 mm
+    ahead of what the config model integrates over 1.5 s (a rig a little faster than its model):
+    (evaluator with the reference set, the log, the model's own readings)."""
+    inputs, model = _cylinder_logs(np.full(1500, 3.0))
     logged = {name: np.array(series) for name, series in model.items()}
-    logged["position_mm"] = logged["position_mm"] + np.linspace(0.0, 2.0, n)
-    run = MeasuredRun("ahead", time_s, inputs, logged)
-    evaluator = Evaluator(plant, CylinderParams(), [run], names)
+    logged["position_mm"] = logged["position_mm"] + np.linspace(0.0, 2.0, 1500)
+    run = MeasuredRun("ahead", _time_s(1500), inputs, logged)
+    evaluator = Evaluator(gap_plant("cylinder"), CylinderParams(), [run], CYLINDER_READINGS)
     evaluator.set_reference({})
+    return evaluator, logged, model
+
+
+def test_a_fit_window_starts_at_the_measured_position_not_the_reference_drift() -> None:
+    # a window started from the reference trajectory would begin 2 mm off
+    evaluator, logged, _model = _position_ahead()
     warm = 1000
     [window] = evaluator.window_readings([Window(0, warm, warm + 200, warm)], {})
     reference = evaluator.run_readings(0, {})
@@ -119,34 +136,16 @@ def test_a_fit_window_starts_at_the_measured_position_not_the_reference_drift() 
 
 
 def test_a_fit_window_takes_the_measured_position_again_at_its_first_compared_sample() -> None:
-    # as above, the log's position running 2 mm ahead of the model over 1.5 s; the warm-up is
-    # 0.3 s, over which the log moves 0.4 mm more than the model does. The window's comparison must
-    # start where the log has the piston then, not where the candidate's warm-up has carried it
-    plant = gap_plant("cylinder")
-    n, dt_s = 1500, 1e-3
-    inputs = {
-        "valve_cmd_pct": np.full(n, 3.0),
-        "load_mass_kg": np.full(n, 10.0),
-        "load_force_N": np.zeros(n),
-        "position_setpoint_mm": np.full(n, 100.0),
-    }
-    time_s = np.arange(n, dtype=np.float64) * dt_s
-    names = ["spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "position_mm", "velocity_mm_s"]
-    first = MeasuredRun("model", time_s, inputs, {name: np.zeros(n) for name in names})
-    first.readings["position_mm"][:] = 100.0
-    model = Evaluator(plant, CylinderParams(), [first], names).run_readings(0, {})
-    logged = {name: np.array(series) for name, series in model.items()}
-    logged["position_mm"] = logged["position_mm"] + np.linspace(0.0, 2.0, n)
-    run = MeasuredRun("ahead", time_s, inputs, logged)
-    evaluator = Evaluator(plant, CylinderParams(), [run], names)
-    evaluator.set_reference({})
+    # a warm-up of 0.3 s, over which the log moves 0.4 mm more than the model does: the window's
+    # comparison starts where the log has the piston then, not where the warm-up carried it
+    evaluator, logged, model = _position_ahead()
     warm, start = 900, 1200
     [window] = evaluator.window_readings([Window(0, start, start + 200, warm)], {})
     assert window["position_mm"][0] == pytest.approx(logged["position_mm"][start], abs=1e-3)
     # it moves on from there as the model moves: 200 samples later, by the model's own travel
     travel = model["position_mm"][start + 199] - model["position_mm"][start]
     assert window["position_mm"][199] - window["position_mm"][0] == pytest.approx(travel, rel=0.02)
-    # the warm-up's own end, before the new start, is where the model's travel from warm took it
+    # compared from the warm-up's start instead, the same sample is where the model's travel took it
     [whole] = evaluator.window_readings([Window(0, warm, start + 200, warm)], {})
     assert abs(whole["position_mm"][start - warm] - logged["position_mm"][start]) > 0.3
 
@@ -156,26 +155,14 @@ def test_a_position_reading_weighs_no_more_in_a_fit_than_the_largest_gap() -> No
     # speed, keeps a scale of at least a quarter of the largest signal's
     from hil_plant.gap.diagnosis import INTEGRATOR_SCALE_SHARE, _set_gap_scale
 
-    plant = gap_plant("cylinder")
-    n, dt_s = 1500, 1e-3
-    inputs = {
-        "valve_cmd_pct": 3.0 * np.sin(np.arange(n) * 2e-3 * np.pi),
-        "load_mass_kg": np.full(n, 10.0),
-        "load_force_N": np.zeros(n),
-        "position_setpoint_mm": np.full(n, 100.0),
-    }
-    time_s = np.arange(n, dtype=np.float64) * dt_s
-    names = ["spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "position_mm", "velocity_mm_s"]
-    first = MeasuredRun("model", time_s, inputs, {name: np.zeros(n) for name in names})
-    first.readings["position_mm"][:] = 100.0
-    model = Evaluator(plant, CylinderParams(), [first], names).run_readings(0, {})
-    logged = {name: np.array(series) for name, series in model.items()}
+    n = 1500
+    inputs, logged = _cylinder_logs(3.0 * np.sin(np.arange(n) * 2e-3 * np.pi))
     logged["p_a_bar"] = logged["p_a_bar"] * 1.1 + 1.0  # a large gap on one pressure only
-    run = MeasuredRun("rig", time_s, inputs, logged)
-    evaluator = Evaluator(plant, CylinderParams(), [run], names)
+    run = MeasuredRun("rig", _time_s(n), inputs, logged)
+    evaluator = Evaluator(gap_plant("cylinder"), CylinderParams(), [run], CYLINDER_READINGS)
     assert evaluator.integrator_readings() == ["position_mm"]
     readings = evaluator.set_reference({})
-    _set_gap_scale(evaluator, [run], readings, [Window(0, 0, n, 0)], names)
+    _set_gap_scale(evaluator, [run], readings, [Window(0, 0, n, 0)], CYLINDER_READINGS)
     largest = evaluator.gap_scale["p_a_bar"]
     assert largest == max(evaluator.gap_scale.values()) and largest > 0.05
     assert evaluator.gap_scale["position_mm"] == pytest.approx(INTEGRATOR_SCALE_SHARE * largest)
