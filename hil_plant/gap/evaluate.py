@@ -15,7 +15,9 @@ readings have been?". :class:`Evaluator` answers it on one compiled plant (the a
   warm-up time before the window (``GapPlant.warmup_s``), so a fit simulates seconds, not minutes.
   The warm-up lets the states settle to the new parameters before the comparison starts; the
   measured states it cannot settle (integrators: the piston's position) start where the data has
-  them there, as a run's first state does, not where the reference has drifted to.
+  them there, as a run's first state does, not where the reference has drifted to, and are set
+  where the data has them again at the first compared sample, so that what a candidate's warm-up
+  integrated (a slip placed otherwise) is not charged again at every sample of the window.
 
 Output effects (``sensor_delay``, ``sensor_bias_gain``) are applied to the simulated readings after
 the simulation; their parameters are named ``delay:<signal>`` (s), ``gain:<signal>`` (1) and
