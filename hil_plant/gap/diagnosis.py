@@ -987,8 +987,7 @@ def _set_gap_scale(
         evaluator.gap_scale[s] = max(window_gap, 2.0 * noise_floor(measured, name=s), 1e-4)
     largest = max((evaluator.gap_scale[s] for s in signals), default=0.0)
     for s in evaluator.integrator_readings():
-        if s in evaluator.gap_scale:
-            evaluator.gap_scale[s] = max(evaluator.gap_scale[s], INTEGRATOR_SCALE_SHARE * largest)
+        evaluator.gap_scale[s] = max(evaluator.gap_scale[s], INTEGRATOR_SCALE_SHARE * largest)
 
 
 def _energy(

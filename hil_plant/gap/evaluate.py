@@ -218,14 +218,23 @@ class Evaluator:
         ]
         return _StartPlan(solved, followers, tuple(used))
 
-    def integrator_readings(self) -> list[str]:
-        """The compared readings that measure an integrator (a state no steady state settles: a
-        cylinder's position), each where every run's first samples have it."""
+    def _integrators(self, r: int) -> list[tuple[int, int, str]]:
+        """(state, output, reading) of each state run r's first samples measure that no steady state
+        settles (an integrator: the piston's position, the shaft's angle)."""
+        plan = self.start_plans[r]
         free = self.model.steady_free
+        return [
+            (state, column, reading)
+            for (state, column, _first), reading in zip(plan.solved, plan.readings, strict=True)
+            if not free[state]
+        ]
+
+    def integrator_readings(self) -> list[str]:
+        """The compared readings that measure an integrator (``_integrators``) in some run."""
         found: list[str] = []
-        for plan in self.start_plans:
-            for (state, _column, _value), reading in zip(plan.solved, plan.readings, strict=True):
-                if not free[state] and reading in self.signals and reading not in found:
+        for r in range(len(self.runs)):
+            for _state, _column, reading in self._integrators(r):
+                if reading in self.signals and reading not in found:
                     found.append(reading)
         return found
 
@@ -246,17 +255,13 @@ class Evaluator:
         reference trajectory would carry the config model's drift (half a millimetre after 8 s of
         a cylinder's load steps) into every candidate's comparison. A state that follows one of
         them (the position filter of the rig's PID) moves with it by as much, keeping its lag."""
-        plan = self.start_plans[r]
-        free = self.model.steady_free
         run = self.runs[r]
         wanted = []
-        for (state, column, _first), reading in zip(plan.solved, plan.readings, strict=True):
-            if free[state]:
-                continue
+        for state, column, reading in self._integrators(r):
             value = measured_at(run.readings[reading], sample)
             if math.isfinite(value):
                 wanted.append((state, column, value))
-        return self._solved_pins(plan, wanted, p, x, u0, shift_followers=True)
+        return self._solved_pins(self.start_plans[r], wanted, p, x, u0, shift_followers=True)
 
     def _solved_pins(
         self,
@@ -436,8 +441,7 @@ class Evaluator:
                 self.plant.prepare_state(x0, p)
                 if window.warm == 0:
                     x0 = self._settled(window.run, x0, inputs[0], run.dt_s)
-            lead = window.start - window.warm if window.warm > 0 else 0
-            readings = self._warmed_readings(window, solver, x0, inputs, lead, p)
+            readings = self._warmed_readings(window, solver, x0, inputs, p)
             self.simulations += inputs.shape[0]
             raw.append(readings)  # rows: samples warm..stop-1
         self._cache[key] = raw
@@ -446,7 +450,7 @@ class Evaluator:
         return raw
 
     def _warmed_readings(
-        self, window: Window, solver: Solver, x0: FloatArray, inputs: FloatArray, lead: int, p: FloatArray
+        self, window: Window, solver: Solver, x0: FloatArray, inputs: FloatArray, p: FloatArray
     ) -> FloatArray:
         """A window's readings from ``x0`` at its warm-up start (nan from a divergence on). The
         integrators are set where the data has them again at the first compared sample
@@ -455,9 +459,9 @@ class Evaluator:
         apart) would start the window a slip's travel off, an offset its position reading then
         charges at every sample though the speed reading has already charged the slip."""
         n = inputs.shape[0]
-        free = self.model.steady_free
-        held = any(not free[state] for state, _, _ in self.start_plans[window.run].solved)
-        if not (held and 0 < lead < n):
+        # a window from the run's first sample starts at the measured states already (``_settled``)
+        lead = window.start - window.warm if window.warm > 0 else 0
+        if not (self._integrators(window.run) and 0 < lead < n):
             _, readings, done = solver.run(x0, inputs)
             readings = readings[:n]
             if done < n:
