@@ -101,8 +101,13 @@ def _cylinder_logs(command_pct: FloatArray) -> tuple[dict[str, FloatArray], dict
     }
     first = MeasuredRun("model", _time_s(n), inputs, {name: np.zeros(n) for name in CYLINDER_READINGS})
     first.readings["position_mm"][:] = 100.0
-    model = Evaluator(gap_plant("cylinder"), CylinderParams(), [first], CYLINDER_READINGS).run_readings(0, {})
-    return inputs, {name: np.array(series) for name, series in model.items()}
+    # position not compared: the config model integrates it freely from 100 mm (a compared position
+    # would be set again at every INTEGRATOR_HORIZON_S)
+    compared = [s for s in CYLINDER_READINGS if s != "position_mm"]
+    evaluator = Evaluator(gap_plant("cylinder"), CylinderParams(), [first], compared)
+    _states, readings = evaluator.simulate_run(0, evaluator.base)
+    names = evaluator.model.output_names
+    return inputs, {name: readings[:, names.index(name)].copy() for name in CYLINDER_READINGS}
 
 
 def _time_s(n: int) -> FloatArray:
@@ -148,6 +153,45 @@ def test_a_fit_window_takes_the_measured_position_again_at_its_first_compared_sa
     # compared from the warm-up's start instead, the same sample is where the model's travel took it
     [whole] = evaluator.window_readings([Window(0, warm, start + 200, warm)], {})
     assert abs(whole["position_mm"][start - warm] - logged["position_mm"][start]) > 0.3
+
+
+def test_a_whole_run_takes_the_measured_position_again_every_horizon() -> None:
+    # 4.5 s of a log running 6 mm ahead of the model: the held-out run sets the piston where the log
+    # has it every INTEGRATOR_HORIZON_S, so its position error never grows past one horizon's drift
+    from hil_plant.gap.evaluate import INTEGRATOR_HORIZON_S
+
+    n = 4500
+    inputs, model = _cylinder_logs(np.full(n, 1.0))
+    logged = {name: np.array(series) for name, series in model.items()}
+    logged["position_mm"] = logged["position_mm"] + np.linspace(0.0, 6.0, n)
+    evaluator = Evaluator(
+        gap_plant("cylinder"),
+        CylinderParams(),
+        [MeasuredRun("ahead", _time_s(n), inputs, logged)],
+        CYLINDER_READINGS,
+    )
+    whole = evaluator.run_readings(0, {})
+    horizon = round(INTEGRATOR_HORIZON_S / 1e-3)
+    assert horizon == 2000
+    error = logged["position_mm"] - whole["position_mm"]
+    for start in (0, horizon, 2 * horizon):
+        assert error[start] == pytest.approx(0.0, abs=2e-3)
+    # just before each start the drift of a whole horizon: 2.67 mm
+    assert error[horizon - 1] == pytest.approx(6.0 * (horizon - 1) / (n - 1), abs=0.02)
+    assert float(np.max(np.abs(error))) < 2.7
+    # from there the piston moves as the model moves: the speed runs on without a jump
+    assert whole["velocity_mm_s"][horizon] == pytest.approx(model["velocity_mm_s"][horizon], rel=1e-3)
+    # a position the diagnosis does not compare runs free, as the config model integrates it
+    compared = [s for s in CYLINDER_READINGS if s != "position_mm"]
+    free = Evaluator(gap_plant("cylinder"), CylinderParams(), [evaluator.runs[0]], compared)
+    states, _readings = free.simulate_run(0, free.base)
+    position_m = states[:, free.model.state_names.index("position_m")]
+    steps_m = np.diff(position_m)
+    assert abs(steps_m[horizon - 1] - steps_m[horizon - 2]) < 1e-7  # no jump at the horizon
+    pinned, _readings = evaluator.simulate_run(0, evaluator.base)
+    pinned_m = pinned[:, free.model.state_names.index("position_m")]
+    jump_m = pinned_m[horizon] - pinned_m[horizon - 1] - (pinned_m[horizon - 1] - pinned_m[horizon - 2])
+    assert 1e3 * jump_m == pytest.approx(error[horizon - 1], abs=0.01)
 
 
 def test_a_position_reading_weighs_no_more_in_a_fit_than_the_largest_gap() -> None:

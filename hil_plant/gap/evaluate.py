@@ -10,7 +10,9 @@ readings have been?". :class:`Evaluator` answers it on one compiled plant (the a
   samples and read at the first; through the model's outputs, so a transducer offset among the
   parameters is taken off) and held, the others at their equilibrium with those held at the first
   inputs (the spool at the first command). A run may start anywhere: at the drive enable with the
-  shaft still, mid-motion, settled;
+  shaft still, mid-motion, settled. A compared integrator (the piston's position) is set where the
+  data has it again every ``INTEGRATOR_HORIZON_S``, as a fit window's is at its start: run open loop
+  for seconds, a position carries every speed error before it;
 - fit windows: short stretches of a run, each started from the state the reference trajectory had a
   warm-up time before the window (``GapPlant.warmup_s``), so a fit simulates seconds, not minutes.
   The warm-up lets the states settle to the new parameters before the comparison starts; the
@@ -47,6 +49,11 @@ OUTPUT_KINDS = ("delay", "gain", "bias")
 # samples a run's first state is estimated from: a line through them, read at the first, has about
 # half the noise of one sample and lags a start in a transient by less than a millisecond
 START_SAMPLES = 5
+# a whole run's integrators (the piston's position) are set where the data has them this often: run
+# open loop for seconds, a position carries every speed error before it, and one slip of a
+# stick-slip rig placed a few milliseconds apart would be charged at every later sample, though the
+# speed reading has charged it already; as long as a fit window (``Options.window_s``)
+INTEGRATOR_HORIZON_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -381,17 +388,34 @@ class Evaluator:
         return x
 
     def simulate_run(self, r: int, p: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(states, readings) of a whole run from its first state (``initial_state``); rows = samples."""
+        """(states, readings) of a whole run from its first state (``initial_state``); rows = samples.
+        The integrators are set where the data has them every ``INTEGRATOR_HORIZON_S``
+        (``held_pins``), as a fit window's are at its start (module docstring)."""
         run = self.runs[r]
-        x0 = self.initial_state(r, p)
+        x = self.initial_state(r, p)
         solver = self._solver(run.dt_s)
         solver.p[:] = p
-        states, readings, done = solver.run(x0, self.inputs[r])
-        self.simulations += run.n
-        states, readings = states[: run.n], readings[: run.n]
-        if done < run.n:
+        inputs = self.inputs[r]
+        # only where such a reading is compared: an integrator no reading charges (the shaft's angle)
+        # runs free, as it does on the rig
+        compared = any(reading in self.signals for _state, _column, reading in self._integrators(r))
+        horizon = max(1, round(INTEGRATOR_HORIZON_S / run.dt_s)) if compared else run.n
+        states = np.full((run.n, self.model.n_states), np.nan)
+        readings = np.full((run.n, self.model.n_outputs), np.nan)
+        for start in range(0, run.n, horizon):
+            stop = min(start + horizon, run.n)
+            if start > 0:
+                for index, value in self.held_pins(r, p, x, inputs[start], start).items():
+                    x[index] = value
+            chunk_states, chunk_readings, done = solver.run(x, inputs[start:stop])
+            n = stop - start
+            states[start : start + min(done, n)] = chunk_states[: min(done, n)]
             # a diverged candidate: its readings are nan from there and its error is infinite
-            readings[done:] = np.nan
+            readings[start : start + min(done, n)] = chunk_readings[: min(done, n)]
+            if done < n:
+                break
+            x = chunk_states[n].copy()
+        self.simulations += run.n
         return states, readings
 
     def run_readings(self, r: int, values: Mapping[str, float]) -> dict[str, FloatArray]:
