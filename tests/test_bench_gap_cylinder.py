@@ -73,3 +73,23 @@ def test_a_drawn_case_is_the_same_from_its_seed() -> None:
     # another seed draws another rig, excitation and start
     other = cylinder_case_runs("c", (("valve_dead_band", 0.5),), seed=9, fit_s=1.0, held_s=1.0)
     assert not np.array_equal(first[0].inputs["valve_cmd_pct"], other[0].inputs["valve_cmd_pct"])
+
+
+def test_a_step_run_draws_the_supply_below_its_relief_where_a_worn_pump_shows() -> None:
+    # at the steps' 2-5 % the relief passes what the cylinder does not take, and a worn pump reads
+    # as a lower relief setting; the fast moves ask more than the pump delivers
+    command, force = cylinder_excitation("steps", 12.0, np.random.default_rng(5))
+    assert 30.0 <= float(np.max(np.abs(command))) <= 60.0 + 5.0
+    command = np.repeat(command[::10], 10)[: command.size]
+    force = np.repeat(force[::10], 10)[: force.size]
+    supply_bar = {}
+    for wear in (0.0, 0.35):
+        truth = CylinderTruthParams(pump_wear=wear)
+        states = simulate_cylinder_truth(truth, command, force, 12.0, start="settled", position_m=0.1)
+        readings = cylinder_readings(states)
+        supply_bar[wear] = readings["p_supply_bar"]
+    crack_bar = CylinderTruthParams().crack / 1e5
+    assert float(np.min(supply_bar[0.0])) < 0.8 * crack_bar
+    # the worn pump sags further and refills slower: more than a relief setting a bar lower would
+    sag = supply_bar[0.0] - supply_bar[0.35]
+    assert float(np.max(sag)) > 3.0 * float(np.median(sag))

@@ -6,9 +6,10 @@ A case's rig has its nominal parameters perturbed by up to +-3 % (valve flow and
 modulus, pump flow, friction; the piston's areas by +-0.3 %), 0 or 1 hidden effect at a level of
 its strong magnitude (``CYLINDER_STRONG``), and two logs: a fit run (12 s) and a held-out run
 (8 s), each drawn at random from command steps between random levels, steps with load-force steps
-on top, and sweeps through zero. A run starts settled (the valve shut, the piston held), at the
-drive enable (the chambers not yet balanced) or mid-motion (``gap_truth_cylinder.STARTS``), the
-case's seed choosing which.
+on top, and sweeps through zero; the step runs have a fast move out and back about every 4 s, at
+30-60 % for 20-50 ms, which draws more than the pump delivers. A run starts settled (the valve
+shut, the piston held), at the drive enable (the chambers not yet balanced) or mid-motion
+(``gap_truth_cylinder.STARTS``), the case's seed choosing which.
 """
 
 from __future__ import annotations
@@ -45,7 +46,8 @@ CylinderStrength = Callable[
 _r = dataclasses.replace
 
 #: How the truth makes each hidden effect at a level (1: a clearly visible magnitude on +-2..5 %
-#: commands), in the truth's own forms (``gap_truth_cylinder``'s table).
+#: commands; a worn pump only in the fast moves, where the pump is drawn down), in the truth's own
+#: forms (``gap_truth_cylinder``'s table).
 CYLINDER_STRONG: dict[str, CylinderStrength] = {
     "valve_dead_band": lambda level, p, s: (_r(p, overlap=0.015 * level), s),
     "friction_stiction": lambda level, p, s: (_r(p, lugre_excess_N=60.0 * level), s),

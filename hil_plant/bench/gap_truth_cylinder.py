@@ -371,12 +371,29 @@ def cylinder_readings(states: FloatArray) -> dict[str, FloatArray]:
     }
 
 
+def _fast_moves(command: FloatArray, duration_s: float, rng: np.random.Generator) -> None:
+    """One fast move out and back every 4 s or so, at a random time and in a random direction:
+    30-60 % for 20-50 ms, then as long the other way (the metering edge that lets the bore side out
+    limits a return as the one that lets it in limits a move out). The valve then asks for more than
+    the pump delivers and the supply sags below its relief, the one time a pump's delivery shows: at
+    the 2-5 % of the steps the relief valve passes what the cylinder does not take, and a worn pump
+    reads as a lower relief setting."""
+    n = command.size
+    for _ in range(max(1, round(duration_s / 4.0))):
+        level = rng.uniform(30.0, 60.0) * (1.0 if rng.uniform() < 0.5 else -1.0)
+        out = max(1, int(rng.uniform(0.02, 0.05) / TABLE_STEP_S))
+        k = int(rng.uniform(0.1, 0.9) * max(n - 2 * out, 1))
+        command[k : k + out] = level
+        command[k + out : k + 2 * out] = -level
+
+
 def cylinder_excitation(
     kind: str, duration_s: float, rng: np.random.Generator
 ) -> tuple[FloatArray, FloatArray]:
     """A valve command (%) and a load force (N) at 10 kHz, drawn at random: zero-mean command steps
-    between random levels, a sweep through zero, or steps with load-force steps on top. Every
-    command has no net travel, so the piston stays off its end stops."""
+    between random levels with fast moves among them (``_fast_moves``), a sweep through zero, or
+    steps with load-force steps on top. Every command has about no net travel, so the piston stays
+    off its end stops."""
     n = round(duration_s / TABLE_STEP_S) + 2
     t = np.arange(n) * TABLE_STEP_S
     force = np.zeros(n)
@@ -389,6 +406,7 @@ def cylinder_excitation(
             command[k : k + hold] = rng.uniform(-amplitude, amplitude)
             k += hold
         command -= np.mean(command)
+        _fast_moves(command, duration_s, rng)
         if kind == "load_steps":
             k = 0
             while k < n:
