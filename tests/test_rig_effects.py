@@ -152,3 +152,39 @@ def test_the_press_library_at_null_values_is_the_bare_press_bit_for_bit() -> Non
         runs.append(np.hstack([readings, states[:, : MTS_PRESS.n_states]]))
     np.testing.assert_array_equal(runs[1], runs[0])
     assert np.ptp(runs[0][:, 1]) > 100.0  # the force moved: the comparison is not of two rests
+
+
+def test_a_slew_limited_spool_moves_at_its_top_speed_on_a_large_step_only() -> None:
+    # valve_dynamics' second family on the cylinder: a pilot stage that bounds the spool's speed.
+    # A 50 % step at 1 / 0.2 s takes 100 ms; the 2.3 ms lag alone takes about 10 ms. A 1 % step
+    # asks for 4 per second at most, below the bound, and moves as the lag moves it.
+    from hil_plant.gap.data import MeasuredRun
+    from hil_plant.gap.evaluate import Evaluator
+    from hil_plant.gap.plants import gap_plant
+    from hil_plant.rigs.cylinder.equations import CylinderParams
+
+    n = 300
+    readings = ["spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "velocity_mm_s"]
+    spool = {}
+    for step_pct in (50.0, 1.0):
+        command = np.where(np.arange(n) >= 50, step_pct, 0.0)
+        inputs = {
+            "valve_cmd_pct": command,
+            "load_mass_kg": np.full(n, 10.0),
+            "load_force_N": np.zeros(n),
+            "position_setpoint_mm": np.full(n, 100.0),
+        }
+        logged = {name: np.zeros(n) for name in [*readings, "position_mm"]}
+        logged["position_mm"][:] = 100.0
+        logged["p_supply_bar"][:] = 57.0
+        run = MeasuredRun("step", np.arange(n, dtype=np.float64) * 1e-3, inputs, logged)
+        evaluator = Evaluator(gap_plant("cylinder"), CylinderParams(), [run], readings)
+        for slew_s in (0.0, 0.2):
+            spool[step_pct, slew_s] = evaluator.run_readings(0, {"gap_spool_slew_s": slew_s})["spool_pos_pct"]
+    limited = spool[50.0, 0.2]
+    # 0.5 % per millisecond from the step on, up to the command
+    assert limited[100] == pytest.approx(25.0, abs=0.3)
+    assert np.max(np.diff(limited)) == pytest.approx(0.5, rel=0.02)
+    assert limited[160] == pytest.approx(50.0, abs=0.1)
+    assert spool[50.0, 0.0][70] == pytest.approx(50.0, abs=0.1)  # the lag alone: there in 20 ms
+    np.testing.assert_array_equal(spool[1.0, 0.2], spool[1.0, 0.0])

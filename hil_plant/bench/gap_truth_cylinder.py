@@ -15,8 +15,8 @@ friction_stiction     LuGre bristle state: sigma0 z + sigma1 z' + c v, Stribeck 
                       g(v) = F_c + F_x exp(-(v/v_s)^2)
 bulk_modulus          adiabatic free air (n = 1.4), Merritt's mixture  isothermal air, hose ratio
                       law, and a gas-release stiffness loss at low p
-valve_dynamics        a first-order pilot stage before the spool and   spool time-constant ratio
-                      a spool slew limit
+valve_dynamics        a first-order pilot stage before the spool and   spool time-constant ratio,
+                      a spool slew limit                               or a slew limit (apart)
 leakage_change        a worn piston seal: laminar plus turbulent       laminar cross-port
                       cross-port flow                                  conductance
 supply_pressure_droop a worn pump: volumetric losses grow with the     pump flow ratio (constant)

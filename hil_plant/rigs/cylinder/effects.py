@@ -225,8 +225,15 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     ),
     _A(
         "valve_dynamics",
-        forms={"spool_lag": valve_dynamics.spool_lag},
-        params=(valve_dynamics.tau_ratio("gap_tau_ratio", probes=(0.4, 3.0), tolerance=0.15),),
+        # two families, fitted apart: a slower (or faster) spool, and a spool whose pilot stage
+        # bounds its speed on large commands (the DDV633's 2.3 ms lag passes full travel in about
+        # 10 ms: a slew time of 0.2 s shows on a fast move, never on the steps' few per cent)
+        forms={"spool_lag": valve_dynamics.spool_lag, "spool_rate": valve_dynamics.spool_rate},
+        params=(
+            valve_dynamics.tau_ratio("gap_tau_ratio", probes=(0.4, 3.0), tolerance=0.15),
+            valve_dynamics.slew_time("gap_spool_slew_s", probes=(0.2,), tolerance=0.01),
+        ),
+        alternatives=True,
     ),
     _A(
         "supply_pressure_droop",

@@ -39,7 +39,8 @@ viscous 150 N s/m (a 16 mm bore cylinder's seal friction; the paper gives the fo
 
 Sites where effects attach (``hil_plant.models.compose``; the effects in
 ``hil_plant.rigs.cylinder.effects``), each written below as its identity, the paper's term:
-drive_command (the valve command), spool_lag (tau), valve_opening (the spool opening),
+drive_command (the valve command), spool_lag (tau), spool_rate (xs', as eq. 8 gives it),
+valve_opening (the spool opening),
 leakage_conductances (the null leakage and K1), port_stiffness (beta), pump_flow (Qs),
 friction_excess and load_reaction (forces beyond Coulomb and viscous) and effect_states (the
 derivatives of states effects add).
@@ -228,6 +229,11 @@ def _spool_lag(tau_s: float, p: FloatArray) -> float:
     return tau_s
 
 
+def _spool_rate(rate_1_s: float, p: FloatArray) -> float:
+    """site spool_rate: the spool's speed, fraction of full travel per second (eq. 8 unbounded)."""
+    return rate_1_s
+
+
 def _valve_opening(opening_frac: float, p: FloatArray) -> float:
     """site valve_opening: the spool opening the metering edges see, fraction of full travel."""
     return opening_frac
@@ -268,6 +274,7 @@ def _effect_states(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray
 # identity above
 site_drive_command = _drive_command
 site_spool_lag = _spool_lag
+site_spool_rate = _spool_rate
 site_valve_opening = _valve_opening
 site_leakage_conductances = _leakage_conductances
 site_port_stiffness = _port_stiffness
@@ -291,7 +298,9 @@ def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: Float
         dxdt[6] = 0.0
         dxdt[7] = 0.0
     command_pct = site_drive_command(command_pct, x, u, p)
-    dxdt[0] = (clip(command_pct, -100.0, 100.0) / 100.0 - spool) / site_spool_lag(p[_TAU], p)
+    dxdt[0] = site_spool_rate(
+        (clip(command_pct, -100.0, 100.0) / 100.0 - spool) / site_spool_lag(p[_TAU], p), p
+    )
 
     opening = site_valve_opening(clip(spool, -1.0, 1.0), p)
     coefficient = _valve_coefficient(p)
@@ -339,6 +348,7 @@ def cylinder_outputs(x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray)
 SITES = (
     Site("drive_command", _drive_command),
     Site("spool_lag", _spool_lag),
+    Site("spool_rate", _spool_rate),
     Site("valve_opening", _valve_opening),
     Site("leakage_conductances", _leakage_conductances),
     Site("port_stiffness", _port_stiffness, params={"BULK_OIL": "bulk_modulus_Pa"}),
