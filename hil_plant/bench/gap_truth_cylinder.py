@@ -392,8 +392,9 @@ def cylinder_excitation(
 ) -> tuple[FloatArray, FloatArray]:
     """A valve command (%) and a load force (N) at 10 kHz, drawn at random: zero-mean command steps
     between random levels with fast moves among them (``_fast_moves``), a sweep through zero, or
-    steps with load-force steps on top. Every command has about no net travel, so the piston stays
-    off its end stops."""
+    steps with load-force steps on top. Every command has about zero mean, but a zero-mean command
+    is not zero travel: over a 12 s step run the piston drifts toward full extension, and some runs
+    reach the end stop."""
     n = round(duration_s / TABLE_STEP_S) + 2
     t = np.arange(n) * TABLE_STEP_S
     force = np.zeros(n)

@@ -30,6 +30,7 @@ fit that moves only output parameters simulates nothing.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
@@ -395,26 +396,13 @@ class Evaluator:
         x = self.initial_state(r, p)
         solver = self._solver(run.dt_s)
         solver.p[:] = p
-        inputs = self.inputs[r]
         # only where such a reading is compared: an integrator no reading charges (the shaft's angle)
         # runs free, as it does on the rig
         compared = any(reading in self.signals for _state, _column, reading in self._integrators(r))
         horizon = max(1, round(INTEGRATOR_HORIZON_S / run.dt_s)) if compared else run.n
-        states = np.full((run.n, self.model.n_states), np.nan)
-        readings = np.full((run.n, self.model.n_outputs), np.nan)
-        for start in range(0, run.n, horizon):
-            stop = min(start + horizon, run.n)
-            if start > 0:
-                for index, value in self.held_pins(r, p, x, inputs[start], start).items():
-                    x[index] = value
-            chunk_states, chunk_readings, done = solver.run(x, inputs[start:stop])
-            n = stop - start
-            states[start : start + min(done, n)] = chunk_states[: min(done, n)]
-            # a diverged candidate: its readings are nan from there and its error is infinite
-            readings[start : start + min(done, n)] = chunk_readings[: min(done, n)]
-            if done < n:
-                break
-            x = chunk_states[n].copy()
+        states, readings = self._pinned_run(
+            r, solver, x, self.inputs[r], p, 0, range(horizon, run.n, horizon)
+        )
         self.simulations += run.n
         return states, readings
 
@@ -482,27 +470,42 @@ class Evaluator:
         stick-slip model that breaks away once where the rig did not (or a few milliseconds
         apart) would start the window a slip's travel off, an offset its position reading then
         charges at every sample though the speed reading has already charged the slip."""
-        n = inputs.shape[0]
         # a window from the run's first sample starts at the measured states already (``_settled``)
         lead = window.start - window.warm if window.warm > 0 else 0
-        if not (self._integrators(window.run) and 0 < lead < n):
-            _, readings, done = solver.run(x0, inputs)
-            readings = readings[:n]
-            if done < n:
-                readings[done:] = np.nan
-            return readings
-        states, first, done = solver.run(x0, inputs[:lead])
+        pins_at = [lead] if self._integrators(window.run) and 0 < lead < inputs.shape[0] else []
+        return self._pinned_run(window.run, solver, x0, inputs, p, window.warm, pins_at)[1]
+
+    def _pinned_run(
+        self,
+        r: int,
+        solver: Solver,
+        x0: FloatArray,
+        inputs: FloatArray,
+        p: FloatArray,
+        first_sample: int,
+        pins_at: Sequence[int],
+    ) -> tuple[FloatArray, FloatArray]:
+        """(states, readings) over ``inputs`` of run r from ``x0`` (rows: samples from
+        ``first_sample`` on), the integrators set where the data has them (``held_pins``) at each
+        row of ``pins_at``; nan from a divergence on (a diverged candidate's error is infinite)."""
+        n = inputs.shape[0]
+        states = np.full((n, self.model.n_states), np.nan)
         readings = np.full((n, self.model.n_outputs), np.nan)
-        readings[:done] = first[:done]
-        if done < lead:
-            return readings
-        x = states[lead].copy()
-        pins = self.held_pins(window.run, p, x, inputs[lead], window.start)
-        for index, value in pins.items():
-            x[index] = value
-        _, rest, done = solver.run(x, inputs[lead:])
-        readings[lead : lead + done] = rest[:done]
-        return readings
+        bounds = [0, *pins_at, n]
+        x = x0
+        for start, stop in itertools.pairwise(bounds):
+            if start > 0:
+                for index, value in self.held_pins(r, p, x, inputs[start], first_sample + start).items():
+                    x[index] = value
+            chunk_states, chunk_readings, done = solver.run(x, inputs[start:stop])
+            length = stop - start
+            kept = min(done, length)
+            states[start : start + kept] = chunk_states[:kept]
+            readings[start : start + kept] = chunk_readings[:kept]
+            if done < length:
+                break
+            x = chunk_states[length].copy()
+        return states, readings
 
     # residuals --------------------------------------------------------------------------------
 
