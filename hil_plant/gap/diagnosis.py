@@ -13,7 +13,8 @@ Stages (each a module of ``hil_plant.gap``)::
                held-out gap beyond the noise (``baseline``), else the config's stands
     localise   where the re-fitted model's gap lives: by signal, regime, time and frequency
     screen     every effect of the library scored by linearised sensitivity (``screen``)
-    fit        the ``top_k`` most promising effects fitted with the nominal parameters free
+    fit        the ``top_k`` most promising effects fitted with the nominal parameters free; the two
+               leading on held-out data fitted on where their evaluation budget stopped them
     pairs      unless the best single leaves no gap: the best singles two by two, and the best single
                with the ``second_from`` effects a second screen finds in the gap it leaves (two
                effects present together; a weaker one hides behind the stronger in the first screen)
@@ -64,6 +65,10 @@ from hil_plant.progress import Stage
 
 #: The share of the screen windows' gap an effect must be able to remove to be fitted at all.
 SCREEN_MIN_EXPLAINED = 0.02
+#: How many of the leading single fits are continued past their budget, and how many times
+#: (``_Fits._continued``).
+CONTINUE_LEADERS = 2
+CONTINUE_ROUNDS = 2
 #: The least gap scale of an integrator's reading, as a share of the largest (``_set_gap_scale``).
 INTEGRATOR_SCALE_SHARE = 0.25
 
@@ -699,6 +704,7 @@ class _Fits:
                 jobs.append(([variant], {**nominal_values, **start}))
         fitted = self.stage("fit", jobs)
         fitted = self._from_config(jobs, fitted)
+        fitted = self._continued(jobs, fitted)
         best: dict[str, tuple[Entry, PlantEffect]] = {}
         for (job_effects, _), entry in zip(jobs, fitted, strict=True):
             held = best.get(entry.effects[0])
@@ -743,6 +749,38 @@ class _Fits:
         for k, entry in zip(again, refits, strict=True):
             if entry.held_out.gap < chosen[k].held_out.gap:
                 chosen[k] = entry
+        return chosen
+
+    def _continued(
+        self, jobs: Sequence[tuple[list[PlantEffect], dict[str, float]]], fitted: Sequence[Entry]
+    ) -> list[Entry]:
+        """The leading fits continued where their budget stopped them.
+
+        A fit has ``max_nfev`` evaluations, which most fits spend before any tolerance stops them.
+        The ``CONTINUE_LEADERS`` effects with the lowest held-out gaps, where their fit ran out of
+        budget, are fitted again from where they stopped (with a fresh trust region), up to
+        ``CONTINUE_ROUNDS`` times; the continued fit stands where it does better on held-out data.
+        On an hst with air in the oil beside a make-up valve's floor the bulk modulus fit stopped at
+        an air fraction of 0.7 %, closing 34 % of the held-out excess; the truth had 2 %, and two
+        more budgets reached 2.3 %, closing 71 %. Only the leaders: the others seldom decide the
+        verdict, and each continued fit costs a fit."""
+        chosen = list(fitted)
+        done: set[int] = set()
+        for _ in range(CONTINUE_ROUNDS):
+            leaders: list[int] = []
+            for k in sorted(range(len(chosen)), key=lambda k: chosen[k].held_out.gap):
+                if all(chosen[k].effects != chosen[j].effects for j in leaders):
+                    leaders.append(k)
+            again = [k for k in leaders[:CONTINUE_LEADERS] if chosen[k].fit_budget_spent and k not in done]
+            if not again:
+                break
+            starts = [(jobs[k][0], {**chosen[k].nominal, **chosen[k].params}) for k in again]
+            for k, entry in zip(again, self.stage("fit (continued)", starts), strict=True):
+                if entry.held_out.gap < chosen[k].held_out.gap:
+                    # the cost the fit started from is the first fit's
+                    chosen[k] = dataclasses.replace(entry, fit_start_cost=chosen[k].fit_start_cost)
+                else:
+                    done.add(k)
         return chosen
 
     def pair_specs(
@@ -1067,6 +1105,7 @@ def _fit_entry(
         held_out=held,
         fit_cost=result.cost,
         fit_start_cost=result.start_cost,
+        fit_budget_spent=result.budget_spent,
     )
 
 

@@ -47,6 +47,7 @@ class FitResult:
     success: bool
     message: str = ""
     fixed: dict[str, float] = field(default_factory=dict)
+    budget_spent: bool = False  # stopped on ``max_nfev``, not on a tolerance: it may go on descending
 
     @property
     def all_values(self) -> dict[str, float]:
@@ -189,7 +190,15 @@ def fit(
     jac = solution.jac[: -len(params)]
     ci = _confidence(coords, solution.x, jac, r, len(windows) * len(evaluator.signals))
     return FitResult(
-        values, ci, cost, start_cost, int(solution.nfev), bool(solution.success), solution.message, fixed
+        values,
+        ci,
+        cost,
+        start_cost,
+        int(solution.nfev),
+        bool(solution.success),
+        solution.message,
+        fixed,
+        budget_spent=int(solution.status) == 0,
     )
 
 

@@ -100,6 +100,7 @@ class Entry:
     worse_elsewhere: float = 0.0  # the energy it adds where it does not act
     partly: bool = False
     remainder_cells: list[tuple[str, str]] = field(default_factory=list)  # left above no_gap_excess
+    fit_budget_spent: bool = False  # its fit stopped on the evaluation budget, still descending
 
     @property
     def name(self) -> str:
