@@ -183,7 +183,10 @@ def fit(
     values = coords.to_values(solution.x)
     r = solution.fun[: -len(params)]
     cost = float(r @ r)
-    if cost > start_cost:
+    # a fit whose data cost rose (the prior pulled it) stands at its start: run again from there,
+    # it would take the same steps, so its budget is not what stopped it
+    reverted = cost > start_cost
+    if reverted:
         values = coords.to_values(u0)
         cost = start_cost
         r = r0
@@ -198,7 +201,7 @@ def fit(
         bool(solution.success),
         solution.message,
         fixed,
-        budget_spent=int(solution.status) == 0,
+        budget_spent=int(solution.status) == 0 and not reverted,
     )
 
 
