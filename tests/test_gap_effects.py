@@ -352,6 +352,60 @@ def test_null_effects_give_the_nominal_cylinder_exactly() -> None:
     assert np.max(np.abs(db[:, velocity])) < np.max(np.abs(nominal[:, velocity]))
 
 
+def test_a_cylinder_supply_line_loses_r_q_squared_between_the_pump_s_gauge_and_the_valve() -> None:
+    # the line sits between the pump's node (ps, what the gauge reads) and the valve's P port; in a
+    # fast move the pump limits the flow (q = v A1 either way), so the valve meters from the same
+    # port pressure and the gauge stands R q^2 higher
+    from hil_plant.rigs.cylinder.equations import CYLINDER, CylinderParams
+
+    n, loss = 400, 5e13
+    u = np.tile(CYLINDER.input_vector({"load_mass_kg": 10.0}), (n, 1))
+    u[100:, 0] = 40.0
+    base = _run(CYLINDER_GAP, CYLINDER_GAP.params_type(), u)
+    params = dataclasses.replace(CYLINDER_GAP.params_type(), **{"gap_supply_line_loss_Pa_s2_m6": loss})
+    line = _run(CYLINDER_GAP, params, u)
+    velocity = CYLINDER.output_names.index("velocity_mm_s")
+    supply = CYLINDER.output_names.index("p_supply_bar")
+    np.testing.assert_allclose(line[:100], base[:100], rtol=0, atol=1e-6)  # shut valve: no flow, no loss
+    q = line[-1, velocity] / 1000.0 * CylinderParams().A1_m2
+    assert line[-1, velocity] == pytest.approx(base[-1, velocity], rel=1e-3)
+    assert (line[-1, supply] - base[-1, supply]) * 1e5 == pytest.approx(loss * q * q, rel=0.02)
+    assert loss * q * q > 1.5e5  # a drop a gauge shows
+
+
+def test_a_cylinder_accumulator_adds_its_gas_s_compliance_to_the_supply_node() -> None:
+    # dps/dt = k_eff q_net with 1 / k_eff = Vs / beta + V_g (p_set / p)^(1/n) / (n p), absolute
+    from hil_plant.rigs.cylinder.equations import CYLINDER, CylinderParams
+
+    rig = CylinderParams()
+    gas_m3, n = 1e-4, 1.4
+    params = dataclasses.replace(CYLINDER_GAP.params_type(), **{"gap_accumulator_gas_m3": gas_m3})
+    base = CYLINDER_GAP.params_type()
+    names = CYLINDER_GAP.state_names
+    x = np.zeros(CYLINDER_GAP.n_states)
+    x[names.index("spool_frac")] = 0.8
+    x[names.index("position_m")] = 0.1
+    x[names.index("p1_Pa")], x[names.index("p2_Pa")], x[names.index("ps_Pa")] = 10e5, 30e5, 40e5
+    u = CYLINDER.input_vector({"load_mass_kg": 10.0, "valve_cmd_pct": 80.0})
+    supply = names.index("ps_Pa")
+    plain = CYLINDER_GAP.evaluate_derivative(x, u, base.to_array())[supply]
+    charged = CYLINDER_GAP.evaluate_derivative(x, u, params.to_array())[supply]
+    assert plain < -1e5  # the open valve draws the node down
+    k_node = rig.bulk_modulus_Pa / rig.supply_volume_m3
+    p_abs, p_set_abs = 41e5, rig.relief_crack_Pa + 1e5
+    compliance = gas_m3 * (p_set_abs / p_abs) ** (1 / n) / (n * p_abs)
+    assert charged / plain == pytest.approx(1.0 / (1.0 + k_node * compliance), rel=1e-9)
+    # a fast move then sags the supply a few bar where the bare node sagged tens
+    steps = 400
+    inputs = np.tile(CYLINDER.input_vector({"load_mass_kg": 10.0}), (steps, 1))
+    inputs[100:150, 0] = 40.0
+    reading = CYLINDER.output_names.index("p_supply_bar")
+    bare = _run(CYLINDER_GAP, base, inputs)[:, reading]
+    with_gas = _run(CYLINDER_GAP, params, inputs)[:, reading]
+    assert bare[0] - bare.min() > 10.0
+    assert with_gas[0] - with_gas.min() < 0.25 * (bare[0] - bare.min())
+
+
 @pytest.mark.parametrize("name", ["hst", "cylinder"])
 def test_fit_models_carry_the_phase_columns_of_their_ripples(name: str) -> None:
     """The gap plants' copies of the models declare what their phase states (angle, time) drive:

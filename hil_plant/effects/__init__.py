@@ -16,8 +16,10 @@ module                     sites                               effect id (``hil_
 ``piston_ripple``          displacement                        piston_ripple
 ``bulk_modulus``           port_stiffness                      bulk_modulus
 ``line_dynamics``          valve_port_pressures, port_flows    line_dynamics
-``valve_dynamics``         spool_dynamics, spool_lag           valve_dynamics
-``supply_pressure_droop``  supply_pressure, pump_flow          supply_pressure_droop
+``valve_dynamics``         spool_dynamics, spool_lag,          valve_dynamics
+                           spool_rate
+``supply_pressure_droop``  supply_pressure, pump_flow,         supply_pressure_droop
+                           supply_stiffness, effect_states
 ``leakage_change``         leakage, leakage_conductances       leakage_change
 ``drive_current_noise``    drive_command                       drive_current_noise
 ``load_friction``          load_reaction, effect_states        load_friction

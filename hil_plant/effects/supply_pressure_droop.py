@@ -19,10 +19,18 @@ SUPPLY_GAS_EXPONENT, b = SUPPLY_COMPENSATOR_BAND; s = SUPPLY_SAG, a state the ac
 the valve's conductance at its opening, p_port the port the supply feeds, q_S the flow the valve
 draws (the rig's ``valve_supply_flow``). Null: k_d = 0, R = 0, k_S = 0 (the sag frozen at 0).
 
-On a rig whose supply pressure is a state fed by its pump (the cylinder), the pump-limited supply is
-the pump's flow scaled::
+On a rig whose supply pressure is a state fed by its pump (the cylinder), the three families are
+fitted apart: the pump-limited supply is the pump's flow scaled, the line resistance sits between
+the pump's node (where ps is read) and the valve's P port, and the accumulator is a gas volume on
+that node, its compliance beside the oil's::
 
     q_pump,eff = r q_pump                  r = PUMP_FLOW_RATIO; null r = 1
+    p_P = p_S - R q_S |q_S|                R = SUPPLY_LINE_LOSS (``line_supply_pressure``); null R = 0
+    k_eff = 1 / (1 / k + C_gas(p_S))       k = eps / V_S the node's stiffness over its volume
+    C_gas = V_g (p_set,abs / p_abs)^(1/n) / (n p_abs)       (``accumulator_supply_stiffness``)
+
+V_g = ACCUMULATOR_GAS (m^3, the gas volume at the set pressure p_set = P_SET, the relief setting),
+n = SUPPLY_GAS_EXPONENT, p_abs = p_S + p_atm; null V_g = 0.
 """
 
 from __future__ import annotations
@@ -31,7 +39,13 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from hil_plant.models.base import FloatArray
-from hil_plant.models.effects import accumulator_sag_rate, drooped_supply_pressure, line_loss_supply_pressure
+from hil_plant.models.compose import EffectParam
+from hil_plant.models.effects import (
+    P_ATM_PA,
+    accumulator_sag_rate,
+    drooped_supply_pressure,
+    line_loss_supply_pressure,
+)
 
 SUPPLY_DROOP = 0  # bound by hil_plant.models.compose
 SUPPLY_LINE_LOSS = 0
@@ -42,6 +56,23 @@ SUPPLY_COMPENSATOR_BAND = 0
 SUPPLY_SAG = 0
 P_SUPPLY = 0
 valve_supply_flow: Any = None  # the rig's helper, bound by hil_plant.models.compose
+
+
+def line_loss(probes: tuple[float, ...], tolerance: float) -> EffectParam:
+    """R, the supply line's turbulent loss: the same physical range (0-1e17 Pa s^2/m^6) and fit
+    range (0-3e15) on every rig; the probes and tolerance follow the rig's flows."""
+    return EffectParam(
+        "SUPPLY_LINE_LOSS",
+        "gap_supply_line_loss_Pa_s2_m6",
+        "Pa s^2/m^6",
+        0.0,
+        0.0,
+        1e17,
+        0.0,
+        3e15,
+        probes=probes,
+        tolerance=tolerance,
+    )
 
 
 def supply_pressure(
@@ -109,3 +140,31 @@ def pump_flow(q_m3_s: float, p: FloatArray) -> float:
     """Form at site pump_flow (a pump-limited supply: a worn pump delivers less, so the supply
     sags once the valve draws more than it gives): q_eff = r q, r = PUMP_FLOW_RATIO."""
     return q_m3_s * p[PUMP_FLOW_RATIO]
+
+
+def line_supply_pressure(
+    p_supply_Pa: float, conductance: float, p_fed_Pa: float, dp_lam_Pa: float, x: FloatArray, p: FloatArray
+) -> float:
+    """Form at site supply_pressure of a rig whose supply pressure is a state (the cylinder): the
+    supply line's turbulent loss alone, in series with the open metering edge
+    (``line_loss_supply_pressure``)."""
+    if p[SUPPLY_LINE_LOSS] > 0.0:
+        return line_loss_supply_pressure(conductance, p_supply_Pa, p_fed_Pa, p[SUPPLY_LINE_LOSS])
+    return p_supply_Pa
+
+
+ACCUMULATOR_GAS = 0  # bound by hil_plant.models.compose
+P_SET = 0
+
+
+def accumulator_supply_stiffness(stiffness_Pa_m3: float, p_supply_Pa: float, p: FloatArray) -> float:
+    """Form at site supply_stiffness (a rig whose supply pressure is a state: the cylinder): a
+    gas-charged accumulator on the supply node, its gas's compliance beside the oil's (module
+    docstring); the gas at least a fifth of an atmosphere absolute, as the solver may step below."""
+    gas_m3 = p[ACCUMULATOR_GAS]
+    if gas_m3 <= 0.0:
+        return stiffness_Pa_m3
+    n = p[SUPPLY_GAS_EXPONENT]
+    p_abs = max(p_supply_Pa + P_ATM_PA, 0.2e5)
+    compliance = gas_m3 * ((p[P_SET] + P_ATM_PA) / p_abs) ** (1.0 / n) / (n * p_abs)
+    return 1.0 / (1.0 / stiffness_Pa_m3 + compliance)

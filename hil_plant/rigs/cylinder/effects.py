@@ -237,7 +237,15 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     ),
     _A(
         "supply_pressure_droop",
-        forms={"pump_flow": supply_pressure_droop.pump_flow},
+        # three families, fitted apart: a pump that delivers less (the supply sags once the valve
+        # draws more than it gives), a supply line that loses pressure with the flow drawn (the
+        # pump's gauge reads ps, the valve's P port sees less), and an accumulator on the supply
+        # (a fast move draws on its gas, and the pump refills it after)
+        forms={
+            "pump_flow": supply_pressure_droop.pump_flow,
+            "supply_pressure": supply_pressure_droop.line_supply_pressure,
+            "supply_stiffness": supply_pressure_droop.accumulator_supply_stiffness,
+        },
         params=(
             _P(
                 "PUMP_FLOW_RATIO",
@@ -252,7 +260,26 @@ ATTACHMENTS: tuple[Attachment, ...] = (
                 log=True,
                 tolerance=0.05,
             ),
+            # 5e13 Pa s^2/m^6 costs 5 bar at 6 l/min, 20 bar at the 12 l/min of a fast move
+            supply_pressure_droop.line_loss(probes=(1e13, 5e13), tolerance=2e12),
+            # the gas at the relief setting (n p / V_g, against the node's 1.5e13 Pa/m^3 of oil):
+            # 0.02 l is 4e11 Pa/m^3, 0.2 l takes a fast move's 4 cm^3 for 2 bar; 2 ml (4e12) is
+            # what the supply hose's own compliance may be, which the config guesses (0.1 l)
+            _P(
+                "ACCUMULATOR_GAS",
+                "gap_accumulator_gas_m3",
+                "m^3",
+                0.0,
+                0.0,
+                0.01,
+                0.0,
+                2.0e-3,
+                probes=(2.0e-5, 2.0e-4),
+                tolerance=2.0e-6,
+            ),
+            _P("SUPPLY_GAS_EXPONENT", "gap_supply_gas_exponent", "1", 1.4, 1.0, 1.67, fitted=False),
         ),
+        alternatives=True,
     ),
     _A(
         "leakage_change",

@@ -20,9 +20,10 @@ Equations::
     spool (eq. 8):          tau xs' = U/100 - xs
     valve (eqs. 10-11):     four-orifice critically lapped bridge, QC1 = q_A, QC2 = q_B
                             (``hil_plant.models.valve``), K_v = Q_n / sqrt(dp_n) per land, plus a
-                            laminar null leakage G from P to each port and from each port to T
+                            laminar null leakage G from P to each port and from each port to T;
+                            its P port sees ps (the paper's pump pressure: no line between them)
     chambers (eqs. 5-6):    ``hil_plant.models.cylinder``
-    supply line:            ps' = eps_eff(ps)/Vs (QS - Q_relief(ps) - Q_P)
+    supply line:            ps' = eps_eff(ps)/Vs (QS - Q_relief(ps) - Q_P)   (no accumulator on it)
     piston (eqs. 12-13):    M y'' = p1 A1 - p2 A2 - (Fc tanh(y'/v_s) + c y') - F_R + F_stop
     built-in PID (Fig. 6):  e = r - y;  u = Kp e + Ki I - Kd d(y_f)/dt,  y_f' = (y - y_f)/tau_d,
                             I' = e + (sat(u) - u) / (Ki T_t)  (derivative on measurement,
@@ -40,8 +41,9 @@ viscous 150 N s/m (a 16 mm bore cylinder's seal friction; the paper gives the fo
 Sites where effects attach (``hil_plant.models.compose``; the effects in
 ``hil_plant.rigs.cylinder.effects``), each written below as its identity, the paper's term:
 drive_command (the valve command), spool_lag (tau), spool_rate (xs', as eq. 8 gives it),
-valve_opening (the spool opening),
+valve_opening (the spool opening), supply_pressure (the pressure the valve's P port sees: ps),
 leakage_conductances (the null leakage and K1), port_stiffness (beta), pump_flow (Qs),
+supply_stiffness (eps_eff/Vs, the supply node's stiffness over its volume),
 friction_excess and load_reaction (forces beyond Coulomb and viscous) and effect_states (the
 derivatives of states effects add).
 """
@@ -239,6 +241,14 @@ def _valve_opening(opening_frac: float, p: FloatArray) -> float:
     return opening_frac
 
 
+def _supply_pressure(
+    p_supply_Pa: float, conductance: float, p_fed_Pa: float, dp_lam_Pa: float, x: FloatArray, p: FloatArray
+) -> float:
+    """site supply_pressure: the pressure the valve's P port sees, Pa (ps), its open metering edge
+    of conductance K x feeding the port at ``p_fed_Pa``."""
+    return p_supply_Pa
+
+
 def _leakage_conductances(
     g_null_m3_s_Pa: float, k_cross_m3_s_Pa: float, p: FloatArray
 ) -> tuple[float, float]:
@@ -249,6 +259,11 @@ def _leakage_conductances(
 def _port_stiffness(stiffness_Pa: float, p_gauge_Pa: float, p: FloatArray) -> float:
     """site port_stiffness: the oil's bulk modulus at a pressure, Pa."""
     return stiffness_Pa
+
+
+def _supply_stiffness(stiffness_Pa_m3: float, p_supply_Pa: float, p: FloatArray) -> float:
+    """site supply_stiffness: the supply node's stiffness over its volume, Pa/m^3 (eps_eff / Vs)."""
+    return stiffness_Pa_m3
 
 
 def _pump_flow(q_m3_s: float, p: FloatArray) -> float:
@@ -276,9 +291,11 @@ site_drive_command = _drive_command
 site_spool_lag = _spool_lag
 site_spool_rate = _spool_rate
 site_valve_opening = _valve_opening
+site_supply_pressure = _supply_pressure
 site_leakage_conductances = _leakage_conductances
 site_port_stiffness = _port_stiffness
 site_pump_flow = _pump_flow
+site_supply_stiffness = _supply_stiffness
 site_friction_excess = _friction_excess
 site_load_reaction = _load_reaction
 site_effect_states = _effect_states
@@ -304,11 +321,16 @@ def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: Float
 
     opening = site_valve_opening(clip(spool, -1.0, 1.0), p)
     coefficient = _valve_coefficient(p)
-    q_a, q_b = four_way_flows(opening, coefficient, ps, p[_PT], p1, p2, p[_DPLAM])
+    # the P port: the metering edge open to A (x >= 0) or to B
+    p_fed = p1 if opening >= 0.0 else p2
+    p_port = site_supply_pressure(ps, abs(opening) * coefficient, p_fed, p[_DPLAM], x, p)
+    q_a, q_b = four_way_flows(opening, coefficient, p_port, p[_PT], p1, p2, p[_DPLAM])
     g_leak, k_cross = site_leakage_conductances(p[_GLEAK], p[_K1], p)
-    leak_a = g_leak * (ps - p1) - g_leak * (p1 - p[_PT])
-    leak_b = g_leak * (ps - p2) - g_leak * (p2 - p[_PT])
-    q_from_supply = supply_flow(opening, coefficient, ps, p1, p2, p[_DPLAM]) + g_leak * (2.0 * ps - p1 - p2)
+    leak_a = g_leak * (p_port - p1) - g_leak * (p1 - p[_PT])
+    leak_b = g_leak * (p_port - p2) - g_leak * (p2 - p[_PT])
+    q_from_supply = supply_flow(opening, coefficient, p_port, p1, p2, p[_DPLAM]) + g_leak * (
+        2.0 * p_port - p1 - p2
+    )
     cross_leak = k_cross * (p1 - p2)
     vol_1, vol_2 = chamber_volumes(y, p[_V01], p[_V02], p[_A1], p[_A2], p[_STROKE])
     beta_1 = site_port_stiffness(p[_BETA], p1, p)
@@ -318,7 +340,10 @@ def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: Float
     dxdt[4] = pressure_rate(beta_2 / vol_2, p2, p[_PCAV], -q_b + leak_b + p[_A2] * v + cross_leak)
     q_relief = relief_flow(ps, p[_CRACK], p[_OVERRIDE], p[_QS])
     dxdt[5] = pressure_rate(
-        beta_s / p[_VS], ps, p[_PCAV], site_pump_flow(p[_QS], p) - q_relief - q_from_supply
+        site_supply_stiffness(beta_s / p[_VS], ps, p),
+        ps,
+        p[_PCAV],
+        site_pump_flow(p[_QS], p) - q_relief - q_from_supply,
     )
 
     force = (
@@ -350,9 +375,11 @@ SITES = (
     Site("spool_lag", _spool_lag),
     Site("spool_rate", _spool_rate),
     Site("valve_opening", _valve_opening),
+    Site("supply_pressure", _supply_pressure),
     Site("leakage_conductances", _leakage_conductances),
     Site("port_stiffness", _port_stiffness, params={"BULK_OIL": "bulk_modulus_Pa"}),
     Site("pump_flow", _pump_flow),
+    Site("supply_stiffness", _supply_stiffness, params={"P_SET": "relief_crack_Pa"}),
     Site("friction_excess", _friction_excess, params={"V_REG": "friction_v_reg_m_s", "COULOMB": "coulomb_N"}),
     Site("load_reaction", _load_reaction),
     Site("effect_states", _effect_states, states={"SPEED_STATE": "velocity_m_s"}, chain=True),

@@ -403,18 +403,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
                 tolerance=1e9,
             ),
             # a supply line's turbulent loss: 1e14 Pa s^2/m^6 costs 10 bar at 6 l/min
-            _P(
-                "SUPPLY_LINE_LOSS",
-                "gap_supply_line_loss_Pa_s2_m6",
-                "Pa s^2/m^6",
-                0.0,
-                0.0,
-                1e17,
-                0.0,
-                3e15,
-                probes=(3e13, 1.5e14),
-                tolerance=1e13,
-            ),
+            supply_pressure_droop.line_loss(probes=(3e13, 1.5e14), tolerance=1e13),
             # an accumulator's stiffness n p / V at the set pressure: 1.5e10 Pa/m^3 is a 1 l gas
             # volume at 100 bar, 1.5e11 a 0.1 l one (towards a pump-limited supply)
             _P(
