@@ -7,11 +7,13 @@ only their logs. Prints one line per case and a summary table, and returns the f
 above the detectability threshold, the false-alarm rate on clean rigs, the pairs found, the median
 parameter recovery error and the median gap closure relative to the oracle.
 
-Each case has a 16 s fit run and a 9.6 s held-out run (``FIT_RUN_S``, ``HELD_OUT_RUN_S``: the case
-set is defined with them, so they are not options). Options of ``hil-plant bench gap``::
+Each hst case has a 16 s fit run and a 9.6 s held-out run (``FIT_RUN_S``, ``HELD_OUT_RUN_S``), each
+cylinder case a 12 s and an 8 s one (``gap_cases_cylinder``): the case set is defined with them, so
+they are not options. Options of ``hil-plant bench gap``::
 
     --family F     the case family (``gap_cases.FAMILIES``: hst, hst_starts, hst_model_form,
-                   cylinder, hst_forms), or all of them (default); each is scored on its own too
+                   cylinder, hst_forms, cylinder_forms), or all of them (default); each is
+                   scored on its own too
     --cases N      run every k-th case of the family so that about N are run (default: all)
     --seed K       seed of the case set (default 0)
     --workers W    cases run at once, processes (default 2)
@@ -32,21 +34,35 @@ import dataclasses
 import json
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from hil_plant.bench.gap_cases import (
     FAMILIES,
+    Case,
     CaseResult,
     family_cases,
     run_cases,
     summarise,
     summarise_families,
 )
+from hil_plant.bench.gap_cases_cylinder import FIT_RUN_S as CYLINDER_FIT_RUN_S
+from hil_plant.bench.gap_cases_cylinder import HELD_OUT_RUN_S as CYLINDER_HELD_OUT_RUN_S
 from hil_plant.errors import ConfigError
 
 FIT_RUN_S = 16.0
 HELD_OUT_RUN_S = 0.6 * FIT_RUN_S
+
+
+def _run_lengths(cases: Sequence[Case], fit_s: float, held_s: float) -> str:
+    """What the header says of the runs' lengths: the hst's and the cylinder's differ."""
+    said = []
+    if any(not c.family.startswith("cylinder") for c in cases):
+        said.append(f"fit run {fit_s:g} s, held-out run {held_s:g} s")
+    if any(c.family.startswith("cylinder") for c in cases):
+        said.append(f"cylinder fit run {CYLINDER_FIT_RUN_S:g} s, held-out run {CYLINDER_HELD_OUT_RUN_S:g} s")
+    return "; ".join(said)
 
 
 def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
@@ -72,7 +88,7 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
         settings = {"family": family, "seed": int(getattr(args, "seed", 0)), "cases": wanted}
         kept = resume_folder(Path(out), settings, [case.name for case in cases])
     started = time.perf_counter()
-    sys.stdout.write(f"gap benchmark: {len(cases)} cases, fit run {fit_s:g} s, held-out run {held_s:g} s\n")
+    sys.stdout.write(f"gap benchmark: {len(cases)} cases, {_run_lengths(cases, fit_s, held_s)}\n")
     if kept:
         sys.stdout.write(f"  resumed {len(kept)} finished cases from {out}\n")
 

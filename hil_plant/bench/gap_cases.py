@@ -225,9 +225,10 @@ def blind_set() -> list[Case]:
 
 #: The case families of the benchmark, each scored on its own: the hst rig settled at its first
 #: inputs (the set above), the hst rig logged from the drive enable or mid-motion, the same with a
-#: model-form difference of the truth in one regime and an effect in another, the cylinder rig, and
-#: the hst rig with effects in their other physical families (``FORMS``).
-FAMILIES = ("hst", "hst_starts", "hst_model_form", "cylinder", "hst_forms")
+#: model-form difference of the truth in one regime and an effect in another, the cylinder rig, the
+#: hst rig with effects in their other physical families (``FORMS``), and the cylinder rig with its
+#: own (``gap_cases_cylinder.CYLINDER_FORMS``).
+FAMILIES = ("hst", "hst_starts", "hst_model_form", "cylinder", "hst_forms", "cylinder_forms")
 
 
 def start_cases(seed: int = 0) -> list[Case]:
@@ -279,6 +280,21 @@ def cylinder_cases(seed: int = 0) -> list[Case]:
     return [dataclasses.replace(c, family="cylinder") for c in cases]
 
 
+def cylinder_form_cases(seed: int = 0) -> list[Case]:
+    """The cylinder rig with each effect of ``CYLINDER_FORMS`` in its other physical family, at four
+    strengths from half to full: the supply hose and the accumulator (they show in the fast moves
+    alone, so a case whose held-out run is a sweep falls below the threshold; four draws leave some
+    above it)."""
+    from hil_plant.bench.gap_cases_cylinder import CYLINDER_FORMS
+
+    cases = []
+    for i, (effect_id, form) in enumerate(CYLINDER_FORMS):
+        for j, level in enumerate((0.5, 0.7, 0.85, 1.0)):
+            hidden = (Hidden(effect_id, level, form),)
+            cases.append(Case(f"cyl_{effect_id}~{form}@{level:g}", hidden, seed + 2400 + 10 * i + j))
+    return [dataclasses.replace(c, family="cylinder_forms") for c in cases]
+
+
 def family_cases(family: str, seed: int = 0) -> list[Case]:
     """The cases of one family (``FAMILIES``), or of every family (``all``)."""
     makers = {
@@ -287,6 +303,7 @@ def family_cases(family: str, seed: int = 0) -> list[Case]:
         "hst_model_form": model_form_cases,
         "cylinder": cylinder_cases,
         "hst_forms": form_cases,
+        "cylinder_forms": cylinder_form_cases,
     }
     if family == "all":
         return [case for name in FAMILIES for case in makers[name](seed)]
@@ -469,7 +486,7 @@ def _hst_data(case: Case, fit_s: float, held_s: float) -> CaseData:
 
 
 def _cylinder_data(case: Case) -> CaseData:
-    hidden = tuple((h.effect_id, h.level) for h in case.hidden)
+    hidden = tuple((h.effect_id, h.level, h.form) for h in case.hidden)
     runs = cylinder_case_runs(case.name, hidden, case.seed)
     _, oracle = cylinder_case_runs(case.name, hidden, case.seed, noisy=False)
     without = None
@@ -477,8 +494,8 @@ def _cylinder_data(case: Case) -> CaseData:
         _, clean = cylinder_case_runs(case.name, hidden, case.seed, noisy=False, effects=False)
         without = clean.readings
     recoveries = []
-    for effect_id, level in hidden:
-        shared = cylinder_recovery(effect_id, level)
+    for effect_id, level, form in hidden:
+        shared = None if form else cylinder_recovery(effect_id, level)
         if shared is not None:
             recoveries.append((effect_id, *shared))
     return CaseData("cylinder", CylinderParams(), runs, oracle.readings, without, recoveries)
@@ -486,7 +503,7 @@ def _cylinder_data(case: Case) -> CaseData:
 
 def case_data(case: Case, fit_s: float = 16.0, held_s: float = 10.0) -> CaseData:
     """The logs and references of a case of either family (``Case.family``)."""
-    if case.family == "cylinder":
+    if case.family in ("cylinder", "cylinder_forms"):
         return _cylinder_data(case)  # its run lengths are the family's own
     return _hst_data(case, fit_s, held_s)
 

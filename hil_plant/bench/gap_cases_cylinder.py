@@ -9,7 +9,8 @@ its strong magnitude (``CYLINDER_STRONG``), and two logs: a fit run (12 s) and a
 on top, and sweeps through zero; the step runs have a fast move out and back about every 4 s, at
 30-60 % for 20-50 ms, which draws more than the pump delivers. A run starts settled (the valve
 shut, the piston held), at the drive enable (the chambers not yet balanced) or mid-motion
-(``gap_truth_cylinder.STARTS``), the case's seed choosing which.
+(``gap_truth_cylinder.STARTS``), the case's seed choosing which. The ``cylinder_forms`` family hides
+an effect in another physical family than the default one (``CYLINDER_FORMS``).
 """
 
 from __future__ import annotations
@@ -73,6 +74,26 @@ CYLINDER_STRONG: dict[str, CylinderStrength] = {
 }
 
 
+#: The same effects in their other physical families, each formed otherwise than the library's form
+#: of that family: (effect id, form) -> strength.
+CYLINDER_FORMS: dict[tuple[str, str], CylinderStrength] = {
+    # a supply hose losing 10 bar (level 0.5) or 20 bar (level 1) at 6 l/min, two fifths of it
+    # laminar (the library's line is turbulent alone): the few per cent of the steps draw a tenth of
+    # that flow, so it shows in the fast moves alone
+    ("supply_pressure_droop", "line"): lambda level, p, s: (
+        _r(p, line_laminar_Pa_s_m3=8.0e5 * level / 1.0e-4, line_turbulent_Pa_s2_m6=12.0e5 * level / 1.0e-8),
+        s,
+    ),
+    # a bladder accumulator of 0.02 l (level 0.5) or 0.04 l (level 1) of gas at its 30 bar
+    # precharge: at the relief setting it holds about half that, and a fast move draws on it
+    # instead of on the 0.1 l of oil at the pump, so the supply sags a few bar where it sagged 30
+    ("supply_pressure_droop", "accumulator"): lambda level, p, s: (
+        _r(p, accumulator_gas_m3=4.0e-5 * level, accumulator_precharge_Pa=30.0e5),
+        s,
+    ),
+}
+
+
 @dataclasses.dataclass(frozen=True)
 class CylinderDraw:
     """What a case's seed draws: the perturbed rig, the runs' excitation kinds and the start."""
@@ -130,20 +151,22 @@ def _logged(
 
 def cylinder_case_runs(
     name: str,
-    hidden: tuple[tuple[str, float], ...],
+    hidden: tuple[tuple[str, float, str], ...],
     seed: int,
     noisy: bool = True,
     effects: bool = True,
     fit_s: float = FIT_RUN_S,
     held_s: float = HELD_OUT_RUN_S,
 ) -> tuple[MeasuredRun, MeasuredRun]:
-    """The fit and held-out logs of a case (``noisy=False``: the transducers' dynamics and
-    calibration only; ``effects=False``: the same rig and runs without the hidden effects)."""
+    """The fit and held-out logs of a case, each hidden effect (id, level, form: "" the default
+    family) at its level (``noisy=False``: the transducers' dynamics and calibration only;
+    ``effects=False``: the same rig and runs without the hidden effects)."""
     drawn = draw(seed)
     rig, sensors = drawn.rig, SensorModel()
     if effects:
-        for effect_id, level in hidden:
-            rig, sensors = CYLINDER_STRONG[effect_id](level, rig, sensors)
+        for effect_id, level, form in hidden:
+            strength = CYLINDER_FORMS[effect_id, form] if form else CYLINDER_STRONG[effect_id]
+            rig, sensors = strength(level, rig, sensors)
     fit = _logged(
         f"{name}/fit", rig, sensors, drawn.fit_kind, fit_s, seed, drawn.start, drawn.position_m, noisy
     )

@@ -21,6 +21,10 @@ leakage_change        a worn piston seal: laminar plus turbulent       laminar c
                       cross-port flow                                  conductance
 supply_pressure_droop a worn pump: volumetric losses grow with the     pump flow ratio (constant)
                       delivery pressure, Q = Q_s (1 - k p_s / p_crack)
+                      or a supply hose, laminar and turbulent loss     or a turbulent line loss
+                      R_l q + R_t q|q| (the ``line`` family)           R q|q| (apart)
+                      or a bladder accumulator, isothermal gas, empty  or an accumulator, adiabatic
+                      below its precharge (``accumulator``)            gas, no precharge (apart)
 load_friction         Bouc-Wen n = 2, beta = 0.25 on the rod           Bouc-Wen n = 1 (Dahl)
 drive_current_noise   50 Hz mains ripple on the command and its        one sinusoid
                       100 Hz harmonic
@@ -110,6 +114,14 @@ class CylinderTruthParams:
     # load_friction: Bouc-Wen yield force and the travel before it slides
     load_yield_N: float = 0.0
     load_yield_travel_m: float = 3.0e-4
+    # supply_pressure_droop, line: a hose between the pump's node (where ps is read) and the valve's
+    # P port, with a laminar and a turbulent loss: ps - p_P = R_l q + R_t q |q|
+    line_laminar_Pa_s_m3: float = 0.0
+    line_turbulent_Pa_s2_m6: float = 0.0
+    # supply_pressure_droop, accumulator: a bladder accumulator on the pump's node, its gas
+    # isothermal (V = V_0 p_0 / p), the bladder empty below its precharge p_0
+    accumulator_gas_m3: float = 0.0
+    accumulator_precharge_Pa: float = 30.0e5
 
 
 def _array(p: CylinderTruthParams) -> FloatArray:
@@ -152,8 +164,12 @@ _F = {f.name: i for i, f in enumerate(dataclasses.fields(CylinderTruthParams))}
     MAINSHZ,
     LOADY,
     LOADX,
+    LINEL,
+    LINET,
+    ACCV,
+    ACCP,
 ) = range(len(_F))
-assert len(_F) == 34
+assert len(_F) == 38
 
 
 @njit(cache=True)
@@ -164,6 +180,23 @@ def _relief(ps: float, crack: float, override: float, rated: float) -> float:
     rise = ps - crack
     w = 0.1 * override
     return 0.5 * (rise + math.sqrt(rise * rise + w * w)) * rated / override
+
+
+@njit(cache=True)
+def _line_port_pressure(
+    p_pump_Pa: float, gain: float, p_fed_Pa: float, laminar_Pa_s_m3: float, turbulent_Pa_s2_m6: float
+) -> float:
+    """The valve's P-port pressure behind a supply hose: the hose's loss R_l q + R_t q|q| in series
+    with the metering edge q = gain sqrt(p_P - p_fed), solved in closed form for q (the quadratic
+    (1/gain^2 + R_t) q^2 + R_l q = p_pump - p_fed, its stable root), either way round."""
+    if (laminar_Pa_s_m3 <= 0.0 and turbulent_Pa_s2_m6 <= 0.0) or gain <= 0.0:
+        return p_pump_Pa
+    drop = p_pump_Pa - p_fed_Pa
+    a = 1.0 / (gain * gain) + turbulent_Pa_s2_m6
+    root = math.sqrt(laminar_Pa_s_m3 * laminar_Pa_s_m3 + 4.0 * a * abs(drop))
+    q = 2.0 * abs(drop) / (laminar_Pa_s_m3 + root)
+    q = q if drop >= 0.0 else -q
+    return p_pump_Pa - laminar_Pa_s_m3 * q - turbulent_Pa_s2_m6 * q * abs(q)
 
 
 @njit(cache=True)
@@ -188,28 +221,29 @@ def cylinder_truth_derivative(
     dx[1] = rate
 
     spool = max(-1.0, min(1.0, x[1]))
-    y, v, p1, p2, ps = x[2], x[3], x[4], x[5], x[6]
+    y, v, p1, p2, p_pump = x[2], x[3], x[4], x[5], x[6]
     opening = _opening(spool, p[OVL], p[CLR])
     kv = p[QN] / math.sqrt(p[DPN])
+    p_port = _line_port_pressure(p_pump, kv * abs(opening), p1 if opening >= 0.0 else p2, p[LINEL], p[LINET])
     if opening >= 0.0:
-        q_a = kv * opening * _g(ps - p1)
+        q_a = kv * opening * _g(p_port - p1)
         q_b = kv * opening * _g(p2)  # B to tank
-        q_sup = kv * opening * _g(ps - p1)
+        q_sup = kv * opening * _g(p_port - p1)
     else:
         q_a = kv * opening * _g(p1)  # A to tank (negative: out of A)
-        q_b = kv * opening * _g(ps - p2)  # supply into B (negative opening: q_b < 0 means into B)
+        q_b = kv * opening * _g(p_port - p2)  # supply into B (negative opening: q_b < 0 means into B)
         q_sup = -q_b
     if p[OVL] > 0.0:
         # the clearance of the overlapped lands leaks a little even when the ports are shut
         q_lap = kv * p[CLR] * 0.05
-        q_a += q_lap * (_g(ps - p1) - _g(p1))
-        q_b += q_lap * (_g(p2) - _g(ps - p2))
-        q_sup += q_lap * (_g(ps - p1) + _g(ps - p2))
+        q_a += q_lap * (_g(p_port - p1) - _g(p1))
+        q_b += q_lap * (_g(p2) - _g(p_port - p2))
+        q_sup += q_lap * (_g(p_port - p1) + _g(p_port - p2))
     # laminar null leakage P -> port and port -> T on every land
     g_null = p[GNULL]
-    leak_a = g_null * (ps - p1) - g_null * p1
-    leak_b = g_null * (ps - p2) - g_null * p2
-    q_sup += g_null * (2.0 * ps - p1 - p2)
+    leak_a = g_null * (p_port - p1) - g_null * p1
+    leak_b = g_null * (p_port - p2) - g_null * p2
+    q_sup += g_null * (2.0 * p_port - p1 - p2)
     seal = 0.0
     if p[SEAL] > 0.0:
         dp = p1 - p2
@@ -219,10 +253,13 @@ def cylinder_truth_derivative(
     dx[4] = _stiffness(p[BETA], p1, p[AIR]) / vol_1 * (q_a + leak_a - p[A1] * v - seal)
     # q_b counts flow out of B for a positive opening; a negative opening feeds B (q_b < 0)
     dx[5] = _stiffness(p[BETA], p2, p[AIR]) / vol_2 * (-q_b + leak_b + p[A2] * v + seal)
-    pump = p[QS] * (1.0 - p[WEAR] * max(ps, 0.0) / p[CRACK])
-    dx[6] = (
-        _stiffness(p[BETA], ps, p[AIR]) / p[VS] * (pump - _relief(ps, p[CRACK], p[OVERRIDE], p[QS]) - q_sup)
-    )
+    pump = p[QS] * (1.0 - p[WEAR] * max(p_pump, 0.0) / p[CRACK])
+    node = _stiffness(p[BETA], p_pump, p[AIR]) / p[VS]
+    if p[ACCV] > 0.0 and p_pump > p[ACCP]:
+        # the gas's compliance -dV/dp = V_0 p_0 / p^2 (absolute) beside the oil's
+        p_abs = p_pump + 1.0e5
+        node = 1.0 / (1.0 / node + p[ACCV] * (p[ACCP] + 1.0e5) / (p_abs * p_abs))
+    dx[6] = node * (pump - _relief(p_pump, p[CRACK], p[OVERRIDE], p[QS]) - q_sup)
 
     if p[LUG] > 0.0:
         z = x[7]
