@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from hil_plant.bench.gap_cases import (
+    CYLINDER_FAMILIES,
     FAMILIES,
     Case,
     CaseResult,
@@ -58,9 +59,9 @@ HELD_OUT_RUN_S = 0.6 * FIT_RUN_S
 def _run_lengths(cases: Sequence[Case], fit_s: float, held_s: float) -> str:
     """What the header says of the runs' lengths: the hst's and the cylinder's differ."""
     said = []
-    if any(not c.family.startswith("cylinder") for c in cases):
+    if any(c.family not in CYLINDER_FAMILIES for c in cases):
         said.append(f"fit run {fit_s:g} s, held-out run {held_s:g} s")
-    if any(c.family.startswith("cylinder") for c in cases):
+    if any(c.family in CYLINDER_FAMILIES for c in cases):
         said.append(f"cylinder fit run {CYLINDER_FIT_RUN_S:g} s, held-out run {CYLINDER_HELD_OUT_RUN_S:g} s")
     return "; ".join(said)
 

@@ -33,7 +33,7 @@ import dataclasses
 import math
 import multiprocessing
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -87,8 +87,9 @@ class Case:
     hidden: tuple[Hidden, ...]
     seed: int
     start: str = "settled"  # how both recordings start (hil_plant.bench.gap_truth.STARTS)
-    # the truth simulator: "hst" (hil_plant.bench.gap_truth) or "cylinder" (gap_truth_cylinder,
-    # whose cases draw their own start and excitations from the seed)
+    # the case family (``FAMILIES``): its truth simulator is the hst's (hil_plant.bench.gap_truth)
+    # or, in ``CYLINDER_FAMILIES``, the cylinder's (gap_truth_cylinder, whose cases draw their own
+    # start and excitations from the seed)
     family: str = "hst"
 
 
@@ -229,6 +230,8 @@ def blind_set() -> list[Case]:
 #: hst rig with effects in their other physical families (``FORMS``), and the cylinder rig with its
 #: own (``gap_cases_cylinder.CYLINDER_FORMS``).
 FAMILIES = ("hst", "hst_starts", "hst_model_form", "cylinder", "hst_forms", "cylinder_forms")
+#: The families whose cases come from the cylinder truth (``gap_cases_cylinder``).
+CYLINDER_FAMILIES = ("cylinder", "cylinder_forms")
 
 
 def start_cases(seed: int = 0) -> list[Case]:
@@ -258,12 +261,20 @@ def form_cases(seed: int = 0) -> list[Case]:
     """The hst rig with each effect of ``FORMS`` in its other physical family, at half and full
     strength: the orifice-law and cracking loading valve, the supply hose and the pump-limited
     supply, isothermal air, and a static friction map."""
+    return _form_cases(FORMS, (0.5, 1.0), "", seed + 1400, "hst_forms")
+
+
+def _form_cases(
+    forms: Iterable[tuple[str, str]], levels: Sequence[float], prefix: str, first_seed: int, family: str
+) -> list[Case]:
+    """Each (effect id, form) at each level, named ``<prefix><effect>~<form>@<level>``."""
     cases = []
-    for i, (effect_id, form) in enumerate(FORMS):
-        for j, level in enumerate((0.5, 1.0)):
+    for i, (effect_id, form) in enumerate(forms):
+        for j, level in enumerate(levels):
             hidden = (Hidden(effect_id, level, form),)
-            cases.append(Case(f"{effect_id}~{form}@{level:g}", hidden, seed + 1400 + 10 * i + j))
-    return [dataclasses.replace(c, family="hst_forms") for c in cases]
+            name = f"{prefix}{effect_id}~{form}@{level:g}"
+            cases.append(Case(name, hidden, first_seed + 10 * i + j, family=family))
+    return cases
 
 
 def cylinder_cases(seed: int = 0) -> list[Case]:
@@ -287,12 +298,7 @@ def cylinder_form_cases(seed: int = 0) -> list[Case]:
     above it)."""
     from hil_plant.bench.gap_cases_cylinder import CYLINDER_FORMS
 
-    cases = []
-    for i, (effect_id, form) in enumerate(CYLINDER_FORMS):
-        for j, level in enumerate((0.5, 0.7, 0.85, 1.0)):
-            hidden = (Hidden(effect_id, level, form),)
-            cases.append(Case(f"cyl_{effect_id}~{form}@{level:g}", hidden, seed + 2400 + 10 * i + j))
-    return [dataclasses.replace(c, family="cylinder_forms") for c in cases]
+    return _form_cases(CYLINDER_FORMS, (0.5, 0.7, 0.85, 1.0), "cyl_", seed + 2400, "cylinder_forms")
 
 
 def family_cases(family: str, seed: int = 0) -> list[Case]:
@@ -503,7 +509,7 @@ def _cylinder_data(case: Case) -> CaseData:
 
 def case_data(case: Case, fit_s: float = 16.0, held_s: float = 10.0) -> CaseData:
     """The logs and references of a case of either family (``Case.family``)."""
-    if case.family in ("cylinder", "cylinder_forms"):
+    if case.family in CYLINDER_FAMILIES:
         return _cylinder_data(case)  # its run lengths are the family's own
     return _hst_data(case, fit_s, held_s)
 

@@ -41,9 +41,9 @@ from typing import Any
 from hil_plant.models.base import FloatArray
 from hil_plant.models.compose import EffectParam
 from hil_plant.models.effects import (
-    P_ATM_PA,
     accumulator_sag_rate,
     drooped_supply_pressure,
+    gas_compliance,
     line_loss_supply_pressure,
 )
 
@@ -147,10 +147,8 @@ def line_supply_pressure(
 ) -> float:
     """Form at site supply_pressure of a rig whose supply pressure is a state (the cylinder): the
     supply line's turbulent loss alone, in series with the open metering edge
-    (``line_loss_supply_pressure``)."""
-    if p[SUPPLY_LINE_LOSS] > 0.0:
-        return line_loss_supply_pressure(conductance, p_supply_Pa, p_fed_Pa, p[SUPPLY_LINE_LOSS])
-    return p_supply_Pa
+    (``line_loss_supply_pressure``: none at R = 0)."""
+    return line_loss_supply_pressure(conductance, p_supply_Pa, p_fed_Pa, p[SUPPLY_LINE_LOSS])
 
 
 ACCUMULATOR_GAS = 0  # bound by hil_plant.models.compose
@@ -160,11 +158,9 @@ P_SET = 0
 def accumulator_supply_stiffness(stiffness_Pa_m3: float, p_supply_Pa: float, p: FloatArray) -> float:
     """Form at site supply_stiffness (a rig whose supply pressure is a state: the cylinder): a
     gas-charged accumulator on the supply node, its gas's compliance beside the oil's (module
-    docstring); the gas at least a fifth of an atmosphere absolute, as the solver may step below."""
+    docstring, ``gas_compliance``)."""
     gas_m3 = p[ACCUMULATOR_GAS]
     if gas_m3 <= 0.0:
         return stiffness_Pa_m3
-    n = p[SUPPLY_GAS_EXPONENT]
-    p_abs = max(p_supply_Pa + P_ATM_PA, 0.2e5)
-    compliance = gas_m3 * ((p[P_SET] + P_ATM_PA) / p_abs) ** (1.0 / n) / (n * p_abs)
+    compliance = gas_compliance(p_supply_Pa, p[P_SET], gas_m3, p[SUPPLY_GAS_EXPONENT])
     return 1.0 / (1.0 / stiffness_Pa_m3 + compliance)

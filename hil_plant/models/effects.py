@@ -89,6 +89,9 @@ datasheet class)::
     accumulator:      p_S,eff = p_S - s,  s' = k(p) (q_S - q_pump min(s / b, 1)),
                       k(p) = k_S (p_abs / p_S,abs)^(1 + 1/n)        a gas-charged volume the pump
                                                                    refills at its flow
+    on a supply node that is a state (the cylinder), the same gas beside the node's oil:
+                      -dV/dp = V_g (p_set,abs / p_abs)^(1/n) / (n p_abs)   V_g the gas volume at
+                                                                   the set pressure
 
 ``leakage_change`` (worn motor clearances)::
 
@@ -276,6 +279,15 @@ def accumulator_sag_rate(
     stiffness = stiffness_Pa_m3 * ratio ** (1.0 + 1.0 / gas_exponent)
     refill = q_pump_m3_s * min(sag_Pa / band_Pa, 1.0)
     return stiffness * (q_drawn_m3_s - refill)
+
+
+@njit(cache=True)
+def gas_compliance(p_Pa: float, p_set_Pa: float, gas_at_set_m3: float, exponent: float) -> float:
+    """-dV/dp of a gas charge (p V^n constant), m^3/Pa, at gauge pressure p: V_g at the set pressure
+    (``supply_pressure_droop``'s accumulator on a supply node). The gas is held at a fifth of an
+    atmosphere absolute at least, as a solver may step below it."""
+    p_abs = max(p_Pa + P_ATM_PA, 0.2e5)
+    return gas_at_set_m3 * ((p_set_Pa + P_ATM_PA) / p_abs) ** (1.0 / exponent) / (exponent * p_abs)
 
 
 @njit(cache=True)
