@@ -13,7 +13,9 @@ import pytest
 
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
+from hil_plant.gap.evaluate import Evaluator, Window
 from hil_plant.gap.plants import gap_plant
+from hil_plant.gap.screen import screen
 from hil_plant.models.base import ModelParams
 from hil_plant.rigs.cylinder.effects import library
 from hil_plant.rigs.cylinder.equations import CylinderParams
@@ -96,3 +98,31 @@ def test_a_cylinder_off_its_config_within_its_tolerances_has_no_gap() -> None:
     # and it takes the oil's stiffness at least half-way from the config towards the rig's
     fitted, true = result.nominal_refit["bulk_modulus_Pa"], truth["bulk_modulus_Pa"]
     assert abs(fitted - true) < 0.5 * abs(nominal.bulk_modulus_Pa - true)
+
+
+def test_the_screen_starts_a_fit_where_it_simulated_the_other_magnitudes_at_null() -> None:
+    # a worn piston seal; the leakage effect has two magnitudes (cross-port conductance, a factor on
+    # the valve's null leakage), probed one at a time with the other at its null. The fit starts from
+    # the screen's candidate, and a magnitude the candidate leaves out starts at its own probe: the
+    # null leakage at ten times its value, where the model is worse than without any effect
+    rig = dataclasses.replace(CYLINDER_GAP.params_type(), **{"gap_cross_leak_m3_s_Pa": 1.0e-11})
+    runs = [_run("steps", 6000, rig, 3)]
+    plant = gap_plant("cylinder")
+    evaluator = Evaluator(plant, CylinderParams(), runs, ["p_a_bar", "p_b_bar", "position_mm"])
+    evaluator.set_reference({})
+    windows = [Window(0, 1400, 3400, 1000), Window(0, 3900, 5900, 3500)]
+    effect = plant.effects["leakage_change"]
+    (candidate,) = screen(evaluator, windows, [], {}, [effect], hold_nominal=True)
+    assert candidate.explained > 0.5, candidate
+    weights = evaluator.window_weights(windows)
+
+    def cost(values: dict[str, float]) -> float:
+        r = evaluator.residual_vector(windows, values, weights)
+        return float(r @ r)
+
+    # where the fit starts: each fitted parameter from the candidate, else its initial value
+    start = {p.name: candidate.start.get(p.name, p.initial()) for p in effect.params}
+    assert start["gap_null_leak_factor"] == 1.0
+    # the screen's own point: nearly all of the gap gone (0.5 % of it left; from the null leakage
+    # at its probe, 60 %)
+    assert cost(start) < 0.05 * cost({}), (cost(start), cost({}))

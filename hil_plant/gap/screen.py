@@ -353,12 +353,17 @@ def _screen_plant_effect(
             if left < best.left:
                 best = Candidate(effect.effect_id, 0.0, left, start, note=f"probe {point}")
     best.simulations = sims
+    # a fit starts where the screen simulated: the magnitudes a probe left out at their null, not at
+    # their own probes (a leakage probed on its cross-port conductance started its fit with ten times
+    # the null leakage as well, at seven times the nominal cost, and never came back from there)
+    nulls = {p.name: p.null for p in effect.params if p.magnitude}
+    best.start = {**nulls, **best.start}
     if effect.alternatives and by_magnitude:
         first = min(by_magnitude, key=lambda name: by_magnitude[name][0])
         best.only = (first, *(p.name for p in effect.shapes_of(first)))
         for name, (_, start) in by_magnitude.items():
             if name != first:
-                best.variants.append(((name, *(p.name for p in effect.shapes_of(name))), start))
+                best.variants.append(((name, *(p.name for p in effect.shapes_of(name))), {**nulls, **start}))
     return best
 
 
