@@ -162,8 +162,13 @@ def test_the_cylinder_forms_family_hides_each_form_at_four_strengths() -> None:
     assert len({c.seed for c in cases}) == 8
 
 
-def test_the_benchmark_header_says_the_cylinder_s_own_run_lengths() -> None:
-    from hil_plant.bench.gap import _run_lengths
+def test_the_benchmark_header_and_figures_say_the_cylinder_s_own_run_lengths() -> None:
+    from hil_plant.bench.gap import _family_lengths, _run_lengths
+
+    # each family's figures carry its own lengths (the JSON said the hst's for a cylinder run)
+    assert _family_lengths("cylinder", 16.0, 9.6) == (12.0, 8.0)
+    assert _family_lengths("cylinder_forms", 16.0, 9.6) == (12.0, 8.0)
+    assert _family_lengths("hst_starts", 16.0, 9.6) == (16.0, 9.6)
 
     alone = _run_lengths(family_cases("cylinder_forms"), 16.0, 9.6)
     assert alone == "cylinder fit run 12 s, held-out run 8 s"

@@ -56,8 +56,15 @@ FIT_RUN_S = 16.0
 HELD_OUT_RUN_S = 0.6 * FIT_RUN_S
 
 
+def _family_lengths(family: str, fit_s: float, held_s: float) -> tuple[float, float]:
+    """(fit run, held-out run) in seconds of a family's cases: the hst's and the cylinder's differ."""
+    if family in CYLINDER_FAMILIES:
+        return CYLINDER_FIT_RUN_S, CYLINDER_HELD_OUT_RUN_S
+    return fit_s, held_s
+
+
 def _run_lengths(cases: Sequence[Case], fit_s: float, held_s: float) -> str:
-    """What the header says of the runs' lengths: the hst's and the cylinder's differ."""
+    """What the header says of the runs' lengths."""
     said = []
     if any(c.family not in CYLINDER_FAMILIES for c in cases):
         said.append(f"fit run {fit_s:g} s, held-out run {held_s:g} s")
@@ -122,8 +129,12 @@ def run_gap_bench(args: argparse.Namespace) -> dict[str, Any]:
     summary["family"] = family
     families = summarise_families(results)
     summary["families"] = families
-    summary["fit_run_s"] = fit_s
-    summary["held_out_run_s"] = held_s
+    for name, figures in families.items():
+        figures["fit_run_s"], figures["held_out_run_s"] = _family_lengths(name, fit_s, held_s)
+    # one figure where every case shares it, else null: each family says its own
+    lengths = {_family_lengths(c.family, fit_s, held_s) for c in cases}
+    shared = next(iter(lengths)) if len(lengths) == 1 else (None, None)
+    summary["fit_run_s"], summary["held_out_run_s"] = shared
     summary["wall_s"] = round(time.perf_counter() - started, 1)
     summary["engine"] = scheduler if scheduler else f"fork pool of {workers}"
     for effect_id, item in summary["per_effect"].items():
