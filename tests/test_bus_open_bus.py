@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import can
 import pytest
 
 from hil_plant.bus.codec import ControllerCodec, PlantCodec
-from hil_plant.bus.open_bus import BusConfig, open_bus, open_bus_from_values
+from hil_plant.bus.open_bus import BusConfig, interface_up, open_bus, open_bus_from_values
 from hil_plant.bus.plant_maps import default_signal_map
 from hil_plant.errors import BusError, ConfigError
 
@@ -91,3 +92,57 @@ def test_options_and_bitrate_reach_can_bus(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.setattr(can, "Bus", record)
     assert open_bus_from_values("kvaser", 0, 500000, data_bitrate=None) == "bus"
     assert seen == {"interface": "kvaser", "channel": 0, "bitrate": 500000, "data_bitrate": None}
+
+
+class _Opened(can.BusABC):
+    """What a backend opened: records its shutdown."""
+
+    def __init__(self) -> None:
+        super().__init__(channel="vcan9")
+        self.closed = False
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        raise can.CanOperationError("not for sending")
+
+    def _recv_internal(self, timeout: float | None) -> tuple[None, bool]:
+        return None, False
+
+    def shutdown(self) -> None:
+        self.closed = True
+        super().shutdown()
+
+
+@pytest.mark.parametrize(("flags", "up"), [("0xc1\n", True), ("0x80\n", False), ("not hex\n", None)])
+def test_interface_up_reads_the_flag_sysfs_has(tmp_path: Path, flags: str, up: bool | None) -> None:
+    (tmp_path / "vcan9").mkdir()
+    (tmp_path / "vcan9" / "flags").write_text(flags)
+    assert interface_up("vcan9", tmp_path) is up
+    assert interface_up("vcan8", tmp_path) is None  # no such interface
+    assert interface_up(0, tmp_path) is None and interface_up("../etc", tmp_path) is None
+
+
+def test_a_socketcan_interface_that_is_down_is_not_an_open_bus(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # ``ip link add`` without ``ip link set up``: the socket binds, every send would fail
+    (tmp_path / "vcan9").mkdir()
+    (tmp_path / "vcan9" / "flags").write_text("0x80\n")
+    monkeypatch.setattr("hil_plant.bus.rx_filter.SYSFS_NET", tmp_path)
+    opened: list[_Opened] = []
+
+    def backend(**kwargs: Any) -> can.BusABC:
+        opened.append(_Opened())
+        return opened[-1]
+
+    monkeypatch.setattr(can, "Bus", backend)
+    with pytest.raises(BusError) as info:
+        open_bus_from_values("socketcan", "vcan9")
+    assert "cannot open socketcan bus on channel 'vcan9': Network is down (ENETDOWN, errno 100)" in str(
+        info.value
+    )
+    assert "the interface exists but is down" in str(info.value)
+    assert opened[0].closed
+    (tmp_path / "vcan9" / "flags").write_text("0xc1\n")  # ip link set up vcan9
+    assert open_bus_from_values("socketcan", "vcan9") is opened[1]
+    assert not opened[1].closed
+    opened[1].shutdown()

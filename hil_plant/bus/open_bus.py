@@ -24,16 +24,19 @@ import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import can
 
+from hil_plant.bus.rx_filter import interface_folder
 from hil_plant.bus.virtual import VirtualBus
 from hil_plant.errors import BusError, ConfigError
 from hil_plant.suggest import hint
 
 DEFAULT_BITRATE_BIT_S = 500_000
 _CONFIG_KEYS = frozenset(("interface", "channel", "bitrate", "options"))
+_IFF_UP = 0x1  # linux/if.h: the interface is administratively up
 
 
 @dataclass(frozen=True)
@@ -97,7 +100,14 @@ def open_bus(config: BusConfig) -> can.BusABC:
         if config.interface == "virtual":
             # python-can's virtual bus with a faster send and drain (hil_plant.bus.virtual).
             return VirtualBus(channel=config.channel, **kwargs)
-        return can.Bus(interface=config.interface, channel=config.channel, **kwargs)
+        bus = can.Bus(interface=config.interface, channel=config.channel, **kwargs)
+        if config.interface == "socketcan" and interface_up(config.channel) is False:
+            # a socket binds to an interface that is down, and every send then fails: a bus opened
+            # between ``ip link add`` and ``ip link set up`` is not a bus back (a reconnect would
+            # say so and lose it again a second later)
+            bus.shutdown()
+            raise OSError(errno.ENETDOWN, os.strerror(errno.ENETDOWN))
+        return bus
     except Exception as err:  # backends raise CanError, OSError, ImportError, TypeError, ValueError
         what = " ".join(str(err).split()) or type(err).__name__
         number = _errno_of(err)
@@ -111,6 +121,19 @@ def open_bus(config: BusConfig) -> can.BusABC:
                 f"cannot open {where}: {what}", advice=socketcan_advice(str(config.channel))
             ) from err
         raise BusError(f"cannot open {where}: {what}") from err
+
+
+def interface_up(channel: object, root: Path | None = None) -> bool | None:
+    """Whether the network interface ``channel`` is up (IFF_UP in its sysfs ``flags``, under ``root``
+    as ``interface_folder`` has it), or ``None`` where there is none to read (another OS, a number)."""
+    folder = interface_folder(channel, root)
+    if folder is None:
+        return None
+    try:
+        flags = int((folder / "flags").read_text(encoding="ascii"), 16)
+    except (OSError, ValueError):
+        return None
+    return bool(flags & _IFF_UP)
 
 
 def _errno_of(err: BaseException) -> int | None:

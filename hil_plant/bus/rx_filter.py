@@ -23,7 +23,7 @@ from can.typechecking import CanFilter
 
 from hil_plant.bus.virtual import VirtualBus
 
-__all__ = ["INTERFACE_COUNTERS", "filter_place", "interface_counters", "receive_filters"]
+__all__ = ["INTERFACE_COUNTERS", "filter_place", "interface_counters", "interface_folder", "receive_filters"]
 
 _ID_MASK_29 = 0x1FFFFFFF
 #: The counters of /sys/class/net/<if>/statistics a run reports (deltas over the run).
@@ -49,12 +49,21 @@ def filter_place(bus: object) -> str | None:
     return None
 
 
+def interface_folder(channel: object, root: Path | None = None) -> Path | None:
+    """The sysfs folder of network interface ``channel`` (under ``root``, default ``SYSFS_NET``),
+    or ``None`` for a channel that cannot name one (a number, a path)."""
+    if not isinstance(channel, str) or not channel or "/" in channel or channel.startswith("."):
+        return None
+    return (root if root is not None else SYSFS_NET) / channel
+
+
 def interface_counters(channel: object, root: Path | None = None) -> dict[str, int] | None:
     """The interface's counters now (from ``root``, default ``SYSFS_NET``), or ``None`` where there
     is no such interface to read."""
-    if not isinstance(channel, str) or not channel or "/" in channel or channel.startswith("."):
+    folder = interface_folder(channel, root)
+    if folder is None:
         return None
-    folder = (root if root is not None else SYSFS_NET) / channel / "statistics"
+    folder = folder / "statistics"
     counters: dict[str, int] = {}
     for name in INTERFACE_COUNTERS:
         try:
