@@ -103,8 +103,9 @@ def test_a_cylinder_off_its_config_within_its_tolerances_has_no_gap() -> None:
 def test_the_screen_starts_a_fit_where_it_simulated_the_other_magnitudes_at_null() -> None:
     # a worn piston seal; the leakage effect has two magnitudes (cross-port conductance, a factor on
     # the valve's null leakage), probed one at a time with the other at its null. The fit starts from
-    # the screen's candidate, and a magnitude the candidate leaves out starts at its own probe: the
-    # null leakage at ten times its value, where the model is worse than without any effect
+    # the screen's candidate and takes a parameter the candidate leaves out at its initial value, its
+    # first probe: left out, the null leakage started at ten times its value, where the model is
+    # worse than without any effect; the candidate carries it at its null, as the screen simulated
     rig = dataclasses.replace(CYLINDER_GAP.params_type(), **{"gap_cross_leak_m3_s_Pa": 1.0e-11})
     runs = [_run("steps", 6000, rig, 3)]
     plant = gap_plant("cylinder")
