@@ -238,3 +238,111 @@ def test_a_run_logged_in_motion_starts_with_its_lines_carrying_the_motor_flow() 
     model = evaluator.run_readings(0, lines)
     for s in ("p_motor_in_bar", "p_motor_out_bar"):
         assert np.max(np.abs(model[s] - run.readings[s])) < 0.05  # bar, over the first 0.3 s
+
+
+#: the seals' bristles (friction_stiction's bristle form): 60 N of breakaway above the rig's 15 N
+BRISTLES = {
+    "gap_bristle_excess_N": 60.0,
+    "gap_bristle_stiffness_N_m": 1.0e6,
+    "gap_bristle_damping_Ns_m": 1.0e3,
+}
+
+
+def _still_piston(load_N: float, n: int = 400) -> tuple[MeasuredRun, FloatArray]:
+    """A log of the bristle model's cylinder, its valve shut 0.3 s after a small opening and left
+    3 s to come to rest against ``load_N``: (the last ``n`` samples as a run, their states)."""
+    total = 3000 + n
+    command = np.zeros(total)
+    command[:300] = 2.0
+    inputs = {
+        "valve_cmd_pct": command,
+        "load_mass_kg": np.full(total, 10.0),
+        "load_force_N": np.full(total, load_N),
+        "position_setpoint_mm": np.full(total, 100.0),
+    }
+    blank = MeasuredRun("blank", _time_s(total), inputs, {s: np.zeros(total) for s in CYLINDER_READINGS})
+    compared = [s for s in CYLINDER_READINGS if s != "position_mm"]
+    generator = Evaluator(gap_plant("cylinder"), CylinderParams(), [blank], compared, start_readings=[])
+    states, readings = generator.simulate_run(0, generator.param_array(BRISTLES))
+    names = generator.model.output_names
+    logged = {s: readings[-n:, names.index(s)].copy() for s in CYLINDER_READINGS}
+    run = MeasuredRun("still", _time_s(n), {k: v[-n:] for k, v in inputs.items()}, logged)
+    return run, states[-n:]
+
+
+def test_a_piston_logged_at_rest_starts_with_its_seals_holding_the_net_force() -> None:
+    # 300 N against the piston, the chambers settled by the valve's null leakage: the seals hold
+    # the remaining net force, below their 75 N of breakaway, and it stays still. The bristles' own
+    # equation says nothing of their force at rest (their rate is zero at zero speed); left at zero,
+    # the piston slips in its first milliseconds where the log has it still
+    run, states = _still_piston(300.0)
+    evaluator = Evaluator(gap_plant("cylinder"), CylinderParams(), [run], CYLINDER_READINGS)
+    names = evaluator.model.state_names
+    held_N = states[0, names.index("bristle_force_N")]
+    assert 30.0 < held_N < 70.0 and abs(states[0, names.index("velocity_m_s")]) < 1e-4
+    x0 = evaluator.initial_state(0, evaluator.param_array(BRISTLES))
+    assert x0[names.index("bristle_force_N")] == pytest.approx(held_N, abs=0.5)
+    model = evaluator.run_readings(0, BRISTLES)
+    assert float(np.max(np.abs(model["velocity_mm_s"] - run.readings["velocity_mm_s"]))) < 0.05
+    # a fit window from the first sample starts the same way
+    evaluator.set_reference({})
+    [window] = evaluator.window_readings([Window(0, 0, 200, 0)], BRISTLES)
+    assert float(np.max(np.abs(window["velocity_mm_s"] - run.readings["velocity_mm_s"][:200]))) < 0.05
+
+
+def test_a_piston_logged_creeping_at_breakaway_creeps_on() -> None:
+    # no load: the valve's null leakage pushes the piston at the seals' breakaway, and it creeps at
+    # about a millimetre a second. Its bore pressure read 0.03 bar high (0.6 N, a transducer's
+    # everyday error) puts the balance a little above the friction of its measured speed: started
+    # there it creeps on, within 0.03 mm/s of the log; cut at that friction it ran 0.22 mm/s off
+    run, states = _still_piston(0.0)
+    names = gap_plant("cylinder").model.state_names
+    creep_mm_s = 1e3 * states[0, names.index("velocity_m_s")]
+    assert 0.3 < creep_mm_s < 5.0
+    run.readings["p_a_bar"] = run.readings["p_a_bar"] + 0.03
+    evaluator = Evaluator(gap_plant("cylinder"), CylinderParams(), [run], CYLINDER_READINGS)
+    model = evaluator.run_readings(0, BRISTLES)
+    assert float(np.max(np.abs(model["velocity_mm_s"] - run.readings["velocity_mm_s"]))) < 0.05
+
+
+def test_seals_hold_no_more_than_their_breakaway_and_nothing_without_the_bristle_form() -> None:
+    # the piston logged still with 300 N against it, and the model told it has 200 N more: more
+    # than the 75 N the seals hold, so they start at their breakaway and the piston moves
+    run, _states = _still_piston(300.0)
+    run.inputs["load_force_N"] = run.inputs["load_force_N"] - 200.0
+    evaluator = Evaluator(gap_plant("cylinder"), CylinderParams(), [run], CYLINDER_READINGS)
+    names = evaluator.model.state_names
+    x0 = evaluator.initial_state(0, evaluator.param_array(BRISTLES))
+    assert x0[names.index("bristle_force_N")] == pytest.approx(15.0 + 60.0)
+    assert float(np.max(evaluator.run_readings(0, BRISTLES)["velocity_mm_s"])) > 1.0
+    # the form off: the bristles carry nothing and the rig's Coulomb term stands
+    bare = evaluator.initial_state(0, evaluator.base)
+    assert bare[names.index("bristle_force_N")] == 0.0
+
+
+def test_a_shaft_logged_still_starts_with_its_bristles_holding_the_net_torque() -> None:
+    # the hst's motor stopped by a 0.1 mA current after a 5 mA run: the valve's small opening turns
+    # it with 4.4 N m, which its bristles hold (breakaway 2.5 + 5 N m), and the shaft stays still.
+    # The start's settling finds that torque for this rig even without the balance (the solver's
+    # motion within each step presses the bristles until they hold); the cylinder's settling did
+    # not (75 N where 61 N held it), and the balance keeps both right
+    signals = ["p_motor_in_bar", "p_motor_out_bar", "p_pump_bar", "speed_rad_s", "flow_in_lpm"]
+    bristles = {"gap_bristle_excess_Nm": 5.0}
+    total, n = 4000, 400
+    current = np.full(total, 0.1)
+    current[:500] = 5.0
+    inputs = {"valve_current_mA": current, "load_resistance_Nsm5": np.full(total, 5e9)}
+    plant = gap_plant("hst")
+    blank = MeasuredRun("blank", _time_s(total), inputs, {s: np.zeros(total) for s in signals})
+    generator = Evaluator(plant, HstParams(), [blank], signals, start_readings=[])
+    states, readings = generator.simulate_run(0, generator.param_array(bristles))
+    names, outputs = plant.model.state_names, plant.model.output_names
+    held_Nm = states[-n, names.index("bristle_torque_Nm")]
+    assert 3.0 < held_Nm < 6.0 and abs(states[-n, names.index("omega_rad_s")]) < 1e-6
+    logged = {s: readings[-n:, outputs.index(s)].copy() for s in signals}
+    run = MeasuredRun("still", _time_s(n), {k: v[-n:] for k, v in inputs.items()}, logged)
+    evaluator = Evaluator(plant, HstParams(), [run], signals)
+    x0 = evaluator.initial_state(0, evaluator.param_array(bristles))
+    assert x0[names.index("bristle_torque_Nm")] == pytest.approx(held_Nm, abs=0.05)
+    model = evaluator.run_readings(0, bristles)
+    assert float(np.max(np.abs(model["speed_rad_s"]))) < 0.01

@@ -73,6 +73,16 @@ def bristle_states(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray
         dxdt[LUGRE_W] = 0.0
 
 
+def bristle_limit(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> float:
+    """The most force the bristles carry, the breakaway g(0) = T_c + T_l (0 with the form off): a
+    run's first state balances the net force on a drive at rest or creeping with them up to it
+    (``Balance``). Not g(w) at the measured speed: a piston creeping at breakaway is balanced to
+    within the pressures' noise, a newton either side of g(w), and cut at g(w) it slips at once."""
+    if p[index["LUGRE_EXCESS"]] <= 0.0:
+        return 0.0
+    return float(p[index["COULOMB"]] + p[index["LUGRE_EXCESS"]])
+
+
 def prepare(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:
     """A drive that has been moving has its bristles bent the way it slides at a window's start."""
     w, speed = index["LUGRE_W"], index["SPEED_STATE"]

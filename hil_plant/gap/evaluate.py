@@ -9,10 +9,11 @@ readings have been?". :class:`Evaluator` answers it on one compiled plant (the a
   model's readings there equal the measured ones (each a line fitted to its first ``START_SAMPLES``
   samples and read at the first; through the model's outputs, so a transducer offset among the
   parameters is taken off) and held, the others at their equilibrium with those held at the first
-  inputs (the spool at the first command). A run may start anywhere: at the drive enable with the
-  shaft still, mid-motion, settled. A compared integrator (the piston's position) is set where the
-  data has it again every ``INTEGRATOR_HORIZON_S``, as a fit window's is at its start: run open loop
-  for seconds, a position carries every speed error before it;
+  inputs (the spool at the first command), and a force an effect's state carries (seal bristles)
+  at what holds the measured speed steady (``compose.Balance``). A run may start anywhere: at the
+  drive enable with the shaft still, mid-motion, settled. A compared integrator (the piston's
+  position) is set where the data has it again every ``INTEGRATOR_HORIZON_S``, as a fit window's
+  is at its start: run open loop for seconds, a position carries every speed error before it;
 - fit windows: short stretches of a run, each started from the state the reference trajectory had a
   warm-up time before the window (``GapPlant.warmup_s``), so a fit simulates seconds, not minutes.
   The warm-up lets the states settle to the new parameters before the comparison starts; the
@@ -363,7 +364,10 @@ class Evaluator:
         pins = None
         if sample == 0:
             pins = self.start_pins(r, p, self.model.initial_guess(params, u0), u0)
-        return steady_state(self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps, pinned=pins)
+        x = steady_state(self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps, pinned=pins)
+        if sample == 0:
+            self.plant.balance_start(x, u0, p)
+        return x
 
     def _settled(self, r: int, x0: FloatArray, u0: FloatArray, dt_s: float) -> FloatArray:
         """A run's first state at the solver's parameters: from the reference state, the states the
@@ -386,6 +390,7 @@ class Evaluator:
                 return x0
             x[held] = held_values
         self.simulations += preroll
+        self.plant.balance_start(x, u0, solver.p)
         return x
 
     def simulate_run(self, r: int, p: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -42,6 +42,8 @@ class GapPlant:
     effects: dict[str, PlantEffect]
     regimes: RegimeSpec
     prepare_state: Callable[[FloatArray, FloatArray], None]
+    # (x, u, p): the states that hold a force at a run's first sample (``compose.Balance``)
+    balance_start: Callable[[FloatArray, FloatArray, FloatArray], None]
     substeps: int = 1  # sub-steps of the fits (the config's count is for real time, not needed here)
     warmup_s: float = 0.4  # a fit window starts this long before its first compared sample
     # seconds of fit windows (the cost of a fit scales with it). Every fit moves all the drift
@@ -136,6 +138,7 @@ def library_plant(
         effects=plant_effects(composed.attachments) if effects is None else effects,
         regimes=spec.regimes,
         prepare_state=composed.prepare_state,
+        balance_start=composed.balance_start,
         **specific,
     )
 

@@ -37,6 +37,7 @@ from hil_plant.models.base import FloatArray, ModelParams, PlantModel
 
 __all__ = [
     "Attachment",
+    "Balance",
     "EffectInput",
     "EffectLibrary",
     "EffectParam",
@@ -109,6 +110,21 @@ class EffectState:
 
 
 @dataclass(frozen=True)
+class Balance:
+    """A force an effect's state carries that a drive at rest holds: a piston stuck on its seals has
+    their bristles bent by whatever net force the chambers put on it. At a run's first sample that
+    state starts at the value that holds the rig state ``steadied`` (a speed's role) steady, within
+    ``limit(x, p, index)`` of zero (the most it carries before the drive slides). The state's own
+    equation cannot say it there: at rest the bristles' rate is zero whatever their force, and a
+    guess a newton off sets a drive that the log shows creeping at breakaway moving in its first
+    second."""
+
+    state: str  # the effect state's role
+    steadied: str  # the role of the rig state whose rate it zeroes
+    limit: Callable[[FloatArray, FloatArray, Mapping[str, int]], float]
+
+
+@dataclass(frozen=True)
 class EffectInput:
     """An input an effect adds (a logged reference signal): name, default and accepted range."""
 
@@ -129,7 +145,8 @@ class Attachment:
     to the rig's declared sparsity (a state of an effect not attached is left out). ``clock``: the
     form reads the shared time state (``CLOCK``), added once for every attachment that asks.
     ``prepare``: makes the effect's states consistent with the rig's at the start of a fit window,
-    ``prepare(x, p, index)`` with ``index`` mapping the roles to positions.
+    ``prepare(x, p, index)`` with ``index`` mapping the roles to positions. ``balances``: its
+    states that start a run holding a force (:class:`Balance`).
     """
 
     effect_id: str
@@ -140,6 +157,7 @@ class Attachment:
     jacobian: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     clock: bool = False
     prepare: Callable[[FloatArray, FloatArray, Mapping[str, int]], None] | None = None
+    balances: tuple[Balance, ...] = ()
     # how the diagnosis screens it: "grid" simulates each probe on its own (an effect non-linear in
     # its magnitude); "linear" superposes the probes' changes (ripples: a cos + b sin)
     screen: str = "grid"
@@ -200,6 +218,8 @@ class ComposedModel:
     index: Mapping[str, int]
     functions: Mapping[str, Any]  # the compiled templates by name
     prepare_state: Callable[[FloatArray, FloatArray], None]
+    # (x, u, p): the attachments' balanced states set in x at a run's first state (``Balance``)
+    balance_start: Callable[[FloatArray, FloatArray, FloatArray], None]
 
 
 def _signature(name: str, attachments: Sequence[Attachment]) -> str:
@@ -356,6 +376,28 @@ def compose(
         for prepare in preparers:
             prepare(x, p, bindings)
 
+    balances = [b for a in attachments for b in a.balances]
+    derivative = compiled["derivative"]
+
+    def balance_start(x: FloatArray, u: FloatArray, p: FloatArray) -> None:
+        dxdt = np.empty(x.size)
+        for balance in balances:
+            held, steadied = bindings[balance.state], bindings[balance.steadied]
+            bound = abs(float(balance.limit(x, p, bindings)))
+            step = scales[held]
+            # the steadied state's rate is affine in a force it carries: one secant step finds the
+            # force, the second polishes what the rate's other terms (a damping on its rate) leave
+            for _ in range(2):
+                derivative(x, u, p, dxdt)
+                rate = float(dxdt[steadied])
+                x[held] += step
+                derivative(x, u, p, dxdt)
+                x[held] -= step
+                slope = (float(dxdt[steadied]) - rate) / step
+                if slope == 0.0 or not math.isfinite(slope) or not math.isfinite(rate):
+                    break
+                x[held] = min(max(float(x[held]) - rate / slope, -bound), bound)
+
     model = dataclasses.replace(
         base,
         name=model_name,
@@ -372,7 +414,7 @@ def compose(
         state_lower_bounds=tuple(lower),
         jacobian_rows=tuple(tuple(sorted(r)) for r in rows),
     )
-    return ComposedModel(model, attachments, bindings, compiled, prepare_state)
+    return ComposedModel(model, attachments, bindings, compiled, prepare_state, balance_start)
 
 
 class EffectLibrary:

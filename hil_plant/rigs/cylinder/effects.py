@@ -22,7 +22,7 @@ from hil_plant.effects import (
     valve_dead_band,
     valve_dynamics,
 )
-from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState
+from hil_plant.models.compose import Attachment, Balance, EffectLibrary, EffectParam, EffectState
 from hil_plant.rigs.cylinder.equations import TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -211,6 +211,8 @@ ATTACHMENTS: tuple[Attachment, ...] = (
             "bristle_force_N": ("velocity_m_s", "bristle_force_N"),
         },
         prepare=friction_stiction.prepare,
+        # a piston logged settled or creeping has its seals holding the chambers' net force
+        balances=(Balance("LUGRE_W", "SPEED_STATE", friction_stiction.bristle_limit),),
         alternatives=True,
     ),
     _A(

@@ -33,7 +33,7 @@ from hil_plant.effects import (
     valve_dynamics,
 )
 from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import Attachment, EffectInput, EffectLibrary, EffectParam, EffectState
+from hil_plant.models.compose import Attachment, Balance, EffectInput, EffectLibrary, EffectParam, EffectState
 from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -272,6 +272,8 @@ ATTACHMENTS: tuple[Attachment, ...] = (
             "bristle_torque_Nm": ("omega_rad_s", "bristle_torque_Nm"),
         },
         prepare=friction_stiction.prepare,
+        # a shaft logged still or creeping has its bearings and seals holding the net torque on it
+        balances=(Balance("LUGRE_W", "SPEED_STATE", friction_stiction.bristle_limit),),
         alternatives=True,
     ),
     _A(
