@@ -174,3 +174,58 @@ def test_the_benchmark_header_and_figures_say_the_cylinder_s_own_run_lengths() -
     assert alone == "cylinder fit run 12 s, held-out run 8 s"
     both = _run_lengths(family_cases("hst_model_form") + family_cases("cylinder"), 16.0, 9.6)
     assert both == "fit run 16 s, held-out run 9.6 s; cylinder fit run 12 s, held-out run 8 s"
+
+
+def test_the_library_bristles_at_the_truth_s_values_follow_a_run_logged_creeping_at_breakaway() -> None:
+    # The benchmark's case with its seals' LuGre friction at full strength, logged "settled": its
+    # valve's null leakage keeps the piston creeping at 1.3 mm/s with the seals at breakaway. The
+    # library's bristle form at the truth's values (rig and friction) must follow the held-out run
+    # to within the transducers' noise of the truth itself: its speed is 0.39 % NRMSE off the
+    # truth's, the log's own noise 0.48 %. Started with the bristles where the start's settling put
+    # them, a newton off the balance, it slipped in the first second: 3.0 % off
+    import dataclasses
+
+    from hil_plant.bench.gap_cases_cylinder import draw
+    from hil_plant.bench.gap_truth import SensorModel
+    from hil_plant.gap.diagnosis import Options, compared_signals
+    from hil_plant.gap.evaluate import Evaluator
+    from hil_plant.gap.plants import gap_plant
+
+    seed = 2121
+    drawn = draw(seed)
+    assert drawn.start == "settled" and drawn.held_kind == "sweep"
+    hidden = (("friction_stiction", 1.0, ""),)
+    runs = list(cylinder_case_runs("stiction", hidden, seed))
+    _, oracle = cylinder_case_runs("stiction", hidden, seed, noisy=False)
+    rig = drawn.rig
+    params = dataclasses.replace(
+        CylinderParams(),
+        V01_m3=rig.V01,
+        V02_m3=rig.V02,
+        pump_flow_m3_s=rig.Qs,
+        valve_tau_s=rig.tau,
+        valve_rated_flow_m3_s=rig.Qn,
+        coulomb_N=rig.Fc,
+        viscous_Ns_m=rig.visc,
+        bulk_modulus_Pa=rig.beta,
+        A1_m2=rig.A1,
+        A2_m2=rig.A2,
+    )
+    lugre = CYLINDER_STRONG["friction_stiction"](1.0, rig, SensorModel())[0]
+    bristles = {
+        "gap_bristle_excess_N": lugre.lugre_excess_N,
+        "gap_stribeck_speed_m_s": lugre.lugre_stribeck_m_s,
+        "gap_bristle_stiffness_N_m": lugre.lugre_sigma0_N_m,
+        "gap_bristle_damping_Ns_m": lugre.lugre_sigma1_Ns_m,
+    }
+    plant = gap_plant("cylinder")
+    signals = compared_signals(plant, runs, Options())
+    evaluator = Evaluator(plant, params, runs, signals)
+    held = runs[1]  # the held-out run: a sweep through zero from the creeping start
+    model = evaluator.run_readings(1, bristles)
+    speed = "velocity_mm_s"
+    assert 0.5 < held.readings[speed][0] < 3.0  # creeping, mm/s
+    # the speed's NRMSE against the noise-free truth, and the log's own against it (its noise)
+    off_truth = nrmse(oracle.readings[speed][: held.n], model[speed][: held.n], name=speed)
+    noise = nrmse(held.readings[speed], oracle.readings[speed][: held.n], name=speed)
+    assert off_truth < noise, (off_truth, noise)
