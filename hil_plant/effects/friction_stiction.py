@@ -18,7 +18,10 @@ W = LUGRE_W, the bristles' force (a state the form adds), T_l = LUGRE_EXCESS (br
 Coulomb), sigma_0 = LUGRE_STIFFNESS, sigma_1 = LUGRE_DAMPING; the Stribeck speed is shared with the
 static map. Null: T_l = 0 (the bristles then carry no force and the rig's Coulomb term stands).
 Sliding steadily it is the static map; at a reversal or a start from rest the drive sits on the
-bristles' spring and damper first (presliding), which the static map cannot give.
+bristles' spring and damper first (presliding), which the static map cannot give. At a run's first
+sample W is what holds the measured speed steady (the net force on a drive at rest or creeping),
+within |W| <= g(0) = T_c + T_l (``bristle_limit``, a ``compose.Balance``): W' is zero at w = 0
+whatever W is, so the bristles' own equation cannot say it there.
 
 On a rig whose bare equations carry no friction of their own (a press in displacement control: its
 loop was calibrated with the seals in it), the form at that site is the whole seal friction::
