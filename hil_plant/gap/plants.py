@@ -30,6 +30,10 @@ from hil_plant.rigs.spec import DiagnosisSpec, NominalParam, RegimeSpec, Rig
 __all__ = ["GapPlant", "NominalParam", "RegimeSpec", "gap_plant", "plant_effects"]
 
 
+def _balances_nothing(x: FloatArray, u: FloatArray, p: FloatArray) -> None:
+    """``GapPlant.balance_start`` of a plant whose effects hold no force at a run's start."""
+
+
 @dataclass(frozen=True)
 class GapPlant:
     """What the diagnosis needs of one plant (module docstring)."""
@@ -42,8 +46,9 @@ class GapPlant:
     effects: dict[str, PlantEffect]
     regimes: RegimeSpec
     prepare_state: Callable[[FloatArray, FloatArray], None]
-    # (x, u, p): the states that hold a force at a run's first sample (``compose.Balance``)
-    balance_start: Callable[[FloatArray, FloatArray, FloatArray], None]
+    # (x, u, p): the states that hold a force at a run's first sample (``compose.Balance``); a rig
+    # whose effects hold none leaves it out
+    balance_start: Callable[[FloatArray, FloatArray, FloatArray], None] = _balances_nothing
     substeps: int = 1  # sub-steps of the fits (the config's count is for real time, not needed here)
     warmup_s: float = 0.4  # a fit window starts this long before its first compared sample
     # seconds of fit windows (the cost of a fit scales with it). Every fit moves all the drift

@@ -32,6 +32,7 @@ def library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
         regimes=spec.regimes,
         # every state follows from the logged signals at a window's start: nothing to set
         prepare_state=composed.prepare_state,
+        balance_start=composed.balance_start,
         warmup_s=0.2,
         # a small rig and short logs: a few seconds of windows are plenty
         fit_budget_s=2.0,
