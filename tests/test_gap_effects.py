@@ -406,6 +406,41 @@ def test_a_cylinder_accumulator_adds_its_gas_s_compliance_to_the_supply_node() -
     assert with_gas[0] - with_gas.min() < 0.25 * (bare[0] - bare.min())
 
 
+def test_a_worn_cylinder_pump_slips_in_proportion_to_the_pressure_it_delivers_against() -> None:
+    # dps/dt = k (Qs - C_s ps - q_relief - q_drawn): the slip takes C_s ps from the supply node,
+    # and the pump-limited ratio's null leaves it alone
+    from hil_plant.rigs.cylinder.equations import CYLINDER, CylinderParams
+
+    rig = CylinderParams()
+    slip = 2e-12
+    base = CYLINDER_GAP.params_type()
+    params = dataclasses.replace(base, **{"gap_pump_slip_m3_s_Pa": slip})
+    names = CYLINDER_GAP.state_names
+    x = np.zeros(CYLINDER_GAP.n_states)
+    x[names.index("position_m")] = 0.1
+    x[names.index("p1_Pa")], x[names.index("p2_Pa")] = 10e5, 30e5
+    u = CYLINDER.input_vector({"load_mass_kg": 10.0, "valve_cmd_pct": 30.0})
+    supply = names.index("ps_Pa")
+    k_node = rig.bulk_modulus_Pa / rig.supply_volume_m3
+    for ps_Pa in (20e5, 50e5):
+        x[supply] = ps_Pa
+        plain = CYLINDER_GAP.evaluate_derivative(x, u, base.to_array())
+        worn = CYLINDER_GAP.evaluate_derivative(x, u, params.to_array())
+        # (the cavitation guard's factor is 1 within 1e-7 this far above the vapour pressure)
+        assert plain[supply] - worn[supply] == pytest.approx(k_node * slip * ps_Pa, rel=1e-6)
+        others = [i for i in range(len(names)) if i != supply]
+        np.testing.assert_array_equal(worn[others], plain[others])
+    # held shut, the worn pump's supply settles below the healthy one's: the relief passes what the
+    # slip does not take (Qs - C_s ps = q_relief(ps))
+    inputs = np.tile(CYLINDER.input_vector({"load_mass_kg": 10.0}), (2000, 1))
+    reading = CYLINDER.output_names.index("p_supply_bar")
+    healthy = _run(CYLINDER_GAP, base, inputs)[-1, reading]
+    sagged = _run(CYLINDER_GAP, params, inputs)[-1, reading]
+    lost = slip * sagged * 1e5 / rig.pump_flow_m3_s
+    assert healthy - sagged == pytest.approx(lost * rig.relief_override_Pa / 1e5, rel=0.05)
+    assert healthy - sagged > 0.3  # a gauge shows it
+
+
 @pytest.mark.parametrize("name", ["hst", "cylinder"])
 def test_fit_models_carry_the_phase_columns_of_their_ripples(name: str) -> None:
     """The gap plants' copies of the models declare what their phase states (angle, time) drive:

@@ -19,12 +19,14 @@ SUPPLY_GAS_EXPONENT, b = SUPPLY_COMPENSATOR_BAND; s = SUPPLY_SAG, a state the ac
 the valve's conductance at its opening, p_port the port the supply feeds, q_S the flow the valve
 draws (the rig's ``valve_supply_flow``). Null: k_d = 0, R = 0, k_S = 0 (the sag frozen at 0).
 
-On a rig whose supply pressure is a state fed by its pump (the cylinder), the three families are
-fitted apart: the pump-limited supply is the pump's flow scaled, the line resistance sits between
-the pump's node (where ps is read) and the valve's P port, and the accumulator is a gas volume on
-that node, its compliance beside the oil's::
+On a rig whose supply pressure is a state fed by its pump (the cylinder), four forms are fitted
+apart: the pump-limited supply is the pump's flow scaled, or a worn pump's slip flow growing with
+the pressure it delivers against; the line resistance sits between the pump's node (where ps is
+read) and the valve's P port; and the accumulator is a gas volume on that node, its compliance
+beside the oil's::
 
     q_pump,eff = r q_pump                  r = PUMP_FLOW_RATIO; null r = 1
+    q_pump,eff = q_pump - C_s max(p_S, 0)  C_s = PUMP_SLIP (m^3/(s Pa)); null C_s = 0
     p_P = p_S - R q_S |q_S|                R = SUPPLY_LINE_LOSS (``line_supply_pressure``); null R = 0
     k_eff = 1 / (1 / k + C_gas(p_S))       k = eps / V_S the node's stiffness over its volume
     C_gas = V_g (p_set,abs / p_abs)^(1/n) / (n p_abs)       (``accumulator_supply_stiffness``)
@@ -134,12 +136,20 @@ def prepare(
 
 
 PUMP_FLOW_RATIO = 0  # bound by hil_plant.models.compose
+PUMP_SLIP = 0
 
 
-def pump_flow(q_m3_s: float, p: FloatArray) -> float:
+def pump_flow(q_m3_s: float, p_supply_Pa: float, p: FloatArray) -> float:
     """Form at site pump_flow (a pump-limited supply: a worn pump delivers less, so the supply
-    sags once the valve draws more than it gives): q_eff = r q, r = PUMP_FLOW_RATIO."""
-    return q_m3_s * p[PUMP_FLOW_RATIO]
+    sags once the valve draws more than it gives): q_eff = r q - C_s max(p_S, 0).
+
+    The two are alternatives (each fitted with the other at its null): a pump that gives a fixed
+    share of its flow (r = PUMP_FLOW_RATIO; a slipping drive, a displacement set low), and a pump
+    whose internal leakage grows with the pressure it works against (C_s = PUMP_SLIP, the laminar
+    slip of worn pistons and port plate: the textbook q = D n - C_s p). A constant ratio cannot
+    be both: a pump that loses a sixth of its flow at the relief setting gives nearly all of it
+    when a fast move draws the supply down."""
+    return q_m3_s * p[PUMP_FLOW_RATIO] - p[PUMP_SLIP] * max(p_supply_Pa, 0.0)
 
 
 def line_supply_pressure(

@@ -239,10 +239,11 @@ ATTACHMENTS: tuple[Attachment, ...] = (
     ),
     _A(
         "supply_pressure_droop",
-        # three families, fitted apart: a pump that delivers less (the supply sags once the valve
-        # draws more than it gives), a supply line that loses pressure with the flow drawn (the
-        # pump's gauge reads ps, the valve's P port sees less), and an accumulator on the supply
-        # (a fast move draws on its gas, and the pump refills it after)
+        # four forms, fitted apart: a pump that delivers a fixed share of its flow, or one whose
+        # slip grows with the pressure it works against (either way the supply sags once the
+        # valve draws more than it gives), a supply line that loses pressure with the flow drawn
+        # (the pump's gauge reads ps, the valve's P port sees less), and an accumulator on the
+        # supply (a fast move draws on its gas, and the pump refills it after)
         forms={
             "pump_flow": supply_pressure_droop.pump_flow,
             "supply_pressure": supply_pressure_droop.line_supply_pressure,
@@ -261,6 +262,21 @@ ATTACHMENTS: tuple[Attachment, ...] = (
                 probes=(0.6,),
                 log=True,
                 tolerance=0.05,
+            ),
+            # 2e-12 m^3/(s Pa) slips 0.68 l/min (18 % of the 3.8 l/min) at the 57 bar relief
+            # setting, and the tolerance 4.5 %, as the ratio's; the fit's range reaches a pump that
+            # gives nothing there
+            _P(
+                "PUMP_SLIP",
+                "gap_pump_slip_m3_s_Pa",
+                "m^3/(s Pa)",
+                0.0,
+                0.0,
+                1e-10,
+                0.0,
+                1.2e-11,
+                probes=(2e-12, 6e-12),
+                tolerance=5e-13,
             ),
             # 5e13 Pa s^2/m^6 costs 5 bar at 6 l/min, 20 bar at the 12 l/min of a fast move
             supply_pressure_droop.line_loss(probes=(1e13, 5e13), tolerance=2e12),

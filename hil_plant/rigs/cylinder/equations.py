@@ -266,8 +266,9 @@ def _supply_stiffness(stiffness_Pa_m3: float, p_supply_Pa: float, p: FloatArray)
     return stiffness_Pa_m3
 
 
-def _pump_flow(q_m3_s: float, p: FloatArray) -> float:
-    """site pump_flow: the flow the pump delivers into the supply volume, m^3/s."""
+def _pump_flow(q_m3_s: float, p_supply_Pa: float, p: FloatArray) -> float:
+    """site pump_flow: the flow the pump delivers into the supply volume at the supply pressure it
+    works against, m^3/s."""
     return q_m3_s
 
 
@@ -343,7 +344,7 @@ def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: Float
         site_supply_stiffness(beta_s / p[_VS], ps, p),
         ps,
         p[_PCAV],
-        site_pump_flow(p[_QS], p) - q_relief - q_from_supply,
+        site_pump_flow(p[_QS], ps, p) - q_relief - q_from_supply,
     )
 
     force = (
