@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import errno
+import os
 from pathlib import Path
 from typing import Any
 
@@ -110,6 +112,34 @@ class _Opened(can.BusABC):
     def shutdown(self) -> None:
         self.closed = True
         super().shutdown()
+
+
+class _Unclosable(_Opened):
+    """A backend whose close fails as well (a socket on an interface torn down under it)."""
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        raise OSError(errno.EBADF, os.strerror(errno.EBADF))
+
+
+def test_a_down_interface_is_told_as_down_when_its_socket_will_not_close_either(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    (tmp_path / "vcan9").mkdir()
+    (tmp_path / "vcan9" / "flags").write_text("0x80\n")
+    monkeypatch.setattr("hil_plant.bus.rx_filter.SYSFS_NET", tmp_path)
+    opened: list[_Opened] = []
+
+    def backend(**kwargs: Any) -> can.BusABC:
+        opened.append(_Unclosable())
+        return opened[-1]
+
+    monkeypatch.setattr(can, "Bus", backend)
+    with pytest.raises(BusError) as info:
+        open_bus_from_values("socketcan", "vcan9")
+    assert "Network is down (ENETDOWN, errno 100)" in str(info.value)
+    assert "Bad file descriptor" not in str(info.value)
+    assert opened[0].closed
 
 
 @pytest.mark.parametrize(("flags", "up"), [("0xc1\n", True), ("0x80\n", False), ("not hex\n", None)])

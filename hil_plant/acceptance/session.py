@@ -39,7 +39,6 @@ ends, so their entries should end (``duration_s``, ``until``) before later steps
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import importlib
 import itertools
@@ -665,10 +664,11 @@ class HilSession:
         return bus
 
     def _shutdown_buses(self) -> None:
+        from hil_plant.bus.open_bus import shutdown_quietly
+
         for bus in self._buses:
             # A bus that went away cannot be shut down twice; the others still must be.
-            with contextlib.suppress(Exception):
-                bus.shutdown()
+            shutdown_quietly(bus)
         self._buses.clear()
 
     # -------------------------------------------------------------------------- time

@@ -19,6 +19,7 @@ to open is re-raised as ``BusError`` naming the interface and channel; a malform
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import re
@@ -87,6 +88,13 @@ class BusConfig:
         )
 
 
+def shutdown_quietly(bus: can.BusABC) -> None:
+    """Shut ``bus`` down; a bus that cannot even be closed is gone already (and the error that
+    brought it down is the one to tell, not its close's)."""
+    with contextlib.suppress(Exception):
+        bus.shutdown()
+
+
 def open_bus(config: BusConfig) -> can.BusABC:
     """Open the bus ``config`` describes; ``BusError`` if python-can cannot."""
     where = f"{config.interface} bus on channel {config.channel!r}"
@@ -105,7 +113,7 @@ def open_bus(config: BusConfig) -> can.BusABC:
             # a socket binds to an interface that is down, and every send then fails: a bus opened
             # between ``ip link add`` and ``ip link set up`` is not a bus back (a reconnect would
             # say so and lose it again a second later)
-            bus.shutdown()
+            shutdown_quietly(bus)  # the reason is the interface's state, not its close
             raise OSError(errno.ENETDOWN, os.strerror(errno.ENETDOWN))
         return bus
     except Exception as err:  # backends raise CanError, OSError, ImportError, TypeError, ValueError

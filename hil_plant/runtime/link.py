@@ -38,11 +38,12 @@ from typing import Any
 import can
 
 from hil_plant.bus.codec import PlantCodec
+from hil_plant.bus.open_bus import shutdown_quietly
 from hil_plant.bus.rx_filter import filter_place, interface_counters, receive_filters
 from hil_plant.runtime.clock import Clock, WallClock
 from hil_plant.runtime.plant_state import MAX_STATE_CHANGES, PlantStateMachine
 from hil_plant.runtime.problems import LoopProblems
-from hil_plant.runtime.reconnect import BusFactory, BusOpening, shutdown_quietly
+from hil_plant.runtime.reconnect import BusFactory, BusOpening
 from hil_plant.runtime.settings import LoopSettings, describe_bus
 
 __all__ = ["BusLink"]

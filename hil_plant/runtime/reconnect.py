@@ -16,14 +16,15 @@ bus it opens after that is shut down by the opening thread, so nothing is left o
 
 from __future__ import annotations
 
-import contextlib
 import threading
 import time
 from collections.abc import Callable
 
 import can
 
-__all__ = ["BusFactory", "BusOpening", "shutdown_quietly"]
+from hil_plant.bus.open_bus import shutdown_quietly
+
+__all__ = ["BusFactory", "BusOpening"]
 
 #: Opens a new bus for the plant loop; raises (anything) when it cannot.
 BusFactory = Callable[[], can.BusABC]
@@ -78,9 +79,3 @@ class BusOpening:
             if self.bus is not None:
                 shutdown_quietly(self.bus)
                 self.bus = None
-
-
-def shutdown_quietly(bus: can.BusABC) -> None:
-    """Shut ``bus`` down; a bus that cannot even be closed is gone already."""
-    with contextlib.suppress(Exception):
-        bus.shutdown()

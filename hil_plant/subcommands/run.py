@@ -147,7 +147,7 @@ def load_fault_hooks(path: str, config: PlantConfig) -> FrameHooks:
 def run_command(args: argparse.Namespace) -> int:
     import can
 
-    from hil_plant.bus.open_bus import BusConfig, open_bus
+    from hil_plant.bus.open_bus import BusConfig, open_bus, shutdown_quietly
     from hil_plant.config import load_config, resolve_config
     from hil_plant.controllers import ReferenceController
     from hil_plant.runtime.clock import Clock, SimulatedClock, WallClock
@@ -278,7 +278,9 @@ def run_command(args: argparse.Namespace) -> int:
         if loop is not None and loop.bus not in buses:
             buses.append(loop.bus)  # a bus the loop opened again (on_loss: reconnect)
         for bus in buses:
-            bus.shutdown()
+            # a bus the interface took down may fail its close too: the run's own end (or error)
+            # is what to tell
+            shutdown_quietly(bus)
         if realtime is not None:
             realtime.restore()
     summary["run"] = {
