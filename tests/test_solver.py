@@ -4,10 +4,12 @@ the configured envelope, fixed cost (no allocation) per frame."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import tracemalloc
 
 import numpy as np
 import pytest
+from numba import njit
 
 from hil_plant.config import load_config, resolve_config
 from hil_plant.models.base import ModelParams, PlantModel
@@ -173,3 +175,58 @@ def test_nonfinite_state_is_reported_not_raised() -> None:
     solver = Solver(HST, params, FRAME_S, 2)
     x = np.full(HST.n_states, np.nan)
     assert solver.step(x, np.array([3.0, 5e9])) is False
+
+
+@dataclasses.dataclass(frozen=True)
+class _DecayParams(ModelParams):
+    rate_1_s: float = 0.0
+
+
+@njit(cache=True)
+def _decay_derivative(x: np.ndarray, u: np.ndarray, p: np.ndarray, dxdt: np.ndarray) -> None:
+    dxdt[0] = p[0] * x[0]
+
+
+@njit(cache=True)
+def _decay_outputs(x: np.ndarray, u: np.ndarray, p: np.ndarray, y: np.ndarray) -> None:
+    y[0] = x[0]
+
+
+def test_a_singular_step_matrix_is_a_failed_try_not_an_exception() -> None:
+    # dx/dt = a x with a = 1 / (gamma tau) makes W = 1 - gamma tau a exactly zero; numba raises
+    # ZeroDivisionError on 1 / 0, which inside the loop must be a failed try: the frame is redone
+    # in finer sub-steps (W no longer singular), or else counted as a non-finite state
+    from hil_plant.solver.rosenbrock import FD_RELATIVE_STEP, GAMMA
+
+    frame_s, scale = 1e-3, 10.0
+    delta = FD_RELATIVE_STEP * scale
+    nearest = 1.0 / (GAMMA * frame_s)
+    ulp = float(np.nextafter(nearest, math.inf)) - nearest
+    # the rate whose finite-difference W diagonal rounds to exactly zero (the solver's own sums)
+    rates = [
+        nearest + k * ulp
+        for k in range(-2000, 2000)
+        if (-GAMMA * frame_s / delta) * 1.0 * ((nearest + k * ulp) * delta - 0.0) + 1.0 == 0.0
+    ]
+    assert rates
+    rate = rates[0]
+    model = PlantModel(
+        name="singular_decay",
+        paper="none: a test plant",
+        params_type=_DecayParams,
+        state_names=("x",),
+        state_scales=(scale,),
+        input_names=("u",),
+        input_defaults=(0.0,),
+        input_limits=((-1.0, 1.0),),
+        output_names=("x",),
+        derivative=_decay_derivative,
+        outputs=_decay_outputs,
+        initial_guess=lambda params, u: np.zeros(1),
+        steady_free=(True,),
+    )
+    solver = Solver(model, _DecayParams(rate_1_s=rate), frame_s, 1, refresh_jacobian=False)
+    x = np.zeros(1)
+    assert solver.step(x, np.zeros(1)) is True
+    assert x[0] == 0.0  # the equilibrium, through the finer sub-steps
+    assert solver.refined_frames == 1

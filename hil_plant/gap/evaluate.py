@@ -22,6 +22,10 @@ readings have been?". :class:`Evaluator` answers it on one compiled plant (the a
   where the data has them again at the first compared sample, so that what a candidate's warm-up
   integrated (a slip placed otherwise) is not charged again at every sample of the window.
 
+A log sampled slower than the fits' step (``GapPlant.fit_step_s``, 1 ms) is integrated in as many
+sub-steps per sample as keep each within it, and each sample interval's inputs are the mean of the
+samples either side of it (``Evaluator.substeps_for``, ``_input_matrix``).
+
 Output effects (``sensor_delay``, ``sensor_bias_gain``) are applied to the simulated readings after
 the simulation; their parameters are named ``delay:<signal>`` (s), ``gain:<signal>`` (1) and
 ``bias:<signal>`` (the signal's unit). A simulation is cached by the plant parameter values, so a
@@ -202,7 +206,14 @@ class Evaluator:
                 columns.append(run.time_s - run.time_s[0])
             else:
                 columns.append(np.full(run.n, self.model.input_defaults[self.model.input_names.index(name)]))
-        return np.ascontiguousarray(np.column_stack(columns), dtype=np.float64)
+        matrix = np.ascontiguousarray(np.column_stack(columns), dtype=np.float64)
+        if self.substeps_for(run.dt_s) > 1 and run.n > 1:
+            # a slow log's sample is held over its interval as the mean of the samples either side:
+            # a command step the log shows at one sample came, on average, half a sample before it,
+            # and held from that sample on it would reach the model that late (2.5 ms at 200 Hz,
+            # longer than the servo valve's own lag; at 1 kHz 0.5 ms, and a sample is held as is)
+            matrix[:-1] = 0.5 * (matrix[:-1] + matrix[1:])
+        return matrix
 
     def _start_plan(self, run: MeasuredRun, allowed: Sequence[str] | None) -> _StartPlan:
         """What a run's first samples say of its first state (``GapPlant.start_readings``)."""
@@ -314,10 +325,17 @@ class Evaluator:
                 pins[state] = factor * pins[leader]
         return pins
 
+    def substeps_for(self, dt_s: float) -> int:
+        """Sub-steps per sample of a run logged every ``dt_s``: the plant's count, and more where a
+        slow log's sample is longer than the fits' step (``GapPlant.fit_step_s``)."""
+        return max(self.substeps, math.ceil(dt_s / self.plant.fit_step_s - 1e-6))
+
     def _solver(self, dt_s: float) -> Solver:
         key = round(dt_s, 12)
         if key not in self._solvers:
-            self._solvers[key] = Solver(self.model, self.params, dt_s, self.substeps, refresh_jacobian=False)
+            self._solvers[key] = Solver(
+                self.model, self.params, dt_s, self.substeps_for(dt_s), refresh_jacobian=False
+            )
         return self._solvers[key]
 
     # parameters -------------------------------------------------------------------------------
@@ -364,7 +382,9 @@ class Evaluator:
         pins = None
         if sample == 0:
             pins = self.start_pins(r, p, self.model.initial_guess(params, u0), u0)
-        x = steady_state(self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps, pinned=pins)
+        x = steady_state(
+            self.model, params, u0, frame_s=run.dt_s, substeps=self.substeps_for(run.dt_s), pinned=pins
+        )
         if sample == 0:
             self.plant.balance_start(x, u0, p)
         return x

@@ -50,6 +50,12 @@ class GapPlant:
     # whose effects hold none leaves it out
     balance_start: Callable[[FloatArray, FloatArray, FloatArray], None] = _balances_nothing
     substeps: int = 1  # sub-steps of the fits (the config's count is for real time, not needed here)
+    # the longest solver step of the fits: a log sampled slower is integrated in as many sub-steps
+    # per sample as keep each within it, its inputs the means of the samples either side of each
+    # interval (``hil_plant.gap.evaluate``). A 1 kHz log's one step is what the fits are checked
+    # at; in one 2 ms step per sample a clean cylinder logged at 500 Hz was `explained` (two
+    # effects named), and in one 5 ms step at 200 Hz its fits diverged
+    fit_step_s: float = 1.0e-3
     warmup_s: float = 0.4  # a fit window starts this long before its first compared sample
     # seconds of fit windows (the cost of a fit scales with it). Every fit moves all the drift
     # parameters (seven for the hst plant) with the effect's: on 4 s of windows the hst re-fit traded

@@ -264,7 +264,10 @@ def advance_template(
                         matrix[j, j] += 1.0
             lu_factor_inplace(matrix, pivots)
             for i in range(n):
-                inverse_diagonal[i] = 1.0 / matrix[i, i]
+                # a singular W (a state run away) gives an infinite solve, and the frame a
+                # non-finite state the caller counts: numba raises on a division by zero
+                pivot = matrix[i, i]
+                inverse_diagonal[i] = 1.0 / pivot if pivot != 0.0 else math.inf
         else:
             derivative(x, u, p, f0)
         for stage in range(STAGES):

@@ -1,0 +1,109 @@
+"""Logs as a bench records them, at its own rate. A log sampled slower than the fits' 1 ms step is
+integrated in sub-steps of at most that step (``GapPlant.fit_step_s``), each sample interval's
+inputs the mean of the samples either side of it, so a rig that matches its model still matches it
+logged at 200 Hz. Before, such a log was one 5 ms step per sample with the command held from the
+sample that showed it: a clean cylinder's diagnosis at 200 Hz diverged (a ZeroDivisionError out of
+the solver), and at 500 Hz it named two effects on a clean rig."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from gap_quick import QUICK
+
+from hil_plant.bench.gap_cases import case_data, family_cases
+from hil_plant.gap.data import MeasuredRun
+from hil_plant.gap.diagnosis import diagnose
+from hil_plant.gap.evaluate import Evaluator
+from hil_plant.gap.metrics import nrmse
+from hil_plant.gap.plants import GapPlant, gap_plant
+from hil_plant.models.base import FloatArray
+from hil_plant.rigs.cylinder.equations import CylinderParams
+
+READINGS = ("spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "velocity_mm_s")
+EVERY = 5  # 1 kHz to 200 Hz
+
+
+def _run(time_s: FloatArray, command_pct: FloatArray, readings: dict[str, FloatArray]) -> MeasuredRun:
+    n = time_s.size
+    inputs = {
+        "valve_cmd_pct": command_pct,
+        "load_mass_kg": np.full(n, 10.0),
+        "load_force_N": np.zeros(n),
+        "position_setpoint_mm": np.full(n, 100.0),
+    }
+    return MeasuredRun("log", time_s, inputs, readings)
+
+
+def _readings(plant: GapPlant, run: MeasuredRun) -> dict[str, FloatArray]:
+    evaluator = Evaluator(plant, CylinderParams(), [run], list(READINGS))
+    _states, readings = evaluator.simulate_run(0, evaluator.base)
+    names = evaluator.model.output_names
+    return {name: readings[: run.n, names.index(name)] for name in READINGS}
+
+
+def _decimated(run: MeasuredRun, every: int) -> MeasuredRun:
+    return MeasuredRun(
+        run.path,
+        run.time_s[::every].copy(),
+        {name: values[::every].copy() for name, values in run.inputs.items()},
+        {name: values[::every].copy() for name, values in run.readings.items()},
+    )
+
+
+def test_a_sweep_logged_at_200_hz_is_followed_as_at_1_khz() -> None:
+    plant = gap_plant("cylinder")
+    n = 3200
+    time_s = np.arange(n, dtype=np.float64) * 1e-3
+    command = 40.0 * np.sin(2.0 * np.pi * (0.5 * time_s + 2.0 * time_s * time_s))  # 0.5 Hz to 13 Hz
+    # no readings at the start but the position: the rig starts settled at the first command
+    start = {name: np.full(n, np.nan) for name in READINGS}
+    start["position_mm"] = np.full(n, 100.0)
+    # the rig as the model says, integrated in quarter-millisecond steps and logged at 1 kHz
+    fine = _readings(dataclasses.replace(plant, substeps=4), _run(time_s, command, start))
+    logged = _decimated(_run(time_s, command, {**fine, "position_mm": start["position_mm"]}), EVERY)
+
+    assert Evaluator(plant, CylinderParams(), [logged], list(READINGS)).substeps_for(logged.dt_s) == 5
+    model = _readings(plant, logged)
+    errors = {name: nrmse(logged.readings[name], model[name], name=name) for name in READINGS}
+    # held from the sample that shows it, in one 5 ms step (the plant told that is its step)
+    held = _readings(dataclasses.replace(plant, fit_step_s=EVERY * 1e-3), logged)
+    held_errors = {name: nrmse(logged.readings[name], held[name], name=name) for name in READINGS}
+    for name in READINGS:
+        assert errors[name] < 0.25 * held_errors[name], (errors, held_errors)
+    # the pressures and the speed within half a per cent of their span, noise-free
+    assert max(errors[name] for name in ("p_a_bar", "p_b_bar", "velocity_mm_s")) < 0.005, errors
+
+
+@pytest.mark.parametrize("dt_s", [1e-3, 0.5e-3, 1.0e-3 + 1e-15])
+def test_a_log_at_1_khz_or_faster_keeps_one_step_per_sample_and_its_inputs_as_logged(dt_s: float) -> None:
+    plant = gap_plant("cylinder")
+    n = 10
+    command = np.arange(n, dtype=np.float64)
+    run = _run(np.arange(n, dtype=np.float64) * dt_s, command, {name: np.zeros(n) for name in READINGS})
+    evaluator = Evaluator(plant, CylinderParams(), [run], list(READINGS))
+    assert evaluator.substeps_for(dt_s) == 1
+    column = plant.model.input_names.index("valve_cmd_pct")
+    np.testing.assert_array_equal(evaluator.inputs[0][:, column], command)
+
+
+def test_a_200_hz_log_s_inputs_are_the_means_of_the_samples_either_side() -> None:
+    plant = gap_plant("cylinder")
+    n = 6
+    command = np.array([0.0, 0.0, 40.0, 40.0, 10.0, 10.0])
+    run = _run(np.arange(n, dtype=np.float64) * 5e-3, command, {name: np.zeros(n) for name in READINGS})
+    evaluator = Evaluator(plant, CylinderParams(), [run], list(READINGS))
+    column = plant.model.input_names.index("valve_cmd_pct")
+    np.testing.assert_array_equal(evaluator.inputs[0][:, column], [0.0, 20.0, 40.0, 25.0, 10.0, 10.0])
+
+
+def test_a_clean_cylinder_logged_at_200_hz_has_no_gap() -> None:
+    # the benchmark's clean cylinder (its truth simulator, its noise), every fourth sample of five
+    # dropped: a bench logging at 200 Hz
+    case = next(c for c in family_cases("cylinder", 0) if c.name == "cyl_none_0")
+    data = case_data(case)
+    runs = [_decimated(run, EVERY) for run in data.runs]
+    diagnosis = diagnose(gap_plant(data.plant), data.config, runs, QUICK)
+    assert diagnosis.verdict == "no_gap", diagnosis.nominal_held_out.per_signal
