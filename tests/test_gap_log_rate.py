@@ -107,3 +107,4 @@ def test_a_clean_cylinder_logged_at_200_hz_has_no_gap() -> None:
     runs = [_decimated(run, EVERY) for run in data.runs]
     diagnosis = diagnose(gap_plant(data.plant), data.config, runs, QUICK)
     assert diagnosis.verdict == "no_gap", diagnosis.nominal_held_out.per_signal
+    assert any("logged every 5 ms" in note and "5 sub-steps" in note for note in diagnosis.notes)
