@@ -77,7 +77,7 @@ def test_a_sweep_logged_at_200_hz_is_followed_as_at_1_khz() -> None:
     assert max(errors[name] for name in ("p_a_bar", "p_b_bar", "velocity_mm_s")) < 0.005, errors
 
 
-@pytest.mark.parametrize("dt_s", [1e-3, 0.5e-3, 1.0e-3 + 1e-15])
+@pytest.mark.parametrize("dt_s", [1e-3, 0.5e-3, 1.0e-3 + 1e-15, 1.05e-3])
 def test_a_log_at_1_khz_or_faster_keeps_one_step_per_sample_and_its_inputs_as_logged(dt_s: float) -> None:
     plant = gap_plant("cylinder")
     n = 10

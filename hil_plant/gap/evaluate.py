@@ -327,8 +327,9 @@ class Evaluator:
 
     def substeps_for(self, dt_s: float) -> int:
         """Sub-steps per sample of a run logged every ``dt_s``: the plant's count, and more where a
-        slow log's sample is longer than the fits' step (``GapPlant.fit_step_s``)."""
-        return max(self.substeps, math.ceil(dt_s / self.plant.fit_step_s - 1e-6))
+        slow log's sample is longer than the fits' step (``GapPlant.fit_step_s``) by more than a
+        tenth (a logger's clock a little slow keeps a 1 kHz log as it is)."""
+        return max(self.substeps, math.ceil(dt_s / self.plant.fit_step_s - 0.1))
 
     def _solver(self, dt_s: float) -> Solver:
         key = round(dt_s, 12)
