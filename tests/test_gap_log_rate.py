@@ -100,7 +100,7 @@ def test_a_200_hz_log_s_inputs_are_the_means_of_the_samples_either_side() -> Non
 
 
 def test_a_clean_cylinder_logged_at_200_hz_has_no_gap() -> None:
-    # the benchmark's clean cylinder (its truth simulator, its noise), every fourth sample of five
+    # the benchmark's clean cylinder (its truth simulator, its noise), four samples of every five
     # dropped: a bench logging at 200 Hz
     case = next(c for c in family_cases("cylinder", 0) if c.name == "cyl_none_0")
     data = case_data(case)
