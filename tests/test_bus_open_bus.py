@@ -122,19 +122,26 @@ class _Unclosable(_Opened):
         raise OSError(errno.EBADF, os.strerror(errno.EBADF))
 
 
-def test_a_down_interface_is_told_as_down_when_its_socket_will_not_close_either(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def _down_vcan9(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, kind: type[_Opened]) -> list[_Opened]:
+    """A vcan9 that sysfs says is down (``ip link add`` without ``ip link set up``), and a backend
+    that opens ``kind``; the buses it opened, in order."""
     (tmp_path / "vcan9").mkdir()
     (tmp_path / "vcan9" / "flags").write_text("0x80\n")
     monkeypatch.setattr("hil_plant.bus.rx_filter.SYSFS_NET", tmp_path)
     opened: list[_Opened] = []
 
     def backend(**kwargs: Any) -> can.BusABC:
-        opened.append(_Unclosable())
+        opened.append(kind())
         return opened[-1]
 
     monkeypatch.setattr(can, "Bus", backend)
+    return opened
+
+
+def test_a_down_interface_is_told_as_down_when_its_socket_will_not_close_either(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    opened = _down_vcan9(tmp_path, monkeypatch, _Unclosable)
     with pytest.raises(BusError) as info:
         open_bus_from_values("socketcan", "vcan9")
     assert "Network is down (ENETDOWN, errno 100)" in str(info.value)
@@ -155,16 +162,7 @@ def test_a_socketcan_interface_that_is_down_is_not_an_open_bus(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # ``ip link add`` without ``ip link set up``: the socket binds, every send would fail
-    (tmp_path / "vcan9").mkdir()
-    (tmp_path / "vcan9" / "flags").write_text("0x80\n")
-    monkeypatch.setattr("hil_plant.bus.rx_filter.SYSFS_NET", tmp_path)
-    opened: list[_Opened] = []
-
-    def backend(**kwargs: Any) -> can.BusABC:
-        opened.append(_Opened())
-        return opened[-1]
-
-    monkeypatch.setattr(can, "Bus", backend)
+    opened = _down_vcan9(tmp_path, monkeypatch, _Opened)
     with pytest.raises(BusError) as info:
         open_bus_from_values("socketcan", "vcan9")
     assert "cannot open socketcan bus on channel 'vcan9': Network is down (ENETDOWN, errno 100)" in str(
