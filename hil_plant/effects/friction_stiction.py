@@ -35,6 +35,7 @@ import math
 from collections.abc import Mapping
 
 from hil_plant.models.base import FloatArray
+from hil_plant.models.compose import Balance
 from hil_plant.models.effects import lugre_level, lugre_rate, stribeck_excess
 
 STIC_EXCESS = 0  # bound by hil_plant.models.compose
@@ -84,6 +85,11 @@ def bristle_limit(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> flo
     if p[index["LUGRE_EXCESS"]] <= 0.0:
         return 0.0
     return float(p[index["COULOMB"]] + p[index["LUGRE_EXCESS"]])
+
+
+#: the bristle form's start balance, as every rig that attaches it declares it: its force holds the
+#: rig's speed state steady at a run's first sample, within the breakaway
+BRISTLE_BALANCE = Balance("LUGRE_W", "SPEED_STATE", bristle_limit)
 
 
 def prepare(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:

@@ -557,10 +557,11 @@ def diagnose(
     regime_time_exclusive = _time_shares(runs, [exclusive_regimes(tags) for tags in regimes])
     notes = [note for run in runs for note in run.notes]
     slowest = max(run.dt_s for run in runs)
-    if evaluator.substeps_for(slowest) > 1:
+    substeps = evaluator.substeps_for(slowest)
+    if substeps > 1:
         notes.append(
             f"logged every {slowest * 1e3:g} ms, slower than the fits' {plant.fit_step_s * 1e3:g} ms"
-            f" step: integrated in {evaluator.substeps_for(slowest)} sub-steps per sample, each"
+            f" step: integrated in {substeps} sub-steps per sample, each"
             " interval driven by the mean of the inputs either side; where within a sample a command"
             " stepped is not known, and the transients after steps may carry a gap of that alone"
         )

@@ -22,7 +22,7 @@ from hil_plant.effects import (
     valve_dead_band,
     valve_dynamics,
 )
-from hil_plant.models.compose import Attachment, Balance, EffectLibrary, EffectParam, EffectState
+from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState
 from hil_plant.rigs.cylinder.equations import TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -212,7 +212,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         },
         prepare=friction_stiction.prepare,
         # a piston logged settled or creeping has its seals holding the chambers' net force
-        balances=(Balance("LUGRE_W", "SPEED_STATE", friction_stiction.bristle_limit),),
+        balances=(friction_stiction.BRISTLE_BALANCE,),
         alternatives=True,
     ),
     _A(

@@ -33,7 +33,7 @@ from hil_plant.effects import (
     valve_dynamics,
 )
 from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import Attachment, Balance, EffectInput, EffectLibrary, EffectParam, EffectState
+from hil_plant.models.compose import Attachment, EffectInput, EffectLibrary, EffectParam, EffectState
 from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -273,7 +273,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         },
         prepare=friction_stiction.prepare,
         # a shaft logged still or creeping has its bearings and seals holding the net torque on it
-        balances=(Balance("LUGRE_W", "SPEED_STATE", friction_stiction.bristle_limit),),
+        balances=(friction_stiction.BRISTLE_BALANCE,),
         alternatives=True,
     ),
     _A(
