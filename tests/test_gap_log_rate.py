@@ -11,6 +11,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from cylinder_log import cylinder_inputs
 from gap_quick import QUICK
 
 from hil_plant.bench.gap_cases import case_data, family_cases
@@ -27,14 +28,7 @@ EVERY = 5  # 1 kHz to 200 Hz
 
 
 def _run(time_s: FloatArray, command_pct: FloatArray, readings: dict[str, FloatArray]) -> MeasuredRun:
-    n = time_s.size
-    inputs = {
-        "valve_cmd_pct": command_pct,
-        "load_mass_kg": np.full(n, 10.0),
-        "load_force_N": np.zeros(n),
-        "position_setpoint_mm": np.full(n, 100.0),
-    }
-    return MeasuredRun("log", time_s, inputs, readings)
+    return MeasuredRun("log", time_s, cylinder_inputs(command_pct), readings)
 
 
 def _readings(plant: GapPlant, run: MeasuredRun) -> dict[str, FloatArray]:

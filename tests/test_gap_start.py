@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from cylinder_log import cylinder_inputs
 from gap_quick import QUICK
 
 from hil_plant.bench.gap_cases import Case, CaseResult, run_cases
@@ -89,22 +90,11 @@ def test_a_clean_rig_has_no_gap_however_its_logs_start(results: dict[str, CaseRe
 CYLINDER_READINGS = ["spool_pos_pct", "p_a_bar", "p_b_bar", "p_supply_bar", "position_mm", "velocity_mm_s"]
 
 
-def _cylinder_inputs(command_pct: FloatArray, load_N: float = 0.0) -> dict[str, FloatArray]:
-    """A cylinder log's inputs: ``command_pct`` on the valve, 10 kg moved against ``load_N``."""
-    n = command_pct.size
-    return {
-        "valve_cmd_pct": command_pct,
-        "load_mass_kg": np.full(n, 10.0),
-        "load_force_N": np.full(n, load_N),
-        "position_setpoint_mm": np.full(n, 100.0),
-    }
-
-
 def _cylinder_logs(command_pct: FloatArray) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
     """(inputs, readings) of the config model's own run from 100 mm under ``command_pct`` at 1 kHz:
     what the rig would log if it matched the config."""
     n = command_pct.size
-    inputs = _cylinder_inputs(command_pct)
+    inputs = cylinder_inputs(command_pct)
     first = MeasuredRun("model", _time_s(n), inputs, {name: np.zeros(n) for name in CYLINDER_READINGS})
     first.readings["position_mm"][:] = 100.0
     # position not compared: the config model integrates it freely from 100 mm (a compared position
@@ -260,7 +250,7 @@ def _still_piston(load_N: float, n: int = 400) -> tuple[MeasuredRun, FloatArray]
     total = 3000 + n
     command = np.zeros(total)
     command[:300] = 2.0
-    inputs = _cylinder_inputs(command, load_N)
+    inputs = cylinder_inputs(command, load_N)
     blank = MeasuredRun("blank", _time_s(total), inputs, {s: np.zeros(total) for s in CYLINDER_READINGS})
     compared = [s for s in CYLINDER_READINGS if s != "position_mm"]
     generator = Evaluator(gap_plant("cylinder"), CylinderParams(), [blank], compared, start_readings=[])
