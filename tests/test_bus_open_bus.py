@@ -127,7 +127,7 @@ def _down_vcan9(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, kind: type[_Ope
     that opens ``kind``; the buses it opened, in order."""
     (tmp_path / "vcan9").mkdir()
     (tmp_path / "vcan9" / "flags").write_text("0x80\n")
-    monkeypatch.setattr("hil_plant.bus.rx_filter.SYSFS_NET", tmp_path)
+    monkeypatch.setattr("hil_plant.bus.sysfs.SYSFS_NET", tmp_path)
     opened: list[_Opened] = []
 
     def backend(**kwargs: Any) -> can.BusABC:

@@ -11,8 +11,9 @@ from typing import Any
 import can
 import pytest
 
-import hil_plant.bus.rx_filter as rx_filter_module
-from hil_plant.bus.rx_filter import filter_place, interface_counters, receive_filters
+import hil_plant.bus.sysfs as sysfs_module
+from hil_plant.bus.rx_filter import filter_place, receive_filters
+from hil_plant.bus.sysfs import interface_counters
 from hil_plant.bus.virtual import VirtualBus
 from hil_plant.config import load_config, resolve_config
 from hil_plant.errors import ConfigError
@@ -90,7 +91,7 @@ def _statistics(root: Path, **values: int) -> None:
 def test_kernel_filter_and_interface_counters(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, accept: bool
 ) -> None:
-    monkeypatch.setattr(rx_filter_module, "SYSFS_NET", tmp_path)
+    monkeypatch.setattr(sysfs_module, "SYSFS_NET", tmp_path)
     _statistics(tmp_path, rx_packets=100, rx_dropped=1, tx_packets=7)
     settings = dataclasses.replace(
         LoopSettings.from_config(CONFIG), bus=BusConfig(interface="socketcan", channel="vcan9")

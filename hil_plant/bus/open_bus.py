@@ -30,7 +30,7 @@ from typing import Any
 
 import can
 
-from hil_plant.bus.rx_filter import interface_folder
+from hil_plant.bus.sysfs import interface_folder
 from hil_plant.bus.virtual import VirtualBus
 from hil_plant.errors import BusError, ConfigError
 from hil_plant.suggest import hint

@@ -1,4 +1,4 @@
-"""Receive filters for the plant's bus, and what the interface itself counts.
+"""Receive filters for the plant's bus.
 
 ``receive_filters(frame_ids)`` gives python-can ``can_filters`` that pass exactly the given IDs
 (and each ID with the other ID length too, so the codec can still report ``id_type_mismatch``):
@@ -8,27 +8,21 @@ process and counts nothing per socket; on the virtual bus python-can checks them
 (``hil_plant.bus.virtual.VirtualBus`` counts what they reject). Remote frames with a passed ID
 still arrive (the codec counts them); error frames are not data frames: the kernel delivers them by
 its own error mask, python-can's software filter drops them with the rest.
-
-``interface_counters(channel)`` reads a Linux network interface's own counters
-(``/sys/class/net/<channel>/statistics``: every frame the interface received, whichever socket
-wanted it, and what it dropped), so a run can say how much traffic the filter kept away.
+What the interface itself counts, so a run can say how much traffic the filter kept away, is read
+by ``hil_plant.bus.sysfs``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
-from pathlib import Path
 
 from can.typechecking import CanFilter
 
 from hil_plant.bus.virtual import VirtualBus
 
-__all__ = ["INTERFACE_COUNTERS", "filter_place", "interface_counters", "interface_folder", "receive_filters"]
+__all__ = ["filter_place", "receive_filters"]
 
 _ID_MASK_29 = 0x1FFFFFFF
-#: The counters of /sys/class/net/<if>/statistics a run reports (deltas over the run).
-INTERFACE_COUNTERS = ("rx_packets", "rx_dropped", "rx_errors", "rx_over_errors", "tx_packets")
-SYSFS_NET = Path("/sys/class/net")
 
 
 def receive_filters(frame_ids: Iterable[int]) -> list[CanFilter]:
@@ -47,27 +41,3 @@ def filter_place(bus: object) -> str | None:
     if type(bus).__module__.startswith("can.interfaces.socketcan"):
         return "kernel"
     return None
-
-
-def interface_folder(channel: object, root: Path | None = None) -> Path | None:
-    """The sysfs folder of network interface ``channel`` (under ``root``, default ``SYSFS_NET``),
-    or ``None`` for a channel that cannot name one (a number, a path)."""
-    if not isinstance(channel, str) or not channel or "/" in channel or channel.startswith("."):
-        return None
-    return (root if root is not None else SYSFS_NET) / channel
-
-
-def interface_counters(channel: object, root: Path | None = None) -> dict[str, int] | None:
-    """The interface's counters now (from ``root``, default ``SYSFS_NET``), or ``None`` where there
-    is no such interface to read."""
-    folder = interface_folder(channel, root)
-    if folder is None:
-        return None
-    folder = folder / "statistics"
-    counters: dict[str, int] = {}
-    for name in INTERFACE_COUNTERS:
-        try:
-            counters[name] = int((folder / name).read_text(encoding="ascii").strip())
-        except (OSError, ValueError):
-            continue
-    return counters or None

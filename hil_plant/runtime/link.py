@@ -39,7 +39,8 @@ import can
 
 from hil_plant.bus.codec import PlantCodec
 from hil_plant.bus.open_bus import shutdown_quietly
-from hil_plant.bus.rx_filter import filter_place, interface_counters, receive_filters
+from hil_plant.bus.rx_filter import filter_place, receive_filters
+from hil_plant.bus.sysfs import interface_counters
 from hil_plant.runtime.clock import Clock, WallClock
 from hil_plant.runtime.plant_state import MAX_STATE_CHANGES, PlantStateMachine
 from hil_plant.runtime.problems import LoopProblems
