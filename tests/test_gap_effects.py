@@ -21,6 +21,7 @@ from hil_plant.models.effects import (
     current_ripple,
     delayed,
     displacement_ripple,
+    laminar_line_loss_supply_pressure,
     line_loss_supply_pressure,
     orifice_law_flow,
     poppet_opening,
@@ -371,6 +372,43 @@ def test_a_cylinder_supply_line_loses_r_q_squared_between_the_pump_s_gauge_and_t
     assert line[-1, velocity] == pytest.approx(base[-1, velocity], rel=1e-3)
     assert (line[-1, supply] - base[-1, supply]) * 1e5 == pytest.approx(loss * q * q, rel=0.02)
     assert loss * q * q > 1.5e5  # a drop a gauge shows
+
+
+def test_a_hose_loses_r_l_q_plus_r_q_squared_in_series_with_the_metering_edge() -> None:
+    # the form: the edge passes q = K sqrt(p_P - p_port), and the line between the gauge and the P
+    # port loses R_l q + R q|q| of that same flow, in either direction
+    gain, laminar, loss = 1.0e-8, 5.0e9, 8.4e13
+    for p_port in (10e5, 45e5, 70e5):
+        p_fed = laminar_line_loss_supply_pressure(gain, 57e5, p_port, laminar, loss)
+        q = gain * np.sign(p_fed - p_port) * np.sqrt(abs(p_fed - p_port))
+        assert 57e5 - p_fed == pytest.approx(laminar * q + loss * q * abs(q), rel=1e-9)
+    # without the laminar part it is the turbulent line, bit for bit; without a valve, no loss
+    for p_port in (10e5, 70e5):
+        plain = line_loss_supply_pressure(gain, 57e5, p_port, loss)
+        assert laminar_line_loss_supply_pressure(gain, 57e5, p_port, 0.0, loss) == plain
+    assert laminar_line_loss_supply_pressure(0.0, 57e5, 10e5, laminar, loss) == 57e5
+
+
+def test_a_cylinder_hose_with_a_laminar_loss_draws_the_gauge_up_by_both_parts() -> None:
+    # the rig's line form: with the same fast move as the turbulent line's test, the gauge stands
+    # R_l q + R q^2 above the P port, and the laminar part acts only with the line on (R > 0)
+    from hil_plant.rigs.cylinder.equations import CYLINDER, CylinderParams
+
+    n, laminar, loss = 400, 3e10, 1e13
+    u = np.tile(CYLINDER.input_vector({"load_mass_kg": 10.0}), (n, 1))
+    u[100:, 0] = 40.0
+    base = _run(CYLINDER_GAP, CYLINDER_GAP.params_type(), u)
+    values = {"gap_supply_line_loss_Pa_s2_m6": loss, "gap_supply_line_laminar_Pa_s_m3": laminar}
+    hose = _run(CYLINDER_GAP, dataclasses.replace(CYLINDER_GAP.params_type(), **values), u)
+    velocity = CYLINDER.output_names.index("velocity_mm_s")
+    supply = CYLINDER.output_names.index("p_supply_bar")
+    q = hose[-1, velocity] / 1000.0 * CylinderParams().A1_m2
+    assert hose[-1, velocity] == pytest.approx(base[-1, velocity], rel=1e-3)
+    drop = laminar * q + loss * q * q
+    assert (hose[-1, supply] - base[-1, supply]) * 1e5 == pytest.approx(drop, rel=0.02)
+    assert laminar * q > 2.0 * loss * q * q  # the laminar part shows on its own
+    off = dataclasses.replace(CYLINDER_GAP.params_type(), **{"gap_supply_line_laminar_Pa_s_m3": laminar})
+    np.testing.assert_array_equal(_run(CYLINDER_GAP, off, u), base)
 
 
 def test_a_cylinder_accumulator_adds_its_gas_s_compliance_to_the_supply_node() -> None:

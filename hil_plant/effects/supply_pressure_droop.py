@@ -27,12 +27,19 @@ beside the oil's::
 
     q_pump,eff = r q_pump                  r = PUMP_FLOW_RATIO; null r = 1
     q_pump,eff = q_pump - C_s max(p_S, 0)  C_s = PUMP_SLIP (m^3/(s Pa)); null C_s = 0
-    p_P = p_S - R q_S |q_S|                R = SUPPLY_LINE_LOSS (``line_supply_pressure``); null R = 0
+    p_P = p_S - R_l q_S - R q_S |q_S|      R = SUPPLY_LINE_LOSS, R_l = SUPPLY_LINE_LAMINAR
+                                           (``line_supply_pressure``); null R = 0
     k_eff = 1 / (1 / k + C_gas(p_S))       k = eps / V_S the node's stiffness over its volume
     C_gas = V_g (p_set,abs / p_abs)^(1/n) / (n p_abs)       (``accumulator_supply_stiffness``)
 
 V_g = ACCUMULATOR_GAS (m^3, the gas volume at the set pressure p_set = P_SET, the relief setting),
 n = SUPPLY_GAS_EXPONENT, p_abs = p_S + p_atm; null V_g = 0.
+
+The cylinder's line carries a laminar loss R_l (Pa s/m^3) beside the turbulent one, a shape of the
+line form (it acts with R > 0 only): a hose's length loses in proportion to the flow, its fittings
+with its square, and a turbulent loss alone, fitted to a hose that has both, is twice too steep at
+a fast move's flow and too weak at a slow one's. A line that is laminar alone is R_l with R at a
+trace.
 """
 
 from __future__ import annotations
@@ -46,11 +53,13 @@ from hil_plant.models.effects import (
     accumulator_sag_rate,
     drooped_supply_pressure,
     gas_compliance,
+    laminar_line_loss_supply_pressure,
     line_loss_supply_pressure,
 )
 
 SUPPLY_DROOP = 0  # bound by hil_plant.models.compose
 SUPPLY_LINE_LOSS = 0
+SUPPLY_LINE_LAMINAR = 0
 SUPPLY_ACCUMULATOR = 0
 SUPPLY_PUMP_FLOW = 0
 SUPPLY_GAS_EXPONENT = 0
@@ -156,9 +165,13 @@ def line_supply_pressure(
     p_supply_Pa: float, conductance: float, p_fed_Pa: float, dp_lam_Pa: float, x: FloatArray, p: FloatArray
 ) -> float:
     """Form at site supply_pressure of a rig whose supply pressure is a state (the cylinder): the
-    supply line's turbulent loss alone, in series with the open metering edge
-    (``line_loss_supply_pressure``: none at R = 0)."""
-    return line_loss_supply_pressure(conductance, p_supply_Pa, p_fed_Pa, p[SUPPLY_LINE_LOSS])
+    supply line's laminar and turbulent losses, in series with the open metering edge
+    (``laminar_line_loss_supply_pressure``: none at R = 0)."""
+    if p[SUPPLY_LINE_LOSS] <= 0.0:
+        return p_supply_Pa
+    return laminar_line_loss_supply_pressure(
+        conductance, p_supply_Pa, p_fed_Pa, p[SUPPLY_LINE_LAMINAR], p[SUPPLY_LINE_LOSS]
+    )
 
 
 ACCUMULATOR_GAS = 0  # bound by hil_plant.models.compose

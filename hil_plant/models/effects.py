@@ -259,6 +259,29 @@ def line_loss_supply_pressure(
 
 
 @njit(cache=True)
+def laminar_line_loss_supply_pressure(
+    gain: float, p_nominal_Pa: float, p_port_Pa: float, laminar_Pa_s_m3: float, loss_Pa_s2_m6: float
+) -> float:
+    """p_S,eff = p_S - R_l q - R q|q| with q = gain sqrt(p_S,eff - p_port) (``supply_pressure_droop``):
+    a line with a laminar loss (its length, Hagen-Poiseuille) beside the turbulent one (its
+    fittings and bends), in series with the metering edge.
+
+    The drop dp = p_S - p_port drives q through all three: (1/K^2 + R) q^2 + R_l q = dp, solved for
+    q = 2 dp / (R_l + sqrt(R_l^2 + 4 (1/K^2 + R) dp)) (the form without cancellation), by symmetry
+    for either sign of dp. Without the laminar loss it is ``line_loss_supply_pressure``, exactly.
+    """
+    if laminar_Pa_s_m3 <= 0.0:
+        return line_loss_supply_pressure(gain, p_nominal_Pa, p_port_Pa, loss_Pa_s2_m6)
+    if gain <= 0.0:
+        return p_nominal_Pa
+    dp = abs(p_nominal_Pa - p_port_Pa)
+    quadratic = 1.0 / (gain * gain) + max(loss_Pa_s2_m6, 0.0)
+    q = 2.0 * dp / (laminar_Pa_s_m3 + math.sqrt(laminar_Pa_s_m3 * laminar_Pa_s_m3 + 4.0 * quadratic * dp))
+    drop = laminar_Pa_s_m3 * q + max(loss_Pa_s2_m6, 0.0) * q * q
+    return p_nominal_Pa - drop if p_nominal_Pa >= p_port_Pa else p_nominal_Pa + drop
+
+
+@njit(cache=True)
 def accumulator_sag_rate(
     sag_Pa: float,
     q_drawn_m3_s: float,

@@ -280,6 +280,21 @@ ATTACHMENTS: tuple[Attachment, ...] = (
             ),
             # 5e13 Pa s^2/m^6 costs 5 bar at 6 l/min, 20 bar at the 12 l/min of a fast move
             supply_pressure_droop.line_loss(probes=(1e13, 5e13), tolerance=2e12),
+            # the hose's laminar loss, a shape of the line: 5e9 Pa s/m^3 is 5 bar at 6 l/min, and
+            # the fit's range reaches 60 bar there; it starts at none, the line the screen probed
+            _P(
+                "SUPPLY_LINE_LAMINAR",
+                "gap_supply_line_laminar_Pa_s_m3",
+                "Pa s/m^3",
+                0.0,
+                0.0,
+                1e13,
+                0.0,
+                6e10,
+                tolerance=2e8,
+                magnitude=False,
+                only_with="gap_supply_line_loss_Pa_s2_m6",
+            ),
             # the gas at the relief setting (n p / V_g, against the node's 1.5e13 Pa/m^3 of oil):
             # 0.02 l is 4e11 Pa/m^3, 0.2 l takes a fast move's 4 cm^3 for 2 bar; 2 ml (4e12) is
             # what the supply hose's own compliance may be, which the config guesses (0.1 l)
