@@ -5,6 +5,7 @@ remainder lives in another regime called ``partly_explained``, with the remainde
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 
@@ -148,6 +149,24 @@ def test_an_explanation_ranks_first_then_a_partial_one() -> None:
     ranked = ranking_order([other, partial, whole])
     assert ranked[0] is whole and ranked[1] is partial and ranked[2] is other
     assert verdict([other, partial, whole], NOMINAL, {}, 0.006) == "explained"
+
+
+def test_where_nothing_explains_the_gap_a_single_effect_leads_a_pair_that_did_not_earn_its_place() -> None:
+    # a calibration pair a shade lower on held-out data than its effect alone, neither explaining
+    single = _finished({"dynamic": 0.019, "reversal": 0.029, "steady": 0.001})
+    pair = dataclasses.replace(
+        _finished({"dynamic": 0.018, "reversal": 0.029, "steady": 0.001}),
+        effects=("valve_dead_band", "sensor_bias_gain"),
+    )
+    assert not (single.qualifies or single.partly or pair.qualifies or pair.partly)
+    assert pair.held_out.gap < single.held_out.gap
+    assert ranking_order([pair, single]) == [single, pair]
+    # one that explains still ranks first, pair or not
+    whole = dataclasses.replace(
+        _finished({"dynamic": 0.002, "reversal": 0.002, "steady": 0.001}),
+        effects=("valve_dead_band", "sensor_bias_gain"),
+    )
+    assert ranking_order([single, pair, whole])[0] is whole
 
 
 # the span of a reading that barely moves --------------------------------------------------------

@@ -278,14 +278,19 @@ def verdict(
 
 def ranking_order(entries: Sequence[Entry]) -> list[Entry]:
     """Entries that qualify first, by held-out gap; then those that partly qualify, by what they
-    close where they act; then the rest, by held-out gap."""
+    close where they act; then the rest, by held-out gap, single effects before pairs.
 
-    def key(e: Entry) -> tuple[int, float]:
+    A pair that neither qualifies nor partly qualifies has not earned its place (``judge_pair``:
+    a transducer's gain and offset beside an effect soak up a little of what any model leaves, so
+    such a pair is nearly always a shade lower on held-out data than its effect alone); where
+    nothing explains the gap, the lead a report names is a single effect, not that pair."""
+
+    def key(e: Entry) -> tuple[int, int, float]:
         if e.qualifies:
-            return (0, e.held_out.gap)
+            return (0, 0, e.held_out.gap)
         if e.partly:
-            return (1, -e.closed_where_acts)
-        return (2, e.held_out.gap)
+            return (1, 0, -e.closed_where_acts)
+        return (2, 0 if len(e.effects) == 1 else 1, e.held_out.gap)
 
     return sorted(entries, key=key)
 
