@@ -275,9 +275,10 @@ def laminar_line_loss_supply_pressure(
     if gain <= 0.0:
         return p_nominal_Pa
     dp = abs(p_nominal_Pa - p_port_Pa)
-    quadratic = 1.0 / (gain * gain) + max(loss_Pa_s2_m6, 0.0)
+    turbulent = max(loss_Pa_s2_m6, 0.0)
+    quadratic = 1.0 / (gain * gain) + turbulent
     q = 2.0 * dp / (laminar_Pa_s_m3 + math.sqrt(laminar_Pa_s_m3 * laminar_Pa_s_m3 + 4.0 * quadratic * dp))
-    drop = laminar_Pa_s_m3 * q + max(loss_Pa_s2_m6, 0.0) * q * q
+    drop = laminar_Pa_s_m3 * q + turbulent * q * q
     return p_nominal_Pa - drop if p_nominal_Pa >= p_port_Pa else p_nominal_Pa + drop
 
 
