@@ -5,11 +5,12 @@ should make it fail, and nothing that its defect leaves alone."""
 from __future__ import annotations
 
 import functools
+import math
 
 import pytest
 
 from hil_plant.acceptance.plan import load_plan
-from hil_plant.acceptance.runner import PlanResult, run_plan
+from hil_plant.acceptance.runner import CriterionResult, PlanResult, run_plan
 from hil_plant.acceptance.session import HilSession
 from hil_plant.config import config_dir
 
@@ -97,3 +98,34 @@ def test_high_gain_is_caught_by_the_fault_plan_too() -> None:
     result = outcome("hst_faults.yaml", HIGH_GAIN)
     assert {c.name for c in result.failures} >= {"recovery_time_s", "steady_state_error"}
     assert all(c.passed for c in result.all_criteria if c.name in UNRELATED_TO_OSCILLATION)
+
+
+def test_an_overshoot_on_a_step_never_reached_is_not_applicable_and_counted_apart() -> None:
+    # The high-gain loop rings around 50 rad/s and never reaches 90 % of the 50 -> 70 rad/s step:
+    # its rise time fails, and the overshoot there says nothing (it never exceeds 70), so the row
+    # is neither a green 0 % nor a failure.
+    result = outcome("hst_speed.yaml", HIGH_GAIN)
+    by_step: dict[int | None, dict[str, CriterionResult]] = {}
+    for c in result.all_criteria:
+        by_step.setdefault(c.step_index, {})[c.name] = c
+    unreached = [
+        s
+        for s, rows in by_step.items()
+        if "rise_time_s" in rows and not math.isfinite(rows["rise_time_s"].value)
+    ]
+    assert unreached, "the high-gain loop should miss at least one step's 90 %"
+    for s in unreached:
+        rows = by_step[s]
+        assert rows["rise_time_s"].failed
+        if "overshoot_pct" in rows and rows["overshoot_pct"].detail.startswith("not applicable"):
+            overshoot = rows["overshoot_pct"]
+            assert not overshoot.applicable and not overshoot.failed and overshoot.verdict == "n/a"
+    skipped = result.not_applicable
+    assert skipped and all(c.name == "overshoot_pct" for c in skipped)
+    assert result.criteria_count().endswith(f", {len(skipped)} not applicable")
+    total, failed = len(result.all_criteria), len(result.failures)
+    assert result.criteria_count().startswith(f"{total - failed - len(skipped)} of {total - len(skipped)} ")
+    assert result.as_dict()["criteria_not_applicable"] == len(skipped)
+    # every row is one of the three, and the not-applicable ones are neither of the other two
+    assert {c.verdict for c in result.all_criteria} == {"pass", "fail", "n/a"}
+    assert not {id(c) for c in skipped} & {id(c) for c in result.failures}

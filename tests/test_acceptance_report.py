@@ -201,7 +201,7 @@ def test_a_failing_controller_exits_1_with_junit_failures(
     assert head[0] == "# Acceptance: small - FAIL"
     assert head[1] == f"## Failures: {len(failures)} of {results['criteria_total']} criteria"
     lines = head[2].splitlines()
-    failed = [c for s in results["steps"] for c in s["criteria"] if not c["passed"]]
+    failed = [c for s in results["steps"] for c in s["criteria"] if c["verdict"] == "fail"]
     assert len(lines) == len(failed)
     for line, criterion in zip(lines, failed, strict=True):
         where = f"{criterion['step'] + 1}. {criterion['step_name']}"

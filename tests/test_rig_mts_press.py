@@ -160,7 +160,7 @@ def test_the_plan_fails_a_controller_with_twenty_times_the_gain(tmp_path: Path) 
         criterion["criterion"]
         for step in results["steps"]
         for criterion in step["criteria"]
-        if not criterion["passed"]
+        if criterion["verdict"] == "fail"
     }
     assert {"overshoot_pct", "settling_time_s"} <= failed
 

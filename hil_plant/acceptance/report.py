@@ -96,6 +96,7 @@ class JunitCase:
     time_s: float
     failure: str | None = None
     message: str = ""
+    skipped: str | None = None  # a criterion not applicable: why (the Ant schema's ``skipped``)
 
 
 @dataclass
@@ -144,6 +145,8 @@ def junit_document(suites: Sequence[JunitSuite]) -> str:
                     testcase, "failure", {"message": case.message, "type": "CriterionFailed"}
                 )
                 failure.text = case.failure
+            elif case.skipped is not None:
+                ET.SubElement(testcase, "skipped", {"message": case.skipped, "type": "NotApplicable"})
         ET.SubElement(element, "system-out").text = suite.system_out
         ET.SubElement(element, "system-err").text = ""
     ET.indent(root)
@@ -177,7 +180,9 @@ def plan_suite(result: PlanResult) -> JunitSuite:
         name = f"{criterion.name} {criterion.limit_text}"
         case = JunitCase(f"{plan.name}.{step}", name, criterion.duration_s)
         value = _fmt(criterion.value, criterion.unit)
-        if not criterion.passed:
+        if not criterion.applicable:
+            case.skipped = criterion.detail
+        elif not criterion.passed:
             case.message = f"{criterion.name} = {value}, limit {criterion.limit_text}"
             case.failure = (
                 f"{criterion.path}: {case.message}"
@@ -186,7 +191,7 @@ def plan_suite(result: PlanResult) -> JunitSuite:
             )
         suite.cases.append(case)
     suite.system_out = "\n".join(
-        f"{c.path}: {c.name} = {_fmt(c.value, c.unit)} ({'pass' if c.passed else 'FAIL'})"
+        f"{c.path}: {c.name} = {_fmt(c.value, c.unit)} ({_VERDICT_WORD[c.verdict]})"
         for c in result.all_criteria
     )
     return suite
@@ -440,10 +445,15 @@ def _criterion_row(c: CriterionResult) -> tuple[str, str, str, str, str, str, st
         c.name,
         _watches(c),
         c.limit_text,
-        _fmt(c.value, c.unit),
-        "pass" if c.passed else "FAIL",
+        _fmt(c.value, c.unit) if c.applicable else "-",
+        _VERDICT_WORD[c.verdict],
         c.detail,
     )
+
+
+#: a criterion's verdict as the tables and logs write it: a miss stands out, a row that asks what
+#: the response never posed is neither
+_VERDICT_WORD = {"pass": "pass", "fail": "FAIL", "n/a": "n/a"}
 
 
 VERDICT_HEADERS = ("step", "criterion", "watches", "limit", "value", "verdict", "note")
@@ -500,7 +510,6 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
     plan = result.plan
     verdict = "PASS" if result.passed else "FAIL"
     failed = len(result.failures)
-    total = len(result.all_criteria)
     mode = result.mode
     lines = [f"# Acceptance: {plan.name} - {verdict}", "", *_markdown_failures(result, plots, overview)]
     lines += [
@@ -516,7 +525,7 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
         ),
         f"- started {result.started_at}, {result.wall_s:.1f} s wall, {plan.duration_s:g} s plant time",
         f"- {loop_line(result.summary)}",
-        f"- **{total - failed} of {total} criteria passed**" + (f", {failed} failed" if failed else ""),
+        f"- **{result.criteria_count()}**" + (f", {failed} failed" if failed else ""),
         "",
         '<a id="verdicts"></a>',
         "",
@@ -578,7 +587,7 @@ def _markdown_failures(result: PlanResult, plots: dict[int, str], overview: str 
     failures = result.failures
     total = len(result.all_criteria)
     if not failures:
-        return [f"**No failures: {total} of {total} criteria passed.**", ""]
+        return [f"**No failures: {result.criteria_count()}.**", ""]
     lines = [f"## Failures: {len(failures)} of {total} criteria", ""]
     for c in failures:
         links = [f"[{_section_name(c, overview)}](#{_section(c, overview)})"]
@@ -596,6 +605,7 @@ th { background: #f0f0f0; }
 tr.fail td { background: #fde8e8; }
 tr.pass td.verdict { color: #176b2c; font-weight: bold; }
 tr.fail td.verdict { color: #a11; font-weight: bold; }
+tr.na td { color: #666; } tr.na td.verdict { font-style: italic; }
 .badge { display: inline-block; padding: 0.1em 0.6em; border-radius: 0.3em; color: #fff; }
 .badge.pass { background: #2a8a43; } .badge.fail { background: #b3261e; }
 img { max-width: 100%; border: 1px solid #ddd; }
@@ -634,7 +644,7 @@ def _html_failures(result: PlanResult, plots: dict[int, str], overview: str | No
     failures = result.failures
     total = len(result.all_criteria)
     if not failures:
-        return [f'<p class="no-failures" id="failures">No failures: {total} of {total} criteria passed.</p>']
+        return [f'<p class="no-failures" id="failures">No failures: {result.criteria_count()}.</p>']
     items = []
     for c in failures:
         links = [f'<a href="#{_section(c, overview)}">{_section_name(c, overview)}</a>']
@@ -652,8 +662,6 @@ def _html_failures(result: PlanResult, plots: dict[int, str], overview: str | No
 def render_html(result: PlanResult, plots: dict[int, str], overview: str | None) -> str:
     plan = result.plan
     verdict = "pass" if result.passed else "fail"
-    failed = len(result.failures)
-    total = len(result.all_criteria)
     mode = result.mode
     where = (
         "simulated time"
@@ -672,13 +680,13 @@ def render_html(result: PlanResult, plots: dict[int, str], overview: str | None)
         f"<li>started {html.escape(result.started_at)}, {result.wall_s:.1f} s wall, "
         f"{plan.duration_s:g} s plant time</li>",
         f"<li>{html.escape(loop_line(result.summary))}</li>",
-        f"<li><strong>{total - failed} of {total} criteria passed</strong></li>",
+        f"<li><strong>{html.escape(result.criteria_count())}</strong></li>",
         "</ul>",
         '<h2 id="verdicts">Verdicts</h2>',
         html_table(
             VERDICT_HEADERS,
             [_criterion_row(c) for c in result.all_criteria],
-            ["pass" if c.passed else "fail" for c in result.all_criteria],
+            ["na" if not c.applicable else "pass" if c.passed else "fail" for c in result.all_criteria],
         ),
     ]
     if overview:

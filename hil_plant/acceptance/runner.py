@@ -5,7 +5,11 @@ step's actions start at the step's first frame and the step runs its ``duration_
 judged afterwards, on the recording (``Trace``): the response ``y`` is the plant's true reading,
 the setpoint ``r`` what the bench sent, the fault instants the fault scripts' own start and end
 events. A criterion whose value is undefined (a level never reached, a fault that never ended, a
-response that never settles within the step) fails, and says why.
+response that never settles within the step) fails, and says why. One that asks a question the
+response never posed is *not applicable*: an overshoot on an edge the response never reached (90 %
+of the step, as the rise time reads it) says nothing about the overshoot, and a green 0 % there
+would hide the miss the rise time reports. Such a row counts neither as passed nor as failed; the
+summaries count it apart.
 """
 
 from __future__ import annotations
@@ -48,6 +52,20 @@ class CriterionResult:
     signals: tuple[str, ...] = ()
     #: readings of the same kind the plan's ``signals`` list leaves out (pressures not watched)
     unwatched: tuple[str, ...] = ()
+    #: False where the criterion asks what the response never posed (module docstring)
+    applicable: bool = True
+
+    @property
+    def failed(self) -> bool:
+        """Missed: an applicable criterion that did not pass."""
+        return self.applicable and not self.passed
+
+    @property
+    def verdict(self) -> str:
+        """``pass``, ``fail`` or ``n/a``."""
+        if not self.applicable:
+            return "n/a"
+        return "pass" if self.passed else "fail"
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -59,7 +77,8 @@ class CriterionResult:
             "limit_text": self.limit_text,
             "value": self.value if math.isfinite(self.value) else None,
             "unit": self.unit,
-            "passed": self.passed,
+            "passed": self.passed if self.applicable else None,  # null: neither passed nor failed
+            "verdict": self.verdict,
             "detail": self.detail,
             "step": self.step_index,
             "step_name": self.step_name,
@@ -80,7 +99,7 @@ class StepResult:
 
     @property
     def passed(self) -> bool:
-        return all(c.passed for c in self.criteria)
+        return not any(c.failed for c in self.criteria)
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -116,11 +135,24 @@ class PlanResult:
 
     @property
     def passed(self) -> bool:
-        return all(c.passed for c in self.all_criteria)
+        return not any(c.failed for c in self.all_criteria)
 
     @property
     def failures(self) -> list[CriterionResult]:
-        return [c for c in self.all_criteria if not c.passed]
+        return [c for c in self.all_criteria if c.failed]
+
+    @property
+    def not_applicable(self) -> list[CriterionResult]:
+        return [c for c in self.all_criteria if not c.applicable]
+
+    def criteria_count(self) -> str:
+        """``N of M criteria passed`` over the applicable ones, and how many were not applicable."""
+        total = len(self.all_criteria)
+        skipped = len(self.not_applicable)
+        passed = total - len(self.failures) - skipped
+        return f"{passed} of {total - skipped} criteria passed" + (
+            f", {skipped} not applicable" if skipped else ""
+        )
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -136,6 +168,7 @@ class PlanResult:
             "verdict": "pass" if self.passed else "fail",
             "criteria_total": len(self.all_criteria),
             "criteria_failed": len(self.failures),
+            "criteria_not_applicable": len(self.not_applicable),
             "steps": [s.as_dict() for s in self.steps],
             "plan_criteria": [c.as_dict() for c in self.criteria],
             "fault_events": self.fault_events,
@@ -260,6 +293,12 @@ def _fail(
     return _result(criterion, step, unit, value, False, why)
 
 
+def _not_applicable(criterion: CriterionSpec, step: StepResult, unit: str, why: str) -> CriterionResult:
+    result = _result(criterion, step, unit, math.nan, False, why)
+    result.applicable = False
+    return result
+
+
 def _result(
     criterion: CriterionSpec, step: StepResult, unit: str, value: float, passed: bool, detail: str
 ) -> CriterionResult:
@@ -351,6 +390,7 @@ def _judge(
         if not segments:
             return _fail(criterion, step, unit, "no setpoint step, and no recovery (the fault did not end)")
         values = []
+        unreached = 0
         for seg_start, seg_end, target in segments:
             initial = float(np.interp(seg_start, time_s, y))
             if abs(target - initial) < MIN_STEP_FRACTION * max(abs(target), 1.0):
@@ -358,14 +398,22 @@ def _judge(
             m = response_metrics(
                 time_s, y, seg_start, target, end_s=seg_end, setpoint=r, band_pct=criterion.band_pct
             )
+            if name == "overshoot_pct" and not math.isfinite(m.rise_time_s):
+                unreached += 1  # no overshoot to read on an edge never reached
+                continue
             values.append({"rise_time_s": m.rise_time_s, "overshoot_pct": m.overshoot_pct,
                            "settling_time_s": m.settling_time_s}[name])  # fmt: skip
+        if not values:
+            edges = "the step" if len(segments) == 1 else f"any of its {len(segments)} edges"
+            return _not_applicable(criterion, step, unit, f"not applicable: never reaches 90 % of {edges}")
         worst = max(values, key=lambda v: math.inf if not math.isfinite(v) else v)
         if len(values) > 1:
             shown = ", ".join(_fmt(v) for v in values)
             detail = f"worst of {len(values)} edges ({shown})"
         else:
             detail = "from the recovery's start" if not step.edges else ""
+        if unreached:
+            detail = "; ".join(filter(None, (detail, f"{unreached} edge(s) never reached, not read")))
         if not math.isfinite(worst):
             why = {"rise_time_s": "never reaches 90 % of the step",
                    "settling_time_s": "not settled in the band by the end of the step",

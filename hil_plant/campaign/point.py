@@ -108,6 +108,8 @@ def _acceptance(task: PointTask, output: PointOutput) -> None:
         result.summary = session.close()
     worst: tuple[float, str] | None = None
     for c in result.all_criteria:
+        if not c.applicable:
+            continue  # asks what the response never posed: neither a pass nor a failure
         where = "plan" if c.step_index is None else f"step{c.step_index + 1}"
         key = f"{where}.{c.name}"
         output.outputs[key] = _finite(c.value)

@@ -108,7 +108,8 @@ def _verdict_lines(result: Any) -> list[str]:
     for c in result.all_criteria:
         where = "plan" if c.step_index is None else f"{c.step_index + 1}. {c.step_name}"
         value = f"{c.value:.4g} {c.unit}".strip() if math.isfinite(c.value) else "undefined"
-        verdict = "pass" if c.passed else "FAIL"
+        verdict = {"pass": "pass", "fail": "FAIL", "n/a": "n/a"}[c.verdict]
+        value = "-" if not c.applicable else value
         lines.append(f"{verdict:4}  {where[:44]:44}  {c.name:22} {value:>16}  {c.limit_text}")
         if not c.passed and c.detail:
             lines.append(f"      {c.detail}")
@@ -170,8 +171,6 @@ def accept_command(args: argparse.Namespace) -> int:
 
         # the plant loop's own warnings (overruns, rejected frames, saturations), as run says them
         write_warnings(run_warnings(result.summary))
-    failed = len(result.failures)
-    total = len(result.all_criteria)
     if args.json:
         import json
 
@@ -186,6 +185,6 @@ def accept_command(args: argparse.Namespace) -> int:
         sys.stdout.write("\n".join(_verdict_lines(result)) + "\n")
     verdict = "PASS" if result.passed else "FAIL"
     where = f" (report: {args.report})" if args.report else ""
-    sys.stdout.write(f"{plan.name}: {verdict}: {total - failed} of {total} criteria passed{where}\n")
+    sys.stdout.write(f"{plan.name}: {verdict}: {result.criteria_count()}{where}\n")
     sys.stdout.flush()
     return 0 if result.passed else 1
