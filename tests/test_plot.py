@@ -115,10 +115,16 @@ def test_signals_csv_and_acceptance_trace(run_log: Path, tmp_path: Path) -> None
         (["{run}/frames.log", "HstFeedbackFast.Sped"], "did you mean `HstFeedbackFast.Speed`?"),
         (["{run}/nothing.csv"], "{run}/nothing.csv: no such file"),
         (["{run}/summary.json"], "{run}/summary.json: neither a CSV with a time_s column"),
+        # a DBC that is not the log's own decodes only the status frames, whose signals have no unit
+        (
+            ["{run}/frames.log", "--dbc", "{root}/examples/rotary_rig/rotary_rig/rotary_rig.dbc"],
+            "{run}/frames.log: no signal with a unit to plot by default (found 6 without one: PlantStatus.",
+        ),
     ],
 )
 def test_bad_input(argv: list[str], said: str, run_log: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    args = [a.format(run=run_log) for a in argv]
+    root = Path(__file__).resolve().parents[1]
+    args = [a.format(run=run_log, root=root) for a in argv]
     assert main(["plot", *args, "--out", str(run_log / "x.png")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and said.format(run=run_log) in err and "Traceback" not in err
