@@ -218,6 +218,27 @@ def resolve_config(name_or_path: str) -> Path:
     raise ConfigError(name_or_path, f"no such file, nor a shipped config ({_shipped_hint(name_or_path)})")
 
 
+def resolve_shipped_file(name_or_path: str, folder: str, what: str) -> Path:
+    """A file path; a bare name is the shipped file of that stem in ``configs/<folder>``
+    (``hil-plant accept hst_speed`` is ``configs/acceptance/hst_speed.yaml``), as a bare rig name is
+    its config (``resolve_config``). A path is taken as given (its reader says when it is missing,
+    with the closest file beside it); a bare name that is neither a file nor shipped is a
+    ConfigError with the closest shipped name and the list."""
+    path = Path(name_or_path)
+    if path.suffix or len(path.parts) != 1 or path.exists():
+        return path
+    try:
+        shipped = {p.stem: p for p in sorted((config_dir() / folder).glob("*.yaml"))}
+    except ConfigError:
+        shipped = {}  # an installation without its configs: only paths work
+    if name_or_path in shipped:
+        return shipped[name_or_path]
+    match = closest(name_or_path, shipped)
+    said = f"did you mean `{match}`? " if match is not None else ""
+    listed = ", ".join(shipped) or "none"
+    raise ConfigError(name_or_path, f"no such file, nor a shipped {what} ({said}shipped: {listed})")
+
+
 def _shipped_hint(name: str) -> str:
     """``did you mean `hst`? shipped: hst, cylinder, ..., or a file of <configs>: a.yaml, ...``"""
     try:

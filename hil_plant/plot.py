@@ -198,17 +198,17 @@ def select_series(series: Sequence[Series], names: Sequence[str], where: str) ->
     No names: the series plotted by default (module docstring). A name that picks nothing is a
     ``DataError`` with the closest names."""
     if not names:
-        chosen = [s for s in series if s.by_default]
-        if not chosen:
+        defaults = [s for s in series if s.by_default]
+        if not defaults:
             # a frame log decoded through a DBC that is not its own matches only the bench's and
             # status messages, whose signals carry no unit: say what is there instead of an empty plot
-            known = ", ".join(s.name for s in series[:12]) + (", ..." if len(series) > 12 else "")
+            found = ", ".join(s.name for s in series[:12]) + (", ..." if len(series) > 12 else "")
             raise DataError(
                 where,
-                f"no signal with a unit to plot by default (found {len(series)} without one: {known}); "
+                f"no signal with a unit to plot by default (found {len(series)} without one: {found}); "
                 "name the signals to plot, or pass the DBC the log was recorded with (--dbc)",
             )
-        return chosen
+        return defaults
     chosen: list[Series] = []
     for pattern in names:
         picked = [s for s in series if any(fnmatch.fnmatchcase(n, pattern) for n in (s.name, *s.aliases))]

@@ -40,7 +40,7 @@ def load_yaml(path: str | Path) -> Any:
     try:
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ConfigError(where, "file not found") from None
+        raise ConfigError(where, "file not found" + _sibling_hint(Path(path))) from None
     except OSError as err:
         raise ConfigError(where, f"cannot read: {err.strerror or err}") from err
     try:
@@ -50,6 +50,18 @@ def load_yaml(path: str | Path) -> Any:
         at = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
         problem = getattr(err, "problem", None) or str(err)
         raise ConfigError(where, f"{at}invalid YAML: {problem}") from err
+
+
+def _sibling_hint(path: Path) -> str:
+    """`` (did you mean `folder/x.yaml`?)`` for the file of the same folder and kind most like a
+    missing one: a misspelt plan, scenario or fault script path gets its closest, as a key does."""
+    folder = path.parent
+    try:
+        siblings = [p.name for p in folder.iterdir() if p.suffix == path.suffix and p.is_file()]
+    except OSError:
+        return ""  # the folder is missing too: nothing to offer
+    match = closest(path.name, siblings)
+    return f" (did you mean `{folder / match}`?)" if match is not None else ""
 
 
 def key_path(*parts: str | int) -> str:

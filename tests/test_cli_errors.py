@@ -112,3 +112,43 @@ def test_a_reader_that_goes_away_ends_the_listing_quietly() -> None:
     stderr = result.stderr.decode()
     assert result.returncode == 141
     assert "Traceback" not in stderr and "BrokenPipe" not in stderr
+
+
+def test_shipped_plans_and_campaign_specs_resolve_by_name_and_a_misspelt_one_gets_the_closest(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from hil_plant.config import config_dir, resolve_shipped_file
+
+    assert resolve_shipped_file("hst_speed", "acceptance", "acceptance plan") == (
+        config_dir() / "acceptance" / "hst_speed.yaml"
+    )
+    assert resolve_shipped_file("hst_tolerance_mc", "campaigns", "campaign spec") == (
+        config_dir() / "campaigns" / "hst_tolerance_mc.yaml"
+    )
+    err = _error(["accept", "hst_sped", "--controller", "reference"], capsys)
+    assert err.startswith(
+        "error: hst_sped: no such file, nor a shipped acceptance plan (did you mean `hst_speed`?"
+    )
+    err = _error(["campaign", "hst_tolerance", "--out", "unused"], capsys)
+    assert "nor a shipped campaign spec (did you mean `hst_tolerance_mc`?" in err
+
+
+def test_a_misspelt_yaml_path_gets_the_closest_file_beside_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hil_plant.config import config_dir
+
+    plan = config_dir() / "acceptance" / "hst_sped.yaml"
+    err = _error(["accept", str(plan), "--controller", "reference"], capsys)
+    assert err == f"error: {plan}: file not found (did you mean `{plan.parent / 'hst_speed.yaml'}`?)\n"
+    scenario = config_dir() / "scenarios" / "hst_curent_step.yaml"
+    err = _error(["simulate", "hst", "--scenario", str(scenario), "--out", str(tmp_path / "x.csv")], capsys)
+    assert f"did you mean `{scenario.parent / 'hst_current_step.yaml'}`?" in err
+
+
+def test_a_misspelt_controller_factory_gets_the_one_it_starts(capsys: pytest.CaptureFixture[str]) -> None:
+    module = "hil_plant.acceptance.testing_controllers"
+    err = _error(["accept", "hst_speed", "--controller", f"{module}:HighGain", "--no-plots"], capsys)
+    assert err.endswith(f"{module} has no HighGain (did you mean `HighGainController`?)\n")
+    err = _error(["accept", "hst_speed", "--controller", f"{module}:Nothing", "--no-plots"], capsys)
+    assert "(it defines: HighGainController, IgnoresSafeStateController, NoAntiWindupController" in err

@@ -59,6 +59,7 @@ from hil_plant.acceptance.metrics import (
 )
 from hil_plant.errors import ConfigError
 from hil_plant.runtime.hooks import FrameHooks
+from hil_plant.suggest import hint
 
 if TYPE_CHECKING:
     import can
@@ -110,11 +111,30 @@ def load_controller(spec: str | ControllerFactory) -> ControllerFactory:
     target: Any = module
     for part in attribute.split("."):
         if not hasattr(target, part):
-            raise ConfigError("--controller", f"{spec!r}: {module_name} has no {attribute}")
+            raise ConfigError(
+                "--controller", f"{spec!r}: {module_name} has no {attribute} ({_offer(target, part)})"
+            )
         target = getattr(target, part)
     if not callable(target):
         raise ConfigError("--controller", f"{spec!r}: {attribute} is not callable")
     return target
+
+
+def _offer(target: Any, name: str) -> str:
+    """What to say for a misspelt factory: the one whose name starts with ``name`` (``HighGain``:
+    ``HighGainController``), else the closest, among the callables ``target`` defines itself."""
+    own = getattr(target, "__name__", None)
+    offered = [
+        n
+        for n in dir(target)
+        if not n.startswith("_")
+        and callable(getattr(target, n))
+        and getattr(getattr(target, n), "__module__", own) == own
+    ]
+    starting = [n for n in offered if n.lower().startswith(name.lower())]
+    if len(starting) == 1:
+        return f"did you mean `{starting[0]}`?"
+    return hint(name, offered, "it defines")
 
 
 def controller_peer(controller: Any) -> Peer:

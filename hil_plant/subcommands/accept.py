@@ -37,7 +37,10 @@ def add_subparser(subparsers: Any) -> None:
             "0: every criterion passed; 1: some failed; 2: a bad plan."
         ),
     )
-    parser.add_argument("plan", help="acceptance plan YAML (configs/acceptance/hst_speed.yaml, ...)")
+    parser.add_argument(
+        "plan",
+        help="acceptance plan YAML, or a shipped plan's name (hst_speed: configs/acceptance/hst_speed.yaml)",
+    )
     parser.add_argument("--interface", help="python-can interface of the bus to the external controller")
     parser.add_argument("--channel", help="bus channel, e.g. vcan0 or can0 (default per interface)")
     parser.add_argument("--bitrate", type=int, help="bit/s, for interfaces that set it (default 500000)")
@@ -122,10 +125,12 @@ def accept_command(args: argparse.Namespace) -> int:
     from hil_plant.acceptance.plan import load_plan
     from hil_plant.acceptance.runner import run_plan
     from hil_plant.acceptance.session import HilSession
+    from hil_plant.config import resolve_shipped_file
     from hil_plant.progress import ProgressBar
 
+    plan_path = resolve_shipped_file(args.plan, "acceptance", "acceptance plan")
     _check_args(args)
-    plan = load_plan(args.plan)
+    plan = load_plan(plan_path)
     if args.config:
         from hil_plant.config import load_config, resolve_config
 

@@ -34,7 +34,9 @@ def add_subparser(subparsers: Any) -> None:
             "controllers, each point a task on a Dask cluster (embedded, or --scheduler)."
         ),
     )
-    parser.add_argument("spec", help="campaign spec YAML")
+    parser.add_argument(
+        "spec", help="campaign spec YAML, or a shipped spec's name (hst_tolerance_mc: configs/campaigns/...)"
+    )
     parser.add_argument("--out", required=True, metavar="DIR", help="results, report and finished points")
     parser.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://host:8786")
     parser.add_argument("--workers", type=int, help="processes of the embedded cluster (default: the cores)")
@@ -81,10 +83,11 @@ def campaign_command(args: argparse.Namespace) -> int:
     from hil_plant.campaign.engine import MISSING, engine_available
     from hil_plant.campaign.run import run_campaign
     from hil_plant.campaign.spec import load_spec
+    from hil_plant.config import resolve_shipped_file
     from hil_plant.errors import ConfigError
     from hil_plant.progress import ProgressBar
 
-    spec = load_spec(args.spec)
+    spec = load_spec(resolve_shipped_file(args.spec, "campaigns", "campaign spec"))
     if not engine_available():
         raise ConfigError("campaign", MISSING)
     progress = None if args.quiet else ProgressBar(sys.stderr, 1, every_step=False)
