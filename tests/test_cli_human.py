@@ -102,3 +102,12 @@ def test_accept_says_the_loops_warnings(capsys: pytest.CaptureFixture[str]) -> N
         for w in warnings
     )
     assert any(w.startswith("warning: codec: ") and "received frames rejected" in w for w in warnings)
+
+
+def test_rx_timeouts_are_a_warning_even_when_the_run_ends_running(combined_summary: dict[str, Any]) -> None:
+    summary = copy.deepcopy(combined_summary)
+    summary["supervision"].update(rx_timeouts=0, safe_entries=0)
+    assert not [w for w in run_warnings(summary) if w.startswith("supervision:")]
+    summary["supervision"].update(rx_timeouts=230, safe_entries=230)
+    (warning,) = [w for w in run_warnings(summary) if w.startswith("supervision:")]
+    assert warning.startswith("supervision: 230 RX timeouts, 230 entries into the safe state")

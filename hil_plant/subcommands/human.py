@@ -182,6 +182,18 @@ def run_warnings(summary: dict[str, Any]) -> list[str]:
         reasons = [r for r in CodecCounters.RX_FIELDS if r not in ("accepted", "unknown_id")]
         why = ", ".join(f"{r} {codec[r]}" for r in reasons if codec.get(r))
         warnings.append(f"codec: {rejected} received frames rejected ({why})")
+    supervision = summary.get("supervision") or {}
+    timeouts = int(supervision.get("rx_timeouts", 0))
+    if timeouts:
+        # each one put the plant in its safe state: a controller that is late, lost or too slow for
+        # the DBC's cycle times, which a run that ends Running again would otherwise hide
+        safe = int(supervision.get("safe_entries", 0))
+        limits = ", ".join(f"{m} {n}" for m, n in (supervision.get("timeout_frames") or {}).items())
+        warnings.append(
+            f"supervision: {timeouts} RX timeouts, {safe} entries into the safe state"
+            + (f" (timeout after frames: {limits})" if limits else "")
+            + "; check the controller's cycle time against the DBC's (hil-plant dbc)"
+        )
     log = summary.get("log") or {}
     if log.get("errors"):
         warnings.append(f"log: recording stopped after a write error: {log.get('last_error')}")
