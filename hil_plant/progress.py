@@ -73,6 +73,17 @@ class ProgressBar:
     def __call__(self, done: int, label: str, elapsed_s: float) -> None:
         self.update(done, label, elapsed_s)
 
+    def say(self, message: str) -> None:
+        """One line on what the work waits for, before its first step shows (a cluster starting, a
+        plant compiling): on a terminal above the bar, elsewhere as a line of its own."""
+        if self.closed:
+            return
+        if self.interactive and self._last_line_length:
+            self.stream.write("\r" + " " * self._last_line_length + "\r")
+            self._last_line_length = 0
+        self.stream.write(message + "\n")
+        self.stream.flush()
+
     def close(self) -> None:
         if self.closed:
             return

@@ -35,3 +35,21 @@ def test_a_stage_redraws_in_place_on_a_terminal_and_is_silent_when_quiet() -> No
     with Stage("fit", 3, quiet=True, stream=quiet) as bar:
         bar.advance()
     assert quiet.getvalue() == ""
+
+
+def test_a_wait_is_said_at_once_in_a_log_and_above_the_bar_on_a_terminal() -> None:
+    from hil_plant.progress import ProgressBar
+
+    log = io.StringIO()
+    bar = ProgressBar(log, 4, every_step=False)
+    bar.say("campaign: starting a local Dask cluster")
+    assert log.getvalue() == "campaign: starting a local Dask cluster\n"  # before any step is done
+    bar.update(1, "p1 pass", force=False)
+    bar.close()
+    assert log.getvalue().splitlines()[-1].startswith("[######------------------]  1/4  p1 pass")
+    tty = _Tty()
+    bar = ProgressBar(tty, 4)
+    bar.update(1, "p1 pass")
+    bar.say("waiting")
+    # the bar's line is wiped before the message, so the two do not run together
+    assert tty.getvalue().endswith("\r" + " " * len(tty.getvalue().split("\r")[1]) + "\rwaiting\n")

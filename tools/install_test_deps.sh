@@ -21,7 +21,7 @@ if command -v chromium >/dev/null || command -v chromium-browser >/dev/null; the
 fi
 command -v apt-get >/dev/null || fail "apt-get not found; install chromium by hand"
 [ "$(id -u)" -eq 0 ] || fail "must run as root to install chromium"
-echo "install_test_deps: installing chromium" >&2
+echo "install_test_deps: installing chromium with apt-get (about 100 MB; a minute or two on a fresh machine)" >&2
 export DEBIAN_FRONTEND=noninteractive
 # A fresh machine may carry no package lists at all: refresh once, then install.
 if ! apt-get update -qq >"$log" 2>&1; then
@@ -33,3 +33,4 @@ if ! apt-get install -y -qq --no-install-recommends chromium >"$log" 2>&1; then
     fail "apt-get install chromium failed"
 fi
 command -v chromium >/dev/null || fail "chromium installed, but no chromium on PATH"
+echo "install_test_deps: chromium installed in ${SECONDS} s" >&2

@@ -47,7 +47,8 @@ fi
 if [ "${#need_apt[@]}" -gt 0 ]; then
     command -v apt-get >/dev/null || fail "apt-get not found; install ${need_apt[*]} by hand"
     [ "$(id -u)" -eq 0 ] || fail "must run as root to install ${need_apt[*]}"
-    echo "install_vm_deps: installing ${need_apt[*]}" >&2
+    echo "install_vm_deps: installing ${need_apt[*]} with apt-get for the vcan VM" \
+        "(a few hundred MB; several minutes on a fresh machine)" >&2
     export DEBIAN_FRONTEND=noninteractive
     # A fresh machine may carry no package lists at all: refresh once, then install.
     if ! apt-get update -qq >"$log" 2>&1; then
@@ -59,6 +60,7 @@ if [ "${#need_apt[@]}" -gt 0 ]; then
         fail "apt-get install ${need_apt[*]} failed"
     fi
     have_vcan_kernel || fail "linux-image-amd64 installed, but no /boot/vmlinuz-* with vcan.ko found"
+    echo "install_vm_deps: Debian packages installed in ${SECONDS} s" >&2
 fi
 
 # virtme-ng (the `vng` launcher) into the project venv.

@@ -9,6 +9,7 @@ PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
     "$PY" -m venv .venv
 fi
+echo "== installing hil_plant and its test dependencies into .venv (pip; a minute or two the first time)" >&2
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e ".[test]"
 # Headless Chromium for the reports' browser tests. In CI a failure here fails the run (and the
@@ -39,7 +40,7 @@ vm_log=$(mktemp)
 .venv/bin/python tools/vcan_vm.py --timeout 3600 >"$vm_log" 2>&1 &
 vm_pid=$!
 trap 'kill -TERM "$vm_pid" 2>/dev/null; wait "$vm_pid" 2>/dev/null; rm -f "$vm_log"; exit 130' INT TERM
-echo "== pytest (the vcan VM starts beside it)"
+echo "== pytest (the vcan VM boots beside it; the host suite takes about 10 minutes on 2 cores, the VM's tests are printed after it)"
 status=0
 .venv/bin/pytest -q "$@" || status=$?
 vcan_status=0

@@ -89,8 +89,16 @@ def run_campaign(
         progress.total = max(len(todo), 1)
     try:
         if todo:
+            if progress is not None:
+                where = f"the scheduler at {scheduler}" if scheduler else "a local Dask cluster"
+                progress.say(f"campaign: {len(todo)} points to run; starting {where}")
             with engine:
                 n_workers = engine.n_workers
+                if progress is not None:
+                    progress.say(
+                        f"campaign: {n_workers} workers; waiting for the first point (each worker "
+                        "compiles the plant before its first run: tens of seconds)"
+                    )
                 tasks = [point_task(spec, p) for p in todo]
                 for task, output, error in engine.unordered(run_point, tasks):
                     point = by_id[task.point_id]
