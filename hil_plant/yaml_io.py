@@ -37,12 +37,16 @@ _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _c
 def load_yaml(path: str | Path) -> Any:
     """Parse a YAML file; a missing file or a syntax error becomes a ConfigError naming the file."""
     where = str(path)
+    if not where:
+        raise ConfigError("''", "an empty path names no file")
     try:
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(where, "file not found" + _sibling_hint(Path(path))) from None
     except OSError as err:
         raise ConfigError(where, f"cannot read: {err.strerror or err}") from err
+    except UnicodeDecodeError as err:
+        raise ConfigError(where, f"not a YAML text file (not UTF-8 at byte {err.start})") from None
     try:
         return yaml.load(text, Loader=_StrictLoader)
     except yaml.YAMLError as err:

@@ -131,7 +131,7 @@ def accept_command(args: argparse.Namespace) -> int:
     plan_path = resolve_shipped_file(args.plan, "acceptance", "acceptance plan")
     _check_args(args)
     plan = load_plan(plan_path)
-    if args.config:
+    if args.config is not None:
         from hil_plant.config import load_config, resolve_config
 
         config = load_config(resolve_config(args.config))

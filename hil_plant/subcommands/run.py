@@ -206,7 +206,7 @@ def run_command(args: argparse.Namespace) -> int:
             )
     if with_controller is False and args.setpoint is not None:
         raise ConfigError("--setpoint", "is the in-process controller's setpoint: drop --no-controller")
-    hooks = load_fault_hooks(args.faults, config) if args.faults else None
+    hooks = load_fault_hooks(args.faults, config) if args.faults is not None else None
     # a fault script that switches on an effect runs the rig with that effect attached
     config = getattr(hooks, "config", config)
 

@@ -51,7 +51,7 @@ def _run(args: argparse.Namespace) -> int:
     model = config.model
     if args.duration is not None and not (np.isfinite(args.duration) and args.duration > 0):
         raise ConfigError("--duration", f"must be a positive number of seconds, got {args.duration}")
-    if args.scenario:
+    if args.scenario is not None:
         scenario = load_scenario(args.scenario, model, args.duration)
         scenario_where = args.scenario
     else:
@@ -64,7 +64,7 @@ def _run(args: argparse.Namespace) -> int:
     if set_params:
         config = config.with_params(set_params, "--set")
     inputs = scenario.input_matrix(model, config.solver.frame_s, config.initial_inputs)
-    if args.faults:
+    if args.faults is not None:
         return _run_with_faults(args, config, inputs)
     _compile(config, inputs, batch=True)
     started = time.perf_counter()
