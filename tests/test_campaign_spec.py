@@ -283,6 +283,23 @@ def test_report_shows_the_worst_point_first_and_links_its_report(tmp_path: Path)
     assert "2 passed" in page
 
 
+def test_a_swept_pressure_reads_in_bar_and_a_wide_table_scrolls_in_the_page(tmp_path: Path) -> None:
+    from hil_plant.campaign.report import display_unit
+
+    assert display_unit("Psupl_Pa") == ("Psupl [bar]", 1.0e-5)
+    assert display_unit("J") == ("J", 1.0)
+    variables = {"Psupl_Pa": {"distribution": "uniform", "low": 8.0e6, "high": 1.1e7}}
+    spec = load_spec(_write(tmp_path, _mc_spec(**variables)))
+    records = _records()
+    for i, record in enumerate(records):
+        record["inputs"] = {"Psupl_Pa": 8.0e6 + 1.5e6 * i}
+    page = write_report(tmp_path, spec, records, {"points_total": 3}).read_text()
+    table = page.split("Points, worst first")[1]
+    assert "<th>Psupl [bar]</th>" in table and "Psupl_Pa" not in table
+    assert "<td>95</td>" in table and "9.5e+06" not in table  # 9.5e6 Pa is 95 bar
+    assert '<div style="overflow-x: auto; max-width: 100%"><table' in table
+
+
 def test_the_shipped_example_expands_to_200_checked_points() -> None:
     spec = load_spec(ROOT / "configs" / "campaigns" / "hst_tolerance_mc.yaml")
     points = expand(spec)

@@ -6,6 +6,12 @@
 #          the leakage *resistances* Rlkg and Ripl are divided by the factor
 #   supply 80 .. 110 bar (a pump's pressure compensator set low or high, against the nominal 100)
 #
+# The plan's pressure_limit_bar (99 bar on the motor inlet and the pump) is the bench's hardware
+# rating, not a share of the supply, and it stays fixed on purpose: a point whose compensator is
+# set above 99 bar fails it whatever the controller does. That is a finding of the sweep (a supply
+# set high breaks the rating), not a controller fault; the report's points table and scatter show
+# those points at the top of the supply axis, in bar.
+#
 #   hil-plant campaign configs/campaigns/hst_tolerance_mc.yaml --out out/hst_mc
 #   hil-plant campaign configs/campaigns/hst_tolerance_mc.yaml --limit 10 --workers 2 --out out/quick
 #

@@ -65,18 +65,18 @@ def _scatter(out: Path, spec: CampaignSpec, records: Sequence[dict[str, Any]]) -
     figure, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.6 * rows), squeeze=False)
     colours = [_colour(r) for r in records]
     for ax, (x_name, y_name) in zip(axes.flat, pairs, strict=False):
-        x = [r["inputs"].get(x_name) for r in records]
+        x = [_shown(x_name, r["inputs"].get(x_name)) for r in records]
         if y_name is None:
             y = [r.get("worst_ratio") if r.get("worst_ratio") is not None else math.nan for r in records]
             ax.axhline(1.0, color="grey", lw=0.8, ls="--")
             ax.set_ylabel("worst criterion: value / limit")
         else:
-            y = [r["inputs"].get(y_name) for r in records]
-            ax.set_ylabel(y_name)
+            y = [_shown(y_name, r["inputs"].get(y_name)) for r in records]
+            ax.set_ylabel(display_unit(y_name)[0])
             if y_name in logarithmic:
                 ax.set_yscale("log")
         ax.scatter(x, y, c=colours, s=18, edgecolors="none")
-        ax.set_xlabel(x_name)
+        ax.set_xlabel(display_unit(x_name)[0])
         if x_name in logarithmic:
             ax.set_xscale("log")
         ax.grid(True, alpha=0.3)
@@ -115,6 +115,24 @@ def _fmt(value: Any) -> str:
     return "" if value is None else str(value)
 
 
+#: SI suffixes of parameter names and the unit an engineer reads them in: (suffix, unit, factor)
+_DISPLAY_UNITS: tuple[tuple[str, str, float], ...] = (("_Pa", "bar", 1.0e-5), ("_m3_s", "l/min", 6.0e4))
+
+
+def display_unit(name: str) -> tuple[str, float]:
+    """How the report shows a variable named ``name``: its label and the factor from SI. A supply
+    swept in Pa reads in bar, as every pressure of the readings and plans does."""
+    for suffix, unit, factor in _DISPLAY_UNITS:
+        if name.endswith(suffix):
+            return f"{name[: -len(suffix)]} [{unit}]", factor
+    return name, 1.0
+
+
+def _shown(name: str, value: Any) -> Any:
+    factor = display_unit(name)[1]
+    return value * factor if isinstance(value, float) and factor != 1.0 else value
+
+
 def write_report(
     out_dir: str | Path, spec: CampaignSpec, records: Sequence[dict[str, Any]], summary: dict[str, Any]
 ) -> Path:
@@ -138,7 +156,8 @@ def write_report(
         body.append(f'<h2>Pass/fail over the axes</h2>\n<img src="{plot}" alt="pass/fail scatter">')
     body += _by_axis(spec, records)
     inputs = list(ordered[0]["inputs"]) if ordered else []
-    headers = ["point", "verdict", "worst criterion", "value/limit", *inputs, "failures"]
+    headers = ["point", "verdict", "worst criterion", "value/limit", *(display_unit(k)[0] for k in inputs)]
+    headers.append("failures")
     rows: list[list[str]] = []
     classes: list[str] = []
     for r in ordered:
@@ -146,7 +165,7 @@ def write_report(
         why = r.get("error") or "; ".join(r.get("failures", [])[:3])
         rows.append(
             [r["id"], verdict, r.get("worst_criterion") or "", _fmt(r.get("worst_ratio")),
-             *(_fmt(r["inputs"].get(k)) for k in inputs), why]
+             *(_fmt(_shown(k, r["inputs"].get(k))) for k in inputs), why]
         )  # fmt: skip
         classes.append("pass" if r.get("passed") else "fail")
     table = html_table(headers, rows, classes)
@@ -157,7 +176,8 @@ def write_report(
             table = table.replace(
                 cell, f'<td><a href="{html.escape(r["report"])}">{html.escape(r["id"])}</a></td>', 1
             )
-    body += ["<h2>Points, worst first</h2>", table]
+    # a wide table (many axes, long failure lists) scrolls inside the page, not past its edge
+    body += ["<h2>Points, worst first</h2>", f'<div style="overflow-x: auto; max-width: 100%">{table}</div>']
     path = out / REPORT_HTML
     path.write_text(html_page(f"campaign {spec.name}", [b for b in body if b]), encoding="utf-8")
     return path
