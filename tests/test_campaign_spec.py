@@ -288,7 +288,7 @@ def test_a_swept_pressure_reads_in_bar_and_a_wide_table_scrolls_in_the_page(tmp_
 
     assert display_unit("Psupl_Pa") == ("Psupl [bar]", 1.0e-5)
     assert display_unit("J") == ("J", 1.0)
-    variables = {"Psupl_Pa": {"distribution": "uniform", "low": 8.0e6, "high": 1.1e7}}
+    variables: dict[str, Any] = {"Psupl_Pa": {"distribution": "uniform", "low": 8.0e6, "high": 1.1e7}}
     spec = load_spec(_write(tmp_path, _mc_spec(**variables)))
     records = _records()
     for i, record in enumerate(records):
