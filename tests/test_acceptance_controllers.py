@@ -7,6 +7,7 @@ from __future__ import annotations
 import functools
 import math
 
+import numpy as np
 import pytest
 
 from hil_plant.acceptance.plan import load_plan
@@ -129,3 +130,38 @@ def test_an_overshoot_on_a_step_never_reached_is_not_applicable_and_counted_apar
     # every row is one of the three, and the not-applicable ones are neither of the other two
     assert {c.verdict for c in result.all_criteria} == {"pass", "fail", "n/a"}
     assert not {id(c) for c in skipped} & {id(c) for c in result.failures}
+
+
+def test_the_symptoms_name_the_high_gain_limit_cycle_at_the_frequency_its_peaks_count() -> None:
+    from hil_plant.acceptance.symptoms import response_symptoms, symptom_line
+
+    result = outcome("hst_speed.yaml", HIGH_GAIN)
+    found = {s.step_index: {x.kind: x for x in s.symptoms} for s in response_symptoms(result)}
+    cycles = {i: kinds["oscillation"] for i, kinds in found.items() if "oscillation" in kinds}
+    assert len(cycles) >= 5, found
+    checked = 0
+    trace = result.trace
+    for step in result.steps:
+        in_step = (trace.time_s >= step.start_s) & (trace.time_s <= step.end_s)
+        if step.spec.index not in cycles or np.unique(trace["setpoint"][in_step]).size != 1:
+            continue  # a step at one setpoint throughout: its second half is where the cycle is read
+        # an independent count: the speed's local maxima above its trend over the step's second half
+        keep = (trace.time_s >= 0.5 * (step.start_s + step.end_s)) & (trace.time_s <= step.end_s)
+        t = trace.time_s[keep]
+        y = trace["speed_rad_s"][keep]
+        y = y - np.polyval(np.polyfit(t, y, 1), t)
+        peaks = np.flatnonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:]) & (y[1:-1] > 0.0)) + 1
+        counted_Hz = peaks.size / (0.5 * (step.end_s - step.start_s))
+        assert cycles[step.spec.index].frequency_Hz == pytest.approx(counted_Hz, rel=0.15), step.spec.name
+        swing = (np.percentile(y, 98) - np.percentile(y, 2)) / 2.0
+        assert cycles[step.spec.index].amplitude == pytest.approx(swing, rel=0.3)
+        checked += 1
+    assert checked >= 2
+    assert symptom_line(result).startswith("speed_rad_s oscillates at ")
+    # the windup controller rails the valve in the saturating step and does not oscillate
+    windup = response_symptoms(outcome("hst_speed.yaml", NO_ANTI_WINDUP))
+    kinds = {x.kind for s in windup for x in s.symptoms}
+    assert "saturation" in kinds and not kinds & {"oscillation", "unstable"}
+    # a passing run has no symptom to tell
+    assert response_symptoms(outcome("hst_speed.yaml", "reference")) == []
+    assert symptom_line(outcome("hst_speed.yaml", "reference")) == ""

@@ -194,13 +194,22 @@ def test_a_failing_controller_exits_1_with_junit_failures(
     results = json.loads((out / "results.json").read_text())
     assert results["verdict"] == "fail" and results["criteria_failed"] == len(failures)
     assert not (out / "plots").exists()
-    # the report leads with one line per failure, in the order of the verdict table, each linking
-    # to its step's section (no plot links without plots)
+    # the report leads with the symptom the high-gain loop shows (a limit cycle), then one line per
+    # failure, in the order of the verdict table, each linking to its step's section (no plot
+    # links without plots)
     markdown = (out / "report.md").read_text()
     head = markdown.split("\n\n")
     assert head[0] == "# Acceptance: small - FAIL"
-    assert head[1] == f"## Failures: {len(failures)} of {results['criteria_total']} criteria"
-    lines = head[2].splitlines()
+    assert head[1] == '<a id="symptoms"></a>'
+    assert re.fullmatch(
+        r"\*\*What the response shows:\*\* speed_rad_s oscillates at [0-9.-]+ Hz, \+-[0-9.-]+ rad/s about "
+        r"the setpoint \(a limit cycle\) in steps? [0-9, ]+(; .*)?\.",
+        head[2],
+    ), head[2]
+    skipped = results["criteria_not_applicable"]
+    counted = f"{len(failures)} of {results['criteria_total'] - skipped} criteria"
+    assert head[3] == f"## Failures: {counted}" + (f" ({skipped} not applicable)" if skipped else "")
+    lines = head[4].splitlines()
     failed = [c for s in results["steps"] for c in s["criteria"] if c["verdict"] == "fail"]
     assert len(lines) == len(failed)
     for line, criterion in zip(lines, failed, strict=True):

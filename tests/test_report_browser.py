@@ -26,7 +26,12 @@ CHECK = """<script>
 window.addEventListener("load", () => {
   const body = [...document.body.children].filter((e) => e.id !== "hil-check");
   const out = {
-    first: body.slice(0, 3).map((e) => [e.tagName, e.id, e.textContent.trim().slice(0, 120)]),
+    first: body.slice(0, 4).map((e) => [e.tagName, e.id, e.textContent.trim().slice(0, 120)]),
+    beside: [...document.querySelectorAll("div.step-body")].map((d) => {
+      const img = d.querySelector("img"), list = d.querySelector("ul.step-failures");
+      const a = img.getBoundingClientRect(), b = list.getBoundingClientRect();
+      return [img.id, list.children.length, b.left >= a.right - 1 && b.top < a.bottom];
+    }),
     images: [...document.images].map((i) => [i.id, i.complete, i.naturalWidth, i.naturalHeight]),
     links: [...document.querySelectorAll('a[href^="#"]')].map(
       (a) => [a.getAttribute("href"), document.getElementById(a.getAttribute("href").slice(1)) !== null]),
@@ -79,14 +84,20 @@ def test_the_acceptance_report_leads_with_its_failures_in_a_browser(tmp_path: Pa
     assert main(["accept", str(plan), "--controller", bad, "--report", str(out), "--quiet"]) == 1
     results = json.loads((out / "results.json").read_text())
     seen = render(out / "report.html", tmp_path)
-    # the title, then the failures, before anything else
+    # the title, the symptom (the high-gain loop's limit cycle), then the failures, before anything
     assert seen["first"][0][0] == "H1" and "FAIL" in seen["first"][0][2]
-    assert seen["first"][1][:2] == ["H2", "failures"]
-    assert (
-        seen["first"][1][2]
-        == f"Failures: {results['criteria_failed']} of {results['criteria_total']} criteria"
-    )
-    assert seen["first"][2][0] == "UL" and seen["first"][2][2].startswith("FAILED ")
+    assert seen["first"][1][:2] == ["P", "symptoms"]
+    assert seen["first"][1][2].startswith("What the response shows: speed_rad_s oscillates at ")
+    assert seen["first"][2][:2] == ["H2", "failures"]
+    skipped = results["criteria_not_applicable"]
+    counted = f"{results['criteria_failed']} of {results['criteria_total'] - skipped} criteria"
+    assert seen["first"][2][2] == f"Failures: {counted}" + (f" ({skipped} not applicable)" if skipped else "")
+    assert seen["first"][3][0] == "UL" and seen["first"][3][2].startswith("FAILED ")
+    # each failing step's plot has that step's failures beside it, to its right
+    failing = [step for step in results["steps"] if not step["passed"]]
+    assert [row[0] for row in seen["beside"]] == [f"plot-step-{step['index'] + 1}" for step in failing]
+    for (_, listed, to_the_right), step in zip(seen["beside"], failing, strict=True):
+        assert listed == sum(1 for c in step["criteria"] if c["verdict"] == "fail") and to_the_right
     # every link lands on something, and every failing step has a link to its section and its plot
     assert seen["links"] and all(found for _, found in seen["links"]), seen["links"]
     hrefs = {href for href, _ in seen["links"]}

@@ -33,6 +33,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hil_plant.acceptance.symptoms import symptom_line
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -52,6 +54,8 @@ __all__ = [
     "write_plan_report",
 ]
 
+#: the anchor of the symptom line a failing report opens with
+SYMPTOM_ANCHOR = "symptoms"
 JUNIT_XML = "junit.xml"
 REPORT_MD = "report.md"
 REPORT_HTML = "report.html"
@@ -511,7 +515,11 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
     verdict = "PASS" if result.passed else "FAIL"
     failed = len(result.failures)
     mode = result.mode
-    lines = [f"# Acceptance: {plan.name} - {verdict}", "", *_markdown_failures(result, plots, overview)]
+    symptoms = symptom_line(result)
+    lines = [f"# Acceptance: {plan.name} - {verdict}", ""]
+    if symptoms:
+        lines += [f'<a id="{SYMPTOM_ANCHOR}"></a>', "", f"**What the response shows:** {symptoms}", ""]
+    lines += _markdown_failures(result, plots, overview)
     lines += [
         plan.description,
         "",
@@ -558,6 +566,9 @@ def render_markdown(result: PlanResult, plots: dict[int, str], overview: str | N
         ]
         if step.spec.description:
             lines += [step.spec.description, ""]
+        missed = [c for c in step.criteria if c.failed]
+        if missed:
+            lines += ["Failed here:", "", *(f"- {_md_cell(failure_line(c))}" for c in missed), ""]
         if step.spec.index in plots:
             lines += [
                 f'<a id="{plot_anchor(step.spec.index)}"></a>',
@@ -585,10 +596,9 @@ def _markdown_failures(result: PlanResult, plots: dict[int, str], overview: str 
     """The failures first, one line each with links to the step and its plot (pytest's short test
     summary info); one line saying so when there are none."""
     failures = result.failures
-    total = len(result.all_criteria)
     if not failures:
         return [f"**No failures: {result.criteria_count()}.**", ""]
-    lines = [f"## Failures: {len(failures)} of {total} criteria", ""]
+    lines = [f"## Failures: {_failures_count(result)}", ""]
     for c in failures:
         links = [f"[{_section_name(c, overview)}](#{_section(c, overview)})"]
         if (c.step_index in plots) if c.step_index is not None else overview:
@@ -606,6 +616,9 @@ tr.fail td { background: #fde8e8; }
 tr.pass td.verdict { color: #176b2c; font-weight: bold; }
 tr.fail td.verdict { color: #a11; font-weight: bold; }
 tr.na td { color: #666; } tr.na td.verdict { font-style: italic; }
+p.symptom { background: #fff4e5; border-left: 0.3em solid #d9822b; padding: 0.4em 0.8em; }
+div.step-body { display: flex; gap: 1em; align-items: flex-start; }
+div.step-body img { flex: 0 0 auto; } ul.step-failures { font-size: 0.9em; }
 .badge { display: inline-block; padding: 0.1em 0.6em; border-radius: 0.3em; color: #fff; }
 .badge.pass { background: #2a8a43; } .badge.fail { background: #b3261e; }
 img { max-width: 100%; border: 1px solid #ddd; }
@@ -639,10 +652,29 @@ def html_table(headers: Sequence[str], rows: Sequence[Sequence[str]], classes: S
     return "\n".join(out)
 
 
+def _failures_count(result: PlanResult) -> str:
+    """``N of M criteria`` over the applicable ones, and how many were not applicable."""
+    skipped = len(result.not_applicable)
+    applicable = len(result.all_criteria) - skipped
+    return f"{len(result.failures)} of {applicable} criteria" + (
+        f" ({skipped} not applicable)" if skipped else ""
+    )
+
+
+def _html_symptoms(result: PlanResult) -> list[str]:
+    """The symptom line (``hil_plant.acceptance.symptoms``), or nothing where none is found."""
+    symptoms = symptom_line(result)
+    if not symptoms:
+        return []
+    return [
+        f'<p class="symptom" id="{SYMPTOM_ANCHOR}"><strong>What the response shows:</strong> '
+        f"{html.escape(symptoms)}</p>"
+    ]
+
+
 def _html_failures(result: PlanResult, plots: dict[int, str], overview: str | None) -> list[str]:
     """``_markdown_failures`` as HTML: a list with links to each failing step and its plot."""
     failures = result.failures
-    total = len(result.all_criteria)
     if not failures:
         return [f'<p class="no-failures" id="failures">No failures: {result.criteria_count()}.</p>']
     items = []
@@ -652,7 +684,7 @@ def _html_failures(result: PlanResult, plots: dict[int, str], overview: str | No
             links.append(f'<a href="#{plot_anchor(c.step_index)}">plot</a>')
         items.append(f"<li>{html.escape(failure_line(c))} ({', '.join(links)})</li>")
     return [
-        f'<h2 id="failures">Failures: {len(failures)} of {total} criteria</h2>',
+        f'<h2 id="failures">Failures: {_failures_count(result)}</h2>',
         '<ul class="failures">',
         *items,
         "</ul>",
@@ -671,6 +703,7 @@ def render_html(result: PlanResult, plots: dict[int, str], overview: str | None)
     body = [
         f"<h1>Acceptance: {html.escape(plan.name)} "
         f'<span class="badge {verdict}">{verdict.upper()}</span></h1>',
+        *_html_symptoms(result),
         *_html_failures(result, plots, overview),
         f"<p>{html.escape(plan.description)}</p>",
         "<ul>",
@@ -707,11 +740,23 @@ def render_html(result: PlanResult, plots: dict[int, str], overview: str | None)
         )
         if step.spec.description:
             body.append(f"<p>{html.escape(step.spec.description)}</p>")
+        failed = [c for c in step.criteria if c.failed]
+        listed = (
+            '<ul class="step-failures">'
+            + "".join(f"<li>{html.escape(failure_line(c))}</li>" for c in failed)
+            + "</ul>"
+            if failed
+            else ""
+        )
         if step.spec.index in plots:
-            body.append(
+            # a failing step's plot with its failures beside it: what failed next to what it looked like
+            image = (
                 f'<img id="{plot_anchor(step.spec.index)}" src="{html.escape(plots[step.spec.index])}" '
                 f'alt="{html.escape(step.spec.name)}">'
             )
+            body.append(f'<div class="step-body">{image}{listed}</div>' if listed else image)
+        elif listed:
+            body.append(listed)
     if result.fault_events:
         body.append("<h2>Fault events</h2>")
         rows = [
