@@ -5,6 +5,7 @@ words and the ``ip link`` / ``modprobe vcan`` lines to try."""
 from __future__ import annotations
 
 import errno
+import json
 from pathlib import Path
 from typing import Any
 
@@ -152,3 +153,17 @@ def test_a_misspelt_controller_factory_gets_the_one_it_starts(capsys: pytest.Cap
     assert err.endswith(f"{module} has no HighGain (did you mean `HighGainController`?)\n")
     err = _error(["accept", "hst_speed", "--controller", f"{module}:Nothing", "--no-plots"], capsys)
     assert "(it defines: HighGainController, IgnoresSafeStateController, NoAntiWindupController" in err
+
+
+def test_shipped_scenarios_and_fault_scripts_resolve_by_name_from_any_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # not the repository's root: the names must not lean on it
+    out = tmp_path / "x.csv"
+    argv = ["simulate", "hst", "--scenario", "hst_current_step", "--faults", "hst_motor_leak", "--json"]
+    assert main([*argv, "--duration", "1.2", "--out", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["faults"]["script"].endswith("configs/faults/hst_motor_leak.yaml")
+    assert [e["event"] for e in summary["faults"]["events"]][:1] == ["start"]
+    err = _error(["simulate", "hst", "--scenario", "hst_curent_step", "--out", str(out)], capsys)
+    assert "nor a shipped scenario (did you mean `hst_current_step`?" in err

@@ -148,7 +148,7 @@ def run_command(args: argparse.Namespace) -> int:
     import can
 
     from hil_plant.bus.open_bus import BusConfig, open_bus, shutdown_quietly
-    from hil_plant.config import load_config, resolve_config
+    from hil_plant.config import load_config, resolve_config, resolve_shipped_file
     from hil_plant.controllers import ReferenceController
     from hil_plant.runtime.clock import Clock, SimulatedClock, WallClock
     from hil_plant.runtime.loop import PlantLoop, csv_header
@@ -206,6 +206,9 @@ def run_command(args: argparse.Namespace) -> int:
             )
     if with_controller is False and args.setpoint is not None:
         raise ConfigError("--setpoint", "is the in-process controller's setpoint: drop --no-controller")
+    if args.faults is not None:
+        # a shipped fault script by its name alone, from any folder
+        args.faults = str(resolve_shipped_file(args.faults, "faults", "fault script"))
     hooks = load_fault_hooks(args.faults, config) if args.faults is not None else None
     # a fault script that switches on an effect runs the rig with that effect attached
     config = getattr(hooks, "config", config)

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from hil_plant.config import PlantConfig, load_config, resolve_config
+from hil_plant.config import PlantConfig, load_config, resolve_config, resolve_shipped_file
 from hil_plant.csv_io import write_csv
 from hil_plant.scenario import Scenario, apply_set_options, load_scenario
 from hil_plant.solver import simulate
@@ -52,6 +52,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.duration is not None and not (np.isfinite(args.duration) and args.duration > 0):
         raise ConfigError("--duration", f"must be a positive number of seconds, got {args.duration}")
     if args.scenario is not None:
+        # a shipped scenario or fault script by its name alone, from any folder
+        args.scenario = str(resolve_shipped_file(args.scenario, "scenarios", "scenario"))
         scenario = load_scenario(args.scenario, model, args.duration)
         scenario_where = args.scenario
     else:
@@ -65,6 +67,7 @@ def _run(args: argparse.Namespace) -> int:
         config = config.with_params(set_params, "--set")
     inputs = scenario.input_matrix(model, config.solver.frame_s, config.initial_inputs)
     if args.faults is not None:
+        args.faults = str(resolve_shipped_file(args.faults, "faults", "fault script"))
         return _run_with_faults(args, config, inputs)
     _compile(config, inputs, batch=True)
     started = time.perf_counter()
