@@ -13,22 +13,28 @@ import importlib
 import os
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from hil_plant import __version__
 from hil_plant.errors import BusError, HilPlantError, InputError
 
-# command name -> module under hil_plant.subcommands
-SUBCOMMANDS: dict[str, str] = {
-    "run": "run",
-    "simulate": "simulate",
-    "reproduce": "reproduce",
-    "accept": "accept",
-    "diagnose": "diagnose",
-    "bench": "bench",
-    "dbc": "dbc",
-    "rigs": "rigs",
-    "plot": "plot",
-    "campaign": "campaign",
+#: command -> (its module under hil_plant.subcommands, the line ``hil-plant --help`` shows for it).
+#: Only the module of the command asked for is imported: ``hil-plant --help`` imports none of them,
+#: and a command's numpy, numba or cantools are paid for by that command alone.
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "run": ("run", "the real-time plant loop on a CAN bus"),
+    "simulate": ("simulate", "batch run faster than real time, same model and solver as the loop"),
+    "reproduce": (
+        "reproduce",
+        "regenerate the papers' figures and a table of their numbers next to the model's",
+    ),
+    "accept": ("accept", "run an acceptance plan against a controller; JUnit XML + report"),
+    "diagnose": ("diagnose", "sim-to-real gap diagnosis of recorded runs against a plant config"),
+    "bench": ("bench", "benchmark figures as JSON on the last line"),
+    "dbc": ("dbc", "list the DBC's messages and the bus load they make"),
+    "rigs": ("rigs", "list the rigs found, where each comes from, its inputs and readings"),
+    "plot": ("plot", "plot a simulate CSV, a run's signals.csv or frame log, or an acceptance trace.csv"),
+    "campaign": ("campaign", "sweeps and Monte Carlo over a rig: many independent points on Dask"),
 }
 
 
@@ -40,7 +46,32 @@ class _ArgumentParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def build_parser() -> argparse.ArgumentParser:
+class _CommandHelp:
+    """``subparsers`` as a command's ``add_subparser`` sees it, with the command's help line from
+    ``SUBCOMMANDS`` (written once there, where ``--help`` reads it without importing the command)."""
+
+    def __init__(self, subparsers: Any, help_line: str) -> None:
+        self._subparsers = subparsers
+        self._help = help_line
+
+    def add_parser(self, name: str, **kwargs: Any) -> argparse.ArgumentParser:
+        kwargs.setdefault("help", self._help)
+        parser: argparse.ArgumentParser = self._subparsers.add_parser(name, **kwargs)
+        return parser
+
+
+def requested_command(argv: Sequence[str]) -> str | None:
+    """The command ``argv`` asks for: its first word that is not an option (the top-level options
+    take no value), or None."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word if word in SUBCOMMANDS else None
+    return None
+
+
+def build_parser(argv: Sequence[str] = (), *, every_command: bool = False) -> argparse.ArgumentParser:
+    """The parser for ``argv``: the command it asks for in full, every other command as its help
+    line only (``every_command``: all in full, for tools that walk every command's options)."""
     parser = _ArgumentParser(
         prog="hil-plant",
         description="Real-time hardware-in-the-loop plant emulator for hydraulic servo drives, over CAN.",
@@ -49,20 +80,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_ArgumentParser)
     subparsers.required = True
-    for module_name in SUBCOMMANDS.values():
+    wanted = requested_command(argv)
+    for name, (module_name, help_line) in SUBCOMMANDS.items():
+        if not every_command and name != wanted:
+            subparsers.add_parser(name, help=help_line)
+            continue
         try:
             module = importlib.import_module(f"hil_plant.subcommands.{module_name}")
         except ModuleNotFoundError as err:
             if err.name and err.name.startswith("hil_plant.subcommands"):
                 continue  # command not built yet: it is simply not offered
             raise
-        module.add_subparser(subparsers)
+        module.add_subparser(_CommandHelp(subparsers, help_line))
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(words)
+    args = parser.parse_args(words)
     try:
         result = args.func(args)
     except InputError as err:

@@ -30,7 +30,6 @@ from hil_plant.subcommands.log_options import add_frame_log_options, frame_log_k
 def add_subparser(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "accept",
-        help="run an acceptance plan against a controller; JUnit XML + report",
         description=(
             "Run an acceptance plan (configs/acceptance/*.yaml) against a controller: an external one "
             "on the bus in real time, or an in-process one (--controller) in simulated time. Exit status "

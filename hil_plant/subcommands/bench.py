@@ -16,6 +16,7 @@ loop   hil_plant.bench.loop      the plant loop against an empty deadline loop, 
 solver hil_plant.bench.solver    the solver's cost per frame and accuracy
 gap    hil_plant.bench.gap       the blind sim-to-real gap benchmark
 campaign-overhead                the campaign engine's cost per point (hil_plant.bench.campaign_overhead)
+startup hil_plant.bench.startup  ``hil-plant --help`` against the parser with every command imported
 ====== ========================= =====================================================================
 """
 
@@ -83,6 +84,10 @@ def _overhead_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler instead")
 
 
+def _startup_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--repeats", type=int, default=7, help="interpreters started per figure (default 7)")
+
+
 @dataclass(frozen=True)
 class Benchmark:
     """One kind of ``hil-plant bench``: where its measuring function lives."""
@@ -105,6 +110,13 @@ BENCHMARKS: dict[str, Benchmark] = {
     "gap": Benchmark(
         "hil_plant.bench.gap", "run_gap_bench", "blind sim-to-real gap benchmark", _gap_arguments, timed=False
     ),
+    "startup": Benchmark(
+        "hil_plant.bench.startup",
+        "run_startup_bench",
+        "hil-plant --help from a fresh interpreter, against the parser with every command imported",
+        _startup_arguments,
+        timed=False,
+    ),
     "campaign-overhead": Benchmark(
         "hil_plant.bench.campaign_overhead",
         "run_overhead_bench",
@@ -125,7 +137,6 @@ def _module_present(name: str) -> bool:
 def add_subparser(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "bench",
-        help="benchmark figures as JSON on the last line",
         description="Run one benchmark; the last line printed is its JSON result.",
     )
     kinds = parser.add_subparsers(dest="bench_kind", metavar="KIND", parser_class=type(parser))

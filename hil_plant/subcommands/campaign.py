@@ -27,7 +27,6 @@ from hil_plant.subcommands.human import add_json_option, report
 def add_subparser(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "campaign",
-        help="sweeps and Monte Carlo over a rig: many independent points on Dask",
         description=(
             "Run a campaign spec (configs/campaigns/*.yaml): acceptance plans, simulations or "
             "diagnoses over parameter grids, Latin-hypercube or Monte Carlo draws, fault scripts and "

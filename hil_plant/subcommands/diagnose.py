@@ -13,7 +13,6 @@ from hil_plant.subcommands.human import add_json_option, report
 def add_subparser(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "diagnose",
-        help="sim-to-real gap diagnosis of recorded runs against a plant config",
         description=(
             "Compare recorded runs (CSV: time_s, the commands logged, the readings) with the plant "
             "model, localise the gap by signal and regime, screen and fit the library of unmodelled "

@@ -12,7 +12,6 @@ from typing import Any
 def add_subparser(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "plot",
-        help="plot a simulate CSV, a run's signals.csv or frame log, or an acceptance trace.csv",
         description=(
             "Plot signals over time, one panel per unit, as cantools plot does. FILE is a CSV with a "
             "time_s column (simulate --out, run --log's signals.csv, accept --report's trace.csv) or "

@@ -14,7 +14,6 @@ from hil_plant.subcommands.human import add_json_option, report, reproduce_lines
 def add_subparser(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "reproduce",
-        help="regenerate the papers' figures and a table of their numbers next to the model's",
         description=(
             "Run the studies of Dasgupta et al. (2006, plant hst, Figs. 7-15) and Hancu et al. (2005, "
             "plant cylinder, Figs. 5-6) on the shipped configs; write one PNG per figure, report.md "

@@ -15,7 +15,6 @@ from hil_plant.errors import ConfigError
 def add_subparser(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "rigs",
-        help="list the rigs found, where each comes from, its inputs and readings",
         description=__doc__.splitlines()[0] if __doc__ else "",
     )
     parser.add_argument("name", nargs="?", help="show one rig only")

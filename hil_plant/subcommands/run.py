@@ -34,7 +34,6 @@ FAULTS_MISSING = "fault scripts need hil_plant.faults (its load_fault_script is 
 def add_subparser(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "run",
-        help="the real-time plant loop on a CAN bus",
         description=(
             "Run the plant model at its frame rate against a controller over CAN, framed as the "
             "DBC says. Without arguments: the hst plant on a virtual bus with the in-process "

@@ -20,7 +20,6 @@ from hil_plant.subcommands.human import add_json_option, report, simulate_lines,
 def add_subparser(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "simulate",
-        help="batch run faster than real time, same model and solver as the loop",
         description="Run a plant config through a scenario and write one CSV row per frame.",
     )
     parser.add_argument("config", help="plant config YAML, or a rig's name for its shipped one")
