@@ -25,6 +25,7 @@ import json
 import math
 import re
 import socket
+import textwrap
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -271,7 +272,11 @@ def window_figure(
 
     keep = (trace.time_s >= start_s - 1e-9) & (trace.time_s <= end_s + 1e-9)
     t = trace.time_s[keep]
-    figure = Figure(figsize=(9.0, 6.4), dpi=90)
+    figure = Figure(figsize=(11.5, 6.4), dpi=90)
+    # fixed margins, the legends outside on the right: a layout engine and "best" legend places
+    # cost most of a plot's time (they measure every text and search the data), and a legend
+    # outside never hides the trace it names
+    figure.subplots_adjust(left=0.075, right=0.70, top=0.94, bottom=0.085, hspace=0.14)
     response_ax, pressure_ax, command_ax = figure.subplots(3, 1, sharex=True, height_ratios=[3, 2, 1.4])
     colours = itertools.cycle(TRACE_COLOURS)
     response_ax.plot(t, trace["setpoint"][keep], color="0.35", lw=1.2, ls="--", label="setpoint (sent)")
@@ -331,17 +336,24 @@ def window_figure(
     pressure_ax.set_ylabel("pressure (bar)")
     command_ax.set_ylabel(command or "", fontsize=8)
     command_ax.set_xlabel("plant time (s)")
+    outside = {"fontsize": 7, "loc": "upper left", "bbox_to_anchor": (1.075, 1.0), "borderaxespad": 0.0}
     for ax in (response_ax, pressure_ax):
         ax.grid(True, alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7, loc="best")
+        handles, labels = ax.get_legend_handles_labels()
+        if handles:
+            ax.legend(handles, [_legend_label(label) for label in labels], **outside)
     # the command and the plant state share a panel (two y axes): one legend for both
     command_ax.grid(True, alpha=0.3)
     handles, labels = command_ax.get_legend_handles_labels()
     state_handles, state_labels = state_ax.get_legend_handles_labels()
-    command_ax.legend(handles + state_handles, labels + state_labels, fontsize=7, loc="best")
-    figure.tight_layout()
+    both = [_legend_label(label) for label in labels + state_labels]
+    command_ax.legend(handles + state_handles, both, **outside)
     return figure
+
+
+def _legend_label(label: str) -> str:
+    """A legend entry in lines of at most 38 characters: the legends sit in a margin of fixed width."""
+    return "\n".join(textwrap.wrap(label, 38)) or label
 
 
 def step_bands(step: StepResult, result: PlanResult) -> list[Band]:
