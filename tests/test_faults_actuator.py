@@ -9,6 +9,9 @@ import numpy as np
 import pytest
 from test_faults_support import FRAME_S, HandFrame, drive, injector, plant_config, run_loop
 
+from hil_plant.errors import ConfigError
+from hil_plant.faults import parse_fault_script
+from hil_plant.faults.batch import simulate_with_faults
 from hil_plant.rigs.cylinder.equations import CylinderParams
 from hil_plant.rigs.hst.equations import HstParams
 
@@ -70,16 +73,65 @@ def test_dead_band_on_the_command_zeroes_small_commands_and_shifts_large_ones() 
     assert applied(result).tolist() == [-2.0, -0.5, 0.0, 0.0, 0.0, 0.5, 2.0]
 
 
-def test_dead_band_on_the_hst_parameter_turns_on_the_model_dead_band() -> None:
-    result = run({"kind": "dead_band", "target": "dead_band_mA", "width": 0.4, **WINDOW})
-    base = plant_config().params
+def test_dead_band_on_the_hst_parameter_is_the_valve_dead_band_effects_lap() -> None:
+    hooks = injector({"kind": "dead_band", "target": "dead_band_mA", "width": 0.4, **WINDOW})
+    # the alias attaches the rig library's effect; the config given is left bare
+    assert hooks.config.effects == ("valve_dead_band",)
+    assert plant_config().effects == ()
+    result = drive(hooks, 60, commands=commanded)
+    base = hooks.config.params
     assert isinstance(base, HstParams) and not base.dead_band_enabled
-    faulted = result[25].params
-    assert isinstance(faulted, HstParams)
-    assert faulted.dead_band_enabled and faulted.dead_band_mA == pytest.approx(0.4)
-    assert dataclasses.replace(faulted, dead_band_enabled=False, dead_band_mA=base.dead_band_mA) == base
+    for frame in result[20:40]:
+        faulted = frame.params
+        assert faulted is not None and faulted.gap_dead_band_mA == pytest.approx(0.4)  # type: ignore[attr-defined]
+        # the rig's own dead band is left as the config has it: the effect's lap is the fault
+        assert dataclasses.replace(faulted, gap_dead_band_mA=0.0) == base  # type: ignore[call-arg]
     assert result[45].params is base  # back to the config's set when it ends
     np.testing.assert_array_equal(applied(result), given(60))  # the command itself is untouched
+
+
+def _dead_band_run(plant_entry: dict[str, object], own_dead_band: bool) -> np.ndarray:
+    """The hst's rows through a current that sweeps the spool across its lap, with one entry."""
+    config = plant_config()
+    if own_dead_band:
+        config = config.with_params({"dead_band_enabled": True, "dead_band_mA": 0.0}, "test")
+    hooks = parse_fault_script({"faults": [plant_entry]}, config, "test.yaml")
+    t_s = np.arange(600) * FRAME_S
+    inputs = np.column_stack([1.5 * np.sin(2.0 * np.pi * 4.0 * t_s), np.full(t_s.size, 5.0e9)])
+    result = simulate_with_faults(hooks.config, inputs, hooks)
+    assert result.complete
+    return result.rows[:, :-1]  # without the active_faults column
+
+
+def test_the_dead_band_alias_moves_the_plant_as_the_rigs_own_dead_band_of_that_width() -> None:
+    ramp = {"at_s": 0.1, "ramp_s": 0.1, "duration_s": 0.3}
+    alias = _dead_band_run({"kind": "dead_band", "target": "dead_band_mA", "width": 0.8, **ramp}, False)
+    # the rig's own lap, switched on at zero width and widened by a parameter change
+    own = _dead_band_run({"kind": "param", "target": "dead_band_mA", "value": 0.8, **ramp}, True)
+    np.testing.assert_array_equal(alias, own)
+    clean = _dead_band_run({"kind": "param", "target": "dead_band_mA", "value": 0.0, **ramp}, False)
+    speed = plant_config().model.output_names.index("speed_rad_s") + 3  # after time_s and two inputs
+    np.testing.assert_array_equal(alias[:100], clean[:100])
+    assert np.abs(alias[200:400, speed] - clean[200:400, speed]).max() > 1.0  # the lap shows
+
+
+@pytest.mark.parametrize(
+    ("width", "message"),
+    [
+        (-1.0, "width: -1 is outside [0, inf]"),
+        # the effect's physical range: a lap wider than the rated current never opens the valve
+        (
+            20.0,
+            "target: at full magnitude gap_dead_band_mA 20.0 is outside the physical range [0, 15]",
+        ),
+    ],
+)
+def test_a_dead_band_the_valve_cannot_have_is_refused_with_the_entry_and_key(
+    width: float, message: str
+) -> None:
+    with pytest.raises(ConfigError) as err:
+        injector({"kind": "dead_band", "target": "dead_band_mA", "width": width, "at_s": 0.0})
+    assert str(err.value).startswith(f"test.yaml: faults[0]: {message}")
 
 
 def test_slow_spool_on_the_command_is_a_first_order_lag() -> None:

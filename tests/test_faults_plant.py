@@ -10,6 +10,9 @@ import numpy as np
 import pytest
 from test_faults_support import HandFrame, drive, injector, plant_config, run_loop
 
+from hil_plant.errors import ConfigError
+from hil_plant.faults import get_kind
+from hil_plant.faults.plant import ParamChange
 from hil_plant.models.base import ModelParams
 
 WINDOW = {"at_s": 0.02, "duration_s": 0.02}  # frames 20..39
@@ -191,3 +194,32 @@ def test_a_bench_reset_restores_the_config_and_the_fault_applies_again_at_once()
     # same frame hand it the fault's set again, so no step runs without the fault.
     assert value_of(run.rig.loop.solver.params, "Tst_Nm") == 5.0
     assert all(value_of(frame.params, "Tst_Nm") == 5.0 for frame in run.frames)
+
+
+@pytest.mark.parametrize(
+    ("plant", "kind", "target", "change", "not_its_target"),
+    [
+        ("hst", "supply_drop", "Psupl_Pa", {"factor": 0.5}, "Tst_Nm"),
+        ("hst", "air_in_oil", "Kpp_Nm5", {"value": 3.0e13}, "Psupl_Pa"),
+        ("hst", "friction", "Rl_Nms_rad", {"offset": 0.02}, "Kpm_Nm5"),
+        ("cylinder", "supply_drop", "relief_crack_Pa", {"value": 30.0e5}, "coulomb_N"),
+        ("cylinder", "air_in_oil", "bulk_modulus_Pa", {"factor": 0.2}, "pump_flow_m3_s"),
+        ("mts_press", "friction", "damping_Ns_m", {"factor": 3.0}, "loop_gain_1_s"),
+    ],
+)
+def test_a_named_kind_on_a_rig_constant_is_the_parameter_change_on_the_rigs_targets_only(
+    plant: str, kind: str, target: str, change: dict[str, float], not_its_target: str
+) -> None:
+    kind_class = get_kind(kind)
+    assert issubclass(kind_class, ParamChange) and kind == kind_class.NAME
+    ramp = {"at_s": 0.01, "ramp_s": 0.01, "duration_s": 0.02}
+    named = run({"kind": kind, "target": target, **change, **ramp}, plant=plant, frames=40)
+    generic = run({"kind": "param", "target": target, **change, **ramp}, plant=plant, frames=40)
+    assert [frame.params for frame in named] == [frame.params for frame in generic]
+    assert any(frame.params is not None and frame.params != plant_config(plant).params for frame in named)
+    with pytest.raises(ConfigError) as err:
+        injector({"kind": kind, "target": not_its_target, **change, "at_s": 0.0}, plant=plant)
+    assert (
+        f"faults[0]: target: '{not_its_target}' is not a parameter this kind can change on plant {plant}"
+        in str(err.value)
+    )

@@ -89,9 +89,11 @@ def drive(
     """Call the hooks in the loop's order for ``frames`` frames (no model, no bus).
 
     ``readings(k)`` and friends give the values of frame k (defaults: constants); ``bench`` maps a
-    frame index to a FaultTrigger (fault_id, on, value) decoded in that frame.
+    frame index to a FaultTrigger (fault_id, on, value) decoded in that frame. The loop runs the
+    script's config (``plant``'s, with the effects the script attaches).
     """
-    config = plant_config(plant)
+    config = hooks.config
+    assert config.rig.name == plant
     model = config.model
     hooks.on_start(config, 1.0 / FRAME_S)
     out: list[HandFrame] = []

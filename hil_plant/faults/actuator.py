@@ -11,9 +11,10 @@ valve_stuck  [value] (command unit)                         command held at valu
                                                             applied in the frame before
 gain_loss    factor (0..10; < 1 a loss)                     command * (1 + (factor - 1) * level)
 dead_band    width (command unit)                           on a command: zero inside +-width,
-                                                            shifted by width outside (the model's
-                                                            dead band); on ``dead_band_mA`` (hst):
-                                                            the model's dead band, widened by width
+                                                            shifted by width outside (the valve's
+                                                            lap law, on the drive); on ``dead_band_mA``
+                                                            (hst): the valve_dead_band effect's lap,
+                                                            width wider than the config's dead band
 slow_spool   tau_s on a command; bandwidth_factor (0..1]    a first-order lag tau_s on the command
              on spool_wn_rad_s or valve_tau_s               (bandwidth 1 / (2 pi tau_s)), or the
                                                             spool's own bandwidth scaled
@@ -26,7 +27,8 @@ input range as it clips any command.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from hil_plant.faults.base import (
     HOOK_COMMANDS,
@@ -35,6 +37,8 @@ from hil_plant.faults.base import (
     EntrySection,
     FaultFrame,
     FaultKind,
+    HoldingKind,
+    NoiseKind,
     Param,
     Target,
     current_value,
@@ -42,6 +46,9 @@ from hil_plant.faults.base import (
 )
 from hil_plant.models.base import ModelParams
 from hil_plant.models.valve import dead_band as valve_dead_band_law
+
+if TYPE_CHECKING:
+    from hil_plant.config import PlantConfig
 
 __all__ = ["DeadBand", "DriveNoise", "GainLoss", "SlowSpool", "ValveStuck"]
 
@@ -51,12 +58,9 @@ class ActuatorKind(FaultKind):
 
     FAMILY = "actuator"
 
-    def __init__(
-        self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
-    ) -> None:
-        super().__init__(target, values, entry, ctx)
-        self.name = target.name
-        self.hooks = frozenset({HOOK_PARAMS if target.role == "param" else HOOK_COMMANDS})
+    @classmethod
+    def hooks_for(cls, target: Target) -> frozenset[str]:
+        return frozenset({HOOK_PARAMS if target.role == "param" else HOOK_COMMANDS})
 
     @classmethod
     def resolve_target(cls, text: str, ctx: BuildContext) -> Target:
@@ -72,44 +76,23 @@ class ActuatorKind(FaultKind):
             raise
 
     def apply_commands(self, commands: dict[str, float], frame: FaultFrame) -> None:
-        value = commands.get(self.name)
-        if value is None:
-            return
-        new = self.actuated(float(value), frame)
-        if new != value:
-            self.affected += 1
-        commands[self.name] = new
+        self.change_signal(commands, frame, self.actuated)
 
     def actuated(self, command: float, frame: FaultFrame) -> float:
         """What the faulty actuator makes of ``command``."""
         return command
 
 
-class ValveStuck(ActuatorKind):
+class ValveStuck(HoldingKind, ActuatorKind):
     NAME = "valve_stuck"
     SUMMARY = "valve held at a position whatever the controller commands"
     PARAMS: ClassVar[dict[str, Param]] = {"value": Param(help="default: the command applied before")}
-    BENCH_PARAM = "value"
 
-    def __init__(
-        self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
-    ) -> None:
-        super().__init__(target, values, entry, ctx)
-        self._held: float | None = None
-
-    def start(self, frame: FaultFrame) -> None:
-        self._held = self.values.get("value")
-        if self._held is None:
-            last = frame.last_commands.get(self.name)
-            self._held = float(last) if last is not None else None
-
-    def on_values_changed(self) -> None:
-        self._held = self.values.get("value", self._held)
+    def previous(self, frame: FaultFrame) -> Mapping[str, float]:
+        return frame.last_commands
 
     def actuated(self, command: float, frame: FaultFrame) -> float:
-        if self._held is None:
-            self._held = command
-        return self._held
+        return self.held(command, frame)
 
 
 class GainLoss(ActuatorKind):
@@ -129,6 +112,11 @@ _dead_band = valve_dead_band_law.py_func
 
 
 class DeadBand(ActuatorKind):
+    """On a command: the drive's dead band, ahead of the spool's dynamics (the lap's law on the
+    command). On the rig's dead band parameter (``Rig.fault_targets["dead_band"]``): an alias of the
+    library's ``valve_dead_band`` effect, the lap at the metering edges, whose width moves from its
+    null value by ``width`` on top of the config's own dead band."""
+
     NAME = "dead_band"
     SUMMARY = "valve dead band increase"
     PARAMS: ClassVar[dict[str, Param]] = {
@@ -136,15 +124,33 @@ class DeadBand(ActuatorKind):
     }
     RAMPABLE = True
     BENCH_PARAM = "width"
+    #: the effect a parameter target is an alias of, and the role of its lap's half-width
+    EFFECT_ID: ClassVar[str] = "valve_dead_band"
+    WIDTH_ROLE: ClassVar[str] = "DB_WIDTH"
+
+    @classmethod
+    def effects_for(cls, data: Mapping[str, Any], config: PlantConfig) -> tuple[str, ...]:
+        target = data.get("target")
+        rig = config.rig
+        params = rig.model.params_type.field_names()
+        on_param = target in rig.fault_targets.get(cls.NAME, ()) and target in params
+        return (cls.EFFECT_ID,) if on_param else ()
+
+    def __init__(
+        self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
+    ) -> None:
+        super().__init__(target, values, entry, ctx)
+        self.width_name = ""
+        if target.role == "param":
+            params = ctx.attachment(self.EFFECT_ID).params
+            self.width_name = next(param.name for param in params if param.role == self.WIDTH_ROLE)
 
     def actuated(self, command: float, frame: FaultFrame) -> float:
         return _dead_band(command, self.values["width"] * frame.level)
 
     def apply_params(self, values: dict[str, Any], base: ModelParams, frame: FaultFrame) -> None:
-        enabled = bool(values.get("dead_band_enabled", getattr(base, "dead_band_enabled", False)))
-        nominal = current_value(values, base, self.name) if enabled else 0.0
-        values["dead_band_enabled"] = True
-        values[self.name] = nominal + self.values["width"] * frame.level
+        nominal = current_value(values, base, self.width_name)
+        values[self.width_name] = nominal + self.values["width"] * frame.level
         self.affected += 1
 
 
@@ -195,12 +201,10 @@ class SlowSpool(ActuatorKind):
         self.affected += 1
 
 
-class DriveNoise(ActuatorKind):
+class DriveNoise(NoiseKind, ActuatorKind):
     NAME = "drive_noise"
     SUMMARY = "noise on the drive current (fluctuating amplifier output), seeded"
     PARAMS: ClassVar[dict[str, Param]] = {"std": Param(required=True, low=0.0, help="in the command's unit")}
-    RAMPABLE = True
-    BENCH_PARAM = "std"
 
     def actuated(self, command: float, frame: FaultFrame) -> float:
-        return command + float(frame.rng.normal(0.0, self.values["std"] * frame.level))
+        return self.noisy(command, frame)

@@ -24,7 +24,7 @@ which exactly one must be given. Errors at load name the file, the entry and the
 from __future__ import annotations
 
 import math
-from collections.abc import Collection
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import can
 import numpy as np
 
+from hil_plant.config import rig_effects
 from hil_plant.errors import ConfigError, InputError
 from hil_plant.yaml_io import Section, as_number
 
@@ -39,6 +40,7 @@ if TYPE_CHECKING:
     from hil_plant.bus.signal_map import SignalMap, SignalRef
     from hil_plant.config import PlantConfig
     from hil_plant.models.base import ModelParams, PlantModel
+    from hil_plant.models.compose import Attachment
 
 __all__ = [
     "HOOK_COMMANDS",
@@ -162,6 +164,12 @@ class BuildContext:
         """The parameters (or commands) fault ``kind`` may change on this rig (``Rig.fault_targets``)."""
         return tuple(self.config.rig.fault_targets.get(kind, ()))
 
+    def attachment(self, effect_id: str) -> Attachment:
+        """How the rig's library attaches effect ``effect_id`` (its parameters as the rig declares
+        them); the script has attached it to this config's equations."""
+        module = rig_effects(self.config.rig, self.where)
+        return next(a for a in module.ATTACHMENTS if a.effect_id == effect_id)
+
     @cached_property
     def signal_map(self) -> SignalMap:
         """The config's DBC signal map (loaded only when a kind needs the bus)."""
@@ -281,9 +289,11 @@ class FaultKind:
         self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
     ) -> None:
         self.target = target
+        # what the kind acts on: a reading's, command's or parameter's canonical name, a message's name
+        self.name = target.name
         self.values = values
         self.affected = 0  # values or frames this entry changed, for the end event
-        self.hooks: frozenset[str] = frozenset()
+        self.hooks: frozenset[str] = self.hooks_for(target)
         # per instance: a kind whose parameters depend on its target picks the one a FaultValue sets
         self.bench_param: str | None = self.BENCH_PARAM
 
@@ -293,6 +303,18 @@ class FaultKind:
     def resolve_target(cls, text: str, ctx: BuildContext) -> Target:
         """The target an entry names; ``ValueError`` with the reason when this kind cannot take it."""
         raise NotImplementedError
+
+    @classmethod
+    def hooks_for(cls, target: Target) -> frozenset[str]:
+        """The ``apply_*`` the injector calls for an entry on ``target`` (the family's choice)."""
+        return frozenset()
+
+    @classmethod
+    def effects_for(cls, data: Mapping[str, Any], config: PlantConfig) -> tuple[str, ...]:
+        """The effects of the rig's library (``Rig.effects``) an entry of this kind acts through: the
+        script attaches them to the rig's equations before any entry is built. ``data`` is the raw
+        entry, not yet checked."""
+        return ()
 
     @classmethod
     def allowed_keys(cls) -> frozenset[str]:
@@ -379,6 +401,19 @@ class FaultKind:
     def reset(self) -> None:
         """The plant was reset by the test bench: forget held values, filters and queues."""
 
+    def change_signal(
+        self, signals: dict[str, float], frame: FaultFrame, change: Callable[[float, FaultFrame], float]
+    ) -> None:
+        """Replace this kind's signal in ``signals`` (the readings or the commands of the frame) by
+        ``change(value, frame)``, counting the frames it changed; a signal not there is left alone."""
+        value = signals.get(self.name)
+        if value is None:
+            return
+        new = change(float(value), frame)
+        if new != value:
+            self.affected += 1
+        signals[self.name] = new
+
     def apply_readings(self, readings: dict[str, float], frame: FaultFrame) -> None:
         """Change readings in place (sensor kinds)."""
 
@@ -400,8 +435,62 @@ def current_value(values: dict[str, Any], base: ModelParams, name: str) -> float
     return float(values[name]) if name in values else float(getattr(base, name))
 
 
+def walked(rate_per_s: float, elapsed_s: float, limit: float | None) -> float:
+    """How far a drifting quantity has walked at ``rate_per_s`` after ``elapsed_s``, within
+    +-``limit`` when given."""
+    change = rate_per_s * elapsed_s
+    if limit is not None:
+        change = max(-limit, min(limit, change))
+    return change
+
+
 def interpolate(nominal: float, faulted: float, level: float) -> float:
     """``nominal`` at level 0, ``faulted`` at level 1: the ramp of most kinds."""
     if level >= 1.0:
         return faulted
     return nominal + (faulted - nominal) * level
+
+
+class HoldingKind(FaultKind):
+    """A kind that holds its signal at one value (a stuck sensor, a stuck valve): its ``value``
+    parameter, else the signal as it was in the frame before the entry started (``previous``), else
+    the first value it sees. Mixed in ahead of the family's base: ``class Stuck(HoldingKind,
+    SensorKind)``."""
+
+    BENCH_PARAM = "value"
+
+    def __init__(
+        self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
+    ) -> None:
+        super().__init__(target, values, entry, ctx)
+        self._held: float | None = None
+
+    def previous(self, frame: FaultFrame) -> Mapping[str, float]:
+        """The signals of the frame before (the readings sent, or the commands applied)."""
+        raise NotImplementedError
+
+    def start(self, frame: FaultFrame) -> None:
+        self._held = self.values.get("value")
+        if self._held is None:
+            last = self.previous(frame).get(self.name)
+            self._held = float(last) if last is not None else None
+
+    def on_values_changed(self) -> None:
+        self._held = self.values.get("value", self._held)
+
+    def held(self, value: float, frame: FaultFrame) -> float:
+        """The value held; ``value`` becomes it when nothing was seen before the start."""
+        if self._held is None:
+            self._held = value
+        return self._held
+
+
+class NoiseKind(FaultKind):
+    """White Gaussian noise on the kind's signal, ``level * std``, drawn from the script's seeded
+    generator (a noisy sensor, a noisy drive). Mixed in ahead of the family's base."""
+
+    RAMPABLE = True
+    BENCH_PARAM = "std"
+
+    def noisy(self, value: float, frame: FaultFrame) -> float:
+        return value + float(frame.rng.normal(0.0, self.values["std"] * frame.level))

@@ -101,6 +101,10 @@ class BusKind(FaultKind):
 
     FAMILY = "bus"
 
+    @classmethod
+    def hooks_for(cls, target: Target) -> frozenset[str]:
+        return frozenset({HOOK_RX if target.direction == "rx" else HOOK_TX})
+
     def __init__(
         self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
     ) -> None:
@@ -108,7 +112,6 @@ class BusKind(FaultKind):
         self.frame_id = target.frame_id
         self.is_extended_id = target.is_extended_id
         self.direction = target.direction
-        self.hooks = frozenset({HOOK_RX if target.direction == "rx" else HOOK_TX})
         self._crc_index: int | None = None
         self._data_id = 0
         self._counter_start: int | None = None

@@ -28,11 +28,39 @@ effect        an effect of the rig's library       set: {parameter: value at ful
               bulk_modulus, line_dynamics, ...)    its parameters ramp from their null values
 ============  ===================================  =======================================================
 
-The named kinds add no law of their own: each moves a constant the rig's equations already have
-(a lower ``Kpm_Nm5`` is air in the oil at the rig's own stiffness law). A law the bare rig lacks, a
-bulk modulus that falls with pressure through entrained air, a supply that sags with the flow drawn,
-line dynamics, a poppet's cracking pressure, is an effect: ``kind: effect`` attaches the rig library's
-form, the one the gap diagnosis fits, and ramps its parameters from their null values.
+One form of each physics. A law the bare rig lacks (a bulk modulus that falls with pressure through
+entrained air, a supply that sags with the flow drawn, line dynamics, a poppet's cracking pressure)
+is an effect: ``kind: effect`` attaches the rig library's form, the one the gap diagnosis fits, and
+ramps its parameters from their null values. A named kind is a declared alias of that form where an
+effect of the library carries its law, and otherwise moves a constant of the rig's own equations,
+through the one implementation of a parameter change (:class:`ParamChange`, :class:`Leakage`):
+
+============  =====================================  ===================================================
+kind          form                                   why
+============  =====================================  ===================================================
+dead_band     on the rig's dead band parameter       the same lap law at the same place, the metering
+              (hst ``dead_band_mA``): the effect     edges, so an alias (``hil_plant.faults.actuator``):
+              ``valve_dead_band``, its width (role   ``width`` ramps the effect's width from its null,
+              ``DB_WIDTH``, ``gap_dead_band_mA``)    on top of the config's own dead band. On a command
+                                                     it stays an actuator fault: a dead band of the drive
+                                                     ahead of the spool's dynamics, not the lap's
+leakage       the rig's leak constant (1 / R or a    leakage_change scales the same flows, but a rig
+              conductance), linear in conductance    declares no link from its leak constants to that
+                                                     effect's factors (which factor scales Ripl_Nsm5, or
+                                                     the cylinder's K1); a user's rig lists leak
+                                                     constants without carrying the effect. The
+                                                     constant it moves is the one the effect scales
+air_in_oil    the rig's stiffness constant           bulk_modulus carries another law, a stiffness that
+                                                     falls with pressure as the air compresses; its
+                                                     pressure-free ratio scales every port of the rig at
+                                                     once (the hst's motor ports and its loading pump's
+                                                     plenum together), where the kind changes one
+supply_drop   the rig's supply constant              supply_pressure_droop is a sag with the flow drawn,
+                                                     not a lower setting or a weaker pump
+friction      the rig's Coulomb / viscous constant   friction_stiction (breakaway above Coulomb, the
+                                                     Stribeck curve) and load_friction (hysteresis) are
+                                                     other laws
+============  =====================================  ===================================================
 
 A faulted value outside the parameter's physical bounds, or one that breaks a relation (supply
 above boost pressure), is refused at load with the entry and key; at run time (two faults combined,
@@ -42,9 +70,9 @@ a drift without ``max_change_Pa``) the injector keeps the last sound set and cou
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
 
-from hil_plant.config import rig_effects
 from hil_plant.faults.base import (
     HOOK_COMMANDS,
     HOOK_PARAMS,
@@ -56,8 +84,12 @@ from hil_plant.faults.base import (
     Target,
     current_value,
     interpolate,
+    walked,
 )
 from hil_plant.models.base import ModelParams
+
+if TYPE_CHECKING:
+    from hil_plant.config import PlantConfig
 
 __all__ = [
     "AirInOil",
@@ -90,9 +122,11 @@ class PlantKind(FaultKind):
         self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
     ) -> None:
         super().__init__(target, values, entry, ctx)
-        self.name = target.name
-        self.hooks = frozenset({HOOK_COMMANDS if target.role == "command" else HOOK_PARAMS})
         self._bounds = ctx.model.params_type.BOUNDS.get(self.name, (-math.inf, math.inf))
+
+    @classmethod
+    def hooks_for(cls, target: Target) -> frozenset[str]:
+        return frozenset({HOOK_COMMANDS if target.role == "command" else HOOK_PARAMS})
 
     @classmethod
     def resolve_target(cls, text: str, ctx: BuildContext) -> Target:
@@ -111,7 +145,8 @@ class PlantKind(FaultKind):
 
 
 class ParamChange(PlantKind):
-    """Set, scale or offset a parameter (the generic plant kind and the base of the named ones)."""
+    """Set, scale or offset a parameter: the generic plant kind, and the named kinds that move one
+    constant of the rig's own equations (:func:`rig_constant_kind`)."""
 
     NAME = "param"
     SUMMARY = "any numeric model parameter changed at run time"
@@ -134,22 +169,21 @@ class ParamChange(PlantKind):
         return self.values["value"]
 
 
-class SupplyDrop(ParamChange):
-    NAME = "supply_drop"
-    RIG_TARGETS = True
-    SUMMARY = "supply pressure drop (hst), weak pump or relief set low (cylinder)"
+def rig_constant_kind(class_name: str, name: str, summary: str) -> type[ParamChange]:
+    """A named kind that moves one of the constants the rig declares for it (``Rig.fault_targets``),
+    by factor, offset or value: a :class:`ParamChange` under the kind's name."""
+    doc = f"{summary}: a constant of the rig's equations changed (``Rig.fault_targets[{name!r}]``)."
+    declared = {"NAME": name, "SUMMARY": summary, "RIG_TARGETS": True, "__doc__": doc}
+    made = type(class_name, (ParamChange,), declared)
+    made.__module__ = __name__
+    return made
 
 
-class AirInOil(ParamChange):
-    NAME = "air_in_oil"
-    RIG_TARGETS = True
-    SUMMARY = "effective bulk modulus drop from entrained air"
-
-
-class Friction(ParamChange):
-    NAME = "friction"
-    RIG_TARGETS = True
-    SUMMARY = "friction increase (Coulomb / stiction or viscous)"
+SupplyDrop = rig_constant_kind(
+    "SupplyDrop", "supply_drop", "supply pressure drop (hst), weak pump or relief set low (cylinder)"
+)
+AirInOil = rig_constant_kind("AirInOil", "air_in_oil", "effective bulk modulus drop from entrained air")
+Friction = rig_constant_kind("Friction", "friction", "friction increase (Coulomb / stiction or viscous)")
 
 
 class LoadChange(ParamChange):
@@ -229,10 +263,7 @@ class ReliefDrift(PlantKind):
     BENCH_PARAM = "rate_Pa_s"
 
     def modified(self, nominal: float, frame: FaultFrame) -> float:
-        change = self.values["rate_Pa_s"] * frame.elapsed_s
-        limit = self.values.get("max_change_Pa")
-        if limit is not None:
-            change = max(-limit, min(limit, change))
+        change = walked(self.values["rate_Pa_s"], frame.elapsed_s, self.values.get("max_change_Pa"))
         low, high = self._bounds
         # Without a limit the walk stops at the parameter's physical bound, never beyond it.
         return max(low, min(high, nominal + change))
@@ -263,6 +294,11 @@ class EffectFault(PlantKind):
     EXTRA_KEYS: ClassVar[frozenset[str]] = frozenset({"set"})
 
     @classmethod
+    def effects_for(cls, data: Mapping[str, Any], config: PlantConfig) -> tuple[str, ...]:
+        target = data.get("target")
+        return (target,) if isinstance(target, str) else ()
+
+    @classmethod
     def resolve_target(cls, text: str, ctx: BuildContext) -> Target:
         if text not in ctx.config.effects:
             attached = ", ".join(ctx.config.effects) or "none"
@@ -273,9 +309,7 @@ class EffectFault(PlantKind):
         self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
     ) -> None:
         super().__init__(target, values, entry, ctx)
-        module = rig_effects(ctx.config.rig, ctx.where)
-        attachment = next(a for a in module.ATTACHMENTS if a.effect_id == target.name)
-        declared = {param.name: param for param in attachment.params if not param.boolean}
+        declared = {param.name: param for param in ctx.attachment(target.name).params if not param.boolean}
         section = entry.section("set")
         section.check_keys(set(declared))
         if not section.data:

@@ -211,11 +211,13 @@ class FaultScript:
             raw_entries = []
         if not isinstance(raw_entries, list):
             raise root.error("faults", f"must be a list of fault entries, got {type(raw_entries).__name__}")
-        # an ``effect`` entry needs its effect attached to the rig's equations before the run starts
+        # an entry that acts through an effect (``kind: effect``, an alias of one) needs it attached
+        # to the rig's equations before the run starts
         effects = [
-            raw["target"]
+            effect_id
             for raw in raw_entries
-            if isinstance(raw, dict) and raw.get("kind") == "effect" and isinstance(raw.get("target"), str)
+            if isinstance(raw, dict) and isinstance(raw.get("kind"), str) and raw["kind"] in KINDS
+            for effect_id in get_kind(raw["kind"]).effects_for(raw, config)
         ]
         if effects:
             config = config.with_effects(effects, where)

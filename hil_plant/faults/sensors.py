@@ -29,6 +29,7 @@ out_of_range    [mode = clamp | raw_max], [side = high | low]  clamp: a finite v
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import can
@@ -42,8 +43,11 @@ from hil_plant.faults.base import (
     EntrySection,
     FaultFrame,
     FaultKind,
+    HoldingKind,
+    NoiseKind,
     Param,
     Target,
+    walked,
 )
 
 __all__ = ["Bias", "Drift", "Dropout", "Gain", "Noise", "OutOfRange", "Quantisation", "Stuck"]
@@ -54,25 +58,16 @@ class SensorKind(FaultKind):
 
     FAMILY = "sensor"
 
-    def __init__(
-        self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
-    ) -> None:
-        super().__init__(target, values, entry, ctx)
-        self.name = target.name
-        self.hooks = frozenset({HOOK_READINGS})
+    @classmethod
+    def hooks_for(cls, target: Target) -> frozenset[str]:
+        return frozenset({HOOK_READINGS})
 
     @classmethod
     def resolve_target(cls, text: str, ctx: BuildContext) -> Target:
         return ctx.reading(text)
 
     def apply_readings(self, readings: dict[str, float], frame: FaultFrame) -> None:
-        value = readings.get(self.name)
-        if value is None:
-            return
-        new = self.sensed(float(value), frame)
-        if new != value:
-            self.affected += 1
-        readings[self.name] = new
+        self.change_signal(readings, frame, self.sensed)
 
     def sensed(self, value: float, frame: FaultFrame) -> float:
         """What the faulty sensor reports for the true ``value``."""
@@ -111,54 +106,34 @@ class Drift(SensorKind):
     BENCH_PARAM = "rate_per_s"
 
     def sensed(self, value: float, frame: FaultFrame) -> float:
-        offset = self.values["rate_per_s"] * frame.elapsed_s
-        limit = self.values.get("max_offset")
-        if limit is not None:
-            offset = max(-limit, min(limit, offset))
-        return value + offset
+        return value + walked(self.values["rate_per_s"], frame.elapsed_s, self.values.get("max_offset"))
 
 
-class Noise(SensorKind):
+class Noise(NoiseKind, SensorKind):
     NAME = "noise"
     SUMMARY = "white Gaussian noise, from the script's seed"
     PARAMS: ClassVar[dict[str, Param]] = {"std": Param(required=True, low=0.0, help="standard deviation")}
-    RAMPABLE = True
-    BENCH_PARAM = "std"
 
     def sensed(self, value: float, frame: FaultFrame) -> float:
-        return value + float(frame.rng.normal(0.0, self.values["std"] * frame.level))
+        return self.noisy(value, frame)
 
 
-class Stuck(SensorKind):
+class Stuck(HoldingKind, SensorKind):
     NAME = "stuck"
     SUMMARY = "reading frozen at a value, or at the last value sent"
     PARAMS: ClassVar[dict[str, Param]] = {"value": Param(help="default: the last value sent")}
-    BENCH_PARAM = "value"
 
-    def __init__(
-        self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
-    ) -> None:
-        super().__init__(target, values, entry, ctx)
-        self._held: float | None = None
-
-    def start(self, frame: FaultFrame) -> None:
-        self._held = self.values.get("value")
-        if self._held is None:
-            last = frame.last_readings.get(self.name)
-            self._held = float(last) if last is not None else None
+    def previous(self, frame: FaultFrame) -> Mapping[str, float]:
+        return frame.last_readings
 
     def reset(self) -> None:
         # After a bench reset the sensor freezes at the first value it sees again.
         if "value" not in self.values:
             self._held = None
 
-    def on_values_changed(self) -> None:
-        self._held = self.values.get("value", self._held)
-
     def sensed(self, value: float, frame: FaultFrame) -> float:
-        if self._held is None:
-            self._held = value  # active from the very first frame: nothing was sent before
-        return self._held
+        # active from the very first frame, nothing was sent before: the first true value is held
+        return self.held(value, frame)
 
 
 class Dropout(SensorKind):
