@@ -71,6 +71,8 @@ def test_dead_band_on_the_command_zeroes_small_commands_and_shifts_large_ones() 
         injector({"kind": "dead_band", "target": VALVE, "width": 1.0, "at_s": 0.0}), 7, commands=commands
     )
     assert applied(result).tolist() == [-2.0, -0.5, 0.0, 0.0, 0.0, 0.5, 2.0]
+    # on a command it is the drive's dead band: no effect is attached to the rig's equations
+    assert injector({"kind": "dead_band", "target": VALVE, "width": 1.0, "at_s": 0.0}).config.effects == ()
 
 
 def test_dead_band_on_the_hst_parameter_is_the_valve_dead_band_effects_lap() -> None:
