@@ -3,7 +3,7 @@ fitted, no pairs, small budgets, in-process (what they ask is not which pair win
 
 from __future__ import annotations
 
-from hil_plant.gap.diagnosis import Options
+from hil_plant.gap.options import Options
 
 QUICK = Options(
     quiet=True,

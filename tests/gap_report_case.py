@@ -14,11 +14,11 @@ import math
 
 import numpy as np
 
-from hil_plant.gap.diagnosis import Diagnosis
 from hil_plant.gap.localise import RegimeShare, SignalLocation
 from hil_plant.gap.metrics import combined_gap, excess
 from hil_plant.gap.rank import Entry, HeldOut
 from hil_plant.gap.regimes import REGIMES
+from hil_plant.gap.result import Diagnosis
 from hil_plant.gap.screen import Candidate
 
 SIGNALS = ("position_mm", "force_N")

@@ -11,7 +11,7 @@ import pytest
 from hil_plant.bench.gap_cases import CaseResult, blind_set, run_cases, summarise
 from hil_plant.bench.gap_truth import TruthParams, reference_check
 from hil_plant.cli import main
-from hil_plant.gap.diagnosis import Options
+from hil_plant.gap.options import Options
 
 FAST = Options(
     quiet=True, fit_budget_s=6.0, screen_budget_s=3.0, top_k=2, pair_from=0, max_nfev=10, workers=1

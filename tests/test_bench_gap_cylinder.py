@@ -187,9 +187,10 @@ def test_the_library_bristles_at_the_truth_s_values_follow_a_run_logged_creeping
 
     from hil_plant.bench.gap_cases_cylinder import draw
     from hil_plant.bench.gap_truth import SensorModel
-    from hil_plant.gap.diagnosis import Options, compared_signals
     from hil_plant.gap.evaluate import Evaluator
+    from hil_plant.gap.options import Options
     from hil_plant.gap.plants import gap_plant
+    from hil_plant.gap.start import compared_signals
 
     seed = 2121
     drawn = draw(seed)

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-import hil_plant.gap.diagnosis as diagnosis_module
+import hil_plant.gap.fits as diagnosis_module
 from hil_plant.gap.effects import FitParam, PlantEffect
 from hil_plant.gap.plants import plant_effects
 from hil_plant.gap.rank import Entry, HeldOut
@@ -202,7 +202,7 @@ def _held(gap: float) -> HeldOut:
 def _fits(nominal: tuple[FitParam, ...], held: HeldOut) -> Any:
     """The fits' stage with nothing to simulate: the held-out score and the fits are stood in."""
     evaluator: Any = None
-    return diagnosis_module._Fits(
+    return diagnosis_module.Fits(
         evaluator, [], nominal, [], {}, [], diagnosis_module.Options(quiet=True), held
     )
 

@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 
 from hil_plant.gap.data import MeasuredRun
-from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
+from hil_plant.gap.diagnosis import diagnose
 from hil_plant.gap.evaluate import Evaluator, Window
+from hil_plant.gap.options import Options
 from hil_plant.gap.plants import gap_plant
+from hil_plant.gap.result import Diagnosis
 from hil_plant.gap.screen import screen
 from hil_plant.models.base import ModelParams
 from hil_plant.rigs.cylinder.effects import library

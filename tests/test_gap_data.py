@@ -245,8 +245,9 @@ def test_diagnose_notes_on_stderr_each_reading_it_will_not_compare(
 
 
 def test_not_compared_says_why_for_each_reading_left_out(tmp_path: Path) -> None:
-    from hil_plant.gap.diagnosis import Options, not_compared
+    from hil_plant.gap.options import Options
     from hil_plant.gap.plants import gap_plant
+    from hil_plant.gap.start import not_compared
 
     path = _write(
         tmp_path / "run.csv", ["time_s", "position_cmd_mm", "position_mm", "load_force"], _mts_rows()

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-import hil_plant.gap.diagnosis as diagnosis_module
+import hil_plant.gap.fits as diagnosis_module
 from hil_plant.gap.effects import FitParam, PlantEffect
 from hil_plant.gap.fit import fit
 from hil_plant.gap.rank import Entry, HeldOut
@@ -62,7 +62,7 @@ def _entry(effect_id: str, gap: float, spent: bool, magnitude: float = 1.0) -> E
 
 def _fits() -> Any:
     evaluator: Any = None
-    return diagnosis_module._Fits(
+    return diagnosis_module.Fits(
         evaluator, [], (), [], {}, [], diagnosis_module.Options(quiet=True), _held(0.1)
     )
 

@@ -15,8 +15,9 @@ import pytest
 from gap_quick import QUICK
 
 from hil_plant.bench.gap_cases import Case, Hidden, case_runs
-from hil_plant.gap.diagnosis import Diagnosis, diagnose
+from hil_plant.gap.diagnosis import diagnose
 from hil_plant.gap.plants import gap_plant
+from hil_plant.gap.result import Diagnosis
 from hil_plant.rigs.hst.equations import HstParams
 
 FAST = QUICK

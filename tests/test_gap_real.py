@@ -10,9 +10,11 @@ import pytest
 
 from hil_plant.config import load_config
 from hil_plant.gap.data import read_measured
-from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
+from hil_plant.gap.diagnosis import diagnose
+from hil_plant.gap.options import Options
 from hil_plant.gap.plants import gap_plant
 from hil_plant.gap.report import write_report
+from hil_plant.gap.result import Diagnosis
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs/mts_press_mr_damper.yaml"

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from gap_report_case import FIT_BEFORE, FLOORS, GAP_BEFORE, GAP_EFFECT, GAP_REFIT, tiny_diagnosis
 
-from hil_plant.gap.diagnosis import Diagnosis
 from hil_plant.gap.metrics import excess
 from hil_plant.gap.regimes import PARTITION_ORDER, REGIMES, exclusive_regimes
 from hil_plant.gap.report import write_report
+from hil_plant.gap.result import Diagnosis
 from hil_plant.subcommands.diagnose import _summary
 
 

@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 from gap_quick import QUICK
 
-import hil_plant.gap.diagnosis as diagnosis_module
+import hil_plant.gap.screening as diagnosis_module
 from hil_plant.bench.gap_cases import Case, Hidden, run_case
 from hil_plant.gap.screen import Candidate
 

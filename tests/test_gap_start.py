@@ -193,7 +193,7 @@ def test_a_whole_run_takes_the_measured_position_again_every_horizon() -> None:
 def test_a_position_reading_weighs_no_more_in_a_fit_than_the_largest_gap() -> None:
     # the gap scales weigh each signal's residual; a cylinder's position, the integral of its
     # speed, keeps a scale of at least a quarter of the largest signal's
-    from hil_plant.gap.diagnosis import INTEGRATOR_SCALE_SHARE, _set_gap_scale
+    from hil_plant.gap.windows import INTEGRATOR_SCALE_SHARE, set_gap_scale
 
     n = 1500
     inputs, logged = _cylinder_logs(3.0 * np.sin(np.arange(n) * 2e-3 * np.pi))
@@ -202,7 +202,7 @@ def test_a_position_reading_weighs_no_more_in_a_fit_than_the_largest_gap() -> No
     evaluator = Evaluator(gap_plant("cylinder"), CylinderParams(), [run], CYLINDER_READINGS)
     assert evaluator.integrator_readings() == ["position_mm"]
     readings = evaluator.set_reference({})
-    _set_gap_scale(evaluator, [run], readings, [Window(0, 0, n, 0)], CYLINDER_READINGS)
+    set_gap_scale(evaluator, [run], readings, [Window(0, 0, n, 0)], CYLINDER_READINGS)
     largest = evaluator.gap_scale["p_a_bar"]
     assert largest == max(evaluator.gap_scale.values()) and largest > 0.05
     assert evaluator.gap_scale["position_mm"] == pytest.approx(INTEGRATOR_SCALE_SHARE * largest)

@@ -49,10 +49,12 @@ from hil_plant.bench.gap_truth import (
     simulate_truth,
 )
 from hil_plant.gap.data import MeasuredRun
-from hil_plant.gap.diagnosis import Diagnosis, Options, diagnose
+from hil_plant.gap.diagnosis import diagnose
 from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.metrics import combined_gap, excess, nrmse, signal_range
+from hil_plant.gap.options import Options
 from hil_plant.gap.plants import gap_plant
+from hil_plant.gap.result import Diagnosis
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.rigs.cylinder.equations import CylinderParams
 from hil_plant.rigs.hst.equations import HstParams

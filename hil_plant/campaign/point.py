@@ -189,7 +189,8 @@ def _simulate(task: PointTask, output: PointOutput) -> None:
 
 def _diagnose(task: PointTask, output: PointOutput) -> None:
     from hil_plant.gap.data import read_measured
-    from hil_plant.gap.diagnosis import Options, diagnose
+    from hil_plant.gap.diagnosis import diagnose
+    from hil_plant.gap.options import Options
     from hil_plant.gap.plants import gap_plant
 
     config = _config(task)

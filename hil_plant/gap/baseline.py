@@ -1,9 +1,9 @@
 """The baseline every effect is judged against: the nominal re-fit, where it earns its place.
 
 The nominal drift parameters (``GapPlant.nominal``) are re-fitted on the fit windows. A re-fit that
-took up part of a model-form error in one regime can make the held-out data worse (a pump
-displacement moved by -3 % and a viscous friction by +67 % to fit reverse rotation against the
-loading valve, which then cost torque and pump pressure everywhere else). So the re-fit is judged
+took up part of a model-form error in one regime can make the held-out data worse (a pump's
+displacement and viscous friction moved to fit its reverse rotation against a loading valve cost
+torque and pump pressure everywhere else). So the re-fit is judged
 on the held-out data, signal by signal, before it becomes the baseline::
 
     grown_s = gap_s(candidate) - gap_s(config)      held-out NRMSE
@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from hil_plant.gap.evaluate import Evaluator, Segment
 from hil_plant.gap.rank import HeldOut, held_out_score
 from hil_plant.gap.regimes import BoolArray
+from hil_plant.gap.serialise import derived, json_field
 
 
 @dataclass
@@ -32,10 +33,13 @@ class Move:
     name: str
     config: float
     fitted: float
+    _moved_pct: None = field(
+        default=None, init=False, repr=False, metadata=derived(lambda m: m.moved_pct, key="moved_pct")
+    )
     kept: bool
     why: str
     # held-out NRMSE per signal with this parameter alone moved (empty when not tried alone)
-    alone: dict[str, float] = field(default_factory=dict)
+    alone: dict[str, float] = field(default_factory=dict, metadata=json_field(key="held_out_alone"))
 
     @property
     def moved_pct(self) -> float:

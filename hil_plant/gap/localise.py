@@ -18,7 +18,7 @@ known parameters is not counted):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,6 +28,7 @@ from scipy.signal import coherence, find_peaks, welch
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.metrics import signal_range
 from hil_plant.gap.regimes import REGIMES, BoolArray, exclusive_regimes, intervals
+from hil_plant.gap.serialise import json_field
 from hil_plant.models.base import FloatArray
 
 BANDS_HZ: tuple[tuple[float, float], ...] = ((0.0, 1.0), (1.0, 10.0), (10.0, 100.0), (100.0, math.inf))
@@ -35,7 +36,7 @@ BANDS_HZ: tuple[tuple[float, float], ...] = ((0.0, 1.0), (1.0, 10.0), (10.0, 100
 
 @dataclass
 class RegimeShare:
-    regime: str
+    regime: str = field(metadata=json_field(omit=True))  # diagnosis.json keys the shares by regime
     time_fraction: float
     share_of_gap: float
     nrmse: float
@@ -47,11 +48,12 @@ class RegimeShare:
 
 @dataclass
 class Spectrum:
-    frequency_hz: FloatArray
-    power: FloatArray
+    frequency_hz: FloatArray = field(metadata=json_field(omit=True))  # the report's figure only
+    power: FloatArray = field(metadata=json_field(omit=True))
     peaks_hz: list[float]
     band_share: dict[str, float]
-    coherence: dict[str, float]  # input -> residual-power-weighted coherence
+    # input -> residual-power-weighted coherence
+    coherence: dict[str, float] = field(metadata=json_field(key="coherence_with_inputs"))
 
 
 @dataclass
@@ -168,3 +170,74 @@ def localise(
         partition = regime_shares(per_run_residual, exclusive)
         found.append(SignalLocation(signal, shares, spectrum, stretches[:max_stretches], partition))
     return found
+
+
+def where_it_lives(
+    runs: Sequence[MeasuredRun],
+    regimes: Sequence[dict[str, BoolArray]],
+    locations: Sequence[SignalLocation],
+    held_gap: Mapping[str, float],
+    signals: Sequence[str],
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Where the gap lives, by signal and regime and by stretch, largest share of the whole first.
+
+    The weight of a regime or stretch in the whole gap is its share of its signal's squared gap
+    times that signal's share of the squared held-out gap (``held_gap``) over all signals: a large
+    share of a tiny gap is not where the gap lives. Each item's keys are in the order
+    diagnosis.json writes them."""
+    all_energy = {s: held_gap[s] ** 2 for s in signals}
+    total_energy = sum(all_energy.values()) or 1.0
+    where: list[dict[str, Any]] = []
+    for loc in locations:
+        for share in loc.regimes:
+            if share.time_fraction <= 0.0 or share.share_of_gap <= 0.0:
+                continue
+            first, last = _regime_extent(runs, regimes, share.regime)
+            where.append(
+                {
+                    "signal": loc.signal,
+                    "regime": share.regime,
+                    "t_start_s": first[1],
+                    "t_end_s": last[1],
+                    "share_of_gap": share.share_of_gap,
+                    "time_share": share.time_fraction,
+                    "share_of_total": share.share_of_gap * all_energy[loc.signal] / total_energy,
+                    "run": first[0],
+                }
+            )
+    where.sort(key=lambda item: -float(item["share_of_total"]))
+    stretches = [
+        {
+            "signal": item["signal"],
+            "regime": item["regime"],
+            "t_start_s": item["t_start_s"],
+            "t_end_s": item["t_end_s"],
+            "share_of_gap": item["share_of_gap"],
+            "share_of_total": item["share_of_gap"] * all_energy[loc.signal] / total_energy,
+            "run": item["run"],
+        }
+        for loc in locations
+        for item in loc.stretches
+    ]
+    return where, sorted(stretches, key=lambda item: -item["share_of_total"])[:12]
+
+
+def _regime_extent(
+    runs: Sequence[MeasuredRun], regimes: Sequence[dict[str, BoolArray]], regime: str
+) -> tuple[tuple[int, float], tuple[int, float]]:
+    """((run, time) of the first sample, (run, time) of the last sample) in a regime."""
+    first: tuple[int, float] | None = None
+    last: tuple[int, float] = (0, 0.0)
+    for r, (run, tags) in enumerate(zip(runs, regimes, strict=True)):
+        marks = np.flatnonzero(tags[regime])
+        if marks.size:
+            if first is None:
+                first = (r, float(run.time_s[marks[0]]))
+            last = (r, float(run.time_s[marks[-1]]))
+    return first or (0, 0.0), last
+
+
+def time_shares(runs: Sequence[MeasuredRun], tags: Sequence[dict[str, BoolArray]]) -> dict[str, float]:
+    """Each regime's share of all the samples of the runs."""
+    n_total = sum(run.n for run in runs)
+    return {regime: sum(int(np.count_nonzero(t[regime])) for t in tags) / n_total for regime in tags[0]}

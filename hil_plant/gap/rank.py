@@ -47,6 +47,7 @@ from hil_plant.gap.effects import FitParam
 from hil_plant.gap.evaluate import Evaluator, Segment
 from hil_plant.gap.metrics import combined_gap, excess, nrmse, signal_range
 from hil_plant.gap.regimes import REGIMES, BoolArray, exclusive_regimes
+from hil_plant.gap.serialise import derived, json_field
 from hil_plant.models.base import FloatArray
 
 ACTS_SHARE = 0.25
@@ -78,29 +79,56 @@ class HeldOut:
 
 @dataclass
 class Entry:
-    """One ranked candidate."""
+    """One ranked candidate; its fields in the order diagnosis.json writes them (``serialise``)."""
 
+    _effect: None = field(
+        default=None, init=False, repr=False, metadata=derived(lambda e: e.name, key="effect")
+    )
     effects: tuple[str, ...]
     params: dict[str, float]
-    ci: dict[str, tuple[float, float]]
-    nominal: dict[str, float]
-    held_out: HeldOut
-    fit_cost: float
-    fit_start_cost: float
+    # the 95 % intervals; the JSON gives those of the effect's parameters, not of the nominal ones
+    ci: dict[str, tuple[float, float]] = field(
+        metadata=json_field(key="params_ci", view=lambda e: {k: v for k, v in e.ci.items() if k in e.params})
+    )
+    nominal: dict[str, float] = field(metadata=json_field(key="nominal_params"))
+    held_out: HeldOut = field(metadata=json_field(omit=True))
+    fit_cost: float = field(metadata=json_field(omit=True))
+    fit_start_cost: float = field(metadata=json_field(omit=True))
+    _gap_after: None = field(
+        default=None,
+        init=False,
+        repr=False,
+        metadata=derived(lambda e: e.held_out.per_signal, key="gap_after"),
+    )
+    _gap_after_by_regime: None = field(
+        default=None,
+        init=False,
+        repr=False,
+        metadata=derived(lambda e: e.held_out.by_regime, key="gap_after_by_regime"),
+    )
     shrink_pct: float = 0.0
     closed_excess_pct: float = 0.0
+    # per signal, 100 (gap_nominal - gap_after) / gap_nominal (NaN where the nominal gap is none)
+    shrink_by_signal_pct: dict[str, float] = field(default_factory=dict)
+    _held_out: None = field(
+        default=None, init=False, repr=False, metadata=derived(lambda e: True, key="held_out")
+    )  # every figure of an entry is held-out
     within_tolerance: bool = False
     qualifies: bool = False
-    notes: list[str] = field(default_factory=list)
+    partly: bool = False
     acts_in: list[tuple[str, str]] = field(default_factory=list)  # (signal, regime) cells
     closed_where_acts_pct: float = 0.0
-    closed_where_acts: float = 0.0  # the energy closed there, as a combined NRMSE
-    closed_where_acts_signal: float = 0.0  # the most it closes on one signal there, NRMSE
-    closed_energy: float = 0.0  # the energy it closes where it acts
-    worse_elsewhere: float = 0.0  # the energy it adds where it does not act
-    partly: bool = False
-    remainder_cells: list[tuple[str, str]] = field(default_factory=list)  # left above no_gap_excess
-    fit_budget_spent: bool = False  # its fit stopped on the evaluation budget, still descending
+    # left above no_gap_excess
+    remainder_cells: list[tuple[str, str]] = field(default_factory=list, metadata=json_field(key="remainder"))
+    notes: list[str] = field(default_factory=list)
+    # the energy closed where it acts, as a combined NRMSE
+    closed_where_acts: float = field(default=0.0, metadata=json_field(omit=True))
+    # the most it closes on one signal where it acts, NRMSE
+    closed_where_acts_signal: float = field(default=0.0, metadata=json_field(omit=True))
+    closed_energy: float = field(default=0.0, metadata=json_field(omit=True))  # closed where it acts
+    worse_elsewhere: float = field(default=0.0, metadata=json_field(omit=True))  # added where it does not
+    # its fit stopped on the evaluation budget, still descending
+    fit_budget_spent: bool = field(default=False, metadata=json_field(omit=True))
 
     @property
     def name(self) -> str:
@@ -206,6 +234,12 @@ def finish(
     entry.shrink_pct = 100.0 * (nominal.gap - entry.held_out.gap) / nominal.gap if nominal.gap > 0 else 0.0
     if nominal.excess > 0.0:
         entry.closed_excess_pct = 100.0 * (nominal.excess - entry.held_out.excess) / nominal.excess
+    entry.shrink_by_signal_pct = {
+        s: 100.0 * (nominal.per_signal[s] - v) / nominal.per_signal[s]
+        if nominal.per_signal.get(s, 0.0) > 0
+        else math.nan
+        for s, v in entry.held_out.per_signal.items()
+    }
     entry.within_tolerance = within_tolerance(entry.params, params)
     closed = nominal.excess - entry.held_out.excess
     entry.qualifies = (

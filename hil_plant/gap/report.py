@@ -30,11 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from hil_plant.gap.diagnosis import Diagnosis
 from hil_plant.gap.effects import describe
 from hil_plant.gap.metrics import excess, signal_range
 from hil_plant.gap.rank import Entry
 from hil_plant.gap.regimes import PARTITION_ORDER, REGIMES
+from hil_plant.gap.result import Diagnosis
 
 
 def _pct(value: float | None) -> str:

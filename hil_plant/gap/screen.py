@@ -13,8 +13,8 @@ scored by what is left of r_0 after the best linear correction::
 The share is of what the nominal parameters leave, not of r_0: where the re-fit was refused on the
 held-out data (``baseline``), r_0 is the config's gap and holds the rig's drift, which the nominal
 directions take on the windows; an effect that removes half of what they leave must not look like
-1 % of r_0 (a supply droop at 30 bar, whose re-fit moved the supply setting by 8 % and was refused,
-was screened out at 1.3 % of r_0 while it removed 57 % of what the drift left).
+a small share of r_0 (a supply droop whose re-fit moved the supply setting and was refused would be
+screened out while it removes most of what the drift leaves).
 
 P[A] is the least-squares projection onto the columns of A. The first form takes the probe as it
 is and lets the nominal parameters re-adjust; the second lets the magnitude scale too (the gap's
@@ -45,6 +45,7 @@ from scipy.signal import find_peaks, welch
 from hil_plant.gap.effects import FitParam, PlantEffect
 from hil_plant.gap.evaluate import Evaluator, Window
 from hil_plant.gap.regimes import BoolArray
+from hil_plant.gap.serialise import json_field
 from hil_plant.models.base import FloatArray
 
 DELAY_GRID_S: tuple[float, ...] = (0.0005, 0.001, 0.002, 0.003, 0.005, 0.008, 0.012, 0.02, 0.03, 0.05)
@@ -54,17 +55,20 @@ DELAY_GRID_S: tuple[float, ...] = (0.0005, 0.001, 0.002, 0.003, 0.005, 0.008, 0.
 class Candidate:
     """What the screen found for one effect."""
 
-    effect_id: str
+    effect_id: str = field(metadata=json_field(key="effect"))
     explained: float  # share of what the nominal parameters leave of the windows' squared gap that
     # a fit of this effect could remove
-    left: float  # what would be left (sum of NRMSE^2 on the windows)
+    left: float = field(metadata=json_field(omit=True))  # what would be left (sum of NRMSE^2 on the windows)
     start: dict[str, float]  # effect parameter values to start its fit from
-    simulations: int = 0
-    note: str = ""
-    extra: dict[str, float] = field(default_factory=dict)
-    only: tuple[str, ...] = ()  # the effect parameters to fit (empty: all of the effect's)
+    simulations: int = field(default=0, metadata=json_field(omit=True))
+    note: str = field(default="", metadata=json_field(omit=True))
+    extra: dict[str, float] = field(default_factory=dict, metadata=json_field(omit=True))
+    # the effect parameters to fit (empty: all of the effect's)
+    only: tuple[str, ...] = field(default=(), metadata=json_field(omit=True))
     # other parameter subsets to fit as well, (only, start): the held-out data picks between them
-    variants: list[tuple[tuple[str, ...], dict[str, float]]] = field(default_factory=list)
+    variants: list[tuple[tuple[str, ...], dict[str, float]]] = field(
+        default_factory=list, metadata=json_field(omit=True)
+    )
 
 
 @dataclass(frozen=True)

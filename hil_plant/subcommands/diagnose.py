@@ -50,7 +50,8 @@ def _run(args: argparse.Namespace) -> int:
     from hil_plant.config import load_config, resolve_config
     from hil_plant.errors import ConfigError
     from hil_plant.gap.data import read_measured
-    from hil_plant.gap.diagnosis import Options, diagnose
+    from hil_plant.gap.diagnosis import diagnose
+    from hil_plant.gap.options import Options
     from hil_plant.gap.plants import gap_plant
 
     if not 0.05 <= args.held_out_fraction <= 0.8:
