@@ -175,12 +175,20 @@ def refit_worse_lines(diagnosis: Diagnosis) -> dict[str, str]:
 
 
 def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
+    """The report's figures (module docstring) written into ``folder``: name -> path."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     paths: dict[str, Path] = {}
+    for figure in (_where_figure, _traces_figure, _spectrum_figure, _ranking_figure):
+        figure(diagnosis, folder, plt, paths)
+    return paths
+
+
+def _where_figure(diagnosis: Diagnosis, folder: Path, plt: Any, paths: dict[str, Path]) -> None:
+    """where.png: each signal's share of its squared gap by regime against the regime's share of time."""
     signals = diagnosis.signals
     n = len(signals)
 
@@ -206,6 +214,11 @@ def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
     fig.savefig(paths["where"], dpi=90)
     plt.close(fig)
 
+
+def _traces_figure(diagnosis: Diagnosis, folder: Path, plt: Any, paths: dict[str, Path]) -> None:
+    """traces.png: the held-out traces where the re-fitted gap is largest."""
+    signals = diagnosis.signals
+    n = len(signals)
     traces = diagnosis.traces
     t = np.asarray(traces["time_s"])
     if t.size:
@@ -238,6 +251,9 @@ def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
         fig.savefig(paths["traces"], dpi=90)
         plt.close(fig)
 
+
+def _spectrum_figure(diagnosis: Diagnosis, folder: Path, plt: Any, paths: dict[str, Path]) -> None:
+    """spectrum.png: the residual's power spectrum per signal."""
     fig, ax = plt.subplots(figsize=(8, 3))
     for loc in diagnosis.locations:
         if loc.spectrum is not None:
@@ -251,6 +267,9 @@ def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
     fig.savefig(paths["spectrum"], dpi=90)
     plt.close(fig)
 
+
+def _ranking_figure(diagnosis: Diagnosis, folder: Path, plt: Any, paths: dict[str, Path]) -> None:
+    """ranking.png: every fitted candidate's held-out gap against the baseline's."""
     if diagnosis.ranking:
         fig, ax = plt.subplots(figsize=(8, 1.2 + 0.35 * len(diagnosis.ranking)))
         names = [e.name for e in diagnosis.ranking][::-1]
@@ -264,7 +283,6 @@ def _figures(diagnosis: Diagnosis, folder: Path) -> dict[str, Path]:
         paths["ranking"] = folder / "ranking.png"
         fig.savefig(paths["ranking"], dpi=90)
         plt.close(fig)
-    return paths
 
 
 def verdict_lines(diagnosis: Diagnosis) -> list[str]:
@@ -348,8 +366,9 @@ def signal_table(diagnosis: Diagnosis, signal: str) -> list[str]:
     return lines
 
 
-def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Path]) -> str:
-    lines = [f"# Sim-to-real gap diagnosis: {diagnosis.plant}", ""]
+def _opening_lines(diagnosis: Diagnosis) -> list[str]:
+    """The title, the verdict, and what was compared on which runs."""
+    lines: list[str] = [f"# Sim-to-real gap diagnosis: {diagnosis.plant}", ""]
     lines += verdict_lines(diagnosis)
     lines += [
         f"- config: `{diagnosis.config}`",
@@ -365,6 +384,12 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
             "diagnosis): the figures below are what the remaining signals alone reveal.",
             "",
         ]
+    return lines
+
+
+def _gap_lines(diagnosis: Diagnosis) -> list[str]:
+    """The gap signal by signal, and the nominal re-fit that is the baseline."""
+    lines: list[str] = []
     lines += ["## The gap, signal by signal (held-out data, NRMSE)", ""]
     for s in diagnosis.signals:
         lines += signal_table(diagnosis, s)
@@ -381,6 +406,12 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
         for k, v in diagnosis.nominal_refit.items()
     ]
     lines += ["", *refit_lines(diagnosis)]
+    return lines
+
+
+def _floor_table_lines(diagnosis: Diagnosis) -> list[str]:
+    """The model-form floor as a table, where there is one."""
+    lines: list[str] = []
     if diagnosis.model_floor:
         lines += ["", "## The model-form floor", ""]
         lines += [
@@ -399,6 +430,12 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
                 f"| {100 * cell['share_of_remainder']:.0f} % "
                 f"| {'yes' if cell['explanation_acts'] else 'no'} |"
             )
+    return lines
+
+
+def _where_lines(diagnosis: Diagnosis, figures: dict[str, Path]) -> list[str]:
+    """Where the gap lives: by regime, by stretch, by frequency."""
+    lines: list[str] = []
     lines += ["", "## Where the gap lives", ""]
     if "where" in figures:
         lines += [f"![where]({figures['where'].name})", ""]
@@ -441,6 +478,12 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
         lines.append(f"- {loc.signal}: lines {peaks}; bands {bands}; coherence {coh}")
     if "spectrum" in figures:
         lines += ["", f"![spectrum]({figures['spectrum'].name})"]
+    return lines
+
+
+def _which_effect_lines(diagnosis: Diagnosis, figures: dict[str, Path]) -> list[str]:
+    """The screen, the fitted candidates ranked, their parameters, and what the data cannot tell apart."""
+    lines: list[str] = []
     lines += [
         "",
         "## Which effect",
@@ -488,6 +531,12 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
             "The data cannot tell these apart: "
             + "; ".join(" / ".join(p) for p in diagnosis.indistinguishable),
         ]
+    return lines
+
+
+def _shrink_lines(diagnosis: Diagnosis, figures: dict[str, Path]) -> list[str]:
+    """How far the best entry shrinks the gap, per signal and regime."""
+    lines: list[str] = []
     lines += ["", "## How far the gap shrinks (held-out, per regime)", ""]
     if diagnosis.ranking:
         best = diagnosis.ranking[0]
@@ -503,11 +552,32 @@ def _markdown(diagnosis: Diagnosis, data: dict[str, Any], figures: dict[str, Pat
                 lines.append(f"| {s} | {regime} | {_pct(before)} | {_pct(value)} |")
     if "traces" in figures:
         lines += ["", f"![traces]({figures['traces'].name})"]
+    return lines
+
+
+def _cost_lines(diagnosis: Diagnosis) -> list[str]:
+    """What the diagnosis cost, and the runs' notes."""
+    lines: list[str] = []
     lines += ["", "## Cost", ""]
     lines += [f"- {k}: {v:.2f} s" for k, v in diagnosis.timings.items()]
     lines.append(f"- frames simulated: {diagnosis.frames_simulated}")
     if diagnosis.notes:
         lines += ["", "Notes: " + "; ".join(diagnosis.notes)]
+    return lines
+
+
+def _markdown(diagnosis: Diagnosis, figures: dict[str, Path]) -> str:
+    """report.md: the answer first, then the gap signal by signal, where it lives, which effect
+    explains it, how far it shrinks, and what the diagnosis cost."""
+    lines = [
+        *_opening_lines(diagnosis),
+        *_gap_lines(diagnosis),
+        *_floor_table_lines(diagnosis),
+        *_where_lines(diagnosis, figures),
+        *_which_effect_lines(diagnosis, figures),
+        *_shrink_lines(diagnosis, figures),
+        *_cost_lines(diagnosis),
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -581,7 +651,7 @@ def write_report(diagnosis: Diagnosis, folder: str | Path) -> dict[str, Path]:
     target.mkdir(parents=True, exist_ok=True)
     data = diagnosis.to_json()
     figures = _figures(diagnosis, target)
-    markdown = _markdown(diagnosis, data, figures)
+    markdown = _markdown(diagnosis, figures)
     (target / "report.md").write_text(markdown, encoding="utf-8")
     (target / "report.html").write_text(_html(markdown, figures), encoding="utf-8")
     (target / "diagnosis.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
