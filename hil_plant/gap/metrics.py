@@ -9,8 +9,8 @@ Definitions (per signal s, over the samples k of a segment)::
     gap      = sqrt(mean_s NRMSE_s^2)                         the combined gap used for ranking
     excess_s = sqrt(max(NRMSE_s^2 - floor_s^2, 0))           the part of the gap above the noise
 
-The range normalisation is the one the real-data checks of the MTS press use (23.9 % for a viscous
-force model on the later 40 % of the 1 A run). The noise estimate assumes white measurement noise on
+The range normalisation is the one the real-data checks of the MTS press use, so that their figures
+and the diagnosis's can be compared. The noise estimate assumes white measurement noise on
 a signal that is smooth at the sampling rate: the second difference of a smooth signal is tiny, that
 of white noise has variance 6 sigma^2. Quantisation adds its q^2/12 automatically.
 
