@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hil_plant.effects.sensor_delay import delayed
 from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.plants import gap_plant
 from hil_plant.models.base import ModelParams, PlantModel
@@ -19,7 +20,6 @@ from hil_plant.models.effects import (
     air_stiffness_factor,
     bouc_wen_rate,
     current_ripple,
-    delayed,
     displacement_ripple,
     laminar_line_loss_supply_pressure,
     line_loss_supply_pressure,

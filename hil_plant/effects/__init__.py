@@ -1,27 +1,180 @@
-"""The library of physical effects, one module per effect: its form at each kind of site.
+"""The registry of physical effects: effect id -> the module that is the effect, imported lazily.
 
-An effect's form is a template (``hil_plant.models.compose``) for a site of a rig's equations: it has
-the site's signature and reads its parameters and states by the global names (roles) its module
-declares, bound to their positions when a rig's model is composed. The physical equations the forms
-evaluate are in ``hil_plant.models.effects``; a rig attaches an effect by naming the form for each
-of its sites and declaring the effect's parameters once, with their null values, physical bounds and
-how the diagnosis fits them (``hil_plant.rigs.hst.effects``).
+An effect is one module (its contract: ``hil_plant.effects.spec``): its physics, its forms at the
+sites of a rig's equations (templates, ``hil_plant.models.compose``), ``EFFECT = Effect(id=...,
+description=..., roles=...)``, and a keyword-only ``attach(*, ...)`` that a rig calls with its own
+states, units and ranges (``hil_plant.rigs.hst.effects``). As python-can's ``can.interfaces`` does
+for buses and ``hil_plant.rigs`` for rigs, a table maps each shipped effect to its module and
+attribute as strings, and other packages add theirs through the entry-point group
+``hil_plant.effects``; their ``pyproject.toml`` declares::
 
-=========================  ==================================  =====================================
-module                     sites                               effect id (``hil_plant.gap.effects``)
-=========================  ==================================  =====================================
-``valve_dead_band``        valve_opening                       valve_dead_band
-``friction_stiction``      friction_excess, effect_states      friction_stiction
-``load_valve_nonlinear``   load_flow                           load_valve_nonlinear
-``piston_ripple``          displacement                        piston_ripple
-``bulk_modulus``           port_stiffness                      bulk_modulus
-``line_dynamics``          valve_port_pressures, port_flows    line_dynamics
-``valve_dynamics``         spool_dynamics, spool_lag,          valve_dynamics
+    [project.entry-points."hil_plant.effects"]
+    vane_leakage = "my_rig.vane_leakage:EFFECT"      # a hil_plant.effects.spec.Effect
+
+A shipped effect's id cannot be taken by a package: the shipped one is kept and the other reported
+as shadowed. The ids, descriptions and readings effects of the gap library
+(``hil_plant.gap.effects``) are derived from this table, in its order (shipped first, in the order
+below, which the diagnosis's ranking keeps; then the registered ones by id).
+
+=========================  ==================================  ============================
+effect id (module)         sites                               factory
+=========================  ==================================  ============================
+``valve_dead_band``        valve_opening                       ``attach``
+``friction_stiction``      friction_excess, effect_states      ``attach``, ``attach_seal``
+``load_valve_nonlinear``   load_flow                           ``attach``
+``piston_ripple``          displacement                        ``attach``
+``bulk_modulus``           port_stiffness                      ``attach``
+``line_dynamics``          valve_port_pressures, port_flows    ``attach``
+``valve_dynamics``         spool_dynamics | spool_lag,         ``attach``
                            spool_rate
-``supply_pressure_droop``  supply_pressure, pump_flow,         supply_pressure_droop
-                           supply_stiffness, effect_states
-``leakage_change``         leakage, leakage_conductances       leakage_change
-``drive_current_noise``    drive_command                       drive_current_noise
-``load_friction``          load_reaction, effect_states        load_friction
-=========================  ==================================  =====================================
+``sensor_delay``           (the readings)                      ``parameters``
+``sensor_bias_gain``       (the readings)                      ``parameters``
+``supply_pressure_droop``  supply_pressure, effect_states |     ``attach``, ``attach_pumped``
+                           pump_flow, supply_stiffness
+``leakage_change``         leakage | leakage_conductances      ``attach``,
+                                                               ``attach_conductances``
+``drive_current_noise``    drive_command                       ``attach``
+``load_friction``          load_reaction, effect_states        ``attach``
+=========================  ==================================  ============================
 """
+
+from __future__ import annotations
+
+import importlib
+import types
+from dataclasses import dataclass, replace
+from importlib import metadata
+
+from hil_plant.effects.spec import Effect
+from hil_plant.errors import ConfigError
+
+__all__ = [
+    "EFFECTS",
+    "ENTRY_POINT_GROUP",
+    "EffectEntry",
+    "effect_entries",
+    "effect_ids",
+    "effect_module",
+    "get_effect",
+    "refresh",
+    "shipped_ids",
+]
+
+ENTRY_POINT_GROUP = "hil_plant.effects"
+
+#: The shipped effects: id -> (module, attribute), in the gap library's order.
+EFFECTS: dict[str, tuple[str, str]] = {
+    effect_id: (f"hil_plant.effects.{effect_id}", "EFFECT")
+    for effect_id in (
+        "valve_dead_band",
+        "friction_stiction",
+        "load_valve_nonlinear",
+        "piston_ripple",
+        "bulk_modulus",
+        "line_dynamics",
+        "valve_dynamics",
+        "sensor_delay",
+        "sensor_bias_gain",
+        "supply_pressure_droop",
+        "leakage_change",
+        "drive_current_noise",
+        "load_friction",
+    )
+}
+
+
+@dataclass(frozen=True)
+class EffectEntry:
+    """Where an effect is declared: its module and attribute, and the distribution it comes from."""
+
+    id: str
+    module: str
+    attribute: str
+    origin: str  # "hil_plant", or the distribution that registered it
+    shadowed_by: str | None = None  # set when a shipped effect of the same id wins
+
+
+_entries: dict[str, EffectEntry] | None = None
+_shadowed: list[EffectEntry] = []
+_loaded: dict[str, Effect] = {}
+
+
+def _discover() -> dict[str, EffectEntry]:
+    global _entries
+    if _entries is not None:
+        return _entries
+    found = {i: EffectEntry(i, module, attr, "hil_plant") for i, (module, attr) in EFFECTS.items()}
+    registered: dict[str, EffectEntry] = {}
+    for point in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        module, _, attribute = point.value.partition(":")
+        dist = point.dist.name if point.dist is not None else "unknown distribution"
+        entry = EffectEntry(point.name, module.strip(), attribute.strip() or "EFFECT", dist)
+        if point.name in found:
+            _shadowed.append(replace(entry, shadowed_by=found[point.name].origin))
+            continue
+        registered[point.name] = entry
+    found.update(sorted(registered.items()))
+    _entries = found
+    return found
+
+
+def refresh() -> None:
+    """Forget what was found and loaded: the next call looks at the entry points again (after a
+    package was installed into the running interpreter's environment)."""
+    global _entries
+    _entries = None
+    _shadowed.clear()
+    _loaded.clear()
+
+
+def effect_entries() -> tuple[list[EffectEntry], list[EffectEntry]]:
+    """(the effects found, shipped first in the table's order, then the registered ones by id; the
+    entry points shadowed by a shipped effect of the same id)."""
+    found = _discover()
+    return list(found.values()), list(_shadowed)
+
+
+def effect_ids() -> tuple[str, ...]:
+    """The ids of every effect found, in the order of :func:`effect_entries`."""
+    return tuple(_discover())
+
+
+def shipped_ids() -> tuple[str, ...]:
+    """The ids of hil_plant's own effects, in the table's order (those the benchmark's truth
+    simulator carries)."""
+    return tuple(EFFECTS)
+
+
+def get_effect(effect_id: str) -> Effect:
+    """The effect registered under ``effect_id``; a ConfigError names the known ids or what failed."""
+    if effect_id in _loaded:
+        return _loaded[effect_id]
+    found = _discover()
+    entry = found.get(effect_id)
+    if entry is None:
+        raise ConfigError("effect", f"unknown effect {effect_id!r}; known: {', '.join(found)}")
+    try:
+        effect = getattr(importlib.import_module(entry.module), entry.attribute)
+    except (ImportError, AttributeError) as err:
+        raise ConfigError(
+            f"effect {effect_id}",
+            f"{entry.module}:{entry.attribute} (from {entry.origin}) cannot be loaded: {err}",
+        ) from None
+    if not isinstance(effect, Effect):
+        raise ConfigError(
+            f"effect {effect_id}",
+            f"{entry.module}:{entry.attribute} is a {type(effect).__name__}, "
+            "not a hil_plant.effects.spec.Effect",
+        )
+    if effect.id != effect_id:
+        raise ConfigError(
+            f"effect {effect_id}", f"{entry.module}:{entry.attribute} declares the id {effect.id!r}"
+        )
+    _loaded[effect_id] = effect
+    return effect
+
+
+def effect_module(effect_id: str) -> types.ModuleType:
+    """The module that is the effect ``effect_id`` (its forms, factories and physics)."""
+    get_effect(effect_id)
+    return importlib.import_module(_discover()[effect_id].module)

@@ -13,6 +13,7 @@ fitted under the law the rig's owner declares. Null: x_air = 0, r = 1 (n then ac
 
 from __future__ import annotations
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.compose import EffectParam
 from hil_plant.models.effects import air_stiffness_factor
@@ -54,3 +55,15 @@ STIFFNESS_RATIO = EffectParam(
 #: The air's polytropic exponent: 1 isothermal (the default, the law the library fitted so far),
 #: up to 1.4 adiabatic.
 AIR_EXPONENT = EffectParam("BULK_EXPONENT", "gap_air_polytropic_exponent", "1", 1.0, 1.0, 1.4, fitted=False)
+
+
+EFFECT = Effect(
+    id="bulk_modulus",
+    description="air in the oil or compliant hoses: a softer, pressure-dependent fluid stiffness",
+    roles=(
+        "BULK_AIR",
+        "BULK_RATIO",
+        "BULK_OIL",
+        "BULK_EXPONENT",
+    ),
+)

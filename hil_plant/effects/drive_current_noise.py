@@ -8,6 +8,7 @@ a = DRIVE_SIN, b = DRIVE_COS, f = DRIVE_FREQ (``effects.current_ripple``). Null:
 
 from __future__ import annotations
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.effects import current_ripple
 
@@ -20,3 +21,15 @@ CLOCK = 0
 def drive_command(command: float, x: FloatArray, u: FloatArray, p: FloatArray) -> float:
     """Form at site drive_command."""
     return command + current_ripple(x[CLOCK], p[DRIVE_SIN], p[DRIVE_COS], p[DRIVE_FREQ])
+
+
+EFFECT = Effect(
+    id="drive_current_noise",
+    description="periodic fluctuation of the drive signal (amplifier or mains ripple)",
+    roles=(
+        "DRIVE_SIN",
+        "DRIVE_COS",
+        "DRIVE_FREQ",
+        "CLOCK",
+    ),
+)

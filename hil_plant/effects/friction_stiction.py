@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.compose import Balance
 from hil_plant.models.effects import lugre_level, lugre_rate, stribeck_excess
@@ -111,3 +112,21 @@ def seal_friction(speed: float, x: FloatArray, p: FloatArray) -> float:
     return p[SEAL_COULOMB] * math.tanh(speed / p[V_REG]) + stribeck_excess(
         speed, p[STIC_EXCESS], p[STIC_SPEED], p[V_REG]
     )
+
+
+EFFECT = Effect(
+    id="friction_stiction",
+    description="stiction/Stribeck friction of the drive at low speed: a static map or bristles",
+    roles=(
+        "STIC_EXCESS",
+        "STIC_SPEED",
+        "V_REG",
+        "LUGRE_EXCESS",
+        "LUGRE_STIFFNESS",
+        "LUGRE_DAMPING",
+        "LUGRE_W",
+        "COULOMB",
+        "SPEED_STATE",
+        "SEAL_COULOMB",
+    ),
+)

@@ -11,6 +11,7 @@ cross-port leakage k)::
 
 from __future__ import annotations
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 
 LEAK_CROSS_FACTOR = 0  # bound by hil_plant.models.compose
@@ -35,3 +36,17 @@ def leakage_conductances(g_null_m3_s_Pa: float, k_cross_m3_s_Pa: float, p: Float
     """Form at site leakage_conductances (a valve's null leakage and a piston's cross-port
     leakage as conductances): g_eff = f_null g, k_eff = k + k_added."""
     return g_null_m3_s_Pa * p[LEAK_NULL_FACTOR], k_cross_m3_s_Pa + p[LEAK_CROSS_ADDED]
+
+
+EFFECT = Effect(
+    id="leakage_change",
+    description="internal and external leakage other than nominal (wear)",
+    roles=(
+        "LEAK_CROSS_FACTOR",
+        "LEAK_EXTERNAL_FACTOR",
+        "R_EXTERNAL",
+        "R_CROSS",
+        "LEAK_NULL_FACTOR",
+        "LEAK_CROSS_ADDED",
+    ),
+)

@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.effects import line_flow_rate
 from hil_plant.models.fluid import pressure_rate
@@ -74,3 +75,21 @@ def prepare(
     q_in, q_out = valve_flows(x, p)
     x[index["LINE_QA"]] = q_in
     x[index["LINE_QB"]] = q_out
+
+
+EFFECT = Effect(
+    id="line_dynamics",
+    description="fluid inertia in the lines between valve and actuator",
+    roles=(
+        "LINE_INERTANCE",
+        "LINE_RESISTANCE",
+        "LINE_PA",
+        "LINE_QA",
+        "LINE_PB",
+        "LINE_QB",
+        "PORT_A_STATE",
+        "PORT_B_STATE",
+        "PORT_STIFFNESS",
+        "P_CAVITATION",
+    ),
+)

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.compose import EffectParam
 from hil_plant.models.effects import bouc_wen_rate
@@ -47,3 +48,17 @@ def prepare(x: FloatArray, p: FloatArray, index: Mapping[str, int], sliding_spee
 #: The Bouc-Wen shape, the same on every rig and not fitted: n = 1 (Dahl-like yield), beta 0.5.
 SHAPE = EffectParam("LOAD_SHAPE", "gap_load_shape_n", "1", 1.0, 0.5, 5.0, fitted=False)
 BETA = EffectParam("LOAD_BETA", "gap_load_beta", "1", 0.5, 0.0, 1.0, fitted=False)
+
+
+EFFECT = Effect(
+    id="load_friction",
+    description="yield, Coulomb or hysteretic (Bouc-Wen) friction of the driven load",
+    roles=(
+        "LOAD_YIELD",
+        "LOAD_TRAVEL",
+        "LOAD_SHAPE",
+        "LOAD_BETA",
+        "LOAD_Z",
+        "SPEED_STATE",
+    ),
+)

@@ -16,6 +16,7 @@ rig's own law, linear or with its configured cracking pressure).
 
 from __future__ import annotations
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.effects import orifice_law_flow, poppet_opening
 from hil_plant.models.relief import loading_valve_flow
@@ -40,3 +41,17 @@ def load_flow(dp_Pa: float, resistance_Nsm5: float, nonlinear: bool, crack_Pa: f
         q_orifice = orifice_law_flow(dp_Pa, resistance_Nsm5, p[LV_ORIFICE_MATCH], p[DP_LAM])
         q_load += p[LV_ORIFICE] * (q_orifice - q_load)
     return q_load
+
+
+EFFECT = Effect(
+    id="load_valve_nonlinear",
+    description="loading valve's flow law: cracking pressure, progressive poppet or orifice",
+    roles=(
+        "LV_CRACK",
+        "LV_FULL_OPEN",
+        "LV_SHARPNESS",
+        "LV_ORIFICE",
+        "LV_ORIFICE_MATCH",
+        "DP_LAM",
+    ),
+)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.effects import displacement_ripple
 
@@ -41,3 +42,20 @@ def displacement(displacement_m3_rad: float, x: FloatArray, u: FloatArray, p: Fl
     return displacement_m3_rad * displacement_ripple(
         angle, ripple_order(p[RIPPLE_PISTONS]), p[RIPPLE_COS], p[RIPPLE_SIN]
     )
+
+
+EFFECT = Effect(
+    id="piston_ripple",
+    description="multi-piston flow and torque ripple of the hydrostatic unit",
+    roles=(
+        "RIPPLE_COS",
+        "RIPPLE_SIN",
+        "RIPPLE_PISTONS",
+        "RIPPLE_ANGLE_REF",
+        "REF_ANGLE",
+        "REF_SPEED",
+        "REF_TIME",
+        "ANGLE_STATE",
+        "CLOCK",
+    ),
+)

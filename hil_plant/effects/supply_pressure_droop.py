@@ -47,6 +47,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.compose import EffectParam
 from hil_plant.models.effects import (
@@ -187,3 +188,24 @@ def accumulator_supply_stiffness(stiffness_Pa_m3: float, p_supply_Pa: float, p: 
         return stiffness_Pa_m3
     compliance = gas_compliance(p_supply_Pa, p[P_SET], gas_m3, p[SUPPLY_GAS_EXPONENT])
     return 1.0 / (1.0 / stiffness_Pa_m3 + compliance)
+
+
+EFFECT = Effect(
+    id="supply_pressure_droop",
+    description="supply pressure that sags with the flow drawn (droop, line, accumulator)",
+    roles=(
+        "SUPPLY_DROOP",
+        "SUPPLY_LINE_LOSS",
+        "SUPPLY_LINE_LAMINAR",
+        "SUPPLY_ACCUMULATOR",
+        "SUPPLY_PUMP_FLOW",
+        "SUPPLY_GAS_EXPONENT",
+        "SUPPLY_COMPENSATOR_BAND",
+        "SUPPLY_SAG",
+        "P_SUPPLY",
+        "PUMP_FLOW_RATIO",
+        "PUMP_SLIP",
+        "ACCUMULATOR_GAS",
+        "P_SET",
+    ),
+)

@@ -7,6 +7,7 @@ Null: x_db = 0.
 
 from __future__ import annotations
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.valve import dead_band
 
@@ -18,3 +19,10 @@ def valve_opening(opening: float, p: FloatArray) -> float:
     if p[DB_WIDTH] > 0.0:
         return dead_band(opening, p[DB_WIDTH])
     return opening
+
+
+EFFECT = Effect(
+    id="valve_dead_band",
+    description="valve dead band: the ports stay shut until the spool passes its lap",
+    roles=("DB_WIDTH",),
+)

@@ -14,6 +14,7 @@ speed whatever the error, which shows on large fast commands only. Null: T_slew 
 
 from __future__ import annotations
 
+from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.compose import EffectParam
 
@@ -69,3 +70,15 @@ def slew_time(name: str, probes: tuple[float, ...], tolerance: float) -> EffectP
     1 s; the probes and tolerance follow the rig's valve class (a slew time within a few of its time
     constants is not told apart from the lag)."""
     return EffectParam("SPOOL_SLEW_S", name, "s", 0.0, 0.0, 2.0, 0.0, 1.0, probes=probes, tolerance=tolerance)
+
+
+EFFECT = Effect(
+    id="valve_dynamics",
+    description="spool bandwidth or damping other than the valve class assumed",
+    roles=(
+        "SPOOL_WN_RATIO",
+        "SPOOL_ZETA_RATIO",
+        "SPOOL_TAU_RATIO",
+        "SPOOL_SLEW_S",
+    ),
+)

@@ -1,11 +1,13 @@
-"""The library of candidate unmodelled effects: ids, what each one is, and its fit parameters.
+"""The gap library's candidate unmodelled effects: their ids, what each one is, and its fit parameters.
 
-An effect is identified by its id (extend the table, never rename an id: reports and benchmarks
-refer to them). Its physical form is written out in ``hil_plant.models.effects``; which parameters
-of an augmented plant it moves, with their null values, probe magnitudes and bounds, is declared per
-plant in ``hil_plant.gap.plants``. Two effects act on the readings rather than the plant
-(``sensor_delay``, ``sensor_bias_gain``) and are applied after the simulation, so fitting them costs
-no simulation at all.
+The effects are those of the registry ``hil_plant.effects`` (shipped, and registered by other
+packages through the entry-point group ``hil_plant.effects``): :data:`EFFECT_IDS`, the
+descriptions and the readings effects are derived from it, never written out (extend the registry,
+never rename an id: reports and benchmarks refer to them). Which parameters of a rig's augmented
+plant an effect moves, with their null values, probe magnitudes and bounds, is declared once where
+the rig attaches it (``hil_plant.rigs.<rig>.effects``). Two effects act on the readings rather than
+the plant (``sensor_delay``, ``sensor_bias_gain``) and are applied after the simulation, so fitting
+them costs no simulation at all; their parameters are declared per compared signal by their modules.
 
 A parameter of an effect is a :class:`FitParam`. ``magnitude`` parameters set how strong the effect
 is (null value: absent); shape parameters (a Stribeck speed, a yield travel) only shape it.
@@ -18,41 +20,56 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
-EFFECT_IDS: tuple[str, ...] = (
-    "valve_dead_band",
-    "friction_stiction",
-    "load_valve_nonlinear",
-    "piston_ripple",
-    "bulk_modulus",
-    "line_dynamics",
-    "valve_dynamics",
-    "sensor_delay",
-    "sensor_bias_gain",
-    "supply_pressure_droop",
-    "leakage_change",
-    "drive_current_noise",
-    "load_friction",
-)
+from hil_plant.effects import effect_entries, effect_ids, effect_module, get_effect
+from hil_plant.errors import ConfigError
+from hil_plant.models.compose import EffectParam
 
-DESCRIPTIONS: dict[str, str] = {
-    "valve_dead_band": "valve dead band: the ports stay shut until the spool passes its lap",
-    "friction_stiction": "stiction/Stribeck friction of the drive at low speed: a static map or bristles",
-    "load_valve_nonlinear": "loading valve's flow law: cracking pressure, progressive poppet or orifice",
-    "piston_ripple": "multi-piston flow and torque ripple of the hydrostatic unit",
-    "bulk_modulus": "air in the oil or compliant hoses: a softer, pressure-dependent fluid stiffness",
-    "line_dynamics": "fluid inertia in the lines between valve and actuator",
-    "valve_dynamics": "spool bandwidth or damping other than the valve class assumed",
-    "sensor_delay": "transport delay between the plant and the recorded reading",
-    "sensor_bias_gain": "calibration offset and gain of a transducer",
-    "supply_pressure_droop": "supply pressure that sags with the flow drawn (droop, line, accumulator)",
-    "leakage_change": "internal and external leakage other than nominal (wear)",
-    "drive_current_noise": "periodic fluctuation of the drive signal (amplifier or mains ripple)",
-    "load_friction": "yield, Coulomb or hysteretic (Bouc-Wen) friction of the driven load",
-}
+__all__ = [
+    "DESCRIPTIONS",
+    "EFFECT_IDS",
+    "OUTPUT_EFFECTS",
+    "FitParam",
+    "PlantEffect",
+    "describe",
+    "fit_param",
+    "output_effect",
+]
 
-# effects acting on the recorded readings, applied after the plant simulation
-OUTPUT_EFFECTS: frozenset[str] = frozenset({"sensor_delay", "sensor_bias_gain"})
+#: Every effect's id: hil_plant's own in the registry's order (which the ranking keeps), then those
+#: other packages register.
+EFFECT_IDS: tuple[str, ...] = effect_ids()
+
+if TYPE_CHECKING:
+    #: effect id -> one line on what it is (derived on first use: it imports every effect's module)
+    DESCRIPTIONS: dict[str, str]
+    #: the effects acting on the recorded readings, applied after the plant simulation
+    OUTPUT_EFFECTS: frozenset[str]
+
+_derived: dict[str, Any] = {}
+
+
+def __getattr__(name: str) -> Any:
+    """``DESCRIPTIONS`` and ``OUTPUT_EFFECTS``, derived from the registry on first use."""
+    if name == "DESCRIPTIONS":
+        if name not in _derived:
+            _derived[name] = {effect_id: describe(effect_id) for effect_id in EFFECT_IDS}
+        return _derived[name]
+    if name == "OUTPUT_EFFECTS":
+        return _output_effects()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _output_effects() -> frozenset[str]:
+    if "OUTPUT_EFFECTS" not in _derived:
+        entries, _ = effect_entries()
+        # the diagnosis's own code applies the readings effects (``hil_plant.gap.evaluate``):
+        # hil_plant's only
+        shipped = [e.id for e in entries if e.origin == "hil_plant"]
+        _derived["OUTPUT_EFFECTS"] = frozenset(i for i in shipped if get_effect(i).acts_on == "readings")
+    found: frozenset[str] = _derived["OUTPUT_EFFECTS"]
+    return found
 
 
 @dataclass(frozen=True)
@@ -96,51 +113,53 @@ class PlantEffect:
 
     @property
     def is_output(self) -> bool:
-        return self.effect_id in OUTPUT_EFFECTS
+        return self.effect_id in _output_effects()
 
     def shapes_of(self, magnitude: str) -> tuple[FitParam, ...]:
         """The shape parameters of the form whose magnitude is ``magnitude``."""
         return tuple(p for p in self.params if not p.magnitude and p.only_with in (None, magnitude))
 
 
+def fit_param(param: EffectParam) -> FitParam:
+    """The diagnosis's view of an effect parameter's declaration: its fit range is the declared
+    one, the physical range where it declares none."""
+    return FitParam(
+        param.name,
+        param.unit,
+        param.null,
+        param.low if param.fit_low is None else param.fit_low,
+        param.high if param.fit_high is None else param.fit_high,
+        probes=param.probes,
+        start=param.start,
+        log=param.log,
+        magnitude=param.magnitude,
+        tolerance=param.tolerance,
+        only_with=param.only_with,
+    )
+
+
 def output_effect(
     effect_id: str, signals: Sequence[str], spans: Mapping[str, float], dt_s: float
 ) -> PlantEffect:
-    """The parameters of a readings effect for the compared signals.
-
-    ``sensor_delay``: a delay per signal, 0..50 ms; below a quarter of a sample it is no delay.
-    ``sensor_bias_gain``: a gain per signal and an offset in the signal's unit, each with a
-    tolerance of 1 % (of the gain; of the signal's measured range): a transducer's usual accuracy,
-    within which a calibration error is ordinary spread, not a missing effect.
-    """
+    """The parameters of a readings effect for the compared signals, as its module declares them
+    (``parameters(signal, unit=, span=, dt_s=)`` and ``SCREEN``: ``hil_plant.effects.sensor_delay``,
+    ``hil_plant.effects.sensor_bias_gain``); ``spans`` holds each signal's measured range."""
     from hil_plant.gap.data import canonical_signal
 
-    if effect_id == "sensor_delay":
-        params = tuple(
-            FitParam(f"delay:{s}", "s", 0.0, 0.0, 0.05, probes=(0.002,), tolerance=0.25 * dt_s)
-            for s in signals
-        )
-        return PlantEffect(effect_id, params, screen="delay")
-    if effect_id == "sensor_bias_gain":
-        found: list[FitParam] = []
-        for s in signals:
-            span = spans[s]
-            found.append(FitParam(f"gain:{s}", "1", 1.0, 0.5, 2.0, probes=(1.01,), tolerance=0.01))
-            found.append(
-                FitParam(
-                    f"bias:{s}",
-                    canonical_signal(s).unit,
-                    0.0,
-                    -span,
-                    span,
-                    probes=(0.01 * span,),
-                    tolerance=0.01 * span,
-                )
-            )
-        return PlantEffect(effect_id, tuple(found), screen="calibration")
-    raise KeyError(f"{effect_id!r} is not a readings effect")
+    if effect_id not in _output_effects():
+        raise KeyError(f"{effect_id!r} is not a readings effect")
+    module = effect_module(effect_id)
+    params = tuple(
+        fit_param(declared)
+        for s in signals
+        for declared in module.parameters(s, unit=canonical_signal(s).unit, span=spans[s], dt_s=dt_s)
+    )
+    return PlantEffect(effect_id, params, screen=module.SCREEN)
 
 
 def describe(effect_id: str) -> str:
-    """One line on what an effect is (the report's legend)."""
-    return DESCRIPTIONS.get(effect_id, effect_id)
+    """One line on what an effect is (the report's legend); the id itself for one not found."""
+    try:
+        return get_effect(effect_id).description
+    except ConfigError:
+        return effect_id

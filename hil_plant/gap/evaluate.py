@@ -44,11 +44,12 @@ from typing import Any
 
 import numpy as np
 
+from hil_plant.effects.sensor_bias_gain import calibrated
+from hil_plant.effects.sensor_delay import delayed
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.metrics import signal_range
 from hil_plant.gap.plants import GapPlant
 from hil_plant.models.base import FloatArray, ModelParams
-from hil_plant.models.effects import calibrated, delayed
 from hil_plant.solver.simulate import Solver, compiled_for, forward_jacobian, steady_state
 
 OUTPUT_KINDS = ("delay", "gain", "bias")

@@ -18,6 +18,12 @@ speed) are bound the same way, from the rig's :class:`Site` declaration.
 
 Every effect parameter has a null value at which the effect is absent; composed at their null
 values, a model gives the bare rig's trajectory (tests hold every effect to it).
+
+Declarations are keyword-only, so that they read as the physics: a rig gives each parameter of an
+effect a :class:`Span` (``Span(null=0, low=0, high=100, fit=(0, 30), probes=(1, 4))``) and the
+effect's module turns it into an :class:`EffectParam` under its role (:func:`param`). Bindings are
+checked: a form that reads a role (``p[STIC_EXCESS]``) which neither the attachment nor a site of
+the rig binds is refused with the role, the effect and the rig named; it would read ``p[0]``.
 """
 
 from __future__ import annotations
@@ -33,19 +39,23 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from hil_plant.errors import ConfigError
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
 
 __all__ = [
     "Attachment",
     "Balance",
+    "CompositionError",
     "EffectInput",
     "EffectLibrary",
     "EffectParam",
     "EffectState",
     "Site",
+    "Span",
     "Template",
     "compose",
     "copy_function",
+    "param",
 ]
 
 
@@ -62,7 +72,43 @@ def copy_function(template: Any, name: str, bindings: Mapping[str, Any]) -> Any:
     return function
 
 
-@dataclass(frozen=True)
+class CompositionError(ConfigError, ValueError):
+    """A rig and its effects that cannot be composed: a site missing or taken twice, a role of a
+    form bound to nothing (``where`` names the rig)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Span:
+    """The values one effect parameter takes, as the physics reads them: ``null`` (the effect
+    absent), the physical range ``low``..``high`` (configs and faults are checked against it), and
+    how the diagnosis searches it: ``fit`` (low, high) where it searches a narrower range than the
+    physical one, the ``probes`` its screen simulates, where a shape ``start``\\s, whether it is fitted
+    in log space (``log``), and the ``tolerance``, the change from null that ordinary spread explains.
+    A constant of a form (never fitted) gives ``null``, ``low`` and ``high`` only.
+
+    Numbers are kept as floats: ``Span(null=0, low=0, high=100)`` is ``0.0 .. 100.0``.
+    """
+
+    null: float
+    low: float
+    high: float
+    fit: tuple[float, float] | None = None
+    probes: tuple[float, ...] = ()
+    start: float | None = None
+    log: bool = False
+    tolerance: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("null", "low", "high", "tolerance"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        if self.fit is not None:
+            object.__setattr__(self, "fit", (float(self.fit[0]), float(self.fit[1])))
+        object.__setattr__(self, "probes", tuple(float(v) for v in self.probes))
+        if self.start is not None:
+            object.__setattr__(self, "start", float(self.start))
+
+
+@dataclass(frozen=True)  # TODO kw_only
 class EffectParam:
     """One parameter of an effect, declared once: its physical range and how the diagnosis fits it.
 
@@ -74,6 +120,7 @@ class EffectParam:
     ``fitted=False``: a switch or constant of the form, never fitted (a piston count, a flag).
     ``only_with``: a shape that shapes one alternative form alone (a bristle stiffness), named by
     that form's magnitude; the other forms are screened and fitted without it.
+    An effect module makes them with :func:`param` from a rig's :class:`Span`.
     """
 
     role: str
@@ -95,7 +142,42 @@ class EffectParam:
     only_with: str | None = None
 
 
-@dataclass(frozen=True)
+def param(
+    *,
+    role: str,
+    name: str,
+    unit: str,
+    span: Span,
+    magnitude: bool = True,
+    fitted: bool = True,
+    boolean: bool = False,
+    only_with: str | None = None,
+) -> EffectParam:
+    """The declaration of the parameter an effect's form reads as ``role``, under the rig's field
+    ``name`` and ``unit``, taking the values of ``span``; ``magnitude=False`` for a shape (a
+    Stribeck speed), ``fitted=False`` for a constant of the form."""
+    fit_low, fit_high = span.fit if span.fit is not None else (None, None)
+    return EffectParam(
+        role=role,
+        name=name,
+        unit=unit,
+        null=span.null,
+        low=span.low,
+        high=span.high,
+        fit_low=fit_low,
+        fit_high=fit_high,
+        probes=span.probes,
+        start=span.start,
+        log=span.log,
+        magnitude=magnitude,
+        tolerance=span.tolerance,
+        fitted=fitted,
+        boolean=boolean,
+        only_with=only_with,
+    )
+
+
+@dataclass(frozen=True)  # TODO kw_only
 class EffectState:
     """A state an effect adds: its name, typical magnitude, lower bound, whether steady_state solves
     for it, and its value at the start (a constant, or a rig state it starts equal to)."""
@@ -109,7 +191,7 @@ class EffectState:
     initial_from: str | None = None  # a rig state's name: start at its value
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True)  # TODO kw_only
 class Balance:
     """A force an effect's state carries that a drive at rest holds: a piston stuck on its seals has
     their bristles bent by whatever net force the chambers put on it. At a run's first sample that
@@ -124,7 +206,7 @@ class Balance:
     limit: Callable[[FloatArray, FloatArray, Mapping[str, int]], float]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True)  # TODO kw_only
 class EffectInput:
     """An input an effect adds (a logged reference signal): name, default and accepted range."""
 
@@ -135,28 +217,34 @@ class EffectInput:
     high: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True)  # TODO kw_only
 class Attachment:
     """One effect attached to one rig: its form at each site it replaces, its parameters, states
-    and inputs, and what the diagnosis needs of it.
+    and inputs, and what the diagnosis needs of it. An effect module's ``attach(...)`` makes it.
 
     ``forms``: site name -> the effect's template for that site (same signature as the site).
+    ``roles``: the global names the effect's forms read positions by (``Effect.roles``), every one
+    of which a composition must bind (an attachment without them: the forms' integer placeholders).
     ``jacobian``: column (a state name) -> the derivatives (state names) that may depend on it, added
     to the rig's declared sparsity (a state of an effect not attached is left out). ``clock``: the
     form reads the shared time state (``CLOCK``), added once for every attachment that asks.
     ``prepare``: makes the effect's states consistent with the rig's at the start of a fit window,
-    ``prepare(x, p, index)`` with ``index`` mapping the roles to positions. ``balances``: its
-    states that start a run holding a force (:class:`Balance`).
+    ``prepare(x, p, index, *helpers)`` with ``index`` mapping the roles to positions and
+    ``helpers`` the composed model's compiled functions of those names (the rig's template's, such
+    as ``valve_port_flows``). ``balances``: its states that start a run holding a force
+    (:class:`Balance`).
     """
 
     effect_id: str
     forms: Mapping[str, Callable[..., Any]]
+    roles: tuple[str, ...] = ()
     params: tuple[EffectParam, ...] = ()
     states: tuple[EffectState, ...] = ()
     inputs: tuple[EffectInput, ...] = ()
     jacobian: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     clock: bool = False
-    prepare: Callable[[FloatArray, FloatArray, Mapping[str, int]], None] | None = None
+    prepare: Callable[..., None] | None = None
+    helpers: tuple[str, ...] = ()
     balances: tuple[Balance, ...] = ()
     # how the diagnosis screens it: "grid" simulates each probe on its own (an effect non-linear in
     # its magnitude); "linear" superposes the probes' changes (ripples: a cos + b sin)
@@ -258,62 +346,134 @@ def _chained(forms: Sequence[Any], name: str, bindings: Mapping[str, Any], made:
     )
 
 
-def compose(
-    template: Template, attachments: Sequence[Attachment] = (), name: str | None = None
-) -> ComposedModel:
-    """The model of ``template``'s rig with ``attachments`` bound to its sites (module docstring)."""
-    base = template.base
-    model_name = name or base.name
-    attachments = tuple(attachments)
+def _check_sites(template: Template, attachments: Sequence[Attachment]) -> None:
+    """Every form at a site the rig has, and one effect at each site that takes one."""
+    rig = template.base.name
     sites = {site.name: site for site in template.sites}
     taken: dict[str, str] = {}
     for attachment in attachments:
         for site_name in attachment.forms:
             if site_name not in sites:
-                raise ValueError(f"effect {attachment.effect_id}: rig {base.name} has no site {site_name!r}")
+                raise CompositionError(
+                    f"rig {rig}", f"effect {attachment.effect_id}: rig {rig} has no site {site_name!r}"
+                )
             if site_name in taken and not sites[site_name].chain:
-                raise ValueError(
-                    f"site {site_name!r} of rig {base.name} takes one effect: "
-                    f"{taken[site_name]} and {attachment.effect_id} both attach there"
+                raise CompositionError(
+                    f"rig {rig}",
+                    f"site {site_name!r} of rig {rig} takes one effect: "
+                    f"{taken[site_name]} and {attachment.effect_id} both attach there",
                 )
             taken[site_name] = attachment.effect_id
 
-    field_names = base.params_type.field_names()
-    index: dict[str, int] = {}
-    effect_params = [param for attachment in attachments for param in attachment.params]
-    for k, param in enumerate(effect_params):
-        index[param.role] = len(field_names) + k
-    state_names = list(base.state_names)
-    scales = list(base.state_scales)
-    lower = list(base.state_lower_bounds) or [-math.inf] * len(state_names)
-    steady_free = list(base.steady_free)
-    initial: list[tuple[float, int | None]] = []
+
+def _read_globals(code: types.CodeType) -> set[str]:
+    """The global names a function's code reads, its nested functions' included."""
+    names = set(code.co_names)
+    for constant in code.co_consts:
+        if isinstance(constant, types.CodeType):
+            names |= _read_globals(constant)
+    return names
+
+
+def _roles(attachment: Attachment, form: Callable[..., Any]) -> set[str]:
+    """The roles ``form`` reads: the attachment's declared ones, or, for an attachment that declares
+    none, the integer placeholders of the form's module it reads (``STIC_EXCESS = 0``)."""
+    read = _read_globals(form.__code__)
+    if attachment.roles:
+        return read & set(attachment.roles)
+    placeholders = form.__globals__
+    return {n for n in read if n.isupper() and type(placeholders.get(n)) is int}
+
+
+def _check_bindings(rig: str, attachments: Sequence[Attachment], bindings: Mapping[str, int]) -> None:
+    """Every role a form reads is bound (else it would read position 0 of whatever it indexes),
+    and every role an attachment declares is one its effect's forms read (a misspelt role)."""
     for attachment in attachments:
-        if attachment.clock and "CLOCK" not in index:
-            index["CLOCK"] = len(state_names)
-            state_names.append("time_s")
-            scales.append(1.0)
-            lower.append(-math.inf)
-            steady_free.append(False)
-            initial.append((0.0, None))
+        declared = [
+            *(p.role for p in attachment.params),
+            *(s.role for s in attachment.states),
+            *(i.role for i in attachment.inputs),
+        ]
+        stray = [role for role in declared if attachment.roles and role not in attachment.roles]
+        if stray:
+            raise CompositionError(
+                f"rig {rig}",
+                f"effect {attachment.effect_id} declares the role {stray[0]!r}, which its forms never "
+                f"read (its roles: {', '.join(attachment.roles)})",
+            )
+        for site_name, form in attachment.forms.items():
+            unbound = sorted(_roles(attachment, form) - set(bindings))
+            if unbound:
+                raise CompositionError(
+                    f"rig {rig}",
+                    f"effect {attachment.effect_id}'s form at site {site_name!r} reads the role "
+                    f"{unbound[0]!r}, which rig {rig} binds to nothing: no parameter, state or input "
+                    "of the effect has that role and no site of the rig names it",
+                )
+
+
+@dataclass
+class _Layout:
+    """The composed model's states, inputs and parameters: the rig's, then the effects' in the
+    attachments' order, with every effect role's position (``index``)."""
+
+    index: dict[str, int]
+    params: list[EffectParam]
+    state_names: list[str]
+    scales: list[float]
+    lower: list[float]
+    steady_free: list[bool]
+    # each added state's start: a constant, or the position of the rig state it starts equal to
+    initial: list[tuple[float, int | None]]
+    input_names: list[str]
+    defaults: list[float]
+    limits: list[tuple[float, float]]
+
+
+def _add_state(layout: _Layout, role: str, state: EffectState, source: int | None) -> None:
+    layout.index[role] = len(layout.state_names)
+    layout.state_names.append(state.name)
+    layout.scales.append(state.scale)
+    layout.lower.append(state.lower)
+    layout.steady_free.append(state.steady_free)
+    layout.initial.append((state.initial, source))
+
+
+def _layout(base: PlantModel, attachments: Sequence[Attachment]) -> _Layout:
+    field_names = base.params_type.field_names()
+    params = [param for attachment in attachments for param in attachment.params]
+    layout = _Layout(
+        index={param.role: len(field_names) + k for k, param in enumerate(params)},
+        params=params,
+        state_names=list(base.state_names),
+        scales=list(base.state_scales),
+        lower=list(base.state_lower_bounds) or [-math.inf] * len(base.state_names),
+        steady_free=list(base.steady_free),
+        initial=[],
+        input_names=list(base.input_names),
+        defaults=list(base.input_defaults),
+        limits=list(base.input_limits),
+    )
+    clock = EffectState(role="CLOCK", name="time_s", scale=1.0, steady_free=False)
+    for attachment in attachments:
+        if attachment.clock and "CLOCK" not in layout.index:
+            _add_state(layout, "CLOCK", clock, None)
         for state in attachment.states:
-            index[state.role] = len(state_names)
-            state_names.append(state.name)
-            scales.append(state.scale)
-            lower.append(state.lower)
-            steady_free.append(state.steady_free)
             source = base.state_names.index(state.initial_from) if state.initial_from else None
-            initial.append((state.initial, source))
-    input_names = list(base.input_names)
-    defaults = list(base.input_defaults)
-    limits = list(base.input_limits)
+            _add_state(layout, state.role, state, source)
     for attachment in attachments:
         for extra in attachment.inputs:
-            index[extra.role] = len(input_names)
-            input_names.append(extra.name)
-            defaults.append(extra.default)
-            limits.append((extra.low, extra.high))
+            layout.index[extra.role] = len(layout.input_names)
+            layout.input_names.append(extra.name)
+            layout.defaults.append(extra.default)
+            layout.limits.append((extra.low, extra.high))
+    return layout
 
+
+def _jacobian_rows(
+    base: PlantModel, state_names: Sequence[str], attachments: Sequence[Attachment]
+) -> tuple[tuple[int, ...], ...]:
+    """The rig's sparsity (dense where it declares none) with the effects' dependencies added."""
     n_base = len(base.state_names)
     rows = [set(r) for r in base.jacobian_rows] or [set(range(n_base)) for _ in range(n_base)]
     rows += [set() for _ in range(len(state_names) - len(rows))]
@@ -322,21 +482,34 @@ def compose(
         for column, depends in attachment.jacobian.items():
             if column in state_names:
                 rows[state_names.index(column)] |= {state_names.index(d) for d in depends if d in state_names}
+    return tuple(tuple(sorted(r)) for r in rows)
 
-    tag = _signature(model_name, attachments)
-    # each site's rig quantities by the global names its forms use, then the effects' own positions
-    rig_bindings: dict[str, Any] = {}
+
+def _rig_bindings(template: Template) -> dict[str, int]:
+    """Each site's rig quantities by the global names its forms use: parameter or state positions."""
+    field_names = template.base.params_type.field_names()
+    bindings: dict[str, int] = {}
     for site in template.sites:
         for role, param_name in site.params.items():
-            rig_bindings[role] = field_names.index(param_name)
+            bindings[role] = field_names.index(param_name)
         for role, state_name in site.states.items():
-            rig_bindings[role] = base.state_names.index(state_name)
-    bindings: dict[str, Any] = {**rig_bindings, **index}
+            bindings[role] = template.base.state_names.index(state_name)
+    return bindings
+
+
+def _compile(
+    template: Template, attachments: Sequence[Attachment], bindings: Mapping[str, Any], tag: str
+) -> dict[str, Any]:
+    """The template's functions compiled with every site bound to its effects' forms (chained where
+    the site takes several) or to its identity; the clock's rate leads the chained site."""
     site_functions: dict[str, Any] = {}
     chain_copies: list[Any] = []
-    chained: list[Any] = [_clock_template] if "CLOCK" in index else []
+    chained: list[Any] = [_clock_template] if "CLOCK" in bindings else []
     if chained and not any(site.chain for site in template.sites):
-        raise ValueError(f"rig {base.name} has no chained site to integrate the clock its effects read")
+        raise CompositionError(
+            f"rig {template.base.name}",
+            f"rig {template.base.name} has no chained site to integrate the clock its effects read",
+        )
     for site in template.sites:
         forms = [a.forms[site.name] for a in attachments if site.name in a.forms]
         if site.chain:
@@ -360,24 +533,43 @@ def compose(
     }
     for copy in (*copies.values(), *chain_copies):
         copy.__globals__.update(callable_names)
-    compiled = {name_: dispatchers[name_] for name_ in template.functions}
+    return {name_: dispatchers[name_] for name_ in template.functions}
 
-    params_type = _params_type(base.params_type, effect_params, f"{base.params_type.__name__}_{tag}")
-    n_base_states = len(base.state_names)
+
+def _initial_guess(
+    base: PlantModel, initial: Sequence[tuple[float, int | None]]
+) -> Callable[[ModelParams, FloatArray], FloatArray]:
+    """The rig's initial guess with the added states after it (``_Layout.initial``)."""
+    if not initial:
+        return base.initial_guess
 
     def initial_guess(params: ModelParams, u: FloatArray) -> FloatArray:
         x_base = base.initial_guess(params, u[: len(base.input_names)])
         extra = [x_base[source] if source is not None else value for value, source in initial]
         return np.concatenate([x_base, np.asarray(extra, dtype=np.float64)])
 
-    preparers = [a.prepare for a in attachments if a.prepare is not None]
+    return initial_guess
+
+
+def _preparer(
+    attachments: Sequence[Attachment], bindings: Mapping[str, int], compiled: Mapping[str, Any]
+) -> Callable[[FloatArray, FloatArray], None]:
+    """``prepare_state(x, p)``: each attachment's ``prepare`` with its helpers, in order."""
+    calls = [
+        (a.prepare, tuple(compiled[name] for name in a.helpers)) for a in attachments if a.prepare is not None
+    ]
 
     def prepare_state(x: FloatArray, p: FloatArray) -> None:
-        for prepare in preparers:
-            prepare(x, p, bindings)
+        for prepare, helpers in calls:
+            prepare(x, p, bindings, *helpers)
 
-    balances = [b for a in attachments for b in a.balances]
-    derivative = compiled["derivative"]
+    return prepare_state
+
+
+def _balancer(
+    balances: Sequence[Balance], derivative: Any, bindings: Mapping[str, int], scales: Sequence[float]
+) -> Callable[[FloatArray, FloatArray, FloatArray], None]:
+    """``balance_start(x, u, p)``: each balanced state set to hold its steadied state's rate at zero."""
 
     def balance_start(x: FloatArray, u: FloatArray, p: FloatArray) -> None:
         dxdt = np.empty(x.size)
@@ -398,23 +590,52 @@ def compose(
                     break
                 x[held] = min(max(float(x[held]) - rate / slope, -bound), bound)
 
+    return balance_start
+
+
+def compose(
+    template: Template, attachments: Sequence[Attachment] = (), name: str | None = None
+) -> ComposedModel:
+    """The model of ``template``'s rig with ``attachments`` bound to its sites (module docstring).
+
+    A :class:`CompositionError` (a ``ConfigError`` and a ``ValueError``) names the rig when a form
+    attaches at a site the rig lacks or shares one that takes a single effect, or reads a role
+    nothing binds."""
+    base = template.base
+    model_name = name or base.name
+    attachments = tuple(attachments)
+    _check_sites(template, attachments)
+    layout = _layout(base, attachments)
+    bindings: dict[str, Any] = {**_rig_bindings(template), **layout.index}
+    _check_bindings(base.name, attachments, bindings)
+    tag = _signature(model_name, attachments)
+    compiled = _compile(template, attachments, bindings, tag)
+    params_type = _params_type(base.params_type, layout.params, f"{base.params_type.__name__}_{tag}")
     model = dataclasses.replace(
         base,
         name=model_name,
         params_type=params_type,
-        state_names=tuple(state_names),
-        state_scales=tuple(scales),
-        input_names=tuple(input_names),
-        input_defaults=tuple(defaults),
-        input_limits=tuple(limits),
+        state_names=tuple(layout.state_names),
+        state_scales=tuple(layout.scales),
+        input_names=tuple(layout.input_names),
+        input_defaults=tuple(layout.defaults),
+        input_limits=tuple(layout.limits),
         derivative=compiled["derivative"],
         outputs=compiled["outputs"],
-        initial_guess=initial_guess if len(state_names) > n_base_states else base.initial_guess,
-        steady_free=tuple(steady_free),
-        state_lower_bounds=tuple(lower),
-        jacobian_rows=tuple(tuple(sorted(r)) for r in rows),
+        initial_guess=_initial_guess(base, layout.initial),
+        steady_free=tuple(layout.steady_free),
+        state_lower_bounds=tuple(layout.lower),
+        jacobian_rows=_jacobian_rows(base, layout.state_names, attachments),
     )
-    return ComposedModel(model, attachments, bindings, compiled, prepare_state, balance_start)
+    balances = [b for a in attachments for b in a.balances]
+    return ComposedModel(
+        model,
+        attachments,
+        bindings,
+        compiled,
+        _preparer(attachments, bindings, compiled),
+        _balancer(balances, compiled["derivative"], bindings, layout.scales),
+    )
 
 
 class EffectLibrary:

@@ -114,10 +114,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
-from hil_plant.models.base import FloatArray
 from hil_plant.models.orifice import regularised_sqrt
 
 P_ATM_PA = 1.0e5
@@ -321,20 +319,3 @@ def current_ripple(time_s: float, sin_amp: float, cos_amp: float, frequency_hz: 
         return 0.0
     phase = 2.0 * math.pi * frequency_hz * time_s
     return sin_amp * math.sin(phase) + cos_amp * math.cos(phase)
-
-
-def delayed(signal: FloatArray, delay_s: float, dt_s: float) -> FloatArray:
-    """The signal seen through a transport delay (``sensor_delay``), linear interpolation.
-
-    The first samples, for which the delayed value lies before the record, repeat the first value.
-    """
-    if delay_s <= 0.0:
-        return signal
-    shift = delay_s / dt_s
-    index = np.arange(signal.size, dtype=np.float64) - shift
-    return np.interp(index, np.arange(signal.size, dtype=np.float64), signal)
-
-
-def calibrated(signal: FloatArray, gain: float, bias: float) -> FloatArray:
-    """The signal seen through a transducer of the given gain and offset (``sensor_bias_gain``)."""
-    return gain * signal + bias
