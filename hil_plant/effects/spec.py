@@ -15,7 +15,11 @@ The contract of an effect module (``hil_plant.effects``), where an extender look
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
+
+from hil_plant.models.compose import Attachment
 
 __all__ = ["LINEAR", "ROTARY", "Effect", "Motion"]
 
@@ -39,6 +43,11 @@ class Effect:
     def __post_init__(self) -> None:
         if self.acts_on not in ("plant", "readings"):
             raise ValueError(f"effect {self.id}: acts_on must be 'plant' or 'readings', not {self.acts_on!r}")
+
+    def attachment(self, *, forms: Mapping[str, Callable[..., Any]], **declared: Any) -> Attachment:
+        """This effect's forms at a rig's sites with its declarations (``Attachment``'s fields):
+        what an effect's ``attach(...)`` returns, its roles those of this declaration."""
+        return Attachment(effect_id=self.id, roles=self.roles, forms=forms, **declared)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -22,7 +22,7 @@ from hil_plant.effects import (
     valve_dead_band,
     valve_dynamics,
 )
-from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState
+from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState, Span
 from hil_plant.rigs.cylinder.equations import TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -129,23 +129,11 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         jacobian={"velocity_m_s": ("load_z",), "load_z": ("velocity_m_s", "load_z")},
         prepare=partial(load_friction.prepare, sliding_speed=1.0e-3),
     ),
-    _A(
-        "valve_dead_band",
-        forms={"valve_opening": valve_dead_band.valve_opening},
-        params=(
-            _P(
-                "DB_WIDTH",
-                "gap_dead_band_frac",
-                "1",
-                0.0,
-                0.0,
-                0.5,
-                0.0,
-                0.3,
-                probes=(0.02, 0.06, 0.15),
-                tolerance=0.003,
-            ),
-        ),
+    # a lap of 2 / 6 / 15 % of the spool's travel
+    valve_dead_band.attach(
+        width=Span(null=0.0, low=0.0, high=0.5, fit=(0.0, 0.3), probes=(0.02, 0.06, 0.15), tolerance=0.003),
+        unit="1",
+        suffix="frac",
     ),
     _A(
         "friction_stiction",

@@ -33,7 +33,7 @@ from hil_plant.effects import (
     valve_dynamics,
 )
 from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import Attachment, EffectInput, EffectLibrary, EffectParam, EffectState
+from hil_plant.models.compose import Attachment, EffectInput, EffectLibrary, EffectParam, EffectState, Span
 from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -189,23 +189,11 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         },
         prepare=_prepare_lines,
     ),
-    _A(
-        "valve_dead_band",
-        forms={"valve_opening": valve_dead_band.valve_opening},
-        params=(
-            _P(
-                "DB_WIDTH",
-                "gap_dead_band_mA",
-                "mA",
-                0.0,
-                0.0,
-                15.0,
-                0.0,
-                10.0,
-                probes=(0.3, 1.0, 2.5),
-                tolerance=0.05,
-            ),
-        ),
+    # a lap of 0.3 / 1 / 2.5 mA is clearly visible on a 15 mA valve
+    valve_dead_band.attach(
+        width=Span(null=0.0, low=0.0, high=15.0, fit=(0.0, 10.0), probes=(0.3, 1.0, 2.5), tolerance=0.05),
+        unit="mA",
+        suffix="mA",
     ),
     _A(
         "friction_stiction",
