@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 import hil_plant.gap.diagnosis as diagnosis_module
+from hil_plant.effects.friction_stiction import lugre_level, lugre_rate, stribeck_excess
 from hil_plant.gap.effects import FitParam, PlantEffect
 from hil_plant.gap.plants import plant_effects
 from hil_plant.gap.rank import Entry, HeldOut
 from hil_plant.gap.screen import _points
-from hil_plant.models.effects import lugre_level, lugre_rate, stribeck_excess
 from hil_plant.rigs.cylinder import effects as cylinder_effects
 from hil_plant.rigs.cylinder.equations import CylinderParams
 from hil_plant.rigs.hst import effects as hst_effects

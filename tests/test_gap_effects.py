@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hil_plant.effects.friction_stiction import stribeck_excess
 from hil_plant.effects.sensor_delay import delayed
 from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.plants import gap_plant
@@ -25,7 +26,6 @@ from hil_plant.models.effects import (
     line_loss_supply_pressure,
     orifice_law_flow,
     poppet_opening,
-    stribeck_excess,
 )
 from hil_plant.rigs.cylinder.effects import library as cylinder_library
 from hil_plant.rigs.hst.effects import library

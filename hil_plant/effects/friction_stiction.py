@@ -14,8 +14,9 @@ T_c tanh(w / w_reg) (T_c = COULOMB, the rig's own parameter)::
     T_b = W + (sigma_1 / sigma_0) W' - T_c tanh(w / w_reg)
     W'  = sigma_0 (w - |w| W / g(w)),   g(w) = T_c + T_l exp(-(w / w_str)^2)
 
-W = LUGRE_W, the bristles' force (a state the form adds), T_l = LUGRE_EXCESS (breakaway above
-Coulomb), sigma_0 = LUGRE_STIFFNESS, sigma_1 = LUGRE_DAMPING; the Stribeck speed is shared with the
+W = LUGRE_W, the bristles' force sigma_0 z (a state the form adds; N or N m, z their mean
+deflection), T_l = LUGRE_EXCESS (breakaway above Coulomb), sigma_0 = LUGRE_STIFFNESS (N/m or
+N m/rad), sigma_1 = LUGRE_DAMPING (N s/m or N m s/rad); the Stribeck speed is shared with the
 static map. Null: T_l = 0 (the bristles then carry no force and the rig's Coulomb term stands).
 Sliding steadily it is the static map; at a reversal or a start from rest the drive sits on the
 bristles' spring and damper first (presliding), which the static map cannot give. At a run's first
@@ -33,11 +34,57 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
-from hil_plant.effects.spec import Effect
+from numba import njit
+
+from hil_plant.effects.spec import Effect, Motion
 from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import Balance
-from hil_plant.models.effects import lugre_level, lugre_rate, stribeck_excess
+from hil_plant.models.compose import Attachment, Balance, EffectState, Span, param
+
+__all__ = ["EFFECT", "Bristles", "attach", "attach_seal", "lugre_level", "lugre_rate", "stribeck_excess"]
+
+EFFECT = Effect(
+    id="friction_stiction",
+    description="stiction/Stribeck friction of the drive at low speed: a static map or bristles",
+    roles=(
+        "STIC_EXCESS",
+        "STIC_SPEED",
+        "V_REG",
+        "LUGRE_EXCESS",
+        "LUGRE_STIFFNESS",
+        "LUGRE_DAMPING",
+        "LUGRE_W",
+        "COULOMB",
+        "SPEED_STATE",
+        "SEAL_COULOMB",
+    ),
+)
+
+
+@njit(cache=True)
+def stribeck_excess(speed: float, breakaway_excess: float, v_stribeck: float, v_reg: float) -> float:
+    """T_s(w): friction above the Coulomb level near zero speed (the static map)."""
+    if breakaway_excess <= 0.0 or v_stribeck <= 0.0:
+        return 0.0
+    ratio = speed / v_stribeck
+    return breakaway_excess * math.exp(-ratio * ratio) * math.tanh(speed / v_reg)
+
+
+@njit(cache=True)
+def lugre_level(speed: float, coulomb: float, breakaway_excess: float, v_stribeck: float) -> float:
+    """g(w) of the bristle form: the force it settles to sliding at ``speed``."""
+    ratio = speed / v_stribeck
+    return coulomb + breakaway_excess * math.exp(-ratio * ratio)
+
+
+@njit(cache=True)
+def lugre_rate(bristle_force: float, speed: float, level: float, stiffness: float) -> float:
+    """W' of the bristles' force W = sigma_0 z."""
+    if level <= 0.0:
+        return 0.0
+    return stiffness * (speed - abs(speed) * bristle_force / level)
+
 
 STIC_EXCESS = 0  # bound by hil_plant.models.compose
 STIC_SPEED = 0
@@ -90,7 +137,7 @@ def bristle_limit(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> flo
 
 #: the bristle form's start balance, as every rig that attaches it declares it: its force holds the
 #: rig's speed state steady at a run's first sample, within the breakaway
-BRISTLE_BALANCE = Balance("LUGRE_W", "SPEED_STATE", bristle_limit)
+BRISTLE_BALANCE = Balance(state="LUGRE_W", steadied="SPEED_STATE", limit=bristle_limit)
 
 
 def prepare(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:
@@ -114,19 +161,109 @@ def seal_friction(speed: float, x: FloatArray, p: FloatArray) -> float:
     )
 
 
-EFFECT = Effect(
-    id="friction_stiction",
-    description="stiction/Stribeck friction of the drive at low speed: a static map or bristles",
-    roles=(
-        "STIC_EXCESS",
-        "STIC_SPEED",
-        "V_REG",
-        "LUGRE_EXCESS",
-        "LUGRE_STIFFNESS",
-        "LUGRE_DAMPING",
-        "LUGRE_W",
-        "COULOMB",
-        "SPEED_STATE",
-        "SEAL_COULOMB",
-    ),
-)
+@dataclass(frozen=True, kw_only=True)
+class Bristles:
+    """The bristle form's own shapes: the bristles' stiffness sigma_0 and damping sigma_1 (a rig's
+    seals' or bearings'), and the bristle force's typical magnitude (its state's scale)."""
+
+    stiffness: Span
+    damping: Span
+    force_scale: float
+
+
+def attach(
+    *,
+    motion: Motion,
+    speed_state: str,
+    breakaway: Span,
+    stribeck_speed: Span,
+    bristles: Bristles | None = None,
+) -> Attachment:
+    """Breakaway friction at the site friction_excess of a drive whose speed is ``speed_state``:
+    the static map, and with ``bristles`` the bristle form beside it (its force a state, fitted
+    apart from the map: the same ``breakaway`` above Coulomb, carried by the bristles)."""
+    excess = param(
+        role="STIC_EXCESS", name=f"gap_stiction_excess_{motion.force_tag}", unit=motion.force, span=breakaway
+    )
+    speed = param(
+        role="STIC_SPEED",
+        name=f"gap_stribeck_speed_{motion.speed_tag}",
+        unit=motion.speed,
+        span=stribeck_speed,
+        magnitude=False,
+    )
+    if bristles is None:
+        return EFFECT.attachment(forms={"friction_excess": friction_excess}, params=(excess, speed))
+    carried = param(
+        role="LUGRE_EXCESS", name=f"gap_bristle_excess_{motion.force_tag}", unit=motion.force, span=breakaway
+    )
+    shapes = (
+        param(
+            role="LUGRE_STIFFNESS",
+            name=f"gap_bristle_stiffness_{motion.stiffness_tag}",
+            unit=motion.stiffness,
+            span=bristles.stiffness,
+            magnitude=False,
+            only_with=carried.name,
+        ),
+        param(
+            role="LUGRE_DAMPING",
+            name=f"gap_bristle_damping_{motion.damping_tag}",
+            unit=motion.damping,
+            span=bristles.damping,
+            magnitude=False,
+            only_with=carried.name,
+        ),
+    )
+    force = f"bristle_{motion.force_word}_{motion.force_tag}"
+    return EFFECT.attachment(
+        forms={"friction_excess": bristle_friction_excess, "effect_states": bristle_states},
+        params=(excess, carried, speed, *shapes),
+        states=(EffectState(role="LUGRE_W", name=force, scale=bristles.force_scale),),
+        jacobian={speed_state: (force,), force: (speed_state, force)},
+        prepare=prepare,
+        # a drive logged still or creeping has its seals holding the net force on it
+        balances=(BRISTLE_BALANCE,),
+        alternatives=True,
+    )
+
+
+def attach_seal(
+    *, motion: Motion, coulomb: Span, breakaway: Span, stribeck_speed: Span, regularisation: Span
+) -> Attachment:
+    """The whole seal friction at the site friction_excess of a rig whose equations carry none:
+    its Coulomb level (the magnitude), the breakaway above it and the Stribeck speed (shapes), and
+    the Coulomb term's regularisation speed (a constant: the rig has no friction law to take it
+    from)."""
+    return EFFECT.attachment(
+        forms={"friction_excess": seal_friction},
+        params=(
+            param(
+                role="SEAL_COULOMB",
+                name=f"gap_seal_coulomb_{motion.force_tag}",
+                unit=motion.force,
+                span=coulomb,
+            ),
+            param(
+                role="STIC_EXCESS",
+                name=f"gap_seal_breakaway_excess_{motion.force_tag}",
+                unit=motion.force,
+                span=breakaway,
+                magnitude=False,
+            ),
+            param(
+                role="STIC_SPEED",
+                name=f"gap_seal_stribeck_{motion.speed_tag}",
+                unit=motion.speed,
+                span=stribeck_speed,
+                magnitude=False,
+            ),
+            param(
+                role="V_REG",
+                name=f"gap_seal_v_reg_{motion.speed_tag}",
+                unit=motion.speed,
+                span=regularisation,
+                fitted=False,
+            ),
+        ),
+    )

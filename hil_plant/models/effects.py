@@ -122,30 +122,6 @@ P_ATM_PA = 1.0e5
 
 
 @njit(cache=True)
-def stribeck_excess(speed: float, breakaway_excess: float, v_stribeck: float, v_reg: float) -> float:
-    """Friction above the Coulomb level near zero speed (``friction_stiction``)."""
-    if breakaway_excess <= 0.0 or v_stribeck <= 0.0:
-        return 0.0
-    ratio = speed / v_stribeck
-    return breakaway_excess * math.exp(-ratio * ratio) * math.tanh(speed / v_reg)
-
-
-@njit(cache=True)
-def lugre_level(speed: float, coulomb: float, breakaway_excess: float, v_stribeck: float) -> float:
-    """g(v) of the LuGre friction (``friction_stiction``): the force it settles to sliding at ``speed``."""
-    ratio = speed / v_stribeck
-    return coulomb + breakaway_excess * math.exp(-ratio * ratio)
-
-
-@njit(cache=True)
-def lugre_rate(bristle_force: float, speed: float, level: float, stiffness: float) -> float:
-    """w' of the LuGre friction's bristle force w = sigma_0 z (``friction_stiction``)."""
-    if level <= 0.0:
-        return 0.0
-    return stiffness * (speed - abs(speed) * bristle_force / level)
-
-
-@njit(cache=True)
 def bouc_wen_rate(z: float, speed: float, yield_travel: float, shape_n: float, beta: float) -> float:
     """dz/dt of the normalised Bouc-Wen hysteresis (``load_friction``); z stays in [-1, 1]."""
     if yield_travel <= 0.0:

@@ -9,7 +9,6 @@ every rig; the forms are in
 
 from __future__ import annotations
 
-from dataclasses import replace
 from functools import partial
 
 from hil_plant.effects import (
@@ -22,6 +21,7 @@ from hil_plant.effects import (
     valve_dead_band,
     valve_dynamics,
 )
+from hil_plant.effects.spec import LINEAR
 from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState, Span
 from hil_plant.rigs.cylinder.equations import TEMPLATE
 
@@ -29,21 +29,6 @@ __all__ = ["ATTACHMENTS", "attach", "library"]
 
 _A = Attachment
 _P = EffectParam
-
-#: The breakaway force above the Coulomb level, of the static friction map (and, renamed, of the
-#: bristle form)
-_BREAKAWAY = _P(
-    "STIC_EXCESS",
-    "gap_stiction_excess_N",
-    "N",
-    0.0,
-    0.0,
-    1e5,
-    0.0,
-    2000.0,
-    probes=(20.0, 80.0),
-    tolerance=2.0,
-)
 
 #: In state order: the clock (the command ripple's phase), then the load's hysteresis state.
 ATTACHMENTS: tuple[Attachment, ...] = (
@@ -135,73 +120,30 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         unit="1",
         suffix="frac",
     ),
-    _A(
-        "friction_stiction",
-        # the static map, or the seals' bristles (LuGre) in place of the rig's Coulomb term
-        forms={
-            "friction_excess": friction_stiction.bristle_friction_excess,
-            "effect_states": friction_stiction.bristle_states,
-        },
-        params=(
-            _BREAKAWAY,
-            # the same breakaway above Coulomb, carried by the bristles
-            replace(_BREAKAWAY, role="LUGRE_EXCESS", name="gap_bristle_excess_N"),
-            _P(
-                "STIC_SPEED",
-                "gap_stribeck_speed_m_s",
-                "m/s",
-                0.01,
-                1e-6,
-                10.0,
-                1e-4,
-                0.5,
-                start=0.01,
-                log=True,
-                magnitude=False,
-            ),
-            # a seal's bristles: 1e6 N/m bends them 15 um under the rig's 15 N of Coulomb friction,
-            # and 1e3 N s/m damps the 10 kg piston on them to a sixth of critical; the piston's
-            # presliding resonance moves with the stiffness, and a fit started half a decade
-            # from it finds it seldom, so the screen probes it in half-decades
-            _P(
-                "LUGRE_STIFFNESS",
-                "gap_bristle_stiffness_N_m",
-                "N/m",
-                1.0e6,
-                1.0e2,
-                1.0e10,
-                1.0e4,
-                1.0e8,
+    # the static map, or the seals' bristles (LuGre) in place of the rig's Coulomb term; a piston
+    # logged settled or creeping has its seals holding the chambers' net force
+    friction_stiction.attach(
+        motion=LINEAR,
+        speed_state="velocity_m_s",
+        breakaway=Span(null=0.0, low=0.0, high=1e5, fit=(0.0, 2000.0), probes=(20.0, 80.0), tolerance=2.0),
+        stribeck_speed=Span(null=0.01, low=1e-6, high=10.0, fit=(1e-4, 0.5), start=0.01, log=True),
+        # a seal's bristles: 1e6 N/m bends them 15 um under the rig's 15 N of Coulomb friction,
+        # and 1e3 N s/m damps the 10 kg piston on them to a sixth of critical; the piston's
+        # presliding resonance moves with the stiffness, and a fit started half a decade
+        # from it finds it seldom, so the screen probes it in half-decades
+        bristles=friction_stiction.Bristles(
+            stiffness=Span(
+                null=1.0e6,
+                low=1.0e2,
+                high=1.0e10,
+                fit=(1.0e4, 1.0e8),
                 probes=(3.0e5, 1.0e6, 3.0e6, 1.0e7),
                 start=1.0e6,
                 log=True,
-                magnitude=False,
-                only_with="gap_bristle_excess_N",
             ),
-            _P(
-                "LUGRE_DAMPING",
-                "gap_bristle_damping_Ns_m",
-                "N s/m",
-                1.0e3,
-                1.0,
-                1.0e6,
-                10.0,
-                1.0e5,
-                start=1.0e3,
-                log=True,
-                magnitude=False,
-                only_with="gap_bristle_excess_N",
-            ),
+            damping=Span(null=1.0e3, low=1.0, high=1.0e6, fit=(10.0, 1.0e5), start=1.0e3, log=True),
+            force_scale=10.0,
         ),
-        states=(EffectState("LUGRE_W", "bristle_force_N", 10.0),),
-        jacobian={
-            "velocity_m_s": ("bristle_force_N",),
-            "bristle_force_N": ("velocity_m_s", "bristle_force_N"),
-        },
-        prepare=friction_stiction.prepare,
-        # a piston logged settled or creeping has its seals holding the chambers' net force
-        balances=(friction_stiction.BRISTLE_BALANCE,),
-        alternatives=True,
     ),
     _A(
         "bulk_modulus",

@@ -16,7 +16,6 @@ datasheet spread gives (leakage within about 30 %, stiffness within 15 %).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import replace
 from functools import partial
 
 from hil_plant.effects import (
@@ -32,6 +31,7 @@ from hil_plant.effects import (
     valve_dead_band,
     valve_dynamics,
 )
+from hil_plant.effects.spec import ROTARY
 from hil_plant.models.base import FloatArray
 from hil_plant.models.compose import Attachment, EffectInput, EffectLibrary, EffectParam, EffectState, Span
 from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
@@ -49,21 +49,6 @@ def _prepare_supply(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> N
 
 _A = Attachment
 _P = EffectParam
-
-#: The breakaway torque above the Coulomb level, of the static friction map (and, renamed, of the
-#: bristle form)
-_BREAKAWAY = _P(
-    "STIC_EXCESS",
-    "gap_stiction_excess_Nm",
-    "N m",
-    0.0,
-    0.0,
-    100.0,
-    0.0,
-    30.0,
-    probes=(1.0, 4.0),
-    tolerance=0.2,
-)
 
 #: In state order: the load's hysteresis state, then the clock (the ripples' phase), the lines, the
 #: bristles' torque, then the supply accumulator's sag.
@@ -195,74 +180,31 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         unit="mA",
         suffix="mA",
     ),
-    _A(
-        "friction_stiction",
-        # the static map, or the shaft seals' and pistons' bristles (LuGre) in place of the rig's
-        # Coulomb term
-        forms={
-            "friction_excess": friction_stiction.bristle_friction_excess,
-            "effect_states": friction_stiction.bristle_states,
-        },
-        params=(
-            _BREAKAWAY,
-            # the same breakaway above Coulomb, carried by the bristles
-            replace(_BREAKAWAY, role="LUGRE_EXCESS", name="gap_bristle_excess_Nm"),
-            _P(
-                "STIC_SPEED",
-                "gap_stribeck_speed_rad_s",
-                "rad/s",
-                1.0,
-                1e-3,
-                100.0,
-                0.05,
-                30.0,
-                probes=(0.7, 1.5, 3.0),
-                start=3.0,
-                log=True,
-                magnitude=False,
-            ),
-            # bristles that bend a milliradian under the rig's 2.5 N m of Coulomb friction, damped to a
-            # sixth of critical on the motor's and pump's 0.014 kg m^2 (2 sqrt(sigma_0 J) / 6); the
-            # presliding resonance moves with the stiffness, so the screen probes it in half-decades
-            _P(
-                "LUGRE_STIFFNESS",
-                "gap_bristle_stiffness_Nm_rad",
-                "N m/rad",
-                2.5e3,
-                1.0,
-                1.0e7,
-                10.0,
-                1.0e6,
+    # the static map, or the shaft seals' and pistons' bristles (LuGre) in place of the rig's
+    # Coulomb term; a shaft logged still or creeping has its bearings and seals holding the net torque
+    friction_stiction.attach(
+        motion=ROTARY,
+        speed_state="omega_rad_s",
+        breakaway=Span(null=0.0, low=0.0, high=100.0, fit=(0.0, 30.0), probes=(1.0, 4.0), tolerance=0.2),
+        stribeck_speed=Span(
+            null=1.0, low=1e-3, high=100.0, fit=(0.05, 30.0), probes=(0.7, 1.5, 3.0), start=3.0, log=True
+        ),
+        # bristles that bend a milliradian under the rig's 2.5 N m of Coulomb friction, damped to a
+        # sixth of critical on the motor's and pump's 0.014 kg m^2 (2 sqrt(sigma_0 J) / 6); the
+        # presliding resonance moves with the stiffness, so the screen probes it in half-decades
+        bristles=friction_stiction.Bristles(
+            stiffness=Span(
+                null=2.5e3,
+                low=1.0,
+                high=1.0e7,
+                fit=(10.0, 1.0e6),
                 probes=(8.0e2, 2.5e3, 8.0e3, 2.5e4),
                 start=2.5e3,
                 log=True,
-                magnitude=False,
-                only_with="gap_bristle_excess_Nm",
             ),
-            _P(
-                "LUGRE_DAMPING",
-                "gap_bristle_damping_Nms_rad",
-                "N m s/rad",
-                2.0,
-                1.0e-3,
-                1.0e4,
-                1.0e-2,
-                1.0e3,
-                start=2.0,
-                log=True,
-                magnitude=False,
-                only_with="gap_bristle_excess_Nm",
-            ),
+            damping=Span(null=2.0, low=1.0e-3, high=1.0e4, fit=(1.0e-2, 1.0e3), start=2.0, log=True),
+            force_scale=1.0,
         ),
-        states=(EffectState("LUGRE_W", "bristle_torque_Nm", 1.0),),
-        jacobian={
-            "omega_rad_s": ("bristle_torque_Nm",),
-            "bristle_torque_Nm": ("omega_rad_s", "bristle_torque_Nm"),
-        },
-        prepare=friction_stiction.prepare,
-        # a shaft logged still or creeping has its bearings and seals holding the net torque on it
-        balances=(friction_stiction.BRISTLE_BALANCE,),
-        alternatives=True,
     ),
     _A(
         "load_valve_nonlinear",

@@ -13,7 +13,8 @@ from __future__ import annotations
 from functools import partial
 
 from hil_plant.effects import friction_stiction, load_friction, valve_dynamics
-from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState
+from hil_plant.effects.spec import LINEAR
+from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState, Span
 from hil_plant.rigs.mts_press.equations import TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -59,50 +60,13 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         jacobian={"velocity_m_s": ("load_z",), "load_z": ("velocity_m_s", "load_z")},
         prepare=partial(load_friction.prepare, sliding_speed=1.0e-3),
     ),
-    _A(
-        "friction_stiction",
-        forms={"friction_excess": friction_stiction.seal_friction},
-        params=(
-            _P(
-                "SEAL_COULOMB",
-                "gap_seal_coulomb_N",
-                "N",
-                0.0,
-                0.0,
-                1e6,
-                0.0,
-                1e5,
-                probes=(300.0, 1000.0),
-                tolerance=20.0,
-            ),
-            _P(
-                "STIC_EXCESS",
-                "gap_seal_breakaway_excess_N",
-                "N",
-                0.0,
-                0.0,
-                1e6,
-                0.0,
-                1e5,
-                start=100.0,
-                magnitude=False,
-            ),
-            _P(
-                "STIC_SPEED",
-                "gap_seal_stribeck_m_s",
-                "m/s",
-                5.0e-3,
-                1e-6,
-                10.0,
-                1e-5,
-                0.5,
-                start=5e-3,
-                log=True,
-                magnitude=False,
-            ),
-            # the press has no friction law of its own to take the regularisation speed from
-            _P("V_REG", "gap_seal_v_reg_m_s", "m/s", 1.0e-3, 1e-7, 1.0, fitted=False),
-        ),
+    # the press has no friction law of its own: the form is the seals' whole friction
+    friction_stiction.attach_seal(
+        motion=LINEAR,
+        coulomb=Span(null=0.0, low=0.0, high=1e6, fit=(0.0, 1e5), probes=(300.0, 1000.0), tolerance=20.0),
+        breakaway=Span(null=0.0, low=0.0, high=1e6, fit=(0.0, 1e5), start=100.0),
+        stribeck_speed=Span(null=5.0e-3, low=1e-6, high=10.0, fit=(1e-5, 0.5), start=5e-3, log=True),
+        regularisation=Span(null=1.0e-3, low=1e-7, high=1.0),
     ),
     _A(
         "valve_dynamics",
