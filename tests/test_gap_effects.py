@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from hil_plant.effects.friction_stiction import stribeck_excess
+from hil_plant.effects.load_friction import bouc_wen_rate
 from hil_plant.effects.sensor_delay import delayed
 from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.plants import gap_plant
@@ -19,7 +20,6 @@ from hil_plant.models.base import ModelParams, PlantModel
 from hil_plant.models.effects import (
     accumulator_sag_rate,
     air_stiffness_factor,
-    bouc_wen_rate,
     current_ripple,
     displacement_ripple,
     laminar_line_loss_supply_pressure,

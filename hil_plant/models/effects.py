@@ -122,16 +122,6 @@ P_ATM_PA = 1.0e5
 
 
 @njit(cache=True)
-def bouc_wen_rate(z: float, speed: float, yield_travel: float, shape_n: float, beta: float) -> float:
-    """dz/dt of the normalised Bouc-Wen hysteresis (``load_friction``); z stays in [-1, 1]."""
-    if yield_travel <= 0.0:
-        return 0.0
-    sign_vz = 1.0 if speed * z >= 0.0 else -1.0
-    magnitude = abs(z) ** shape_n
-    return speed / yield_travel * (1.0 - magnitude * (beta * sign_vz + 1.0 - beta))
-
-
-@njit(cache=True)
 def poppet_opening(dp_Pa: float, full_open_Pa: float, stop_sharpness: float) -> float:
     """Opening fraction of a loading valve's poppet (``load_valve_nonlinear``), 0..1.
 

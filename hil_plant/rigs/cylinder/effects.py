@@ -9,8 +9,6 @@ every rig; the forms are in
 
 from __future__ import annotations
 
-from functools import partial
-
 from hil_plant.effects import (
     bulk_modulus,
     drive_current_noise,
@@ -22,7 +20,7 @@ from hil_plant.effects import (
     valve_dynamics,
 )
 from hil_plant.effects.spec import LINEAR
-from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState, Span
+from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, Span
 from hil_plant.rigs.cylinder.equations import TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -78,41 +76,12 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         clock=True,
         screen="linear",
     ),
-    _A(
-        "load_friction",
-        forms={"load_reaction": load_friction.load_reaction, "effect_states": load_friction.effect_states},
-        params=(
-            _P(
-                "LOAD_YIELD",
-                "gap_load_yield_N",
-                "N",
-                0.0,
-                0.0,
-                1e6,
-                0.0,
-                5000.0,
-                probes=(20.0, 80.0),
-                tolerance=2.0,
-            ),
-            _P(
-                "LOAD_TRAVEL",
-                "gap_load_yield_travel_m",
-                "m",
-                2.0e-4,
-                1e-7,
-                1.0,
-                1e-6,
-                1e-2,
-                start=2e-4,
-                log=True,
-                magnitude=False,
-            ),
-            load_friction.SHAPE,
-            load_friction.BETA,
-        ),
-        states=(EffectState("LOAD_Z", "load_z", 1.0, lower=-1.0),),
-        jacobian={"velocity_m_s": ("load_z",), "load_z": ("velocity_m_s", "load_z")},
-        prepare=partial(load_friction.prepare, sliding_speed=1.0e-3),
+    load_friction.attach(
+        motion=LINEAR,
+        speed_state="velocity_m_s",
+        yield_level=Span(null=0.0, low=0.0, high=1e6, fit=(0.0, 5000.0), probes=(20.0, 80.0), tolerance=2.0),
+        travel=Span(null=2.0e-4, low=1e-7, high=1.0, fit=(1e-6, 1e-2), start=2e-4, log=True),
+        sliding_speed=1.0e-3,
     ),
     # a lap of 2 / 6 / 15 % of the spool's travel
     valve_dead_band.attach(

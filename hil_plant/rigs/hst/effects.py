@@ -16,7 +16,6 @@ datasheet spread gives (leakage within about 30 %, stiffness within 15 %).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from functools import partial
 
 from hil_plant.effects import (
     bulk_modulus,
@@ -53,41 +52,12 @@ _P = EffectParam
 #: In state order: the load's hysteresis state, then the clock (the ripples' phase), the lines, the
 #: bristles' torque, then the supply accumulator's sag.
 ATTACHMENTS: tuple[Attachment, ...] = (
-    _A(
-        "load_friction",
-        forms={"load_reaction": load_friction.load_reaction, "effect_states": load_friction.effect_states},
-        params=(
-            _P(
-                "LOAD_YIELD",
-                "gap_load_yield_Nm",
-                "N m",
-                0.0,
-                0.0,
-                100.0,
-                0.0,
-                30.0,
-                probes=(0.7, 2.5),
-                tolerance=0.1,
-            ),
-            _P(
-                "LOAD_TRAVEL",
-                "gap_load_yield_angle_rad",
-                "rad",
-                0.05,
-                1e-5,
-                10.0,
-                1e-3,
-                3.0,
-                start=0.05,
-                log=True,
-                magnitude=False,
-            ),
-            load_friction.SHAPE,
-            load_friction.BETA,
-        ),
-        states=(EffectState("LOAD_Z", "load_z", 1.0, lower=-1.0),),
-        jacobian={"omega_rad_s": ("load_z",), "load_z": ("omega_rad_s", "load_z")},
-        prepare=partial(load_friction.prepare, sliding_speed=0.5),
+    load_friction.attach(
+        motion=ROTARY,
+        speed_state="omega_rad_s",
+        yield_level=Span(null=0.0, low=0.0, high=100.0, fit=(0.0, 30.0), probes=(0.7, 2.5), tolerance=0.1),
+        travel=Span(null=0.05, low=1e-5, high=10.0, fit=(1e-3, 3.0), start=0.05, log=True),
+        sliding_speed=0.5,
     ),
     _A(
         "piston_ripple",

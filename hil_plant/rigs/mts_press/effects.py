@@ -10,11 +10,9 @@ current.
 
 from __future__ import annotations
 
-from functools import partial
-
 from hil_plant.effects import friction_stiction, load_friction, valve_dynamics
 from hil_plant.effects.spec import LINEAR
-from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState, Span
+from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, Span
 from hil_plant.rigs.mts_press.equations import TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -23,42 +21,15 @@ _A = Attachment
 _P = EffectParam
 
 ATTACHMENTS: tuple[Attachment, ...] = (
-    _A(
-        "load_friction",
-        forms={"load_reaction": load_friction.load_reaction, "effect_states": load_friction.effect_states},
-        params=(
-            _P(
-                "LOAD_YIELD",
-                "gap_load_yield_N",
-                "N",
-                0.0,
-                0.0,
-                1e6,
-                0.0,
-                1e5,
-                probes=(300.0, 1000.0),
-                tolerance=20.0,
-            ),
-            _P(
-                "LOAD_TRAVEL",
-                "gap_load_yield_travel_m",
-                "m",
-                2.0e-4,
-                1e-7,
-                1.0,
-                1e-6,
-                5e-3,
-                start=2e-4,
-                log=True,
-                magnitude=False,
-            ),
-            # the Bouc-Wen shape: n sets how sharply the force yields, beta how stiffly it unloads
-            _P("LOAD_SHAPE", "gap_load_shape_n", "1", 2.0, 0.5, 5.0, start=2.0, log=True, magnitude=False),
-            _P("LOAD_BETA", "gap_load_beta", "1", 0.5, 0.0, 1.0, 0.01, 1.0, start=0.5, magnitude=False),
-        ),
-        states=(EffectState("LOAD_Z", "load_z", 1.0, lower=-1.0),),
-        jacobian={"velocity_m_s": ("load_z",), "load_z": ("velocity_m_s", "load_z")},
-        prepare=partial(load_friction.prepare, sliding_speed=1.0e-3),
+    load_friction.attach(
+        motion=LINEAR,
+        speed_state="velocity_m_s",
+        yield_level=Span(null=0.0, low=0.0, high=1e6, fit=(0.0, 1e5), probes=(300.0, 1000.0), tolerance=20.0),
+        travel=Span(null=2.0e-4, low=1e-7, high=1.0, fit=(1e-6, 5e-3), start=2e-4, log=True),
+        sliding_speed=1.0e-3,
+        # the Bouc-Wen shape: n sets how sharply the force yields, beta how stiffly it unloads
+        shape=Span(null=2.0, low=0.5, high=5.0, start=2.0, log=True),
+        beta=Span(null=0.5, low=0.0, high=1.0, fit=(0.01, 1.0), start=0.5),
     ),
     # the press has no friction law of its own: the form is the seals' whole friction
     friction_stiction.attach_seal(
