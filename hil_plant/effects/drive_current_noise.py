@@ -1,16 +1,30 @@
 """``drive_current_noise``: a periodic fluctuation of the drive signal (amplifier or mains ripple;
 Dasgupta 2006 sec. 5.2, Fig. 6).
 
-    i_eff = i + a sin(2 pi f t) + b cos(2 pi f t)          t the clock state
+    i_eff = i + a sin(2 pi f t) + b cos(2 pi f t)          t the clock state (``current_ripple``)
 
-a = DRIVE_SIN, b = DRIVE_COS, f = DRIVE_FREQ (``effects.current_ripple``). Null: a = b = 0.
+a = DRIVE_SIN, b = DRIVE_COS (the drive signal's unit: mA of a coil current, % of a valve command),
+f = DRIVE_FREQ (Hz). Null: a = b = 0. The ripple is linear in a and b: the diagnosis screens it by
+superposing their changes.
 """
 
 from __future__ import annotations
 
+import math
+
+from numba import njit
+
 from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
-from hil_plant.models.effects import current_ripple
+from hil_plant.models.compose import Attachment, Span, param
+
+__all__ = ["EFFECT", "attach", "current_ripple"]
+
+EFFECT = Effect(
+    id="drive_current_noise",
+    description="periodic fluctuation of the drive signal (amplifier or mains ripple)",
+    roles=("DRIVE_SIN", "DRIVE_COS", "DRIVE_FREQ", "CLOCK"),
+)
 
 DRIVE_SIN = 0  # bound by hil_plant.models.compose
 DRIVE_COS = 0
@@ -18,18 +32,37 @@ DRIVE_FREQ = 0
 CLOCK = 0
 
 
+@njit(cache=True)
+def current_ripple(time_s: float, sin_amp: float, cos_amp: float, frequency_hz: float) -> float:
+    """The periodic fluctuation added to the drive signal at ``time_s``."""
+    if frequency_hz <= 0.0:
+        return 0.0
+    phase = 2.0 * math.pi * frequency_hz * time_s
+    return sin_amp * math.sin(phase) + cos_amp * math.cos(phase)
+
+
 def drive_command(command: float, x: FloatArray, u: FloatArray, p: FloatArray) -> float:
     """Form at site drive_command."""
     return command + current_ripple(x[CLOCK], p[DRIVE_SIN], p[DRIVE_COS], p[DRIVE_FREQ])
 
 
-EFFECT = Effect(
-    id="drive_current_noise",
-    description="periodic fluctuation of the drive signal (amplifier or mains ripple)",
-    roles=(
-        "DRIVE_SIN",
-        "DRIVE_COS",
-        "DRIVE_FREQ",
-        "CLOCK",
-    ),
-)
+def attach(
+    *, command: str, unit: str, suffix: str, amplitude: Span, frequency: Span, driven_state: str
+) -> Attachment:
+    """The ripple at a rig's site drive_command: the amplitudes a and b (``amplitude``, in the
+    drive signal's ``unit``; fields ``gap_<command>_sin_<suffix>``, ``gap_<command>_cos_<suffix>``)
+    and its frequency (a shape, ``gap_<command>_freq_Hz``). Its phase, the clock, drives
+    ``driven_state`` (the Jacobian's column)."""
+    return EFFECT.attachment(
+        forms={"drive_command": drive_command},
+        params=(
+            param(role="DRIVE_SIN", name=f"gap_{command}_sin_{suffix}", unit=unit, span=amplitude),
+            param(role="DRIVE_COS", name=f"gap_{command}_cos_{suffix}", unit=unit, span=amplitude),
+            param(
+                role="DRIVE_FREQ", name=f"gap_{command}_freq_Hz", unit="Hz", span=frequency, magnitude=False
+            ),
+        ),
+        jacobian={"time_s": (driven_state,)},
+        clock=True,
+        screen="linear",
+    )

@@ -276,12 +276,3 @@ def gas_compliance(p_Pa: float, p_set_Pa: float, gas_at_set_m3: float, exponent:
     atmosphere absolute at least, as a solver may step below it."""
     p_abs = max(p_Pa + P_ATM_PA, 0.2e5)
     return gas_at_set_m3 * ((p_set_Pa + P_ATM_PA) / p_abs) ** (1.0 / exponent) / (exponent * p_abs)
-
-
-@njit(cache=True)
-def current_ripple(time_s: float, sin_amp: float, cos_amp: float, frequency_hz: float) -> float:
-    """Periodic fluctuation added to a drive signal (``drive_current_noise``)."""
-    if frequency_hz <= 0.0:
-        return 0.0
-    phase = 2.0 * math.pi * frequency_hz * time_s
-    return sin_amp * math.sin(phase) + cos_amp * math.cos(phase)

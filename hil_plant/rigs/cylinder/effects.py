@@ -30,51 +30,14 @@ _P = EffectParam
 
 #: In state order: the clock (the command ripple's phase), then the load's hysteresis state.
 ATTACHMENTS: tuple[Attachment, ...] = (
-    _A(
-        "drive_current_noise",
-        forms={"drive_command": drive_current_noise.drive_command},
-        params=(
-            _P(
-                "DRIVE_SIN",
-                "gap_cmd_sin_pct",
-                "%",
-                0.0,
-                -100.0,
-                100.0,
-                -50.0,
-                50.0,
-                probes=(1.0,),
-                tolerance=0.1,
-            ),
-            _P(
-                "DRIVE_COS",
-                "gap_cmd_cos_pct",
-                "%",
-                0.0,
-                -100.0,
-                100.0,
-                -50.0,
-                50.0,
-                probes=(1.0,),
-                tolerance=0.1,
-            ),
-            _P(
-                "DRIVE_FREQ",
-                "gap_cmd_freq_Hz",
-                "Hz",
-                0.0,
-                0.0,
-                500.0,
-                0.5,
-                450.0,
-                start=50.0,
-                magnitude=False,
-            ),
-        ),
+    drive_current_noise.attach(
+        command="cmd",
+        unit="%",
+        suffix="pct",
+        amplitude=Span(null=0.0, low=-100.0, high=100.0, fit=(-50.0, 50.0), probes=(1.0,), tolerance=0.1),
+        frequency=Span(null=0.0, low=0.0, high=500.0, fit=(0.5, 450.0), start=50.0),
         # the command ripple's phase drives the spool
-        jacobian={"time_s": ("spool_frac",)},
-        clock=True,
-        screen="linear",
+        driven_state="spool_frac",
     ),
     load_friction.attach(
         motion=LINEAR,
