@@ -16,10 +16,20 @@ from __future__ import annotations
 
 from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import EffectParam
+from hil_plant.models.compose import Attachment, Span, param
+
+__all__ = ["EFFECT", "attach_first_order", "attach_second_order", "lag_ratio", "slew_time"]
+
+EFFECT = Effect(
+    id="valve_dynamics",
+    description="spool bandwidth or damping other than the valve class assumed",
+    roles=("SPOOL_WN_RATIO", "SPOOL_ZETA_RATIO", "SPOOL_TAU_RATIO", "SPOOL_SLEW_S"),
+)
 
 SPOOL_WN_RATIO = 0  # bound by hil_plant.models.compose
 SPOOL_ZETA_RATIO = 0
+SPOOL_TAU_RATIO = 0
+SPOOL_SLEW_S = 0
 
 
 def spool_dynamics(wn_rad_s: float, zeta: float, p: FloatArray) -> tuple[float, float]:
@@ -27,33 +37,9 @@ def spool_dynamics(wn_rad_s: float, zeta: float, p: FloatArray) -> tuple[float, 
     return wn_rad_s * p[SPOOL_WN_RATIO], zeta * p[SPOOL_ZETA_RATIO]
 
 
-SPOOL_TAU_RATIO = 0  # bound by hil_plant.models.compose
-
-
 def spool_lag(tau_s: float, p: FloatArray) -> float:
     """Form at site spool_lag (a first-order spool): tau_eff = r_tau tau, r_tau = SPOOL_TAU_RATIO."""
     return tau_s * p[SPOOL_TAU_RATIO]
-
-
-def tau_ratio(name: str, probes: tuple[float, ...] = (0.5, 2.0), tolerance: float = 0.1) -> EffectParam:
-    """r_tau under a rig's own field name: the same physical range (0.01-100) and fit range (0.05-20)
-    on every first-order spool; the probes and tolerance follow the rig's valve class."""
-    return EffectParam(
-        "SPOOL_TAU_RATIO",
-        name,
-        "1",
-        1.0,
-        0.01,
-        100.0,
-        0.05,
-        20.0,
-        probes=probes,
-        log=True,
-        tolerance=tolerance,
-    )
-
-
-SPOOL_SLEW_S = 0  # bound by hil_plant.models.compose
 
 
 def spool_rate(rate_1_s: float, p: FloatArray) -> float:
@@ -65,20 +51,42 @@ def spool_rate(rate_1_s: float, p: FloatArray) -> float:
     return min(max(rate_1_s, -top_1_s), top_1_s)
 
 
-def slew_time(name: str, probes: tuple[float, ...], tolerance: float) -> EffectParam:
-    """T_slew under a rig's own field name: physically up to 2 s for the full travel, searched up to
-    1 s; the probes and tolerance follow the rig's valve class (a slew time within a few of its time
-    constants is not told apart from the lag)."""
-    return EffectParam("SPOOL_SLEW_S", name, "s", 0.0, 0.0, 2.0, 0.0, 1.0, probes=probes, tolerance=tolerance)
+def lag_ratio(probes: tuple[float, ...] = (0.5, 2.0), tolerance: float = 0.1) -> Span:
+    """r_tau: the same physical range (0.01-100) and fit range (0.05-20) on every first-order
+    spool; the probes and tolerance follow the rig's valve class."""
+    return Span(
+        null=1.0, low=0.01, high=100.0, fit=(0.05, 20.0), probes=probes, log=True, tolerance=tolerance
+    )
 
 
-EFFECT = Effect(
-    id="valve_dynamics",
-    description="spool bandwidth or damping other than the valve class assumed",
-    roles=(
-        "SPOOL_WN_RATIO",
-        "SPOOL_ZETA_RATIO",
-        "SPOOL_TAU_RATIO",
-        "SPOOL_SLEW_S",
-    ),
-)
+def slew_time(probes: tuple[float, ...], tolerance: float) -> Span:
+    """T_slew: physically up to 2 s for the full travel, searched up to 1 s; the probes and
+    tolerance follow the rig's valve class (a slew time within a few of its time constants is not
+    told apart from the lag)."""
+    return Span(null=0.0, low=0.0, high=2.0, fit=(0.0, 1.0), probes=probes, tolerance=tolerance)
+
+
+def attach_second_order(*, wn_ratio: Span, zeta_ratio: Span) -> Attachment:
+    """A second-order spool's natural frequency and damping, each times its ratio (site
+    spool_dynamics)."""
+    return EFFECT.attachment(
+        forms={"spool_dynamics": spool_dynamics},
+        params=(
+            param(role="SPOOL_WN_RATIO", name="gap_spool_wn_ratio", unit="1", span=wn_ratio),
+            param(role="SPOOL_ZETA_RATIO", name="gap_spool_zeta_ratio", unit="1", span=zeta_ratio),
+        ),
+    )
+
+
+def attach_first_order(*, lag: Span, lag_field: str, slew: Span | None = None) -> Attachment:
+    """A first-order spool's time constant times r_tau (site spool_lag, the rig's field
+    ``lag_field``), and with ``slew`` its speed bounded (site spool_rate): two families the
+    diagnosis fits apart."""
+    tau = param(role="SPOOL_TAU_RATIO", name=lag_field, unit="1", span=lag)
+    if slew is None:
+        return EFFECT.attachment(forms={"spool_lag": spool_lag}, params=(tau,))
+    return EFFECT.attachment(
+        forms={"spool_lag": spool_lag, "spool_rate": spool_rate},
+        params=(tau, param(role="SPOOL_SLEW_S", name="gap_spool_slew_s", unit="s", span=slew)),
+        alternatives=True,
+    )

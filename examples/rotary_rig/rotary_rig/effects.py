@@ -12,11 +12,7 @@ __all__ = ["ATTACHMENTS", "attach", "library"]
 
 ATTACHMENTS: tuple[Attachment, ...] = (
     # a valve slower or faster than its class: the spool's lag times r (null 1)
-    Attachment(
-        "valve_dynamics",
-        forms={"spool_lag": valve_dynamics.spool_lag},
-        params=(valve_dynamics.tau_ratio("gap_spool_lag_ratio"),),
-    ),
+    valve_dynamics.attach_first_order(lag=valve_dynamics.lag_ratio(), lag_field="gap_spool_lag_ratio"),
 )
 
 _LIBRARY = EffectLibrary("rotary", TEMPLATE, ATTACHMENTS)

@@ -87,17 +87,13 @@ ATTACHMENTS: tuple[Attachment, ...] = (
             bulk_modulus.AIR_EXPONENT,
         ),
     ),
-    _A(
-        "valve_dynamics",
-        # two families, fitted apart: a slower (or faster) spool, and a spool whose pilot stage
-        # bounds its speed on large commands (the DDV633's 2.3 ms lag passes full travel in about
-        # 10 ms: a slew time of 0.2 s shows on a fast move, never on the steps' few per cent)
-        forms={"spool_lag": valve_dynamics.spool_lag, "spool_rate": valve_dynamics.spool_rate},
-        params=(
-            valve_dynamics.tau_ratio("gap_tau_ratio", probes=(0.4, 3.0), tolerance=0.15),
-            valve_dynamics.slew_time("gap_spool_slew_s", probes=(0.2,), tolerance=0.01),
-        ),
-        alternatives=True,
+    # two families, fitted apart: a slower (or faster) spool, and a spool whose pilot stage
+    # bounds its speed on large commands (the DDV633's 2.3 ms lag passes full travel in about
+    # 10 ms: a slew time of 0.2 s shows on a fast move, never on the steps' few per cent)
+    valve_dynamics.attach_first_order(
+        lag=valve_dynamics.lag_ratio(probes=(0.4, 3.0), tolerance=0.15),
+        lag_field="gap_tau_ratio",
+        slew=valve_dynamics.slew_time(probes=(0.2,), tolerance=0.01),
     ),
     _A(
         "supply_pressure_droop",

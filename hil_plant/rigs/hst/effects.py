@@ -253,36 +253,12 @@ ATTACHMENTS: tuple[Attachment, ...] = (
             _P("BULK_OIL", "gap_oil_bulk_modulus_Pa", "Pa", 1.5e9, 1e8, 1e10, fitted=False),
         ),
     ),
-    _A(
-        "valve_dynamics",
-        forms={"spool_dynamics": valve_dynamics.spool_dynamics},
-        params=(
-            _P(
-                "SPOOL_WN_RATIO",
-                "gap_spool_wn_ratio",
-                "1",
-                1.0,
-                0.01,
-                10.0,
-                0.05,
-                5.0,
-                probes=(0.4, 2.5),
-                log=True,
-                tolerance=0.15,
-            ),
-            _P(
-                "SPOOL_ZETA_RATIO",
-                "gap_spool_zeta_ratio",
-                "1",
-                1.0,
-                0.05,
-                20.0,
-                0.1,
-                10.0,
-                probes=(0.3, 2.5),
-                log=True,
-                tolerance=0.15,
-            ),
+    valve_dynamics.attach_second_order(
+        wn_ratio=Span(
+            null=1.0, low=0.01, high=10.0, fit=(0.05, 5.0), probes=(0.4, 2.5), log=True, tolerance=0.15
+        ),
+        zeta_ratio=Span(
+            null=1.0, low=0.05, high=20.0, fit=(0.1, 10.0), probes=(0.3, 2.5), log=True, tolerance=0.15
         ),
     ),
     _A(

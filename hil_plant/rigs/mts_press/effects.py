@@ -39,11 +39,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         stribeck_speed=Span(null=5.0e-3, low=1e-6, high=10.0, fit=(1e-5, 0.5), start=5e-3, log=True),
         regularisation=Span(null=1.0e-3, low=1e-7, high=1.0),
     ),
-    _A(
-        "valve_dynamics",
-        forms={"spool_lag": valve_dynamics.spool_lag},
-        params=(valve_dynamics.tau_ratio("gap_lag_ratio"),),
-    ),
+    valve_dynamics.attach_first_order(lag=valve_dynamics.lag_ratio(), lag_field="gap_lag_ratio"),
 )
 
 _LIBRARY = EffectLibrary("mts_press", TEMPLATE, ATTACHMENTS)
