@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hil_plant.effects.bulk_modulus import air_stiffness_factor
 from hil_plant.effects.drive_current_noise import current_ripple
 from hil_plant.effects.friction_stiction import stribeck_excess
 from hil_plant.effects.load_friction import bouc_wen_rate
@@ -20,7 +21,6 @@ from hil_plant.gap.plants import gap_plant
 from hil_plant.models.base import ModelParams, PlantModel
 from hil_plant.models.effects import (
     accumulator_sag_rate,
-    air_stiffness_factor,
     displacement_ripple,
     laminar_line_loss_supply_pressure,
     line_loss_supply_pressure,

@@ -116,9 +116,8 @@ import math
 
 from numba import njit
 
+from hil_plant.effects.bulk_modulus import P_ATM_PA
 from hil_plant.models.orifice import regularised_sqrt
-
-P_ATM_PA = 1.0e5
 
 
 @njit(cache=True)
@@ -153,25 +152,6 @@ def displacement_ripple(angle_rad: float, order: float, cos_amp: float, sin_amp:
     """Relative displacement 1 + a cos(k theta) + b sin(k theta) (``piston_ripple``)."""
     phase = order * angle_rad
     return 1.0 + cos_amp * math.cos(phase) + sin_amp * math.sin(phase)
-
-
-@njit(cache=True)
-def air_stiffness_factor(
-    p_gauge_Pa: float, air_fraction: float, beta_oil_Pa: float, exponent: float = 1.0
-) -> float:
-    """K_eff / K of oil with entrained free air at gauge pressure p (``bulk_modulus``).
-
-    The air (p V^n constant) of volume x_air at p_atm has the volume x_air (p_atm / p)^(1/n) and
-    the compliance dV/dp = V / (n p) at p: isothermal n = 1, polytropic n > 1 (stiffer air).
-    """
-    if air_fraction <= 0.0:
-        return 1.0
-    # below 0.2 bar absolute the lumped air law is meaningless; the cavitation floor rules there
-    p_abs = max(p_gauge_Pa + P_ATM_PA, 0.2e5)
-    if exponent == 1.0:
-        return 1.0 / (1.0 + beta_oil_Pa * air_fraction * P_ATM_PA / (p_abs * p_abs))
-    compliance = air_fraction * (P_ATM_PA / p_abs) ** (1.0 / exponent) / (exponent * p_abs)
-    return 1.0 / (1.0 + beta_oil_Pa * compliance)
 
 
 @njit(cache=True)

@@ -77,16 +77,8 @@ ATTACHMENTS: tuple[Attachment, ...] = (
             force_scale=10.0,
         ),
     ),
-    _A(
-        "bulk_modulus",
-        # the air's law uses the rig's own oil bulk modulus (the port_stiffness site binds BULK_OIL)
-        forms={"port_stiffness": bulk_modulus.port_stiffness},
-        params=(
-            bulk_modulus.AIR_FRACTION,
-            bulk_modulus.STIFFNESS_RATIO,
-            bulk_modulus.AIR_EXPONENT,
-        ),
-    ),
+    # the air's law uses the rig's own oil bulk modulus (the port_stiffness site binds BULK_OIL)
+    bulk_modulus.attach(),
     # two families, fitted apart: a slower (or faster) spool, and a spool whose pilot stage
     # bounds its speed on large commands (the DDV633's 2.3 ms lag passes full travel in about
     # 10 ms: a slew time of 0.2 s shows on a fast move, never on the steps' few per cent)

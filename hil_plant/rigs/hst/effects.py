@@ -243,16 +243,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         ),
         alternatives=True,
     ),
-    _A(
-        "bulk_modulus",
-        forms={"port_stiffness": bulk_modulus.port_stiffness},
-        params=(
-            bulk_modulus.AIR_FRACTION,
-            bulk_modulus.STIFFNESS_RATIO,
-            bulk_modulus.AIR_EXPONENT,
-            _P("BULK_OIL", "gap_oil_bulk_modulus_Pa", "Pa", 1.5e9, 1e8, 1e10, fitted=False),
-        ),
-    ),
+    bulk_modulus.attach(oil_bulk_modulus=Span(null=1.5e9, low=1e8, high=1e10)),
     valve_dynamics.attach_second_order(
         wn_ratio=Span(
             null=1.0, low=0.01, high=10.0, fit=(0.05, 5.0), probes=(0.4, 2.5), log=True, tolerance=0.15
