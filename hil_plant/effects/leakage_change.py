@@ -13,30 +13,9 @@ from __future__ import annotations
 
 from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
+from hil_plant.models.compose import Attachment, Span, param
 
-LEAK_CROSS_FACTOR = 0  # bound by hil_plant.models.compose
-LEAK_EXTERNAL_FACTOR = 0
-R_EXTERNAL = 0
-R_CROSS = 0
-
-
-def leakage(p_in_Pa: float, p_out_Pa: float, p: FloatArray) -> tuple[float, float, float]:
-    """Form at site leakage: (external at the inlet, external at the outlet, cross-port), m^3/s."""
-    leak_in = p[LEAK_EXTERNAL_FACTOR] * p_in_Pa / p[R_EXTERNAL]
-    leak_out = p[LEAK_EXTERNAL_FACTOR] * p_out_Pa / p[R_EXTERNAL]
-    leak_cross = p[LEAK_CROSS_FACTOR] * (p_in_Pa - p_out_Pa) / p[R_CROSS]
-    return leak_in, leak_out, leak_cross
-
-
-LEAK_NULL_FACTOR = 0  # bound by hil_plant.models.compose
-LEAK_CROSS_ADDED = 0
-
-
-def leakage_conductances(g_null_m3_s_Pa: float, k_cross_m3_s_Pa: float, p: FloatArray) -> tuple[float, float]:
-    """Form at site leakage_conductances (a valve's null leakage and a piston's cross-port
-    leakage as conductances): g_eff = f_null g, k_eff = k + k_added."""
-    return g_null_m3_s_Pa * p[LEAK_NULL_FACTOR], k_cross_m3_s_Pa + p[LEAK_CROSS_ADDED]
-
+__all__ = ["EFFECT", "attach", "attach_conductances"]
 
 EFFECT = Effect(
     id="leakage_change",
@@ -50,3 +29,52 @@ EFFECT = Effect(
         "LEAK_CROSS_ADDED",
     ),
 )
+
+LEAK_CROSS_FACTOR = 0  # bound by hil_plant.models.compose
+LEAK_EXTERNAL_FACTOR = 0
+R_EXTERNAL = 0
+R_CROSS = 0
+LEAK_NULL_FACTOR = 0
+LEAK_CROSS_ADDED = 0
+
+
+def leakage(p_in_Pa: float, p_out_Pa: float, p: FloatArray) -> tuple[float, float, float]:
+    """Form at site leakage: (external at the inlet, external at the outlet, cross-port), m^3/s."""
+    leak_in = p[LEAK_EXTERNAL_FACTOR] * p_in_Pa / p[R_EXTERNAL]
+    leak_out = p[LEAK_EXTERNAL_FACTOR] * p_out_Pa / p[R_EXTERNAL]
+    leak_cross = p[LEAK_CROSS_FACTOR] * (p_in_Pa - p_out_Pa) / p[R_CROSS]
+    return leak_in, leak_out, leak_cross
+
+
+def leakage_conductances(g_null_m3_s_Pa: float, k_cross_m3_s_Pa: float, p: FloatArray) -> tuple[float, float]:
+    """Form at site leakage_conductances (a valve's null leakage and a piston's cross-port
+    leakage as conductances): g_eff = f_null g, k_eff = k + k_added."""
+    return g_null_m3_s_Pa * p[LEAK_NULL_FACTOR], k_cross_m3_s_Pa + p[LEAK_CROSS_ADDED]
+
+
+def attach(*, cross_factor: Span, external_factor: Span) -> Attachment:
+    """Leakage through a rig's resistances (site leakage, whose R_CROSS and R_EXTERNAL the rig
+    binds): the cross-port and external flows times their factors."""
+    return EFFECT.attachment(
+        forms={"leakage": leakage},
+        params=(
+            param(role="LEAK_CROSS_FACTOR", name="gap_cross_leak_factor", unit="1", span=cross_factor),
+            param(
+                role="LEAK_EXTERNAL_FACTOR", name="gap_external_leak_factor", unit="1", span=external_factor
+            ),
+        ),
+    )
+
+
+def attach_conductances(*, cross_added: Span, null_factor: Span) -> Attachment:
+    """Leakage as conductances (site leakage_conductances): a cross-port conductance added past the
+    piston (m^3/(s Pa)), and the valve's null leakage times a factor."""
+    return EFFECT.attachment(
+        forms={"leakage_conductances": leakage_conductances},
+        params=(
+            param(
+                role="LEAK_CROSS_ADDED", name="gap_cross_leak_m3_s_Pa", unit="m^3/(s Pa)", span=cross_added
+            ),
+            param(role="LEAK_NULL_FACTOR", name="gap_null_leak_factor", unit="1", span=null_factor),
+        ),
+    )

@@ -164,35 +164,11 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         ),
         alternatives=True,
     ),
-    _A(
-        "leakage_change",
-        forms={"leakage_conductances": leakage_change.leakage_conductances},
-        params=(
-            _P(
-                "LEAK_CROSS_ADDED",
-                "gap_cross_leak_m3_s_Pa",
-                "m^3/(s Pa)",
-                0.0,
-                0.0,
-                1e-8,
-                0.0,
-                1e-9,
-                probes=(2e-12, 2e-11),
-                tolerance=1e-13,
-            ),
-            _P(
-                "LEAK_NULL_FACTOR",
-                "gap_null_leak_factor",
-                "1",
-                1.0,
-                0.0,
-                1e4,
-                0.0,
-                1000.0,
-                probes=(10.0,),
-                tolerance=0.5,
-            ),
+    leakage_change.attach_conductances(
+        cross_added=Span(
+            null=0.0, low=0.0, high=1e-8, fit=(0.0, 1e-9), probes=(2e-12, 2e-11), tolerance=1e-13
         ),
+        null_factor=Span(null=1.0, low=0.0, high=1e4, fit=(0.0, 1000.0), probes=(10.0,), tolerance=0.5),
     ),
 )
 

@@ -326,36 +326,13 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         prepare=_prepare_supply,
         alternatives=True,
     ),
-    _A(
-        "leakage_change",
-        forms={"leakage": leakage_change.leakage},
-        params=(
-            _P(
-                "LEAK_CROSS_FACTOR",
-                "gap_cross_leak_factor",
-                "1",
-                1.0,
-                0.0,
-                1000.0,
-                0.05,
-                100.0,
-                probes=(4.0,),
-                log=True,
-                tolerance=0.3,
-            ),
-            _P(
-                "LEAK_EXTERNAL_FACTOR",
-                "gap_external_leak_factor",
-                "1",
-                1.0,
-                0.0,
-                1000.0,
-                0.05,
-                100.0,
-                probes=(4.0,),
-                log=True,
-                tolerance=0.3,
-            ),
+    # worn clearances: a leakage within about 30 % of its datasheet value is ordinary spread
+    leakage_change.attach(
+        cross_factor=Span(
+            null=1.0, low=0.0, high=1000.0, fit=(0.05, 100.0), probes=(4.0,), log=True, tolerance=0.3
+        ),
+        external_factor=Span(
+            null=1.0, low=0.0, high=1000.0, fit=(0.05, 100.0), probes=(4.0,), log=True, tolerance=0.3
         ),
     ),
     drive_current_noise.attach(
