@@ -15,6 +15,7 @@ from hil_plant.effects.bulk_modulus import air_stiffness_factor
 from hil_plant.effects.drive_current_noise import current_ripple
 from hil_plant.effects.friction_stiction import stribeck_excess
 from hil_plant.effects.load_friction import bouc_wen_rate
+from hil_plant.effects.load_valve_nonlinear import orifice_law_flow, poppet_opening
 from hil_plant.effects.sensor_delay import delayed
 from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.plants import gap_plant
@@ -24,8 +25,6 @@ from hil_plant.models.effects import (
     displacement_ripple,
     laminar_line_loss_supply_pressure,
     line_loss_supply_pressure,
-    orifice_law_flow,
-    poppet_opening,
 )
 from hil_plant.rigs.cylinder.effects import library as cylinder_library
 from hil_plant.rigs.hst.effects import library

@@ -3,11 +3,13 @@
 
     cracking:  Q = softplus(dp - p_c) / Rpl            p_c = LV_CRACK (``relief.loading_valve_flow``)
     poppet:    Q = dp / Rpl * f(dp / p_f)              p_f = LV_FULL_OPEN, m = LV_SHARPNESS
-                                                       (``effects.poppet_opening``)
+                                                       (``poppet_opening``)
     orifice:   Q = (1 - a) Q_rig + a sqrt(p_m) g(dp) / Rpl
                                                        a = LV_ORIFICE, p_m = LV_ORIFICE_MATCH
-                                                       (``effects.orifice_law_flow``)
+                                                       (``orifice_law_flow``)
 
+The poppet lifts in proportion to the pressure on its seat until it reaches its stop at p_f (m: how
+sharp the stop), so Q ~ dp^2 / (Rpl p_f) near shut and linear through the origin when fully open.
 The orifice form is a needle or throttle valve whose flow follows the square-root law: the load
 setting Rpl sets its opening, and at dp = p_m it passes what the linear law passes; g is the
 regularised square root with the rig's laminar region (DP_LAM). Null: p_c = 0, p_f = 0, a = 0 (the
@@ -16,10 +18,51 @@ rig's own law, linear or with its configured cracking pressure).
 
 from __future__ import annotations
 
+import math
+
+from numba import njit
+
 from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
-from hil_plant.models.effects import orifice_law_flow, poppet_opening
+from hil_plant.models.compose import Attachment, Span, param
+from hil_plant.models.orifice import regularised_sqrt
 from hil_plant.models.relief import loading_valve_flow
+
+__all__ = ["EFFECT", "attach", "orifice_law_flow", "poppet_opening"]
+
+EFFECT = Effect(
+    id="load_valve_nonlinear",
+    description="loading valve's flow law: cracking pressure, progressive poppet or orifice",
+    roles=("LV_CRACK", "LV_FULL_OPEN", "LV_SHARPNESS", "LV_ORIFICE", "LV_ORIFICE_MATCH", "DP_LAM"),
+)
+
+
+@njit(cache=True)
+def poppet_opening(dp_Pa: float, full_open_Pa: float, stop_sharpness: float) -> float:
+    """Opening fraction of a loading valve's poppet, 0..1.
+
+    The poppet's lift follows the pressure on its seat against its spring, x = dp / p_full, up to
+    its stroke stop at dp = p_full: f = x / (1 + x^m)^(1/m), m the stop's sharpness (m -> infinity:
+    min(x, 1)). Near a shut valve the flow is then dp^2 / (R p_full), not dp / R.
+    """
+    if full_open_Pa <= 0.0:
+        return 1.0
+    x = abs(dp_Pa) / full_open_Pa
+    if x > 1.0e6:
+        return 1.0
+    return x / (1.0 + x**stop_sharpness) ** (1.0 / stop_sharpness)
+
+
+@njit(cache=True)
+def orifice_law_flow(dp_Pa: float, resistance_Nsm5: float, match_Pa: float, dp_lam_Pa: float) -> float:
+    """Flow of a loading valve that follows the orifice law, m^3/s.
+
+    Q = sqrt(p_m) g(dp) / Rpl: the throttle the load setting Rpl opens passes what the linear law
+    dp / Rpl passes at dp = p_m, so doubling dp multiplies Q by sqrt 2 (g the regularised square
+    root, laminar below dp_lam, ``hil_plant.models.orifice``).
+    """
+    return math.sqrt(match_Pa) * regularised_sqrt(dp_Pa, dp_lam_Pa) / resistance_Nsm5
+
 
 LV_CRACK = 0  # bound by hil_plant.models.compose
 LV_FULL_OPEN = 0
@@ -43,15 +86,28 @@ def load_flow(dp_Pa: float, resistance_Nsm5: float, nonlinear: bool, crack_Pa: f
     return q_load
 
 
-EFFECT = Effect(
-    id="load_valve_nonlinear",
-    description="loading valve's flow law: cracking pressure, progressive poppet or orifice",
-    roles=(
-        "LV_CRACK",
-        "LV_FULL_OPEN",
-        "LV_SHARPNESS",
-        "LV_ORIFICE",
-        "LV_ORIFICE_MATCH",
-        "DP_LAM",
-    ),
-)
+def attach(
+    *, crack: Span, full_open: Span, sharpness: Span, orifice: Span, orifice_match: Span
+) -> Attachment:
+    """The loading valve's three flow laws at a rig's site load_flow (whose DP_LAM the rig binds),
+    fitted apart: the cracking pressure p_c, the poppet's full-open pressure p_f with its stop's
+    sharpness m (a shape), and the orifice law's share a with its match pressure p_m (a shape)."""
+    return EFFECT.attachment(
+        forms={"load_flow": load_flow},
+        params=(
+            param(role="LV_CRACK", name="gap_load_crack_Pa", unit="Pa", span=crack),
+            param(role="LV_FULL_OPEN", name="gap_load_full_open_Pa", unit="Pa", span=full_open),
+            param(
+                role="LV_SHARPNESS", name="gap_load_stop_sharpness", unit="1", span=sharpness, magnitude=False
+            ),
+            param(role="LV_ORIFICE", name="gap_load_orifice_fraction", unit="1", span=orifice),
+            param(
+                role="LV_ORIFICE_MATCH",
+                name="gap_load_orifice_match_Pa",
+                unit="Pa",
+                span=orifice_match,
+                magnitude=False,
+            ),
+        ),
+        alternatives=True,
+    )

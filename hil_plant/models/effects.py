@@ -121,33 +121,6 @@ from hil_plant.models.orifice import regularised_sqrt
 
 
 @njit(cache=True)
-def poppet_opening(dp_Pa: float, full_open_Pa: float, stop_sharpness: float) -> float:
-    """Opening fraction of a loading valve's poppet (``load_valve_nonlinear``), 0..1.
-
-    The poppet's lift follows the pressure on its seat against its spring, x = dp / p_full, up to
-    its stroke stop at dp = p_full: f = x / (1 + x^m)^(1/m), m the stop's sharpness (m -> infinity:
-    min(x, 1)). Near a shut valve the flow is then dp^2 / (R p_full), not dp / R.
-    """
-    if full_open_Pa <= 0.0:
-        return 1.0
-    x = abs(dp_Pa) / full_open_Pa
-    if x > 1.0e6:
-        return 1.0
-    return x / (1.0 + x**stop_sharpness) ** (1.0 / stop_sharpness)
-
-
-@njit(cache=True)
-def orifice_law_flow(dp_Pa: float, resistance_Nsm5: float, match_Pa: float, dp_lam_Pa: float) -> float:
-    """Flow of a loading valve that follows the orifice law (``load_valve_nonlinear``), m^3/s.
-
-    Q = sqrt(p_m) g(dp) / Rpl: the throttle the load setting Rpl opens passes what the linear law
-    dp / Rpl passes at dp = p_m, so doubling dp multiplies Q by sqrt 2 (g the regularised square
-    root, laminar below dp_lam, ``hil_plant.models.orifice``).
-    """
-    return math.sqrt(match_Pa) * regularised_sqrt(dp_Pa, dp_lam_Pa) / resistance_Nsm5
-
-
-@njit(cache=True)
 def displacement_ripple(angle_rad: float, order: float, cos_amp: float, sin_amp: float) -> float:
     """Relative displacement 1 + a cos(k theta) + b sin(k theta) (``piston_ripple``)."""
     phase = order * angle_rad
