@@ -5,16 +5,46 @@
 a = RIPPLE_COS, b = RIPPLE_SIN, N = RIPPLE_PISTONS. theta is the model's shaft angle (ANGLE_STATE),
 or, with RIPPLE_ANGLE_REF on, the logged angle carried through the frame at the logged speed:
 theta = REF_ANGLE + REF_SPEED (t - REF_TIME), t the clock state (a model's angle drifts from the real
-shaft's by the integral of any speed error). Null: a = b = 0.
+shaft's by the integral of any speed error). The relative amplitude sqrt(a^2 + b^2) is of order
+1/N^2 for a swash-plate unit (about 1-2 % for N = 9; Dasgupta 2006, "dynamics of the multi-piston
+machine"). Null: a = b = 0.
 """
 
 from __future__ import annotations
+
+import math
 
 from numba import njit
 
 from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
-from hil_plant.models.effects import displacement_ripple
+from hil_plant.models.compose import Attachment, EffectInput, Span, param
+
+__all__ = ["EFFECT", "attach", "displacement_ripple", "ripple_order"]
+
+EFFECT = Effect(
+    id="piston_ripple",
+    description="multi-piston flow and torque ripple of the hydrostatic unit",
+    roles=(
+        "RIPPLE_COS",
+        "RIPPLE_SIN",
+        "RIPPLE_PISTONS",
+        "RIPPLE_ANGLE_REF",
+        "REF_ANGLE",
+        "REF_SPEED",
+        "REF_TIME",
+        "ANGLE_STATE",
+        "CLOCK",
+    ),
+)
+
+
+@njit(cache=True)
+def displacement_ripple(angle_rad: float, order: float, cos_amp: float, sin_amp: float) -> float:
+    """Relative displacement 1 + a cos(k theta) + b sin(k theta)."""
+    phase = order * angle_rad
+    return 1.0 + cos_amp * math.cos(phase) + sin_amp * math.sin(phase)
+
 
 RIPPLE_COS = 0  # bound by hil_plant.models.compose
 RIPPLE_SIN = 0
@@ -44,18 +74,40 @@ def displacement(displacement_m3_rad: float, x: FloatArray, u: FloatArray, p: Fl
     )
 
 
-EFFECT = Effect(
-    id="piston_ripple",
-    description="multi-piston flow and torque ripple of the hydrostatic unit",
-    roles=(
-        "RIPPLE_COS",
-        "RIPPLE_SIN",
-        "RIPPLE_PISTONS",
-        "RIPPLE_ANGLE_REF",
-        "REF_ANGLE",
-        "REF_SPEED",
-        "REF_TIME",
-        "ANGLE_STATE",
-        "CLOCK",
-    ),
-)
+def attach(*, amplitude: Span, pistons: int, angle_state: str, forced_states: tuple[str, ...]) -> Attachment:
+    """The ripple of a unit of ``pistons`` pistons at a rig's site displacement (whose ANGLE_STATE,
+    ``angle_state``, the rig binds): a and b each of ``amplitude``, phased by the model's angle or,
+    switched on, by the logged angle and speed carried through each frame (three inputs). Its
+    phase reaches ``forced_states`` (the ports and the shaft through the oil stiffness): a stiff
+    forcing whose Jacobian columns the W-method needs."""
+    return EFFECT.attachment(
+        forms={"displacement": displacement},
+        params=(
+            param(role="RIPPLE_COS", name="gap_ripple_cos", unit="1", span=amplitude),
+            param(role="RIPPLE_SIN", name="gap_ripple_sin", unit="1", span=amplitude),
+            param(
+                role="RIPPLE_PISTONS",
+                name="gap_ripple_pistons",
+                unit="1",
+                span=Span(null=pistons, low=1.0, high=31.0),
+                fitted=False,
+            ),
+            param(
+                role="RIPPLE_ANGLE_REF",
+                name="gap_ripple_angle_ref",
+                unit="1",
+                span=Span(null=0.0, low=0.0, high=1.0),
+                fitted=False,
+                boolean=True,
+            ),
+        ),
+        # the logged shaft angle and speed at the start of each frame and the frame's start time
+        inputs=(
+            EffectInput(role="REF_ANGLE", name="ref_angle_rad", default=0.0, low=-1e12, high=1e12),
+            EffectInput(role="REF_SPEED", name="ref_speed_rad_s", default=0.0, low=-1e6, high=1e6),
+            EffectInput(role="REF_TIME", name="ref_time_s", default=0.0, low=0.0, high=1e9),
+        ),
+        jacobian={angle_state: forced_states, "time_s": forced_states},
+        clock=True,
+        screen="linear",
+    )

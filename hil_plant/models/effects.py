@@ -121,13 +121,6 @@ from hil_plant.models.orifice import regularised_sqrt
 
 
 @njit(cache=True)
-def displacement_ripple(angle_rad: float, order: float, cos_amp: float, sin_amp: float) -> float:
-    """Relative displacement 1 + a cos(k theta) + b sin(k theta) (``piston_ripple``)."""
-    phase = order * angle_rad
-    return 1.0 + cos_amp * math.cos(phase) + sin_amp * math.sin(phase)
-
-
-@njit(cache=True)
 def line_flow_rate(
     p_up_Pa: float, p_down_Pa: float, q_m3_s: float, inertance_kg_m4: float, resistance_Nsm5: float
 ) -> float:

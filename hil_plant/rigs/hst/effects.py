@@ -32,7 +32,7 @@ from hil_plant.effects import (
 )
 from hil_plant.effects.spec import ROTARY
 from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import Attachment, EffectInput, EffectLibrary, EffectParam, EffectState, Span
+from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState, Span
 from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
@@ -59,51 +59,11 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         travel=Span(null=0.05, low=1e-5, high=10.0, fit=(1e-3, 3.0), start=0.05, log=True),
         sliding_speed=0.5,
     ),
-    _A(
-        "piston_ripple",
-        forms={"displacement": piston_ripple.displacement},
-        params=(
-            _P(
-                "RIPPLE_COS",
-                "gap_ripple_cos",
-                "1",
-                0.0,
-                -0.5,
-                0.5,
-                -0.2,
-                0.2,
-                probes=(0.01,),
-                tolerance=0.002,
-            ),
-            _P(
-                "RIPPLE_SIN",
-                "gap_ripple_sin",
-                "1",
-                0.0,
-                -0.5,
-                0.5,
-                -0.2,
-                0.2,
-                probes=(0.01,),
-                tolerance=0.002,
-            ),
-            _P("RIPPLE_PISTONS", "gap_ripple_pistons", "1", 9.0, 1.0, 31.0, fitted=False),
-            _P("RIPPLE_ANGLE_REF", "gap_ripple_angle_ref", "1", 0.0, 0.0, 1.0, fitted=False, boolean=True),
-        ),
-        # the logged shaft angle and speed at the start of each frame and the frame's start time
-        inputs=(
-            EffectInput("REF_ANGLE", "ref_angle_rad", 0.0, -1e12, 1e12),
-            EffectInput("REF_SPEED", "ref_speed_rad_s", 0.0, -1e6, 1e6),
-            EffectInput("REF_TIME", "ref_time_s", 0.0, 0.0, 1e9),
-        ),
-        # the ripple's phase (the angle, or the clock with the logged angle) reaches the ports and
-        # the shaft through the oil stiffness: a stiff forcing whose columns the W-method needs
-        jacobian={
-            "angle_rad": ("Pmi_Pa", "Pmo_Pa", "omega_rad_s"),
-            "time_s": ("Pmi_Pa", "Pmo_Pa", "omega_rad_s"),
-        },
-        clock=True,
-        screen="linear",
+    piston_ripple.attach(
+        amplitude=Span(null=0.0, low=-0.5, high=0.5, fit=(-0.2, 0.2), probes=(0.01,), tolerance=0.002),
+        pistons=9,
+        angle_state="angle_rad",
+        forced_states=("Pmi_Pa", "Pmo_Pa", "omega_rad_s"),
     ),
     _A(
         "line_dynamics",
