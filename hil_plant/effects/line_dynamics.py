@@ -17,10 +17,40 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from numba import njit
+
 from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
-from hil_plant.models.effects import line_flow_rate
+from hil_plant.models.compose import Attachment, EffectState, Span, param
 from hil_plant.models.fluid import pressure_rate
+
+__all__ = ["EFFECT", "attach", "line_flow_rate"]
+
+EFFECT = Effect(
+    id="line_dynamics",
+    description="fluid inertia in the lines between valve and actuator",
+    roles=(
+        "LINE_INERTANCE",
+        "LINE_RESISTANCE",
+        "LINE_PA",
+        "LINE_QA",
+        "LINE_PB",
+        "LINE_QB",
+        "PORT_A_STATE",
+        "PORT_B_STATE",
+        "PORT_STIFFNESS",
+        "P_CAVITATION",
+    ),
+)
+
+
+@njit(cache=True)
+def line_flow_rate(
+    p_up_Pa: float, p_down_Pa: float, q_m3_s: float, inertance_kg_m4: float, resistance_Nsm5: float
+) -> float:
+    """dq/dt of the flow in a line of inertance L and laminar resistance R."""
+    return (p_up_Pa - p_down_Pa - resistance_Nsm5 * q_m3_s) / inertance_kg_m4
+
 
 LINE_INERTANCE = 0  # bound by hil_plant.models.compose
 LINE_RESISTANCE = 0
@@ -77,19 +107,55 @@ def prepare(
     x[index["LINE_QB"]] = q_out
 
 
-EFFECT = Effect(
-    id="line_dynamics",
-    description="fluid inertia in the lines between valve and actuator",
-    roles=(
-        "LINE_INERTANCE",
-        "LINE_RESISTANCE",
-        "LINE_PA",
-        "LINE_QA",
-        "LINE_PB",
-        "LINE_QB",
-        "PORT_A_STATE",
-        "PORT_B_STATE",
-        "PORT_STIFFNESS",
-        "P_CAVITATION",
-    ),
-)
+def attach(
+    *,
+    inertance: Span,
+    resistance: Span,
+    spool_state: str,
+    port_states: tuple[str, str],
+    pressure_scale_Pa: float,
+    flow_scale_m3_s: float,
+    cavitation_floor_Pa: float,
+) -> Attachment:
+    """Lines between a rig's valve and its ports A and B (``port_states``, the rig's states that
+    the site valve_port_pressures binds as PORT_A_STATE, PORT_B_STATE): their inertance L (the
+    magnitude, on at L > 0) and laminar resistance R (a constant), and the four states they add,
+    the valve-side pressures (held above ``-cavitation_floor_Pa``, starting at the ports') and the
+    lines' flows. A window starts with the lines carrying what the valve passes (the rig's helper
+    ``valve_port_flows``)."""
+    a, b = port_states
+    pa, qa, pb, qb = "p_valve_a_Pa", "q_line_a_m3_s", "p_valve_b_Pa", "q_line_b_m3_s"
+    return EFFECT.attachment(
+        forms={"valve_port_pressures": valve_port_pressures, "port_flows": port_flows},
+        params=(
+            param(role="LINE_INERTANCE", name="gap_line_inertance_kg_m4", unit="kg/m^4", span=inertance),
+            param(
+                role="LINE_RESISTANCE",
+                name="gap_line_resistance_Nsm5",
+                unit="N s/m^5",
+                span=resistance,
+                fitted=False,
+            ),
+        ),
+        states=(
+            EffectState(
+                role="LINE_PA", name=pa, scale=pressure_scale_Pa, lower=-cavitation_floor_Pa, initial_from=a
+            ),
+            EffectState(role="LINE_QA", name=qa, scale=flow_scale_m3_s),
+            EffectState(
+                role="LINE_PB", name=pb, scale=pressure_scale_Pa, lower=-cavitation_floor_Pa, initial_from=b
+            ),
+            EffectState(role="LINE_QB", name=qb, scale=flow_scale_m3_s),
+        ),
+        jacobian={
+            spool_state: (pa, pb),
+            a: (pa, qa, pb),
+            b: (pa, pb, qb),
+            pa: (a, b, pa, qa, pb),
+            qa: (a, pa, qa),
+            pb: (a, b, pa, pb, qb),
+            qb: (b, pb, qb),
+        },
+        prepare=prepare,
+        helpers=("valve_port_flows",),
+    )

@@ -121,14 +121,6 @@ from hil_plant.models.orifice import regularised_sqrt
 
 
 @njit(cache=True)
-def line_flow_rate(
-    p_up_Pa: float, p_down_Pa: float, q_m3_s: float, inertance_kg_m4: float, resistance_Nsm5: float
-) -> float:
-    """dq/dt of the flow in a line of inertance L and laminar resistance R (``line_dynamics``)."""
-    return (p_up_Pa - p_down_Pa - resistance_Nsm5 * q_m3_s) / inertance_kg_m4
-
-
-@njit(cache=True)
 def drooped_supply_pressure(
     gain: float, p_nominal_Pa: float, p_port_Pa: float, droop_Pa_s_m3: float, dp_lam_Pa: float
 ) -> float:

@@ -38,10 +38,6 @@ from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
 __all__ = ["ATTACHMENTS", "attach", "library"]
 
 
-def _prepare_lines(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:
-    line_dynamics.prepare(x, p, index, library().functions["valve_port_flows"])
-
-
 def _prepare_supply(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:
     supply_pressure_droop.prepare(x, p, index, library().functions["valve_supply_flow"])
 
@@ -65,44 +61,16 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         angle_state="angle_rad",
         forced_states=("Pmi_Pa", "Pmo_Pa", "omega_rad_s"),
     ),
-    _A(
-        "line_dynamics",
-        forms={
-            "valve_port_pressures": line_dynamics.valve_port_pressures,
-            "port_flows": line_dynamics.port_flows,
-        },
-        params=(
-            _P(
-                "LINE_INERTANCE",
-                "gap_line_inertance_kg_m4",
-                "kg/m^4",
-                0.0,
-                0.0,
-                1e12,
-                1.0e6,
-                1.0e10,
-                probes=(3e7, 3e8),
-                log=True,
-                tolerance=2.0e6,
-            ),
-            _P("LINE_RESISTANCE", "gap_line_resistance_Nsm5", "N s/m^5", 1.0e9, 0.0, 1e13, fitted=False),
+    line_dynamics.attach(
+        inertance=Span(
+            null=0.0, low=0.0, high=1e12, fit=(1.0e6, 1.0e10), probes=(3e7, 3e8), log=True, tolerance=2.0e6
         ),
-        states=(
-            EffectState("LINE_PA", "p_valve_a_Pa", 1.0e6, lower=-CAVITATION_FLOOR_PA, initial_from="Pmi_Pa"),
-            EffectState("LINE_QA", "q_line_a_m3_s", 1.0e-5),
-            EffectState("LINE_PB", "p_valve_b_Pa", 1.0e6, lower=-CAVITATION_FLOOR_PA, initial_from="Pmo_Pa"),
-            EffectState("LINE_QB", "q_line_b_m3_s", 1.0e-5),
-        ),
-        jacobian={
-            "spool_mA": ("p_valve_a_Pa", "p_valve_b_Pa"),
-            "Pmi_Pa": ("p_valve_a_Pa", "q_line_a_m3_s", "p_valve_b_Pa"),
-            "Pmo_Pa": ("p_valve_a_Pa", "p_valve_b_Pa", "q_line_b_m3_s"),
-            "p_valve_a_Pa": ("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "q_line_a_m3_s", "p_valve_b_Pa"),
-            "q_line_a_m3_s": ("Pmi_Pa", "p_valve_a_Pa", "q_line_a_m3_s"),
-            "p_valve_b_Pa": ("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa", "q_line_b_m3_s"),
-            "q_line_b_m3_s": ("Pmo_Pa", "p_valve_b_Pa", "q_line_b_m3_s"),
-        },
-        prepare=_prepare_lines,
+        resistance=Span(null=1.0e9, low=0.0, high=1e13),
+        spool_state="spool_mA",
+        port_states=("Pmi_Pa", "Pmo_Pa"),
+        pressure_scale_Pa=1.0e6,
+        flow_scale_m3_s=1.0e-5,
+        cavitation_floor_Pa=CAVITATION_FLOOR_PA,
     ),
     # a lap of 0.3 / 1 / 2.5 mA is clearly visible on a 15 mA valve
     valve_dead_band.attach(
