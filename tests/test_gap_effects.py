@@ -18,14 +18,14 @@ from hil_plant.effects.load_friction import bouc_wen_rate
 from hil_plant.effects.load_valve_nonlinear import orifice_law_flow, poppet_opening
 from hil_plant.effects.piston_ripple import displacement_ripple
 from hil_plant.effects.sensor_delay import delayed
-from hil_plant.gap.effects import EFFECT_IDS
-from hil_plant.gap.plants import gap_plant
-from hil_plant.models.base import ModelParams, PlantModel
-from hil_plant.models.effects import (
+from hil_plant.effects.supply_pressure_droop import (
     accumulator_sag_rate,
     laminar_line_loss_supply_pressure,
     line_loss_supply_pressure,
 )
+from hil_plant.gap.effects import EFFECT_IDS
+from hil_plant.gap.plants import gap_plant
+from hil_plant.models.base import ModelParams, PlantModel
 from hil_plant.rigs.cylinder.effects import library as cylinder_library
 from hil_plant.rigs.hst.effects import library
 from hil_plant.rigs.hst.equations import HST, HstParams

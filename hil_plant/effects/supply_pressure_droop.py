@@ -3,10 +3,10 @@ fitted apart where a rig carries more than one (held-out data picks one):
 
     flow droop:       p_S,eff = p_S - k_d q_S,   q_S = K x g(p_S,eff - p_port)   solved for q_S
                       (a pressure-compensated pump's droop, ``effects.drooped_supply_pressure``)
-    line resistance:  p_S,eff = p_S - R q_S |q_S|                 (``effects.line_loss_supply_pressure``)
+    line resistance:  p_S,eff = p_S - R q_S |q_S|                 (``line_loss_supply_pressure``)
                       a long or narrow supply line, turbulent: in series with the metering edge
     accumulator:      p_S,eff = p_S - s,   s' = k(p) (q_S - q_pump min(s / b, 1))
-                      k(p) = k_S (p_abs / p_S,abs)^(1 + 1/n)       (``effects.accumulator_sag_rate``)
+                      k(p) = k_S (p_abs / p_S,abs)^(1 + 1/n)       (``accumulator_sag_rate``)
                       a gas-charged volume: the pressure falls with the volume drawn (the gas law,
                       exponent n), and the pump refills it at its flow q_pump, its compensator
                       throttling over the band b as the set pressure returns; with a small gas
@@ -44,19 +44,146 @@ trace.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from numba import njit
+
+from hil_plant.effects.bulk_modulus import P_ATM_PA
 from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import EffectParam
-from hil_plant.models.effects import (
-    accumulator_sag_rate,
-    drooped_supply_pressure,
-    gas_compliance,
-    laminar_line_loss_supply_pressure,
-    line_loss_supply_pressure,
+from hil_plant.models.compose import Attachment, EffectState, Span, param
+from hil_plant.models.orifice import regularised_sqrt
+
+__all__ = [
+    "EFFECT",
+    "accumulator_sag_rate",
+    "attach",
+    "attach_pumped",
+    "drooped_supply_pressure",
+    "gas_compliance",
+    "laminar_line_loss_supply_pressure",
+    "line_loss",
+    "line_loss_supply_pressure",
+]
+
+EFFECT = Effect(
+    id="supply_pressure_droop",
+    description="supply pressure that sags with the flow drawn (droop, line, accumulator)",
+    roles=(
+        "SUPPLY_DROOP",
+        "SUPPLY_LINE_LOSS",
+        "SUPPLY_LINE_LAMINAR",
+        "SUPPLY_ACCUMULATOR",
+        "SUPPLY_PUMP_FLOW",
+        "SUPPLY_GAS_EXPONENT",
+        "SUPPLY_COMPENSATOR_BAND",
+        "SUPPLY_SAG",
+        "P_SUPPLY",
+        "PUMP_FLOW_RATIO",
+        "PUMP_SLIP",
+        "ACCUMULATOR_GAS",
+        "P_SET",
+    ),
 )
+
+
+@njit(cache=True)
+def drooped_supply_pressure(
+    gain: float, p_nominal_Pa: float, p_port_Pa: float, droop_Pa_s_m3: float, dp_lam_Pa: float
+) -> float:
+    """p_S,eff = p_S - k_d q with q = gain g(p_S,eff - p_port).
+
+    h(q) = q - gain g(p_S - k_d q - p_port) is increasing and convex in q, so Newton's method from
+    the undrooped flow (where h >= 0) converges monotonically from above.
+    """
+    if droop_Pa_s_m3 <= 0.0 or gain <= 0.0:
+        return p_nominal_Pa
+    q = gain * regularised_sqrt(p_nominal_Pa - p_port_Pa, dp_lam_Pa)
+    for _ in range(6):
+        dp = p_nominal_Pa - droop_Pa_s_m3 * q - p_port_Pa
+        if abs(dp) >= dp_lam_Pa:
+            slope = 0.5 / math.sqrt(abs(dp))
+        else:
+            ratio = dp / dp_lam_Pa
+            slope = (1.25 - 0.75 * ratio * ratio) / math.sqrt(dp_lam_Pa)
+        h = q - gain * regularised_sqrt(dp, dp_lam_Pa)
+        q -= h / (1.0 + gain * droop_Pa_s_m3 * slope)
+    return p_nominal_Pa - droop_Pa_s_m3 * q
+
+
+@njit(cache=True)
+def line_loss_supply_pressure(
+    gain: float, p_nominal_Pa: float, p_port_Pa: float, loss_Pa_s2_m6: float
+) -> float:
+    """p_S,eff = p_S - R q|q| with q = gain sqrt(p_S,eff - p_port).
+
+    The line and the metering edge are two orifices in series: the drop shares in the ratio of
+    their squared resistances, p_S - p_S,eff = (p_S - p_port) R K^2 / (1 + R K^2), in either flow
+    direction (exact where the edge is turbulent; the same smooth share in its laminar region).
+    """
+    if loss_Pa_s2_m6 <= 0.0 or gain <= 0.0:
+        return p_nominal_Pa
+    share = loss_Pa_s2_m6 * gain * gain
+    return p_nominal_Pa - (p_nominal_Pa - p_port_Pa) * share / (1.0 + share)
+
+
+@njit(cache=True)
+def laminar_line_loss_supply_pressure(
+    gain: float, p_nominal_Pa: float, p_port_Pa: float, laminar_Pa_s_m3: float, loss_Pa_s2_m6: float
+) -> float:
+    """p_S,eff = p_S - R_l q - R q|q| with q = gain sqrt(p_S,eff - p_port):
+    a line with a laminar loss (its length, Hagen-Poiseuille) beside the turbulent one (its
+    fittings and bends), in series with the metering edge.
+
+    The drop dp = p_S - p_port drives q through all three: (1/K^2 + R) q^2 + R_l q = dp, solved for
+    q = 2 dp / (R_l + sqrt(R_l^2 + 4 (1/K^2 + R) dp)) (the form without cancellation), by symmetry
+    for either sign of dp. Without the laminar loss it is ``line_loss_supply_pressure``, exactly.
+    """
+    if laminar_Pa_s_m3 <= 0.0:
+        return line_loss_supply_pressure(gain, p_nominal_Pa, p_port_Pa, loss_Pa_s2_m6)
+    if gain <= 0.0:
+        return p_nominal_Pa
+    dp = abs(p_nominal_Pa - p_port_Pa)
+    turbulent = max(loss_Pa_s2_m6, 0.0)
+    quadratic = 1.0 / (gain * gain) + turbulent
+    q = 2.0 * dp / (laminar_Pa_s_m3 + math.sqrt(laminar_Pa_s_m3 * laminar_Pa_s_m3 + 4.0 * quadratic * dp))
+    drop = laminar_Pa_s_m3 * q + turbulent * q * q
+    return p_nominal_Pa - drop if p_nominal_Pa >= p_port_Pa else p_nominal_Pa + drop
+
+
+@njit(cache=True)
+def accumulator_sag_rate(
+    sag_Pa: float,
+    q_drawn_m3_s: float,
+    p_set_Pa: float,
+    stiffness_Pa_m3: float,
+    q_pump_m3_s: float,
+    gas_exponent: float,
+    band_Pa: float,
+) -> float:
+    """ds/dt of an accumulator's sag s = p_set - p below its set pressure.
+
+    The gas (p V^n constant) stiffens as it is compressed: dp/dV = n p / V = k_S (p / p_set)^(1+1/n)
+    in absolute pressures, k_S its value at p_set. The pump refills at its flow, its compensator
+    throttling it over the band as p returns to p_set (and relieving above it).
+    """
+    p_abs = max(p_set_Pa - sag_Pa + P_ATM_PA, 0.2e5)
+    ratio = p_abs / (p_set_Pa + P_ATM_PA)
+    stiffness = stiffness_Pa_m3 * ratio ** (1.0 + 1.0 / gas_exponent)
+    refill = q_pump_m3_s * min(sag_Pa / band_Pa, 1.0)
+    return stiffness * (q_drawn_m3_s - refill)
+
+
+@njit(cache=True)
+def gas_compliance(p_Pa: float, p_set_Pa: float, gas_at_set_m3: float, exponent: float) -> float:
+    """-dV/dp of a gas charge (p V^n constant), m^3/Pa, at gauge pressure p: V_g at the set pressure
+    (the accumulator on a supply node). The gas is held at a fifth of an
+    atmosphere absolute at least, as a solver may step below it."""
+    p_abs = max(p_Pa + P_ATM_PA, 0.2e5)
+    return gas_at_set_m3 * ((p_set_Pa + P_ATM_PA) / p_abs) ** (1.0 / exponent) / (exponent * p_abs)
+
 
 SUPPLY_DROOP = 0  # bound by hil_plant.models.compose
 SUPPLY_LINE_LOSS = 0
@@ -68,23 +195,6 @@ SUPPLY_COMPENSATOR_BAND = 0
 SUPPLY_SAG = 0
 P_SUPPLY = 0
 valve_supply_flow: Any = None  # the rig's helper, bound by hil_plant.models.compose
-
-
-def line_loss(probes: tuple[float, ...], tolerance: float) -> EffectParam:
-    """R, the supply line's turbulent loss: the same physical range (0-1e17 Pa s^2/m^6) and fit
-    range (0-3e15) on every rig; the probes and tolerance follow the rig's flows."""
-    return EffectParam(
-        "SUPPLY_LINE_LOSS",
-        "gap_supply_line_loss_Pa_s2_m6",
-        "Pa s^2/m^6",
-        0.0,
-        0.0,
-        1e17,
-        0.0,
-        3e15,
-        probes=probes,
-        tolerance=tolerance,
-    )
 
 
 def supply_pressure(
@@ -190,22 +300,118 @@ def accumulator_supply_stiffness(stiffness_Pa_m3: float, p_supply_Pa: float, p: 
     return 1.0 / (1.0 / stiffness_Pa_m3 + compliance)
 
 
-EFFECT = Effect(
-    id="supply_pressure_droop",
-    description="supply pressure that sags with the flow drawn (droop, line, accumulator)",
-    roles=(
-        "SUPPLY_DROOP",
-        "SUPPLY_LINE_LOSS",
-        "SUPPLY_LINE_LAMINAR",
-        "SUPPLY_ACCUMULATOR",
-        "SUPPLY_PUMP_FLOW",
-        "SUPPLY_GAS_EXPONENT",
-        "SUPPLY_COMPENSATOR_BAND",
-        "SUPPLY_SAG",
-        "P_SUPPLY",
-        "PUMP_FLOW_RATIO",
-        "PUMP_SLIP",
-        "ACCUMULATOR_GAS",
-        "P_SET",
-    ),
-)
+def line_loss(probes: tuple[float, ...], tolerance: float) -> Span:
+    """R, the supply line's turbulent loss: the same physical range (0-1e17 Pa s^2/m^6) and fit
+    range (0-3e15) on every rig; the probes and tolerance follow the rig's flows."""
+    return Span(null=0.0, low=0.0, high=1e17, fit=(0.0, 3e15), probes=probes, tolerance=tolerance)
+
+
+_LINE_LOSS = ("SUPPLY_LINE_LOSS", "gap_supply_line_loss_Pa_s2_m6", "Pa s^2/m^6")
+
+
+def attach(
+    *,
+    droop: Span,
+    line_loss: Span,
+    accumulator: Span,
+    pump_flow: Span,
+    gas_exponent: Span,
+    compensator_band: Span,
+    sag_scale_Pa: float,
+    metering_states: tuple[str, ...],
+    fed_states: tuple[str, ...],
+) -> Attachment:
+    """A supply at a set pressure (the rig's P_SUPPLY) that sags, at the sites supply_pressure and
+    effect_states, in three families fitted apart: the flow droop k_d, the line's loss R, and an
+    accumulator of stiffness k_S refilled by its pump (``pump_flow``, a shape; the gas exponent and
+    the compensator's band are constants). The sag sets the pressure the valve meters from into
+    ``fed_states`` (the ports, or the lines' valve-side volumes), which with ``metering_states``
+    (the spool) set the flow that drains it. A window starts with the accumulator settled on what
+    the valve draws (the rig's helper ``valve_supply_flow``)."""
+    role, name, unit = _LINE_LOSS
+    sag = "supply_sag_Pa"
+    return EFFECT.attachment(
+        forms={"supply_pressure": supply_pressure, "effect_states": effect_states},
+        params=(
+            param(role="SUPPLY_DROOP", name="gap_supply_droop_Pa_s_m3", unit="Pa s/m^3", span=droop),
+            param(role=role, name=name, unit=unit, span=line_loss),
+            param(
+                role="SUPPLY_ACCUMULATOR",
+                name="gap_supply_accumulator_Pa_m3",
+                unit="Pa/m^3",
+                span=accumulator,
+            ),
+            param(
+                role="SUPPLY_PUMP_FLOW",
+                name="gap_supply_pump_flow_m3_s",
+                unit="m^3/s",
+                span=pump_flow,
+                magnitude=False,
+            ),
+            param(
+                role="SUPPLY_GAS_EXPONENT",
+                name="gap_supply_gas_exponent",
+                unit="1",
+                span=gas_exponent,
+                fitted=False,
+            ),
+            param(
+                role="SUPPLY_COMPENSATOR_BAND",
+                name="gap_supply_compensator_band_Pa",
+                unit="Pa",
+                span=compensator_band,
+                fitted=False,
+            ),
+        ),
+        states=(EffectState(role="SUPPLY_SAG", name=sag, scale=sag_scale_Pa),),
+        jacobian={sag: (*fed_states, sag), **{state: (sag,) for state in (*metering_states, *fed_states)}},
+        prepare=prepare,
+        helpers=("valve_supply_flow",),
+        alternatives=True,
+    )
+
+
+def attach_pumped(
+    *,
+    flow_ratio: Span,
+    slip: Span,
+    line_loss: Span,
+    line_laminar: Span,
+    accumulator_gas: Span,
+    gas_exponent: Span,
+) -> Attachment:
+    """A supply node that is a state fed by a pump (the rig's P_SET its relief setting), in four
+    forms fitted apart, at the sites pump_flow, supply_pressure and supply_stiffness: the pump's
+    flow scaled (``flow_ratio``), a worn pump's ``slip``, the line's turbulent loss R with its
+    laminar part R_l (a shape of the line form alone), and an accumulator's gas volume V_g (the
+    gas exponent a constant)."""
+    role, name, unit = _LINE_LOSS
+    return EFFECT.attachment(
+        forms={
+            "pump_flow": pump_flow,
+            "supply_pressure": line_supply_pressure,
+            "supply_stiffness": accumulator_supply_stiffness,
+        },
+        params=(
+            param(role="PUMP_FLOW_RATIO", name="gap_pump_flow_ratio", unit="1", span=flow_ratio),
+            param(role="PUMP_SLIP", name="gap_pump_slip_m3_s_Pa", unit="m^3/(s Pa)", span=slip),
+            param(role=role, name=name, unit=unit, span=line_loss),
+            param(
+                role="SUPPLY_LINE_LAMINAR",
+                name="gap_supply_line_laminar_Pa_s_m3",
+                unit="Pa s/m^3",
+                span=line_laminar,
+                magnitude=False,
+                only_with=name,
+            ),
+            param(role="ACCUMULATOR_GAS", name="gap_accumulator_gas_m3", unit="m^3", span=accumulator_gas),
+            param(
+                role="SUPPLY_GAS_EXPONENT",
+                name="gap_supply_gas_exponent",
+                unit="1",
+                span=gas_exponent,
+                fitted=False,
+            ),
+        ),
+        alternatives=True,
+    )

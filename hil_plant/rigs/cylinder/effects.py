@@ -87,82 +87,31 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         lag_field="gap_tau_ratio",
         slew=valve_dynamics.slew_time(probes=(0.2,), tolerance=0.01),
     ),
-    _A(
-        "supply_pressure_droop",
-        # four forms, fitted apart: a pump that delivers a fixed share of its flow, or one whose
-        # slip grows with the pressure it works against (either way the supply sags once the
-        # valve draws more than it gives), a supply line that loses pressure with the flow drawn
-        # (the pump's gauge reads ps, the valve's P port sees less), and an accumulator on the
-        # supply (a fast move draws on its gas, and the pump refills it after)
-        forms={
-            "pump_flow": supply_pressure_droop.pump_flow,
-            "supply_pressure": supply_pressure_droop.line_supply_pressure,
-            "supply_stiffness": supply_pressure_droop.accumulator_supply_stiffness,
-        },
-        params=(
-            _P(
-                "PUMP_FLOW_RATIO",
-                "gap_pump_flow_ratio",
-                "1",
-                1.0,
-                0.0,
-                10.0,
-                0.05,
-                2.0,
-                probes=(0.6,),
-                log=True,
-                tolerance=0.05,
-            ),
-            # 2e-12 m^3/(s Pa) slips 0.68 l/min (18 % of the 3.8 l/min) at the 57 bar relief
-            # setting, and the tolerance 4.5 %, as the ratio's; the fit's range reaches a pump that
-            # gives nothing there
-            _P(
-                "PUMP_SLIP",
-                "gap_pump_slip_m3_s_Pa",
-                "m^3/(s Pa)",
-                0.0,
-                0.0,
-                1e-10,
-                0.0,
-                1.2e-11,
-                probes=(2e-12, 6e-12),
-                tolerance=5e-13,
-            ),
-            # 5e13 Pa s^2/m^6 costs 5 bar at 6 l/min, 20 bar at the 12 l/min of a fast move
-            supply_pressure_droop.line_loss(probes=(1e13, 5e13), tolerance=2e12),
-            # the hose's laminar loss, a shape of the line: 5e9 Pa s/m^3 is 5 bar at 6 l/min, and
-            # the fit's range reaches 60 bar there; it starts at none, the line the screen probed
-            _P(
-                "SUPPLY_LINE_LAMINAR",
-                "gap_supply_line_laminar_Pa_s_m3",
-                "Pa s/m^3",
-                0.0,
-                0.0,
-                1e13,
-                0.0,
-                6e10,
-                tolerance=2e8,
-                magnitude=False,
-                only_with="gap_supply_line_loss_Pa_s2_m6",
-            ),
-            # the gas at the relief setting (n p / V_g, against the node's 1.5e13 Pa/m^3 of oil):
-            # 0.02 l is 4e11 Pa/m^3, 0.2 l takes a fast move's 4 cm^3 for 2 bar; 2 ml (4e12) is
-            # what the supply hose's own compliance may be, which the config guesses (0.1 l)
-            _P(
-                "ACCUMULATOR_GAS",
-                "gap_accumulator_gas_m3",
-                "m^3",
-                0.0,
-                0.0,
-                0.01,
-                0.0,
-                2.0e-3,
-                probes=(2.0e-5, 2.0e-4),
-                tolerance=2.0e-6,
-            ),
-            _P("SUPPLY_GAS_EXPONENT", "gap_supply_gas_exponent", "1", 1.4, 1.0, 1.67, fitted=False),
+    # four forms, fitted apart: a pump that delivers a fixed share of its flow, or one whose
+    # slip grows with the pressure it works against (either way the supply sags once the
+    # valve draws more than it gives), a supply line that loses pressure with the flow drawn
+    # (the pump's gauge reads ps, the valve's P port sees less), and an accumulator on the
+    # supply (a fast move draws on its gas, and the pump refills it after)
+    supply_pressure_droop.attach_pumped(
+        flow_ratio=Span(
+            null=1.0, low=0.0, high=10.0, fit=(0.05, 2.0), probes=(0.6,), log=True, tolerance=0.05
         ),
-        alternatives=True,
+        # 2e-12 m^3/(s Pa) slips 0.68 l/min (18 % of the 3.8 l/min) at the 57 bar relief
+        # setting, and the tolerance 4.5 %, as the ratio's; the fit's range reaches a pump that
+        # gives nothing there
+        slip=Span(null=0.0, low=0.0, high=1e-10, fit=(0.0, 1.2e-11), probes=(2e-12, 6e-12), tolerance=5e-13),
+        # 5e13 Pa s^2/m^6 costs 5 bar at 6 l/min, 20 bar at the 12 l/min of a fast move
+        line_loss=supply_pressure_droop.line_loss(probes=(1e13, 5e13), tolerance=2e12),
+        # the hose's laminar loss, a shape of the line: 5e9 Pa s/m^3 is 5 bar at 6 l/min, and
+        # the fit's range reaches 60 bar there; it starts at none, the line the screen probed
+        line_laminar=Span(null=0.0, low=0.0, high=1e13, fit=(0.0, 6e10), tolerance=2e8),
+        # the gas at the relief setting (n p / V_g, against the node's 1.5e13 Pa/m^3 of oil):
+        # 0.02 l is 4e11 Pa/m^3, 0.2 l takes a fast move's 4 cm^3 for 2 bar; 2 ml (4e12) is
+        # what the supply hose's own compliance may be, which the config guesses (0.1 l)
+        accumulator_gas=Span(
+            null=0.0, low=0.0, high=0.01, fit=(0.0, 2.0e-3), probes=(2.0e-5, 2.0e-4), tolerance=2.0e-6
+        ),
+        gas_exponent=Span(null=1.4, low=1.0, high=1.67),
     ),
     leakage_change.attach_conductances(
         cross_added=Span(

@@ -15,8 +15,6 @@ datasheet spread gives (leakage within about 30 %, stiffness within 15 %).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 from hil_plant.effects import (
     bulk_modulus,
     drive_current_noise,
@@ -31,15 +29,10 @@ from hil_plant.effects import (
     valve_dynamics,
 )
 from hil_plant.effects.spec import ROTARY
-from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, EffectState, Span
+from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, Span
 from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
-
-
-def _prepare_supply(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:
-    supply_pressure_droop.prepare(x, p, index, library().functions["valve_supply_flow"])
 
 
 _A = Attachment
@@ -122,79 +115,22 @@ ATTACHMENTS: tuple[Attachment, ...] = (
             null=1.0, low=0.05, high=20.0, fit=(0.1, 10.0), probes=(0.3, 2.5), log=True, tolerance=0.15
         ),
     ),
-    _A(
-        "supply_pressure_droop",
-        forms={
-            "supply_pressure": supply_pressure_droop.supply_pressure,
-            "effect_states": supply_pressure_droop.effect_states,
-        },
-        params=(
-            _P(
-                "SUPPLY_DROOP",
-                "gap_supply_droop_Pa_s_m3",
-                "Pa s/m^3",
-                0.0,
-                0.0,
-                1e13,
-                0.0,
-                5e11,
-                probes=(1e10, 4e10),
-                tolerance=1e9,
-            ),
-            # a supply line's turbulent loss: 1e14 Pa s^2/m^6 costs 10 bar at 6 l/min
-            supply_pressure_droop.line_loss(probes=(3e13, 1.5e14), tolerance=1e13),
-            # an accumulator's stiffness n p / V at the set pressure: 1.5e10 Pa/m^3 is a 1 l gas
-            # volume at 100 bar, 1.5e11 a 0.1 l one (towards a pump-limited supply)
-            _P(
-                "SUPPLY_ACCUMULATOR",
-                "gap_supply_accumulator_Pa_m3",
-                "Pa/m^3",
-                0.0,
-                0.0,
-                1e14,
-                0.0,
-                1e13,
-                probes=(1.5e10, 1.5e11),
-                tolerance=1e9,
-            ),
-            # the pump that refills it: about the flow the motor takes at mid speed (6 l/min)
-            _P(
-                "SUPPLY_PUMP_FLOW",
-                "gap_supply_pump_flow_m3_s",
-                "m^3/s",
-                1.0e-4,
-                1.0e-7,
-                0.1,
-                1.0e-5,
-                1.0e-3,
-                start=1.0e-4,
-                log=True,
-                magnitude=False,
-            ),
-            _P("SUPPLY_GAS_EXPONENT", "gap_supply_gas_exponent", "1", 1.4, 1.0, 1.67, fitted=False),
-            _P(
-                "SUPPLY_COMPENSATOR_BAND",
-                "gap_supply_compensator_band_Pa",
-                "Pa",
-                0.2e5,
-                1e3,
-                1e7,
-                fitted=False,
-            ),
+    supply_pressure_droop.attach(
+        droop=Span(null=0.0, low=0.0, high=1e13, fit=(0.0, 5e11), probes=(1e10, 4e10), tolerance=1e9),
+        # a supply line's turbulent loss: 1e14 Pa s^2/m^6 costs 10 bar at 6 l/min
+        line_loss=supply_pressure_droop.line_loss(probes=(3e13, 1.5e14), tolerance=1e13),
+        # an accumulator's stiffness n p / V at the set pressure: 1.5e10 Pa/m^3 is a 1 l gas
+        # volume at 100 bar, 1.5e11 a 0.1 l one (towards a pump-limited supply)
+        accumulator=Span(
+            null=0.0, low=0.0, high=1e14, fit=(0.0, 1e13), probes=(1.5e10, 1.5e11), tolerance=1e9
         ),
-        states=(EffectState("SUPPLY_SAG", "supply_sag_Pa", 1.0e6),),
-        # the sag sets the supply pressure the valve meters from (at the ports, or the lines'
-        # valve-side volumes); the spool and those pressures set the flow that drains it
-        jacobian={
-            "supply_sag_Pa": ("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa", "supply_sag_Pa"),
-            "spool_mA": ("supply_sag_Pa",),
-            "Pmi_Pa": ("supply_sag_Pa",),
-            "Pmo_Pa": ("supply_sag_Pa",),
-            "p_valve_a_Pa": ("supply_sag_Pa",),
-            "p_valve_b_Pa": ("supply_sag_Pa",),
-        },
-        prepare=_prepare_supply,
-        alternatives=True,
+        # the pump that refills it: about the flow the motor takes at mid speed (6 l/min)
+        pump_flow=Span(null=1.0e-4, low=1.0e-7, high=0.1, fit=(1.0e-5, 1.0e-3), start=1.0e-4, log=True),
+        gas_exponent=Span(null=1.4, low=1.0, high=1.67),
+        compensator_band=Span(null=0.2e5, low=1e3, high=1e7),
+        sag_scale_Pa=1.0e6,
+        metering_states=("spool_mA",),
+        fed_states=("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa"),
     ),
     # worn clearances: a leakage within about 30 % of its datasheet value is ordinary spread
     leakage_change.attach(
