@@ -87,10 +87,10 @@ def test_each_effect_parameter_is_declared_once_with_sound_bounds() -> None:
 
 def test_two_effects_on_one_site_and_an_unknown_site_are_refused() -> None:
     dead_band = next(a for a in hst_effects.ATTACHMENTS if a.effect_id == "valve_dead_band")
-    twin = type(dead_band)("valve_lap", forms=dict(dead_band.forms), params=())
+    twin = type(dead_band)(effect_id="valve_lap", forms=dict(dead_band.forms), params=())
     with pytest.raises(ValueError, match="site 'valve_opening' of rig hst takes one effect"):
         compose(TEMPLATE, (dead_band, twin))
-    stray = type(dead_band)("stray", forms={"valve_orifice": dead_band.forms["valve_opening"]})
+    stray = type(dead_band)(effect_id="stray", forms={"valve_orifice": dead_band.forms["valve_opening"]})
     with pytest.raises(ValueError, match="effect stray: rig hst has no site 'valve_orifice'"):
         compose(TEMPLATE, (stray,))
 

@@ -108,7 +108,7 @@ class Span:
             object.__setattr__(self, "start", float(self.start))
 
 
-@dataclass(frozen=True)  # TODO kw_only
+@dataclass(frozen=True, kw_only=True)
 class EffectParam:
     """One parameter of an effect, declared once: its physical range and how the diagnosis fits it.
 
@@ -177,7 +177,7 @@ def param(
     )
 
 
-@dataclass(frozen=True)  # TODO kw_only
+@dataclass(frozen=True, kw_only=True)
 class EffectState:
     """A state an effect adds: its name, typical magnitude, lower bound, whether steady_state solves
     for it, and its value at the start (a constant, or a rig state it starts equal to)."""
@@ -191,7 +191,7 @@ class EffectState:
     initial_from: str | None = None  # a rig state's name: start at its value
 
 
-@dataclass(frozen=True)  # TODO kw_only
+@dataclass(frozen=True, kw_only=True)
 class Balance:
     """A force an effect's state carries that a drive at rest holds: a piston stuck on its seals has
     their bristles bent by whatever net force the chambers put on it. At a run's first sample that
@@ -206,7 +206,7 @@ class Balance:
     limit: Callable[[FloatArray, FloatArray, Mapping[str, int]], float]
 
 
-@dataclass(frozen=True)  # TODO kw_only
+@dataclass(frozen=True, kw_only=True)
 class EffectInput:
     """An input an effect adds (a logged reference signal): name, default and accepted range."""
 
@@ -217,7 +217,7 @@ class EffectInput:
     high: float
 
 
-@dataclass(frozen=True)  # TODO kw_only
+@dataclass(frozen=True, kw_only=True)
 class Attachment:
     """One effect attached to one rig: its form at each site it replaces, its parameters, states
     and inputs, and what the diagnosis needs of it. An effect module's ``attach(...)`` makes it.

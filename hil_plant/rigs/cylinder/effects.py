@@ -1,9 +1,8 @@
-"""The effects the cylinder rig carries: each attached at its sites, its parameters declared once.
+"""The effects the cylinder rig carries: each attached at its sites by its module's factory.
 
-As for the hst rig (``hil_plant.rigs.hst.effects``): every parameter's field name, unit, null value,
-physical bounds and fit ranges are written once, here or in the effect's module when the same on
-every rig; the forms are in
-``hil_plant.effects``. Probes are clearly visible magnitudes for a +-100 % valve on a 200 mm stroke
+As for the hst rig (``hil_plant.rigs.hst.effects``): the forms, physics and the parameters the same
+on every rig are in each effect's module; this rig gives each factory its states, units and a
+``Span`` per parameter. Probes are clearly visible magnitudes for a +-100 % valve on a 200 mm stroke
 (a dead band of 2 / 6 / 15 % of the spool travel), tolerances what an ordinary datasheet spread gives.
 """
 
@@ -20,13 +19,10 @@ from hil_plant.effects import (
     valve_dynamics,
 )
 from hil_plant.effects.spec import LINEAR
-from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, Span
+from hil_plant.models.compose import Attachment, EffectLibrary, Span
 from hil_plant.rigs.cylinder.equations import TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
-
-_A = Attachment
-_P = EffectParam
 
 #: In state order: the clock (the command ripple's phase), then the load's hysteresis state.
 ATTACHMENTS: tuple[Attachment, ...] = (

@@ -1,12 +1,12 @@
-"""The effects the hst rig carries: each attached at its sites, its parameters declared once.
+"""The effects the hst rig carries: each attached at its sites by its module's factory.
 
-Every parameter is written once: here, or in the effect's module where it is the same on every rig
-(the dimensionless air fraction and hose stiffness ratio, the Bouc-Wen shape): its field name, unit,
-null value (the effect absent), physical bounds (configs and faults are checked against them) and how
-the diagnosis fits it (search range, probe magnitudes for the screen, the tolerance that ordinary
-spread explains). The
-forms are in ``hil_plant.effects``; ``library()`` composes the rig with all of them (the diagnosis's
-model), ``attach(ids)`` with some (a fault script's).
+An effect's forms, physics and the parameters that are the same on every rig (the air fraction and
+hose stiffness ratio, the Bouc-Wen shape) are in its module (``hil_plant.effects.<id>``); this rig
+gives each factory its own states, units and ranges, a ``Span`` per parameter: its null value (the
+effect absent), physical bounds (configs and faults are checked against them) and how the diagnosis
+fits it (search range, probe magnitudes for the screen, the tolerance that ordinary spread
+explains). ``library()`` composes the rig with all of them (the diagnosis's model), ``attach(ids)``
+with some (a fault script's).
 
 Numbers are physical scales of this rig class, not tuned to any test case: probes are clearly
 visible magnitudes (a dead band of 0.3 / 1 / 2.5 mA for a 15 mA valve), tolerances what an ordinary
@@ -29,14 +29,15 @@ from hil_plant.effects import (
     valve_dynamics,
 )
 from hil_plant.effects.spec import ROTARY
-from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, Span
+from hil_plant.models.compose import Attachment, EffectLibrary, Span
 from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
 
 
-_A = Attachment
-_P = EffectParam
+#: A worn clearance's leakage, cross-port or external: within about 30 % of its datasheet value is
+#: ordinary spread
+_WORN = Span(null=1.0, low=0.0, high=1000.0, fit=(0.05, 100.0), probes=(4.0,), log=True, tolerance=0.3)
 
 #: In state order: the load's hysteresis state, then the clock (the ripples' phase), the lines, the
 #: bristles' torque, then the supply accumulator's sag.
@@ -132,15 +133,7 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         metering_states=("spool_mA",),
         fed_states=("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa"),
     ),
-    # worn clearances: a leakage within about 30 % of its datasheet value is ordinary spread
-    leakage_change.attach(
-        cross_factor=Span(
-            null=1.0, low=0.0, high=1000.0, fit=(0.05, 100.0), probes=(4.0,), log=True, tolerance=0.3
-        ),
-        external_factor=Span(
-            null=1.0, low=0.0, high=1000.0, fit=(0.05, 100.0), probes=(4.0,), log=True, tolerance=0.3
-        ),
-    ),
+    leakage_change.attach(cross_factor=_WORN, external_factor=_WORN),
     drive_current_noise.attach(
         command="current",
         unit="mA",

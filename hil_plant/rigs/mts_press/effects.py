@@ -1,24 +1,20 @@
-"""The effects the mts_press rig carries: each attached at its sites, its parameters declared once.
+"""The effects the mts_press rig carries: each attached at its sites by its module's factory.
 
-As for the hst and cylinder rigs (``hil_plant.rigs.hst.effects``): every parameter's field name,
-unit, null value, physical bounds and fit ranges are written here; the forms are in
-``hil_plant.effects``. The press's load is an MR damper: its yield force reaches kilonewtons, so the
-probes are hundreds of newtons. Its Bouc-Wen shape (n, beta) is fitted, unlike on the paper rigs: an
-MR damper's hysteresis loop is what the diagnosis must match, and its shape varies with the coil
-current.
+As for the hst and cylinder rigs (``hil_plant.rigs.hst.effects``): this rig gives each effect's
+factory (``hil_plant.effects.<id>``) its states, units and a ``Span`` per parameter. The press's
+load is an MR damper: its yield force reaches kilonewtons, so the probes are hundreds of newtons.
+Its Bouc-Wen shape (n, beta) is fitted, unlike on the paper rigs: an MR damper's hysteresis loop is
+what the diagnosis must match, and its shape varies with the coil current.
 """
 
 from __future__ import annotations
 
 from hil_plant.effects import friction_stiction, load_friction, valve_dynamics
 from hil_plant.effects.spec import LINEAR
-from hil_plant.models.compose import Attachment, EffectLibrary, EffectParam, Span
+from hil_plant.models.compose import Attachment, EffectLibrary, Span
 from hil_plant.rigs.mts_press.equations import TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
-
-_A = Attachment
-_P = EffectParam
 
 ATTACHMENTS: tuple[Attachment, ...] = (
     load_friction.attach(
