@@ -29,9 +29,10 @@ Equations::
     D    vane displacement, m^3/rad;  G_i cross-port leakage past the vane, m^3/(s Pa)
     J    inertia, kg m^2;  k torsion spring, N m/rad;  T_c Coulomb torque, N m;  c viscous, N m s/rad
 
-Site (``hil_plant.models.compose``): ``spool_lag`` (tau), where the ``valve_dynamics`` effect of
-hil_plant's library attaches (``rotary_rig.effects``: tau_eff = r_tau tau). The bare rig is the
-templates with the site at its identity.
+Sites (``hil_plant.models.compose``): ``spool_lag`` (tau), where the ``valve_dynamics`` effect of
+hil_plant's library attaches (tau_eff = r_tau tau), and ``vane_leakage`` (G_i (p_A - p_B)), where
+this package's own effect ``rotary_rig.vane_leakage`` attaches (``rotary_rig.effects``). The bare
+rig is the templates with the sites at their identities.
 
 Outputs: ``angle_deg``, ``speed_deg_s``, ``p_a_bar``, ``p_b_bar``, ``spool_pos_pct``.
 
@@ -131,8 +132,14 @@ def _spool_lag(tau_s: float, p: FloatArray) -> float:
     return tau_s
 
 
-# the templates call the site by this name; compose() binds it to an effect's form or the identity
+def _vane_leakage(conductance_m3_s_Pa: float, p_a_Pa: float, p_b_Pa: float, p: FloatArray) -> float:
+    """site vane_leakage: the cross-port flow past the vane, A to B, m^3/s (G_i (p_A - p_B))."""
+    return conductance_m3_s_Pa * (p_a_Pa - p_b_Pa)
+
+
+# the templates call the sites by these names; compose() binds each to an effect's form or the identity
 site_spool_lag = _spool_lag
+site_vane_leakage = _vane_leakage
 
 
 def rotary_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray) -> None:
@@ -143,7 +150,7 @@ def rotary_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatAr
     q_a, q_b = _port_flows(x, p)
     stiffness = p[_E] / p[_V]
     vane_flow = p[_D] * omega
-    cross = p[_GI] * (p_a - p_b)
+    cross = site_vane_leakage(p[_GI], p_a, p_b, p)
     dxdt[1] = pressure_rate(stiffness, p_a, p[_PCAV], q_a - vane_flow - cross)
     dxdt[2] = pressure_rate(stiffness, p_b, p[_PCAV], vane_flow + cross - q_b)
     torque = p[_D] * (p_a - p_b) - p[_K] * angle - friction_force(omega, p[_TC], p[_C], p[_VREG], 0.0, 0.0)
@@ -188,12 +195,12 @@ _BASE = PlantModel(
     state_lower_bounds=(-math.inf, -CAVITATION_FLOOR_PA, -CAVITATION_FLOOR_PA, -math.inf, -math.inf),
 )
 
-#: The rig's equations as templates over their one site; rotary_rig.effects composes the effects.
+#: The rig's equations as templates over their sites; rotary_rig.effects composes the effects.
 TEMPLATE = Template(
     base=_BASE,
-    sites=(Site("spool_lag", _spool_lag),),
+    sites=(Site("spool_lag", _spool_lag), Site("vane_leakage", _vane_leakage)),
     functions={"derivative": rotary_derivative, "outputs": rotary_outputs},
 )
 
-#: The bare rig: the site at its identity.
+#: The bare rig: the sites at their identities.
 ROTARY = compose(TEMPLATE).model
