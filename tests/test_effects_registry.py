@@ -10,6 +10,7 @@ import importlib
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ import pytest
 from hil_plant import effects
 from hil_plant.effects.spec import Effect
 from hil_plant.errors import ConfigError
+from hil_plant.models.base import ModelParams, PlantModel
 from hil_plant.models.compose import Attachment, CompositionError, Span, compose, param
 from hil_plant.rigs.hst.equations import TEMPLATE as HST_TEMPLATE
 
@@ -134,7 +136,7 @@ def test_each_effect_declares_every_role_its_forms_read(effect_id: str) -> None:
     assert declared <= _placeholders(module) | {"CLOCK"}  # no role declared that no form reads
 
 
-def _dead_band(**changes: object) -> Attachment:
+def _dead_band(**changes: Any) -> Attachment:
     from hil_plant.effects import valve_dead_band
 
     width = Span(null=0.0, low=0.0, high=15.0, probes=(1.0,))
@@ -186,7 +188,7 @@ def test_the_example_rig_s_own_effect_at_null_is_the_bare_rig_and_on_opens_the_h
     n = 400
     u = np.full((n, 1), 2.0)  # the spool a little open: chamber A pressurised against the spring
 
-    def run(model: object, params: object) -> np.ndarray:
+    def run(model: PlantModel, params: ModelParams) -> np.ndarray:
         x0 = steady_state(model, params, u[0], frame_s=1e-3, substeps=2)
         states, readings, done = Solver(model, params, 1e-3, 2).run(x0, u)
         assert done == n
