@@ -6,7 +6,8 @@ tests/test_packaging.py builds hil_plant's) and installed into a fresh venv that
 checkout's hil_plant and this venv's packages through a .pth file: the test leaves this venv as it
 found it. Then ``hil-plant`` of that venv (``python -m hil_plant.cli``) lists the rig, simulates
 it, runs it on the virtual bus against the reference controller, accepts its plan, diagnoses a log
-it simulated and lists its DBC.
+it simulated and lists its DBC. The package brings an effect of its own (``rotary_rig.vane_leakage``,
+through the entry point ``hil_plant.effects``): the rig lists it, and a fault script switches it on.
 """
 
 from __future__ import annotations
@@ -88,6 +89,11 @@ def test_the_installed_rig_is_listed_with_its_inputs_readings_and_commands(
     assert info["inputs"] == ["valve_cmd_pct"]
     assert info["readings"] == ["angle_deg", "speed_deg_s", "p_a_bar", "p_b_bar", "spool_pos_pct"]
     assert info["bus"] and info["diagnosis"]
+    # the library's effect and the package's own, each with the parameters a fault script may set
+    assert info["effects"] == {
+        "valve_dynamics": ["gap_spool_lag_ratio"],
+        "vane_leakage": ["gap_vane_gap_growth_1_Pa"],
+    }
     assert Path(info["dbc"]).name == "rotary_rig.dbc" and Path(info["dbc"]).is_relative_to(venv.root)
     text = venv.ok("rigs", cwd=tmp_path)
     assert "rotary  (rotary_rig)" in text and "commands  simulate, run, accept, diagnose" in text
@@ -107,6 +113,24 @@ def test_simulate_run_accept_and_diagnose_the_installed_rig(venv: Venv, tmp_path
     assert len(data["time_s"]) == 3001
     assert np.ptp(data["angle_deg"]) > 10.0  # the shaft swings against the spring
     assert np.all(np.abs(data["p_a_bar"] + data["p_b_bar"] - 100.0) < 25.0)  # about the null pressure
+
+    # the package's own effect, switched on by a fault script at 1 s: the vane leaks more as the
+    # pressure across it rises, so the chambers hold a smaller difference against the spring
+    faults = tmp_path / "vane_wear.yaml"
+    entry = {
+        "kind": "effect",
+        "target": "vane_leakage",
+        "set": {"gap_vane_gap_growth_1_Pa": 2e-7},
+        "at_s": 1.0,
+    }
+    faults.write_text(json.dumps({"faults": [entry]}))  # JSON is YAML
+    worn_csv = tmp_path / "rotary_worn.csv"
+    venv.ok("simulate", "rotary", "--scenario", scenario, "--faults", faults, "--out", worn_csv, cwd=tmp_path)
+    worn = columns(worn_csv)
+    np.testing.assert_array_equal(worn["angle_deg"][:1000], data["angle_deg"][:1000])
+    # at 2e-7 /Pa the leakage at the 7 bar the swing holds is half as much again as the nominal law
+    held_bar = np.mean(np.abs(data["p_a_bar"] - data["p_b_bar"])[1500:])
+    assert np.mean(np.abs(worn["p_a_bar"] - worn["p_b_bar"])[1500:]) < 0.95 * held_bar
 
     # run: the reference angle loop over the rig's own DBC on the virtual bus, in simulated time
     log = tmp_path / "log"

@@ -25,8 +25,8 @@ effect id (module)         sites                               factory
 ``piston_ripple``          displacement                        ``attach``
 ``bulk_modulus``           port_stiffness                      ``attach``
 ``line_dynamics``          valve_port_pressures, port_flows    ``attach``
-``valve_dynamics``         spool_dynamics | spool_lag,         ``attach``
-                           spool_rate
+``valve_dynamics``         spool_dynamics | spool_lag,         ``attach_second_order``,
+                           spool_rate                          ``attach_first_order``
 ``sensor_delay``           (the readings)                      ``parameters``
 ``sensor_bias_gain``       (the readings)                      ``parameters``
 ``supply_pressure_droop``  supply_pressure, effect_states |     ``attach``, ``attach_pumped``

@@ -2,7 +2,7 @@
 fitted apart where a rig carries more than one (held-out data picks one):
 
     flow droop:       p_S,eff = p_S - k_d q_S,   q_S = K x g(p_S,eff - p_port)   solved for q_S
-                      (a pressure-compensated pump's droop, ``effects.drooped_supply_pressure``)
+                      (a pressure-compensated pump's droop, ``drooped_supply_pressure``)
     line resistance:  p_S,eff = p_S - R q_S |q_S|                 (``line_loss_supply_pressure``)
                       a long or narrow supply line, turbulent: in series with the metering edge
     accumulator:      p_S,eff = p_S - s,   s' = k(p) (q_S - q_pump min(s / b, 1))
@@ -53,7 +53,7 @@ from numba import njit
 from hil_plant.effects.bulk_modulus import P_ATM_PA
 from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import Attachment, EffectState, Span, param
+from hil_plant.models.compose import Attachment, EffectParam, EffectState, Span, param
 from hil_plant.models.orifice import regularised_sqrt
 
 __all__ = [
@@ -306,7 +306,16 @@ def line_loss(probes: tuple[float, ...], tolerance: float) -> Span:
     return Span(null=0.0, low=0.0, high=1e17, fit=(0.0, 3e15), probes=probes, tolerance=tolerance)
 
 
-_LINE_LOSS = ("SUPPLY_LINE_LOSS", "gap_supply_line_loss_Pa_s2_m6", "Pa s^2/m^6")
+def _line_loss(span: Span) -> EffectParam:
+    """R, under the same field on every rig (the pumped node's laminar part names it)."""
+    return param(role="SUPPLY_LINE_LOSS", name="gap_supply_line_loss_Pa_s2_m6", unit="Pa s^2/m^6", span=span)
+
+
+def _gas_exponent(span: Span) -> EffectParam:
+    """n, the accumulator gas's polytropic exponent: a constant of the form on every rig."""
+    return param(
+        role="SUPPLY_GAS_EXPONENT", name="gap_supply_gas_exponent", unit="1", span=span, fitted=False
+    )
 
 
 def attach(
@@ -328,13 +337,12 @@ def attach(
     ``fed_states`` (the ports, or the lines' valve-side volumes), which with ``metering_states``
     (the spool) set the flow that drains it. A window starts with the accumulator settled on what
     the valve draws (the rig's helper ``valve_supply_flow``)."""
-    role, name, unit = _LINE_LOSS
     sag = "supply_sag_Pa"
     return EFFECT.attachment(
         forms={"supply_pressure": supply_pressure, "effect_states": effect_states},
         params=(
             param(role="SUPPLY_DROOP", name="gap_supply_droop_Pa_s_m3", unit="Pa s/m^3", span=droop),
-            param(role=role, name=name, unit=unit, span=line_loss),
+            _line_loss(line_loss),
             param(
                 role="SUPPLY_ACCUMULATOR",
                 name="gap_supply_accumulator_Pa_m3",
@@ -348,13 +356,7 @@ def attach(
                 span=pump_flow,
                 magnitude=False,
             ),
-            param(
-                role="SUPPLY_GAS_EXPONENT",
-                name="gap_supply_gas_exponent",
-                unit="1",
-                span=gas_exponent,
-                fitted=False,
-            ),
+            _gas_exponent(gas_exponent),
             param(
                 role="SUPPLY_COMPENSATOR_BAND",
                 name="gap_supply_compensator_band_Pa",
@@ -385,7 +387,7 @@ def attach_pumped(
     flow scaled (``flow_ratio``), a worn pump's ``slip``, the line's turbulent loss R with its
     laminar part R_l (a shape of the line form alone), and an accumulator's gas volume V_g (the
     gas exponent a constant)."""
-    role, name, unit = _LINE_LOSS
+    loss = _line_loss(line_loss)
     return EFFECT.attachment(
         forms={
             "pump_flow": pump_flow,
@@ -395,23 +397,17 @@ def attach_pumped(
         params=(
             param(role="PUMP_FLOW_RATIO", name="gap_pump_flow_ratio", unit="1", span=flow_ratio),
             param(role="PUMP_SLIP", name="gap_pump_slip_m3_s_Pa", unit="m^3/(s Pa)", span=slip),
-            param(role=role, name=name, unit=unit, span=line_loss),
+            loss,
             param(
                 role="SUPPLY_LINE_LAMINAR",
                 name="gap_supply_line_laminar_Pa_s_m3",
                 unit="Pa s/m^3",
                 span=line_laminar,
                 magnitude=False,
-                only_with=name,
+                only_with=loss.name,
             ),
             param(role="ACCUMULATOR_GAS", name="gap_accumulator_gas_m3", unit="m^3", span=accumulator_gas),
-            param(
-                role="SUPPLY_GAS_EXPONENT",
-                name="gap_supply_gas_exponent",
-                unit="1",
-                span=gas_exponent,
-                fitted=False,
-            ),
+            _gas_exponent(gas_exponent),
         ),
         alternatives=True,
     )
