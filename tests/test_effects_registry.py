@@ -104,12 +104,14 @@ def test_an_effect_from_another_package_registers_through_the_entry_point(
     effects.refresh()
     found, shadowed = effects.effect_entries()
     # shipped first in their order, then the registered ones by id
-    assert [e.id for e in found] == [*LIBRARY_ORDER, "misnamed", "seal_wear"]
+    assert [e.name for e in found] == [*LIBRARY_ORDER, "misnamed", "seal_wear"]
     assert effects.get_effect("seal_wear").description == "a worn seal: more friction"
     assert found[-1].origin == "wear_pkg"
     # a shipped id is not taken over: the package's entry is reported as shadowed
     assert effects.get_effect("bulk_modulus").description.startswith("air in the oil")
-    assert [(e.id, e.origin, e.shadowed_by) for e in shadowed] == [("bulk_modulus", "wear_pkg", "hil_plant")]
+    assert [(e.name, e.origin, e.shadowed_by) for e in shadowed] == [
+        ("bulk_modulus", "wear_pkg", "hil_plant")
+    ]
     with pytest.raises(ConfigError, match="wear_pkg:WRONG declares the id 'another'"):
         effects.get_effect("misnamed")
     sys.modules.pop("wear_pkg", None)

@@ -42,11 +42,10 @@ from __future__ import annotations
 
 import importlib
 import types
-from dataclasses import dataclass, replace
-from importlib import metadata
 
 from hil_plant.effects.spec import Effect
 from hil_plant.errors import ConfigError
+from hil_plant.registry import Entry, read_entry_points
 
 __all__ = [
     "EFFECTS",
@@ -83,39 +82,20 @@ EFFECTS: dict[str, tuple[str, str]] = {
 }
 
 
-@dataclass(frozen=True)
-class EffectEntry:
-    """Where an effect is declared: its module and attribute, and the distribution it comes from."""
+#: Where an effect is declared (``name`` its id): module, attribute, the distribution it comes from
+EffectEntry = Entry
 
-    id: str
-    module: str
-    attribute: str
-    origin: str  # "hil_plant", or the distribution that registered it
-    shadowed_by: str | None = None  # set when a shipped effect of the same id wins
-
-
-_entries: dict[str, EffectEntry] | None = None
-_shadowed: list[EffectEntry] = []
+_entries: dict[str, Entry] | None = None
+_shadowed: list[Entry] = []
 _loaded: dict[str, Effect] = {}
 
 
-def _discover() -> dict[str, EffectEntry]:
+def _discover() -> dict[str, Entry]:
     global _entries
-    if _entries is not None:
-        return _entries
-    found = {i: EffectEntry(i, module, attr, "hil_plant") for i, (module, attr) in EFFECTS.items()}
-    registered: dict[str, EffectEntry] = {}
-    for point in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        module, _, attribute = point.value.partition(":")
-        dist = point.dist.name if point.dist is not None else "unknown distribution"
-        entry = EffectEntry(point.name, module.strip(), attribute.strip() or "EFFECT", dist)
-        if point.name in found:
-            _shadowed.append(replace(entry, shadowed_by=found[point.name].origin))
-            continue
-        registered[point.name] = entry
-    found.update(sorted(registered.items()))
-    _entries = found
-    return found
+    if _entries is None:
+        _entries, shadowed = read_entry_points(ENTRY_POINT_GROUP, EFFECTS, "EFFECT")
+        _shadowed[:] = shadowed
+    return _entries
 
 
 def refresh() -> None:
@@ -127,7 +107,7 @@ def refresh() -> None:
     _loaded.clear()
 
 
-def effect_entries() -> tuple[list[EffectEntry], list[EffectEntry]]:
+def effect_entries() -> tuple[list[Entry], list[Entry]]:
     """(the effects found, shipped first in the table's order, then the registered ones by id; the
     entry points shadowed by a shipped effect of the same id)."""
     found = _discover()

@@ -67,7 +67,7 @@ def _output_effects() -> frozenset[str]:
         entries, _ = effect_entries()
         # the diagnosis's own code applies the readings effects (``hil_plant.gap.evaluate``):
         # hil_plant's only
-        shipped = [e.id for e in entries if e.origin == "hil_plant"]
+        shipped = [e.name for e in entries if e.origin == "hil_plant"]
         _derived["OUTPUT_EFFECTS"] = frozenset(i for i in shipped if get_effect(i).acts_on == "readings")
     found: frozenset[str] = _derived["OUTPUT_EFFECTS"]
     return found
