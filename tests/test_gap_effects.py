@@ -11,22 +11,21 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hil_plant.effects.bulk_modulus import air_stiffness_factor
+from hil_plant.effects.drive_current_noise import current_ripple
+from hil_plant.effects.friction_stiction import stribeck_excess
+from hil_plant.effects.load_friction import bouc_wen_rate
+from hil_plant.effects.load_valve_nonlinear import orifice_law_flow, poppet_opening
+from hil_plant.effects.piston_ripple import displacement_ripple
+from hil_plant.effects.sensor_delay import delayed
+from hil_plant.effects.supply_pressure_droop import (
+    accumulator_sag_rate,
+    laminar_line_loss_supply_pressure,
+    line_loss_supply_pressure,
+)
 from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.plants import gap_plant
 from hil_plant.models.base import ModelParams, PlantModel
-from hil_plant.models.effects import (
-    accumulator_sag_rate,
-    air_stiffness_factor,
-    bouc_wen_rate,
-    current_ripple,
-    delayed,
-    displacement_ripple,
-    laminar_line_loss_supply_pressure,
-    line_loss_supply_pressure,
-    orifice_law_flow,
-    poppet_opening,
-    stribeck_excess,
-)
 from hil_plant.rigs.cylinder.effects import library as cylinder_library
 from hil_plant.rigs.hst.effects import library
 from hil_plant.rigs.hst.equations import HST, HstParams

@@ -1,12 +1,12 @@
-"""The effects the hst rig carries: each attached at its sites, its parameters declared once.
+"""The effects the hst rig carries: each attached at its sites by its module's factory.
 
-Every parameter is written once: here, or in the effect's module where it is the same on every rig
-(the dimensionless air fraction and hose stiffness ratio, the Bouc-Wen shape): its field name, unit,
-null value (the effect absent), physical bounds (configs and faults are checked against them) and how
-the diagnosis fits it (search range, probe magnitudes for the screen, the tolerance that ordinary
-spread explains). The
-forms are in ``hil_plant.effects``; ``library()`` composes the rig with all of them (the diagnosis's
-model), ``attach(ids)`` with some (a fault script's).
+An effect's forms, physics and the parameters that are the same on every rig (the air fraction and
+hose stiffness ratio, the Bouc-Wen shape) are in its module (``hil_plant.effects.<id>``); this rig
+gives each factory its own states, units and ranges, a ``Span`` per parameter: its null value (the
+effect absent), physical bounds (configs and faults are checked against them) and how the diagnosis
+fits it (search range, probe magnitudes for the screen, the tolerance that ordinary spread
+explains). ``library()`` composes the rig with all of them (the diagnosis's model), ``attach(ids)``
+with some (a fault script's).
 
 Numbers are physical scales of this rig class, not tuned to any test case: probes are clearly
 visible magnitudes (a dead band of 0.3 / 1 / 2.5 mA for a 15 mA valve), tolerances what an ordinary
@@ -14,10 +14,6 @@ datasheet spread gives (leakage within about 30 %, stiffness within 15 %).
 """
 
 from __future__ import annotations
-
-from collections.abc import Mapping
-from dataclasses import replace
-from functools import partial
 
 from hil_plant.effects import (
     bulk_modulus,
@@ -32,510 +28,120 @@ from hil_plant.effects import (
     valve_dead_band,
     valve_dynamics,
 )
-from hil_plant.models.base import FloatArray
-from hil_plant.models.compose import Attachment, EffectInput, EffectLibrary, EffectParam, EffectState
+from hil_plant.effects.spec import ROTARY
+from hil_plant.models.compose import Attachment, EffectLibrary, Span
 from hil_plant.rigs.hst.equations import CAVITATION_FLOOR_PA, TEMPLATE
 
 __all__ = ["ATTACHMENTS", "attach", "library"]
 
 
-def _prepare_lines(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:
-    line_dynamics.prepare(x, p, index, library().functions["valve_port_flows"])
-
-
-def _prepare_supply(x: FloatArray, p: FloatArray, index: Mapping[str, int]) -> None:
-    supply_pressure_droop.prepare(x, p, index, library().functions["valve_supply_flow"])
-
-
-_A = Attachment
-_P = EffectParam
-
-#: The breakaway torque above the Coulomb level, of the static friction map (and, renamed, of the
-#: bristle form)
-_BREAKAWAY = _P(
-    "STIC_EXCESS",
-    "gap_stiction_excess_Nm",
-    "N m",
-    0.0,
-    0.0,
-    100.0,
-    0.0,
-    30.0,
-    probes=(1.0, 4.0),
-    tolerance=0.2,
-)
+#: A worn clearance's leakage, cross-port or external: within about 30 % of its datasheet value is
+#: ordinary spread
+_WORN = Span(null=1.0, low=0.0, high=1000.0, fit=(0.05, 100.0), probes=(4.0,), log=True, tolerance=0.3)
 
 #: In state order: the load's hysteresis state, then the clock (the ripples' phase), the lines, the
 #: bristles' torque, then the supply accumulator's sag.
 ATTACHMENTS: tuple[Attachment, ...] = (
-    _A(
-        "load_friction",
-        forms={"load_reaction": load_friction.load_reaction, "effect_states": load_friction.effect_states},
-        params=(
-            _P(
-                "LOAD_YIELD",
-                "gap_load_yield_Nm",
-                "N m",
-                0.0,
-                0.0,
-                100.0,
-                0.0,
-                30.0,
-                probes=(0.7, 2.5),
-                tolerance=0.1,
-            ),
-            _P(
-                "LOAD_TRAVEL",
-                "gap_load_yield_angle_rad",
-                "rad",
-                0.05,
-                1e-5,
-                10.0,
-                1e-3,
-                3.0,
-                start=0.05,
-                log=True,
-                magnitude=False,
-            ),
-            load_friction.SHAPE,
-            load_friction.BETA,
-        ),
-        states=(EffectState("LOAD_Z", "load_z", 1.0, lower=-1.0),),
-        jacobian={"omega_rad_s": ("load_z",), "load_z": ("omega_rad_s", "load_z")},
-        prepare=partial(load_friction.prepare, sliding_speed=0.5),
+    load_friction.attach(
+        motion=ROTARY,
+        speed_state="omega_rad_s",
+        yield_level=Span(null=0.0, low=0.0, high=100.0, fit=(0.0, 30.0), probes=(0.7, 2.5), tolerance=0.1),
+        travel=Span(null=0.05, low=1e-5, high=10.0, fit=(1e-3, 3.0), start=0.05, log=True),
+        sliding_speed=0.5,
     ),
-    _A(
-        "piston_ripple",
-        forms={"displacement": piston_ripple.displacement},
-        params=(
-            _P(
-                "RIPPLE_COS",
-                "gap_ripple_cos",
-                "1",
-                0.0,
-                -0.5,
-                0.5,
-                -0.2,
-                0.2,
-                probes=(0.01,),
-                tolerance=0.002,
-            ),
-            _P(
-                "RIPPLE_SIN",
-                "gap_ripple_sin",
-                "1",
-                0.0,
-                -0.5,
-                0.5,
-                -0.2,
-                0.2,
-                probes=(0.01,),
-                tolerance=0.002,
-            ),
-            _P("RIPPLE_PISTONS", "gap_ripple_pistons", "1", 9.0, 1.0, 31.0, fitted=False),
-            _P("RIPPLE_ANGLE_REF", "gap_ripple_angle_ref", "1", 0.0, 0.0, 1.0, fitted=False, boolean=True),
-        ),
-        # the logged shaft angle and speed at the start of each frame and the frame's start time
-        inputs=(
-            EffectInput("REF_ANGLE", "ref_angle_rad", 0.0, -1e12, 1e12),
-            EffectInput("REF_SPEED", "ref_speed_rad_s", 0.0, -1e6, 1e6),
-            EffectInput("REF_TIME", "ref_time_s", 0.0, 0.0, 1e9),
-        ),
-        # the ripple's phase (the angle, or the clock with the logged angle) reaches the ports and
-        # the shaft through the oil stiffness: a stiff forcing whose columns the W-method needs
-        jacobian={
-            "angle_rad": ("Pmi_Pa", "Pmo_Pa", "omega_rad_s"),
-            "time_s": ("Pmi_Pa", "Pmo_Pa", "omega_rad_s"),
-        },
-        clock=True,
-        screen="linear",
+    piston_ripple.attach(
+        amplitude=Span(null=0.0, low=-0.5, high=0.5, fit=(-0.2, 0.2), probes=(0.01,), tolerance=0.002),
+        pistons=9,
+        angle_state="angle_rad",
+        forced_states=("Pmi_Pa", "Pmo_Pa", "omega_rad_s"),
     ),
-    _A(
-        "line_dynamics",
-        forms={
-            "valve_port_pressures": line_dynamics.valve_port_pressures,
-            "port_flows": line_dynamics.port_flows,
-        },
-        params=(
-            _P(
-                "LINE_INERTANCE",
-                "gap_line_inertance_kg_m4",
-                "kg/m^4",
-                0.0,
-                0.0,
-                1e12,
-                1.0e6,
-                1.0e10,
-                probes=(3e7, 3e8),
-                log=True,
-                tolerance=2.0e6,
-            ),
-            _P("LINE_RESISTANCE", "gap_line_resistance_Nsm5", "N s/m^5", 1.0e9, 0.0, 1e13, fitted=False),
+    line_dynamics.attach(
+        inertance=Span(
+            null=0.0, low=0.0, high=1e12, fit=(1.0e6, 1.0e10), probes=(3e7, 3e8), log=True, tolerance=2.0e6
         ),
-        states=(
-            EffectState("LINE_PA", "p_valve_a_Pa", 1.0e6, lower=-CAVITATION_FLOOR_PA, initial_from="Pmi_Pa"),
-            EffectState("LINE_QA", "q_line_a_m3_s", 1.0e-5),
-            EffectState("LINE_PB", "p_valve_b_Pa", 1.0e6, lower=-CAVITATION_FLOOR_PA, initial_from="Pmo_Pa"),
-            EffectState("LINE_QB", "q_line_b_m3_s", 1.0e-5),
-        ),
-        jacobian={
-            "spool_mA": ("p_valve_a_Pa", "p_valve_b_Pa"),
-            "Pmi_Pa": ("p_valve_a_Pa", "q_line_a_m3_s", "p_valve_b_Pa"),
-            "Pmo_Pa": ("p_valve_a_Pa", "p_valve_b_Pa", "q_line_b_m3_s"),
-            "p_valve_a_Pa": ("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "q_line_a_m3_s", "p_valve_b_Pa"),
-            "q_line_a_m3_s": ("Pmi_Pa", "p_valve_a_Pa", "q_line_a_m3_s"),
-            "p_valve_b_Pa": ("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa", "q_line_b_m3_s"),
-            "q_line_b_m3_s": ("Pmo_Pa", "p_valve_b_Pa", "q_line_b_m3_s"),
-        },
-        prepare=_prepare_lines,
+        resistance=Span(null=1.0e9, low=0.0, high=1e13),
+        spool_state="spool_mA",
+        port_states=("Pmi_Pa", "Pmo_Pa"),
+        pressure_scale_Pa=1.0e6,
+        flow_scale_m3_s=1.0e-5,
+        cavitation_floor_Pa=CAVITATION_FLOOR_PA,
     ),
-    _A(
-        "valve_dead_band",
-        forms={"valve_opening": valve_dead_band.valve_opening},
-        params=(
-            _P(
-                "DB_WIDTH",
-                "gap_dead_band_mA",
-                "mA",
-                0.0,
-                0.0,
-                15.0,
-                0.0,
-                10.0,
-                probes=(0.3, 1.0, 2.5),
-                tolerance=0.05,
-            ),
-        ),
+    # a lap of 0.3 / 1 / 2.5 mA is clearly visible on a 15 mA valve
+    valve_dead_band.attach(
+        width=Span(null=0.0, low=0.0, high=15.0, fit=(0.0, 10.0), probes=(0.3, 1.0, 2.5), tolerance=0.05),
+        unit="mA",
+        suffix="mA",
     ),
-    _A(
-        "friction_stiction",
-        # the static map, or the shaft seals' and pistons' bristles (LuGre) in place of the rig's
-        # Coulomb term
-        forms={
-            "friction_excess": friction_stiction.bristle_friction_excess,
-            "effect_states": friction_stiction.bristle_states,
-        },
-        params=(
-            _BREAKAWAY,
-            # the same breakaway above Coulomb, carried by the bristles
-            replace(_BREAKAWAY, role="LUGRE_EXCESS", name="gap_bristle_excess_Nm"),
-            _P(
-                "STIC_SPEED",
-                "gap_stribeck_speed_rad_s",
-                "rad/s",
-                1.0,
-                1e-3,
-                100.0,
-                0.05,
-                30.0,
-                probes=(0.7, 1.5, 3.0),
-                start=3.0,
-                log=True,
-                magnitude=False,
-            ),
-            # bristles that bend a milliradian under the rig's 2.5 N m of Coulomb friction, damped to a
-            # sixth of critical on the motor's and pump's 0.014 kg m^2 (2 sqrt(sigma_0 J) / 6); the
-            # presliding resonance moves with the stiffness, so the screen probes it in half-decades
-            _P(
-                "LUGRE_STIFFNESS",
-                "gap_bristle_stiffness_Nm_rad",
-                "N m/rad",
-                2.5e3,
-                1.0,
-                1.0e7,
-                10.0,
-                1.0e6,
+    # the static map, or the shaft seals' and pistons' bristles (LuGre) in place of the rig's
+    # Coulomb term; a shaft logged still or creeping has its bearings and seals holding the net torque
+    friction_stiction.attach(
+        motion=ROTARY,
+        speed_state="omega_rad_s",
+        breakaway=Span(null=0.0, low=0.0, high=100.0, fit=(0.0, 30.0), probes=(1.0, 4.0), tolerance=0.2),
+        stribeck_speed=Span(
+            null=1.0, low=1e-3, high=100.0, fit=(0.05, 30.0), probes=(0.7, 1.5, 3.0), start=3.0, log=True
+        ),
+        # bristles that bend a milliradian under the rig's 2.5 N m of Coulomb friction, damped to a
+        # sixth of critical on the motor's and pump's 0.014 kg m^2 (2 sqrt(sigma_0 J) / 6); the
+        # presliding resonance moves with the stiffness, so the screen probes it in half-decades
+        bristles=friction_stiction.Bristles(
+            stiffness=Span(
+                null=2.5e3,
+                low=1.0,
+                high=1.0e7,
+                fit=(10.0, 1.0e6),
                 probes=(8.0e2, 2.5e3, 8.0e3, 2.5e4),
                 start=2.5e3,
                 log=True,
-                magnitude=False,
-                only_with="gap_bristle_excess_Nm",
             ),
-            _P(
-                "LUGRE_DAMPING",
-                "gap_bristle_damping_Nms_rad",
-                "N m s/rad",
-                2.0,
-                1.0e-3,
-                1.0e4,
-                1.0e-2,
-                1.0e3,
-                start=2.0,
-                log=True,
-                magnitude=False,
-                only_with="gap_bristle_excess_Nm",
-            ),
-        ),
-        states=(EffectState("LUGRE_W", "bristle_torque_Nm", 1.0),),
-        jacobian={
-            "omega_rad_s": ("bristle_torque_Nm",),
-            "bristle_torque_Nm": ("omega_rad_s", "bristle_torque_Nm"),
-        },
-        prepare=friction_stiction.prepare,
-        # a shaft logged still or creeping has its bearings and seals holding the net torque on it
-        balances=(friction_stiction.BRISTLE_BALANCE,),
-        alternatives=True,
-    ),
-    _A(
-        "load_valve_nonlinear",
-        forms={"load_flow": load_valve_nonlinear.load_flow},
-        params=(
-            _P(
-                "LV_CRACK",
-                "gap_load_crack_Pa",
-                "Pa",
-                0.0,
-                0.0,
-                5e7,
-                0.0,
-                5.0e6,
-                probes=(2e5, 8e5),
-                tolerance=2.0e4,
-            ),
-            _P(
-                "LV_FULL_OPEN",
-                "gap_load_full_open_Pa",
-                "Pa",
-                0.0,
-                0.0,
-                5e7,
-                0.0,
-                5.0e6,
-                probes=(3e5, 10e5),
-                tolerance=2.0e4,
-            ),
-            _P(
-                "LV_SHARPNESS",
-                "gap_load_stop_sharpness",
-                "1",
-                3.0,
-                1.0,
-                10.0,
-                start=3.0,
-                log=True,
-                magnitude=False,
-            ),
-            # the orifice law's share (1: a plain throttle) and the drop at which it passes what
-            # the linear law passes: about the load's drop at mid speed (0.4 bar .. 100 bar)
-            _P(
-                "LV_ORIFICE",
-                "gap_load_orifice_fraction",
-                "1",
-                0.0,
-                0.0,
-                1.0,
-                probes=(0.5, 1.0),
-                tolerance=0.03,
-            ),
-            _P(
-                "LV_ORIFICE_MATCH",
-                "gap_load_orifice_match_Pa",
-                "Pa",
-                5.0e5,
-                1.0e3,
-                1.0e8,
-                4.0e4,
-                1.0e7,
-                start=5.0e5,
-                log=True,
-                magnitude=False,
-            ),
-        ),
-        alternatives=True,
-    ),
-    _A(
-        "bulk_modulus",
-        forms={"port_stiffness": bulk_modulus.port_stiffness},
-        params=(
-            bulk_modulus.AIR_FRACTION,
-            bulk_modulus.STIFFNESS_RATIO,
-            bulk_modulus.AIR_EXPONENT,
-            _P("BULK_OIL", "gap_oil_bulk_modulus_Pa", "Pa", 1.5e9, 1e8, 1e10, fitted=False),
+            damping=Span(null=2.0, low=1.0e-3, high=1.0e4, fit=(1.0e-2, 1.0e3), start=2.0, log=True),
+            force_scale=1.0,
         ),
     ),
-    _A(
-        "valve_dynamics",
-        forms={"spool_dynamics": valve_dynamics.spool_dynamics},
-        params=(
-            _P(
-                "SPOOL_WN_RATIO",
-                "gap_spool_wn_ratio",
-                "1",
-                1.0,
-                0.01,
-                10.0,
-                0.05,
-                5.0,
-                probes=(0.4, 2.5),
-                log=True,
-                tolerance=0.15,
-            ),
-            _P(
-                "SPOOL_ZETA_RATIO",
-                "gap_spool_zeta_ratio",
-                "1",
-                1.0,
-                0.05,
-                20.0,
-                0.1,
-                10.0,
-                probes=(0.3, 2.5),
-                log=True,
-                tolerance=0.15,
-            ),
+    load_valve_nonlinear.attach(
+        crack=Span(null=0.0, low=0.0, high=5e7, fit=(0.0, 5.0e6), probes=(2e5, 8e5), tolerance=2.0e4),
+        full_open=Span(null=0.0, low=0.0, high=5e7, fit=(0.0, 5.0e6), probes=(3e5, 10e5), tolerance=2.0e4),
+        sharpness=Span(null=3.0, low=1.0, high=10.0, start=3.0, log=True),
+        # the orifice law's share (1: a plain throttle) and the drop at which it passes what the
+        # linear law passes: about the load's drop at mid speed (0.4 bar .. 100 bar)
+        orifice=Span(null=0.0, low=0.0, high=1.0, probes=(0.5, 1.0), tolerance=0.03),
+        orifice_match=Span(null=5.0e5, low=1.0e3, high=1.0e8, fit=(4.0e4, 1.0e7), start=5.0e5, log=True),
+    ),
+    bulk_modulus.attach(oil_bulk_modulus=Span(null=1.5e9, low=1e8, high=1e10)),
+    valve_dynamics.attach_second_order(
+        wn_ratio=Span(
+            null=1.0, low=0.01, high=10.0, fit=(0.05, 5.0), probes=(0.4, 2.5), log=True, tolerance=0.15
+        ),
+        zeta_ratio=Span(
+            null=1.0, low=0.05, high=20.0, fit=(0.1, 10.0), probes=(0.3, 2.5), log=True, tolerance=0.15
         ),
     ),
-    _A(
-        "supply_pressure_droop",
-        forms={
-            "supply_pressure": supply_pressure_droop.supply_pressure,
-            "effect_states": supply_pressure_droop.effect_states,
-        },
-        params=(
-            _P(
-                "SUPPLY_DROOP",
-                "gap_supply_droop_Pa_s_m3",
-                "Pa s/m^3",
-                0.0,
-                0.0,
-                1e13,
-                0.0,
-                5e11,
-                probes=(1e10, 4e10),
-                tolerance=1e9,
-            ),
-            # a supply line's turbulent loss: 1e14 Pa s^2/m^6 costs 10 bar at 6 l/min
-            supply_pressure_droop.line_loss(probes=(3e13, 1.5e14), tolerance=1e13),
-            # an accumulator's stiffness n p / V at the set pressure: 1.5e10 Pa/m^3 is a 1 l gas
-            # volume at 100 bar, 1.5e11 a 0.1 l one (towards a pump-limited supply)
-            _P(
-                "SUPPLY_ACCUMULATOR",
-                "gap_supply_accumulator_Pa_m3",
-                "Pa/m^3",
-                0.0,
-                0.0,
-                1e14,
-                0.0,
-                1e13,
-                probes=(1.5e10, 1.5e11),
-                tolerance=1e9,
-            ),
-            # the pump that refills it: about the flow the motor takes at mid speed (6 l/min)
-            _P(
-                "SUPPLY_PUMP_FLOW",
-                "gap_supply_pump_flow_m3_s",
-                "m^3/s",
-                1.0e-4,
-                1.0e-7,
-                0.1,
-                1.0e-5,
-                1.0e-3,
-                start=1.0e-4,
-                log=True,
-                magnitude=False,
-            ),
-            _P("SUPPLY_GAS_EXPONENT", "gap_supply_gas_exponent", "1", 1.4, 1.0, 1.67, fitted=False),
-            _P(
-                "SUPPLY_COMPENSATOR_BAND",
-                "gap_supply_compensator_band_Pa",
-                "Pa",
-                0.2e5,
-                1e3,
-                1e7,
-                fitted=False,
-            ),
+    supply_pressure_droop.attach(
+        droop=Span(null=0.0, low=0.0, high=1e13, fit=(0.0, 5e11), probes=(1e10, 4e10), tolerance=1e9),
+        # a supply line's turbulent loss: 1e14 Pa s^2/m^6 costs 10 bar at 6 l/min
+        line_loss=supply_pressure_droop.line_loss(probes=(3e13, 1.5e14), tolerance=1e13),
+        # an accumulator's stiffness n p / V at the set pressure: 1.5e10 Pa/m^3 is a 1 l gas
+        # volume at 100 bar, 1.5e11 a 0.1 l one (towards a pump-limited supply)
+        accumulator=Span(
+            null=0.0, low=0.0, high=1e14, fit=(0.0, 1e13), probes=(1.5e10, 1.5e11), tolerance=1e9
         ),
-        states=(EffectState("SUPPLY_SAG", "supply_sag_Pa", 1.0e6),),
-        # the sag sets the supply pressure the valve meters from (at the ports, or the lines'
-        # valve-side volumes); the spool and those pressures set the flow that drains it
-        jacobian={
-            "supply_sag_Pa": ("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa", "supply_sag_Pa"),
-            "spool_mA": ("supply_sag_Pa",),
-            "Pmi_Pa": ("supply_sag_Pa",),
-            "Pmo_Pa": ("supply_sag_Pa",),
-            "p_valve_a_Pa": ("supply_sag_Pa",),
-            "p_valve_b_Pa": ("supply_sag_Pa",),
-        },
-        prepare=_prepare_supply,
-        alternatives=True,
+        # the pump that refills it: about the flow the motor takes at mid speed (6 l/min)
+        pump_flow=Span(null=1.0e-4, low=1.0e-7, high=0.1, fit=(1.0e-5, 1.0e-3), start=1.0e-4, log=True),
+        gas_exponent=Span(null=1.4, low=1.0, high=1.67),
+        compensator_band=Span(null=0.2e5, low=1e3, high=1e7),
+        sag_scale_Pa=1.0e6,
+        metering_states=("spool_mA",),
+        fed_states=("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa"),
     ),
-    _A(
-        "leakage_change",
-        forms={"leakage": leakage_change.leakage},
-        params=(
-            _P(
-                "LEAK_CROSS_FACTOR",
-                "gap_cross_leak_factor",
-                "1",
-                1.0,
-                0.0,
-                1000.0,
-                0.05,
-                100.0,
-                probes=(4.0,),
-                log=True,
-                tolerance=0.3,
-            ),
-            _P(
-                "LEAK_EXTERNAL_FACTOR",
-                "gap_external_leak_factor",
-                "1",
-                1.0,
-                0.0,
-                1000.0,
-                0.05,
-                100.0,
-                probes=(4.0,),
-                log=True,
-                tolerance=0.3,
-            ),
-        ),
-    ),
-    _A(
-        "drive_current_noise",
-        forms={"drive_command": drive_current_noise.drive_command},
-        params=(
-            _P(
-                "DRIVE_SIN",
-                "gap_current_sin_mA",
-                "mA",
-                0.0,
-                -20.0,
-                20.0,
-                -5.0,
-                5.0,
-                probes=(0.2,),
-                tolerance=0.02,
-            ),
-            _P(
-                "DRIVE_COS",
-                "gap_current_cos_mA",
-                "mA",
-                0.0,
-                -20.0,
-                20.0,
-                -5.0,
-                5.0,
-                probes=(0.2,),
-                tolerance=0.02,
-            ),
-            _P(
-                "DRIVE_FREQ",
-                "gap_current_freq_Hz",
-                "Hz",
-                0.0,
-                0.0,
-                500.0,
-                0.5,
-                450.0,
-                start=50.0,
-                magnitude=False,
-            ),
-        ),
+    leakage_change.attach(cross_factor=_WORN, external_factor=_WORN),
+    drive_current_noise.attach(
+        command="current",
+        unit="mA",
+        suffix="mA",
+        amplitude=Span(null=0.0, low=-20.0, high=20.0, fit=(-5.0, 5.0), probes=(0.2,), tolerance=0.02),
+        frequency=Span(null=0.0, low=0.0, high=500.0, fit=(0.5, 450.0), start=50.0),
         # the ripple's phase drives the spool through wn^2
-        jacobian={"time_s": ("spool_rate_mA_s",)},
-        clock=True,
-        screen="linear",
+        driven_state="spool_rate_mA_s",
     ),
 )
 
