@@ -26,7 +26,7 @@ from hil_plant.models.base import ModelParams, PlantModel
 from hil_plant.rigs import get_rig, rig_names
 from hil_plant.rigs.spec import Rig
 from hil_plant.shipped import shipped_dir
-from hil_plant.suggest import closest
+from hil_plant.suggest import closest, hint
 from hil_plant.yaml_io import Section, as_number, load_yaml
 
 TOP_LEVEL_KEYS = frozenset({"plant", "description", "params", "solver", "initial", "bus"})
@@ -91,16 +91,22 @@ class PlantConfig:
             return self
         module = rig_effects(self.rig, where)
         carried = [a.effect_id for a in module.ATTACHMENTS]
-        for effect_id in wanted:
-            if effect_id not in carried:
-                raise ConfigError(
-                    where,
-                    f"rig {self.rig.name} carries no effect {effect_id!r} (it carries: {', '.join(carried)})",
-                )
+        self.check_effects(wanted, where)
         ordered = tuple(e for e in carried if e in wanted)
         composed = module.attach(ordered).model
         params = composed.params_type(**vars(self.params))
         return dataclasses.replace(self, effects=ordered, params=params)
+
+    def check_effects(self, effect_ids: Sequence[str], where: str) -> None:
+        """A ConfigError at ``where`` for the first of ``effect_ids`` the rig does not carry, with
+        the closest it does (``valve_dynamic``: did you mean `valve_dynamics`?) or its list."""
+        if not effect_ids:
+            return
+        carried = [a.effect_id for a in rig_effects(self.rig, where).ATTACHMENTS]
+        for effect_id in effect_ids:
+            if effect_id not in carried:
+                said = hint(effect_id, carried, "it carries")
+                raise ConfigError(where, f"rig {self.rig.name} carries no effect {effect_id!r} ({said})")
 
     def with_params(self, overrides: dict[str, Any], where: str) -> PlantConfig:
         """A copy with parameters replaced; ``where`` names the source in errors."""

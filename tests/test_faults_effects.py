@@ -70,9 +70,16 @@ def test_bad_effect_entries_fail_at_load(tmp_path: Path, entry: dict[str, object
 
 def test_an_effect_the_rig_does_not_carry_is_refused_with_those_it_carries() -> None:
     config = load_config(resolve_config("mts_press"))
-    carried = r"rig mts_press carries no effect 'valve_dead_band' \(it carries: load_friction, "
+    carried = (
+        r"inline: faults\[0\]: target: rig mts_press carries no effect 'valve_dead_band' "
+        r"\(it carries: friction_stiction, load_friction, valve_dynamics\)"
+    )
     with pytest.raises(ConfigError, match=carried):
         parse_fault_script({"faults": [DEAD_BAND]}, config, "inline")
+    # a misspelt effect gets the closest the rig carries
+    misspelt = {**DEAD_BAND, "target": "load_frictin"}
+    with pytest.raises(ConfigError, match=r"faults\[0\]: target: .*\(did you mean `load_friction`\?\)"):
+        parse_fault_script({"faults": [misspelt]}, config, "inline")
 
 
 def test_a_rig_without_an_effect_library_says_so() -> None:

@@ -107,9 +107,13 @@ def test_at_least_the_examples_the_library_promises_exist() -> None:
     [
         (
             {"kind": "stick", "target": "speed_rad_s", "at_s": 1},
-            "faults[0]: kind: unknown kind 'stick' (kinds: sensor: bias",
+            "faults[0]: kind: unknown kind 'stick' (did you mean `stuck`?)",
         ),
         ({"target": "speed_rad_s", "at_s": 1}, "faults[0]: kind: missing required key"),
+        (
+            {"kind": "effect", "target": "valve_dynamics", "set": {"gap_spool_wn_rato": 0.2}, "at_s": 1},
+            "faults[0]: set.gap_spool_wn_rato: unknown key (did you mean `gap_spool_wn_ratio`?)",
+        ),
         (
             {"id": "s", "kind": "stuck", "target": "sped_rad_s", "at_s": 1},
             "faults[0] (s): target: 'sped_rad_s' is not a reading of plant hst (readings: spool_pos_mA,",

@@ -80,6 +80,10 @@ class EntrySection(Section):
     def error(self, key: str, what: str) -> ConfigError:
         return ConfigError(self.file, f"{self.label}: {key}: {what}" if key else f"{self.label}: {what}")
 
+    def section(self, key: str) -> Section:
+        """A mapping inside the entry: its errors keep the entry's label (``faults[0] (e): set.x``)."""
+        return Section(self.data.get(key), self.file, f"{self.label}: {key}")
+
 
 @dataclass(frozen=True)
 class Param:

@@ -213,12 +213,13 @@ class FaultScript:
             raise root.error("faults", f"must be a list of fault entries, got {type(raw_entries).__name__}")
         # an entry that acts through an effect (``kind: effect``, an alias of one) needs it attached
         # to the rig's equations before the run starts
-        effects = [
-            effect_id
-            for raw in raw_entries
-            if isinstance(raw, dict) and isinstance(raw.get("kind"), str) and raw["kind"] in KINDS
-            for effect_id in get_kind(raw["kind"]).effects_for(raw, config)
-        ]
+        effects: list[str] = []
+        for index, raw in enumerate(raw_entries):
+            if isinstance(raw, dict) and isinstance(raw.get("kind"), str) and raw["kind"] in KINDS:
+                wanted = get_kind(raw["kind"]).effects_for(raw, config)
+                # an effect the rig lacks is this entry's error: its label and key say where
+                config.check_effects(wanted, f"{where}: {_label(index, raw)}: target")
+                effects += wanted
         if effects:
             config = config.with_effects(effects, where)
         ctx = BuildContext(config, where)
@@ -271,6 +272,9 @@ def _parse_entry(index: int, raw: Any, ctx: BuildContext, names: Collection[str]
     if kind_name is None:
         raise entry.error("kind", "missing required key")
     if not isinstance(kind_name, str) or kind_name not in KINDS:
+        match = closest(str(kind_name), KINDS)
+        if match is not None:
+            raise entry.error("kind", f"unknown kind {kind_name!r} (did you mean `{match}`?)")
         families = "; ".join(f"{family}: {', '.join(names)}" for family, names in kinds_by_family().items())
         raise entry.error("kind", f"unknown kind {kind_name!r} (kinds: {families})")
     kind_class = get_kind(kind_name)
