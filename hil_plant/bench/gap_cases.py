@@ -50,7 +50,6 @@ from hil_plant.bench.gap_truth import (
 )
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.diagnosis import diagnose
-from hil_plant.gap.effects import EFFECT_IDS
 from hil_plant.gap.metrics import combined_gap, excess, nrmse, signal_range
 from hil_plant.gap.options import Options
 from hil_plant.gap.plants import gap_plant
@@ -192,18 +191,39 @@ def _recovered(name: str, params: dict[str, float]) -> float | None:
     return params.get(name)
 
 
+#: The library effects the truth simulator hides, in the order the case seeds follow. The
+#: benchmark's own list, not the registry's (``hil_plant.gap.effects.TRUTH_EFFECTS``): an effect a
+#: package registers, or one added to the library, must not move the case set or its seeds
+#: until the truth simulator is given a form of it.
+TRUTH_EFFECTS: tuple[str, ...] = (
+    "valve_dead_band",
+    "friction_stiction",
+    "load_valve_nonlinear",
+    "piston_ripple",
+    "bulk_modulus",
+    "line_dynamics",
+    "valve_dynamics",
+    "sensor_delay",
+    "sensor_bias_gain",
+    "supply_pressure_droop",
+    "leakage_change",
+    "drive_current_noise",
+    "load_friction",
+)
+
+
 def default_cases(seed: int = 0) -> list[Case]:
     """Every effect at three levels, ten clean rigs, eight pairs and two rigs with an effect outside
     the library (a jammed spool's travel stop)."""
     cases = [Case(f"none_{k}", (), seed + k) for k in range(10)]
-    for i, effect_id in enumerate(EFFECT_IDS):
+    for i, effect_id in enumerate(TRUTH_EFFECTS):
         for j, level in enumerate((0.25, 0.5, 1.0)):
             cases.append(Case(f"{effect_id}@{level:g}", (Hidden(effect_id, level),), seed + 100 + 10 * i + j))
     rng = np.random.default_rng(seed + 999)
     for k in range(8):
-        a, b = rng.choice(len(EFFECT_IDS), size=2, replace=False)
-        hidden = (Hidden(EFFECT_IDS[a], 0.7), Hidden(EFFECT_IDS[b], 0.7))
-        cases.append(Case(f"{EFFECT_IDS[a]}+{EFFECT_IDS[b]}", hidden, seed + 500 + k))
+        a, b = rng.choice(len(TRUTH_EFFECTS), size=2, replace=False)
+        hidden = (Hidden(TRUTH_EFFECTS[a], 0.7), Hidden(TRUTH_EFFECTS[b], 0.7))
+        cases.append(Case(f"{TRUTH_EFFECTS[a]}+{TRUTH_EFFECTS[b]}", hidden, seed + 500 + k))
     for k, level in enumerate((0.5, 1.0)):
         cases.append(
             Case(f"spool_travel_stop@{level:g}", (Hidden("spool_travel_stop", level),), seed + 700 + k)
@@ -243,7 +263,7 @@ def start_cases(seed: int = 0) -> list[Case]:
     for k in range(3):
         for start in ("rest", "moving"):
             cases.append(Case(f"none_{start}_{k}", (), seed + 1100 + 2 * k + (start == "moving"), start))
-    for i, effect_id in enumerate(EFFECT_IDS):
+    for i, effect_id in enumerate(TRUTH_EFFECTS):
         start = ("rest", "moving")[i % 2]
         cases.append(Case(f"{effect_id}@1_{start}", (Hidden(effect_id, 1.0),), seed + 1200 + i, start))
     return [dataclasses.replace(c, family="hst_starts") for c in cases]
@@ -569,7 +589,7 @@ def run_case(
         family=case.family,
         start=case.start,
     )
-    inside = [i for i in ids if i in EFFECT_IDS]
+    inside = [i for i in ids if i in TRUTH_EFFECTS]
     if not ids:
         result.false_alarm = explained
     elif len(inside) < len(ids) and not inside:
@@ -598,7 +618,7 @@ def run_case(
         if fitted is not None and true_value != 0.0:
             result.param_errors[effect_id] = abs(fitted - true_value) / abs(true_value)
     possible = result.gap_nominal - result.gap_oracle
-    if ids and all(i in EFFECT_IDS for i in ids) and possible > 1e-4:
+    if ids and all(i in TRUTH_EFFECTS for i in ids) and possible > 1e-4:
         result.closure_vs_oracle = (result.gap_nominal - result.gap_diagnosis) / possible
     result.wall_s = time.perf_counter() - started
     return result
@@ -686,12 +706,12 @@ def _rate(values: Sequence[bool | None]) -> float | None:
 
 def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
     """The benchmark figures (module docstring)."""
-    outside = [r for r in results if r.hidden and all(i not in EFFECT_IDS for i in r.hidden)]
+    outside = [r for r in results if r.hidden and all(i not in TRUTH_EFFECTS for i in r.hidden)]
     # a model-form difference outside the library with a library effect elsewhere
     mixed = [
         r
         for r in results
-        if any(i not in EFFECT_IDS for i in r.hidden) and any(i in EFFECT_IDS for i in r.hidden)
+        if any(i not in TRUTH_EFFECTS for i in r.hidden) and any(i in TRUTH_EFFECTS for i in r.hidden)
     ]
     singles = [r for r in results if len(r.hidden) == 1 and r not in outside]
     above = [r for r in singles if r.detectable]
