@@ -46,7 +46,7 @@ import numpy as np
 
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.metrics import signal_range
-from hil_plant.gap.plants import GapPlant
+from hil_plant.gap.plants import RUN_TIME, GapPlant
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.models.effects import calibrated, delayed
 from hil_plant.solver.simulate import Solver, compiled_for, forward_jacobian, steady_state
@@ -194,18 +194,21 @@ class Evaluator:
         )
 
     def _input_matrix(self, run: MeasuredRun) -> FloatArray:
+        """The model's inputs at each sample of ``run``: each as logged, else fed from the run as
+        the plant declares (``GapPlant.reference_inputs``: a reading, or the time since the first
+        sample), else at its default."""
+        references = dict(self.plant.reference_inputs)
         columns = []
-        for name in self.model.input_names:
+        for name, default in zip(self.model.input_names, self.model.input_defaults, strict=True):
+            source = references.get(name)
             if name in run.inputs:
                 columns.append(run.inputs[name])
-            elif name == "ref_angle_rad":
-                columns.append(run.readings.get("angle_rad", np.zeros(run.n)))
-            elif name == "ref_speed_rad_s":
-                columns.append(run.readings.get("speed_rad_s", np.zeros(run.n)))
-            elif name == "ref_time_s":
+            elif source == RUN_TIME:
                 columns.append(run.time_s - run.time_s[0])
+            elif source is not None and source in run.readings:
+                columns.append(run.readings[source])
             else:
-                columns.append(np.full(run.n, self.model.input_defaults[self.model.input_names.index(name)]))
+                columns.append(np.full(run.n, default))
         matrix = np.ascontiguousarray(np.column_stack(columns), dtype=np.float64)
         if self.substeps_for(run.dt_s) > 1 and run.n > 1:
             # a slow log's sample is held over its interval as the mean of the samples either side:

@@ -1,33 +1,60 @@
 """What the gap diagnosis needs of a rig: its model with the effects attached, the drift parameters,
 the effects' fit parameters, the regimes.
 
-For every rig that declares a diagnosis (``Rig.diagnosis``; imported lazily by ``gap_plant``):
+For every rig that declares a diagnosis (``Rig.diagnosis``), ``gap_plant(name)`` imports the rig's
+own set-up (``DiagnosisSpec.library``, ``hil_plant.rigs.<rig>.gap:library`` for the shipped rigs,
+``rotary_rig.gap:library`` for the example), which builds its :class:`GapPlant` with
+:func:`library_plant` from:
 
 - the model that carries the effects as parameters: the rig composed with every effect it carries
-  (``hil_plant.rigs.<rig>.effects``), and how to build its parameters from the config's;
+  (``hil_plant.rigs.<rig>.effects.library()``), and how to build its parameters from the config's;
 - the nominal parameters that drift in service and are re-fitted before any effect is blamed
   (valve flow gain, friction levels; ``DiagnosisSpec.nominal``): a gap those explain is not a
   missing effect;
 - the effects it carries (``hil_plant.gap.effects.PlantEffect``), their fit parameters taken from
   the one declaration of each effect parameter (``hil_plant.models.compose.EffectParam``);
-- how to tag operating regimes from the measured signals (``DiagnosisSpec.regimes``).
+- the effects of the library it does not carry (``GapPlant.not_applicable``, derived: the report
+  lists them, with the reason the rig gives where it gives one);
+- how to tag operating regimes from the measured signals (``DiagnosisSpec.regimes``);
+- what only that rig knows: which states its logs measure at a run's start, which inputs of its
+  model are fed from its logs (``GapPlant.reference_inputs``), its fit budgets.
+
+Nothing here names a rig or its signals: each fact about one rig lives in that rig's package.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import importlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from hil_plant.gap.effects import EFFECT_IDS, FitParam, PlantEffect
+from hil_plant.errors import ConfigError
+from hil_plant.gap.effects import EFFECT_IDS, OUTPUT_EFFECTS, FitParam, PlantEffect
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
 from hil_plant.models.compose import Attachment, ComposedModel
 from hil_plant.rigs import get_rig
 from hil_plant.rigs.spec import DiagnosisSpec, NominalParam, RegimeSpec, Rig
 
-__all__ = ["GapPlant", "NominalParam", "RegimeSpec", "gap_plant", "plant_effects"]
+__all__ = [
+    "NOT_ATTACHED",
+    "RUN_TIME",
+    "GapPlant",
+    "NominalParam",
+    "RegimeSpec",
+    "gap_plant",
+    "library_plant",
+    "not_applicable",
+    "plant_effects",
+]
+
+#: The source of a ``GapPlant.reference_inputs`` entry that is the log's time since its first sample
+#: rather than one of its readings.
+RUN_TIME = "time_s"
+#: The reason ``not_applicable`` gives for an effect of the library a rig does not attach and says
+#: nothing about.
+NOT_ATTACHED = "not attached to this rig"
 
 
 def _balances_nothing(x: FloatArray, u: FloatArray, p: FloatArray) -> None:
@@ -52,21 +79,21 @@ class GapPlant:
     substeps: int = 1  # sub-steps of the fits (the config's count is for real time, not needed here)
     # the longest solver step of the fits: a log sampled slower is integrated in as many sub-steps
     # per sample as keep each within it, its inputs the means of the samples either side of each
-    # interval (``hil_plant.gap.evaluate``). A 1 kHz log's one step is what the fits are checked
-    # at; in one 2 ms step per sample a clean cylinder logged at 500 Hz was `explained` (two
-    # effects named), and in one 5 ms step at 200 Hz its fits diverged
+    # interval (``hil_plant.gap.evaluate``). The fits are checked at a 1 kHz log's one step; a
+    # step as long as a slow log's sample carries an integration error of the stiff oil columns
+    # that the diagnosis would take for a missing effect, or diverges
     fit_step_s: float = 1.0e-3
     warmup_s: float = 0.4  # a fit window starts this long before its first compared sample
     # seconds of fit windows (the cost of a fit scales with it). Every fit moves all the drift
-    # parameters (seven for the hst plant) with the effect's: on 4 s of windows the hst re-fit traded
-    # them against a weak missing effect (a loading valve's low-pressure law taken up by the pump's
-    # displacement, +5 %, and the viscous friction, -29 %, which then missed on held-out data by
-    # 2.5 times the true parameters' gap); 8 s kept them within 2 % of the truth
+    # parameters with the effect's: on too few seconds they trade off against a weak missing
+    # effect, and a re-fit that absorbed part of it misses on held-out data
     fit_budget_s: float = 8.0
     screen_budget_s: float = 3.0
     # readings never compared: an integral of speed (angle) drifts with any speed error
     not_compared: tuple[str, ...] = ()
-    # effects of the library this plant cannot carry, with the reason (the report lists them)
+    # the effects of the library (``hil_plant.gap.effects.EFFECT_IDS``, less the output effects the
+    # diagnosis adds to every rig) this plant does not carry, with the reason (the report lists
+    # them): derived by ``library_plant`` from what the rig attaches (``not_applicable``)
     not_applicable: dict[str, str] = dataclasses.field(default_factory=dict)
     # (switch, reading): a 0/1 parameter turned on whenever every run logs that reading (the
     # piston ripple phased by the logged shaft angle rather than by the model's drifting one)
@@ -77,6 +104,11 @@ class GapPlant:
     # (state, leader, factor): states that start at factor times a measured one
     start_readings: tuple[tuple[str, str], ...] = ()
     start_followers: tuple[tuple[str, str, float], ...] = ()
+    # (input, source): inputs of the model that a run's log feeds although it does not log them as
+    # inputs (an effect's reference signal: the logged shaft angle a ripple is phased by), each
+    # from a reading of the same run or from its time since its first sample (``RUN_TIME``); at
+    # the input's default where the run does not log the reading
+    reference_inputs: tuple[tuple[str, str], ...] = ()
 
     def nominal_params(self, params: ModelParams) -> tuple[FitParam, ...]:
         """The nominal drift parameters as fit parameters around the config's values."""
@@ -94,6 +126,9 @@ class GapPlant:
 
 
 def _augment(params_type: type[ModelParams]) -> Callable[[ModelParams], ModelParams]:
+    """``GapPlant.make_params`` of a composed model: the config's parameters, with the effects' at
+    their null values."""
+
     def make(params: ModelParams) -> ModelParams:
         if isinstance(params, params_type):
             return params
@@ -130,123 +165,102 @@ def plant_effects(attachments: Sequence[Attachment]) -> dict[str, PlantEffect]:
     return found
 
 
+def not_applicable(rig: str, attached: Sequence[str], reasons: Mapping[str, str]) -> dict[str, str]:
+    """The effects of the library that rig ``rig`` does not carry, each with its reason.
+
+    The library's plant effects are ``hil_plant.gap.effects.EFFECT_IDS`` less the output effects
+    (``OUTPUT_EFFECTS``, which the diagnosis adds to every rig). ``reasons`` gives, for some of those
+    the rig does not attach, why it cannot carry them ("the press has no loading valve"); first
+    those, in the rig's order, then every other effect it does not attach, in the library's order,
+    with ``NOT_ATTACHED``. A reason for an effect the rig attaches, or for one the library does not
+    have, is a ConfigError.
+    """
+    plant_ids = [effect_id for effect_id in EFFECT_IDS if effect_id not in OUTPUT_EFFECTS]
+    where = f"rig {rig}: diagnosis"
+    for effect_id in reasons:
+        if effect_id not in plant_ids:
+            raise ConfigError(
+                where, f"a reason is given for {effect_id!r}, which is not a plant effect of the library"
+            )
+        if effect_id in attached:
+            raise ConfigError(
+                where, f"a reason is given why {effect_id!r} does not apply, but it attaches it"
+            )
+    found = dict(reasons)
+    for effect_id in plant_ids:
+        if effect_id not in attached and effect_id not in found:
+            found[effect_id] = NOT_ATTACHED
+    return found
+
+
+def _checked_reference_inputs(
+    rig: str, model: PlantModel, reference_inputs: Sequence[tuple[str, str]]
+) -> tuple[tuple[str, str], ...]:
+    """``reference_inputs`` as given, each an input of ``model`` fed by one of its readings or by
+    ``RUN_TIME``; a ConfigError names the first that is not."""
+    where = f"rig {rig}: diagnosis"
+    for name, source in reference_inputs:
+        if name not in model.input_names:
+            raise ConfigError(where, f"reference input {name!r} is not an input of its model")
+        if source != RUN_TIME and source not in model.output_names:
+            raise ConfigError(
+                where, f"reference input {name!r} is fed from {source!r}, neither a reading nor {RUN_TIME!r}"
+            )
+    return tuple((name, source) for name, source in reference_inputs)
+
+
 def library_plant(
     rig: Rig,
     spec: DiagnosisSpec,
     composed: ComposedModel,
-    effects: dict[str, PlantEffect] | None = None,
+    *,
+    not_applicable_reasons: Mapping[str, str] | None = None,
+    coupled_params: Mapping[str, Sequence[FitParam]] | None = None,
+    reference_inputs: Sequence[tuple[str, str]] = (),
     **specific: Any,
 ) -> GapPlant:
-    """The gap plant of a rig composed with its effect library (``composed``, a rig's ``library()``):
-    what every rig shares, with the rig's ``specific`` fields (start readings, budgets, ...) and its
-    ``effects`` where it adapts them (the effects of its attachments otherwise)."""
+    """The gap plant of ``rig`` composed with the effects it carries: what a rig's diagnosis set-up
+    (``DiagnosisSpec.library``, called as ``library(rig, spec)``) returns.
+
+    ``composed`` is the rig with every effect it carries attached (its effects module's
+    ``library()``); the model, the parameters' constructor (the config's parameters with the
+    effects' at their null values), the effects' fit parameters, the start's state preparation and
+    balance come from it, the required inputs, drift parameters and regimes from ``spec``.
+
+    What only the rig knows, by keyword:
+
+    - ``not_applicable_reasons``: why it cannot carry some effects of the library it does not
+      attach; every other one it does not attach is listed too (:func:`not_applicable`);
+    - ``coupled_params``: effect id -> parameters of the rig's own (not drift parameters) that the
+      effect's fit moves with the effect's, appended to its fit parameters (a force beyond the
+      press's linear load acts through a loop stiffness only such a force reveals);
+    - ``reference_inputs``: ``GapPlant.reference_inputs``, checked against the model;
+    - ``specific``: any other field of :class:`GapPlant` (start readings, budgets, warm-up, ...).
+    """
+    effects = plant_effects(composed.attachments)
+    for effect_id, extra in (coupled_params or {}).items():
+        if effect_id not in effects:
+            raise ConfigError(
+                f"rig {rig.name}: diagnosis",
+                f"parameters are coupled to {effect_id!r}, which it does not carry",
+            )
+        effect = effects[effect_id]
+        effects[effect_id] = dataclasses.replace(effect, params=(*effect.params, *extra))
     return GapPlant(
         name=rig.name,
         model=composed.model,
         make_params=_augment(composed.model.params_type),
         required_inputs=spec.required_inputs,
         nominal=spec.nominal,
-        effects=plant_effects(composed.attachments) if effects is None else effects,
+        effects=effects,
         regimes=spec.regimes,
         prepare_state=composed.prepare_state,
         balance_start=composed.balance_start,
+        not_applicable=not_applicable(
+            rig.name, [a.effect_id for a in composed.attachments], not_applicable_reasons or {}
+        ),
+        reference_inputs=_checked_reference_inputs(rig.name, composed.model, reference_inputs),
         **specific,
-    )
-
-
-def hst_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
-    """The hst rig with every effect of ``hil_plant.rigs.hst.effects`` attached."""
-    from hil_plant.rigs.hst.effects import library
-
-    return library_plant(
-        rig,
-        spec,
-        library(),
-        not_compared=("angle_rad",),
-        # the ripple is locked to the real shaft: the model's angle drifts from it by the integral
-        # of any speed error (1 % of 25 rad/s is 4 rad over a 16 s run, many periods of an
-        # 18-per-revolution line), so a phase fitted on one run would not hold on another
-        reading_switches=(("gap_ripple_angle_ref", "angle_rad"),),
-        start_readings=(
-            ("Pmi_Pa", "p_motor_in_bar"),
-            ("Pmo_Pa", "p_motor_out_bar"),
-            ("Ppp_Pa", "p_pump_bar"),
-            ("omega_rad_s", "speed_rad_s"),
-            ("angle_rad", "angle_rad"),
-        ),
-        # the lines' valve-side pressures and flows are left to the start's equilibrium with the
-        # measured port pressures: held level with the ports, a line carries no flow (its drop
-        # R q is zero), and a motor turning at the first sample then starts with its lines empty
-        # of flow, a pressure spike of a hundred bar in the first milliseconds of every run
-    )
-
-
-def press_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
-    """The press with every effect of ``hil_plant.rigs.mts_press.effects`` attached.
-
-    A force beyond the linear load slows the loop only through the velocity stiffness b_h, which
-    the 0 A calibration cannot pin down: the two force effects fit it with their own parameters.
-    """
-    from hil_plant.rigs.mts_press.effects import library
-
-    composed = library()
-    coupling = FitParam(
-        "velocity_stiffness_Ns_m", "N s/m", 1.0e6, 1.0e3, 1.0e10, start=1.0e7, log=True, magnitude=False
-    )
-    effects = plant_effects(composed.attachments)
-    for effect_id in ("load_friction", "friction_stiction"):
-        effects[effect_id] = dataclasses.replace(
-            effects[effect_id], params=(*effects[effect_id].params, coupling)
-        )
-    return library_plant(
-        rig,
-        spec,
-        composed,
-        effects,
-        warmup_s=0.3,
-        # no state from the first samples: the press holds its position in closed loop, and a
-        # displacement transducer's offset cannot be told from a position there; started at the
-        # loop's equilibrium (the measured one moved the MR damper's held-out force gap from 6.7 %
-        # to 8.7 %)
-        start_readings=(),
-        fit_budget_s=10.0,
-        screen_budget_s=6.0,
-        not_applicable={
-            "valve_dead_band": "the press's controller and valve are not modelled apart",
-            "load_valve_nonlinear": "the press has no loading valve",
-            "piston_ripple": "no hydrostatic unit",
-            "bulk_modulus": "the closed loop hides the oil column; its stiffness is in the loop lag",
-            "line_dynamics": "the closed loop hides the lines; their lag is in the loop lag",
-            "supply_pressure_droop": "no supply model in the closed-loop actuator",
-            "leakage_change": "no leakage path in the closed-loop actuator",
-            "drive_current_noise": "the valve drive is inside the MTS controller",
-        },
-    )
-
-
-def cylinder_library(rig: Rig, spec: DiagnosisSpec) -> GapPlant:
-    """The cylinder rig with every effect of ``hil_plant.rigs.cylinder.effects`` attached."""
-    from hil_plant.rigs.cylinder.effects import library
-
-    return library_plant(
-        rig,
-        spec,
-        library(),
-        not_applicable={
-            "line_dynamics": "the rig's lines are lumped into the chamber volumes V01, V02 (as in the paper)",
-            "piston_ripple": "the pump is a constant-flow source, the actuator a cylinder",
-            "load_valve_nonlinear": "the cylinder rig has no loading valve",
-        },
-        start_readings=(
-            ("p1_Pa", "p_a_bar"),
-            ("p2_Pa", "p_b_bar"),
-            ("ps_Pa", "p_supply_bar"),
-            ("velocity_m_s", "velocity_mm_s"),
-            ("position_m", "position_mm"),
-        ),
-        # the built-in PID's position filter starts at the measured position (in mm), as the rig's
-        # own initial guess starts it at the configured one
-        start_followers=(("pid_filter_mm", "position_m", 1000.0),),
     )
 
 
@@ -262,8 +276,13 @@ def gap_plant(name: str) -> GapPlant:
     if spec is None:
         raise KeyError(f"rig {name!r} declares no gap diagnosis (Rig.diagnosis)")
     module_name, _, attribute = spec.library.partition(":")
-    library: Callable[[Rig, DiagnosisSpec], GapPlant] = getattr(
-        importlib.import_module(module_name), attribute
-    )
+    try:
+        library: Callable[[Rig, DiagnosisSpec], GapPlant] = getattr(
+            importlib.import_module(module_name), attribute
+        )
+    except (ImportError, AttributeError) as err:
+        raise ConfigError(
+            f"rig {name}: diagnosis", f"its set-up {spec.library} cannot be loaded: {err}"
+        ) from None
     _cache[name] = library(rig, spec)
     return _cache[name]

@@ -131,8 +131,11 @@ class NominalParam:
 class DiagnosisSpec:
     """What the gap diagnosis needs of a rig beyond its equations.
 
-    ``library`` names the module:attribute of the rig's gap library (the model with its effects and
-    their fit parameters, ``hil_plant.gap.plants.GapPlant``), imported only when a diagnosis runs.
+    ``library`` names the module:attribute of the rig's diagnosis set-up, a function
+    ``library(rig, spec)`` in the rig's own package (``hil_plant.rigs.<rig>.gap:library``,
+    ``rotary_rig.gap:library``) that returns its ``hil_plant.gap.plants.GapPlant`` (the model with
+    its effects and their fit parameters, what its logs measure at a run's start, its fit budgets),
+    built with ``hil_plant.gap.plants.library_plant``; imported only when a diagnosis runs.
     """
 
     library: str

@@ -82,7 +82,7 @@ RIG = Rig(
     },
     effects="hil_plant.rigs.cylinder.effects",
     diagnosis=DiagnosisSpec(
-        library="hil_plant.gap.plants:cylinder_library",
+        library="hil_plant.rigs.cylinder.gap:library",
         required_inputs=("valve_cmd_pct",),
         nominal=(
             NominalParam("valve_rated_flow_m3_s", "m^3/s", 0.7, 1.4),

@@ -78,7 +78,7 @@ RIG = Rig(
     },
     effects="hil_plant.rigs.hst.effects",
     diagnosis=DiagnosisSpec(
-        library="hil_plant.gap.plants:hst_library",
+        library="hil_plant.rigs.hst.gap:library",
         required_inputs=("valve_current_mA",),
         nominal=(
             NominalParam("kf_m3_s_per_mA_sqrtPa", "m^3/s/(mA sqrt(Pa))", 0.7, 1.4),

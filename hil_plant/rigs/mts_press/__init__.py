@@ -74,7 +74,7 @@ RIG = Rig(
         "load_change": ("stiffness_N_m", "preload_N"),
     },
     diagnosis=DiagnosisSpec(
-        library="hil_plant.gap.plants:press_library",
+        library="hil_plant.rigs.mts_press.gap:library",
         required_inputs=("position_cmd_mm",),
         nominal=(
             NominalParam("loop_gain_1_s", "1/s", 0.7, 1.4),
