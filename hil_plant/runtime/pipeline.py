@@ -112,13 +112,12 @@ class FramePipeline:
         self.hooks = hooks  # property: see _hooked
         self.recorder = recorder
 
-        solver_settings = config.solver
         self.period_s = scheduler.period_ns / 1e9
-        rate_hz = 1e9 / scheduler.period_ns
         if not max_catch_up_s >= 0:
             raise ValueError(f"max_catch_up_s must be >= 0, got {max_catch_up_s!r}")
         # Skipped frames integrated in one frame at most; beyond, plant time is lost (counted).
         self.max_catch_up_frames = round(max_catch_up_s / self.period_s)
+        solver_settings = config.solver
         self.solver = Solver(
             model,
             config.params,
@@ -127,66 +126,9 @@ class FramePipeline:
             solver_settings.refresh_jacobian,
         )
         self._applied_params: ModelParams = config.params
-
-        signal_map = settings.signal_map
-        self.schedule = TxSchedule(codec.tx_cycle_times_ms(), rate_hz)
-        self._max_period_frames = max(
-            (math.ceil(p) for p in self.schedule.periods_frames.values()), default=1
-        )
-        self._status_messages = tuple(
-            name
-            for name in codec.tx_message_names
-            if any(ref.canonical_name == "plant_state" for ref in signal_map.signals_of_message(name))
-        )
-
-        # Per received message: which model inputs it carries, and what else it means.
-        input_index = {name: i for i, name in enumerate(model.input_names)}
-        message_inputs: dict[str, tuple[tuple[str, int], ...]] = {}
-        self._bench_control_messages: set[str] = set()
-        self._fault_trigger_messages: set[str] = set()
-        for name in codec.rx_message_names:
-            canonical = [ref.canonical_name for ref in signal_map.signals_of_message(name)]
-            message_inputs[name] = tuple((c, input_index[c]) for c in canonical if c in input_index)
-            if "bench_command" in canonical:
-                self._bench_control_messages.add(name)
-            if "fault_id" in canonical:
-                self._fault_trigger_messages.add(name)
-        # What an accepted frame of each message does: (inputs it carries, supervised, bench
-        # control or fault trigger), looked up once per frame instead of three set tests.
-        self._rx_actions: dict[str, tuple[tuple[tuple[str, int], ...], bool, bool]] = {
-            name: (
-                inputs,
-                states.supervisor.supervises(name),
-                name in self._bench_control_messages or name in self._fault_trigger_messages,
-            )
-            for name, inputs in message_inputs.items()
-        }
-        self._input_limits = tuple(model.input_limits)
-        self._safe_inputs = tuple(
-            (input_index[name], name, value) for name, value in settings.safe_values.items()
-        )
-
-        # Plant state: the equilibrium of the config's initial inputs unless one is given.
-        self._initial_inputs = model.input_vector(config.initial_inputs)
-        if initial_state is None:
-            initial_state = steady_state(
-                model,
-                config.params,
-                self._initial_inputs,
-                frame_s=solver_settings.frame_s,
-                substeps=solver_settings.substeps,
-            )
-        self._x0 = np.array(initial_state, dtype=np.float64)
-        if self._x0.shape != (model.n_states,) or not np.all(np.isfinite(self._x0)):
-            raise ValueError(f"initial_state must be {model.n_states} finite numbers")
-        self.x = self._x0.copy()
-        self._x_good = self._x0.copy()
-        self._u = self._initial_inputs.copy()
-        # The commands as last received (or initial); the step's inputs are these after the safe
-        # state and the hooks.
-        self._held_inputs: list[float] = [float(v) for v in self._initial_inputs]
-        self._readings_now: list[float] = self.solver.readings(self.x, self._u).tolist()
-        self.last_readings: dict[str, float] = {}
+        self._plan_tx(settings)
+        self._plan_rx(settings)
+        self._start_state(initial_state)
 
         # The grid: the next frame's index, the last frame's plant time, the frame log's stamps.
         self.next_index = 0
@@ -199,6 +141,77 @@ class FramePipeline:
         self._log_rx: list[can.Message] = []
         self._log_tx: list[can.Message] = []
         self._log_row: tuple[float, ...] | None = None
+
+    def _plan_tx(self, settings: LoopSettings) -> None:
+        """What is sent when: the messages' cycles on the frame grid, and which carry the status."""
+        codec = self.codec
+        self.schedule = TxSchedule(codec.tx_cycle_times_ms(), 1e9 / self.scheduler.period_ns)
+        self._max_period_frames = max(
+            (math.ceil(p) for p in self.schedule.periods_frames.values()), default=1
+        )
+        self._status_messages = tuple(
+            name
+            for name in codec.tx_message_names
+            if any(
+                ref.canonical_name == "plant_state" for ref in settings.signal_map.signals_of_message(name)
+            )
+        )
+
+    def _plan_rx(self, settings: LoopSettings) -> None:
+        """Per received message: which model inputs it carries, and what else it means; the model's
+        input limits and the supervised commands' safe values."""
+        model = self.model
+        signal_map = settings.signal_map
+        input_index = {name: i for i, name in enumerate(model.input_names)}
+        message_inputs: dict[str, tuple[tuple[str, int], ...]] = {}
+        self._bench_control_messages: set[str] = set()
+        self._fault_trigger_messages: set[str] = set()
+        for name in self.codec.rx_message_names:
+            canonical = [ref.canonical_name for ref in signal_map.signals_of_message(name)]
+            message_inputs[name] = tuple((c, input_index[c]) for c in canonical if c in input_index)
+            if "bench_command" in canonical:
+                self._bench_control_messages.add(name)
+            if "fault_id" in canonical:
+                self._fault_trigger_messages.add(name)
+        # What an accepted frame of each message does: (inputs it carries, supervised, bench
+        # control or fault trigger), looked up once per frame instead of three set tests.
+        self._rx_actions: dict[str, tuple[tuple[tuple[str, int], ...], bool, bool]] = {
+            name: (
+                inputs,
+                self.states.supervisor.supervises(name),
+                name in self._bench_control_messages or name in self._fault_trigger_messages,
+            )
+            for name, inputs in message_inputs.items()
+        }
+        self._input_limits = tuple(model.input_limits)
+        self._safe_inputs = tuple(
+            (input_index[name], name, value) for name, value in settings.safe_values.items()
+        )
+
+    def _start_state(self, initial_state: FloatArray | None) -> None:
+        """The plant at frame 0: the equilibrium of the config's initial inputs unless a state is
+        given, the commands as initially held, the readings there."""
+        config, model = self.config, self.model
+        self._initial_inputs = model.input_vector(config.initial_inputs)
+        if initial_state is None:
+            initial_state = steady_state(
+                model,
+                config.params,
+                self._initial_inputs,
+                frame_s=config.solver.frame_s,
+                substeps=config.solver.substeps,
+            )
+        self._x0 = np.array(initial_state, dtype=np.float64)
+        if self._x0.shape != (model.n_states,) or not np.all(np.isfinite(self._x0)):
+            raise ValueError(f"initial_state must be {model.n_states} finite numbers")
+        self.x = self._x0.copy()
+        self._x_good = self._x0.copy()
+        self._u = self._initial_inputs.copy()
+        # The commands as last received (or initial); the step's inputs are these after the safe
+        # state and the hooks.
+        self._held_inputs: list[float] = [float(v) for v in self._initial_inputs]
+        self._readings_now: list[float] = self.solver.readings(self.x, self._u).tolist()
+        self.last_readings: dict[str, float] = {}
 
     @property
     def hooks(self) -> FrameHooks:
@@ -259,37 +272,71 @@ class FramePipeline:
         return True
 
     def frame(self, frame: Frame) -> None:
-        """Frame ``frame.index``: RX, decode, supervise, commands, step, readings, TX."""
+        """Frame ``frame.index``: RX, decode, supervise, commands, step, readings, TX.
+
+        Each stage below is one method called once per frame; the frame's hooks and the set of
+        those overridden are read once here and passed on.
+        """
         index = frame.index
         t_s = index * self.period_s
         self.time_s = t_s
-        hooks = self.hooks
-        recorder = self.recorder
+        hooks = self._hooks
+        hooked_names = self._hooked
         states = self.states
 
         if frame.skipped_frames:
             self.catch_up_to(index)
+        self._decode(self._receive(t_s, hooks, hooked_names), index, t_s, hooks)
 
-        # RX: everything waiting, never blocking.
+        # Supervision and the state this frame reports.
+        timed_out = states.supervisor.check(index)
+        states.update_state(timed_out, t_s)
+        self._set_inputs(t_s, timed_out or self.link.bus_down, hooks, hooked_names)
+
+        if self.recorder is not None:
+            # Formatted and written after the deadline-critical part (housekeeping).
+            self._log_row = (
+                t_s,
+                *self._u.tolist(),
+                *self._readings_now,
+                states.state,
+                int(timed_out),
+                self._active_fault_bits(),
+                self._overrun_count(),
+            )
+
+        # Step.
+        stepping = states.state != PLANT_STATE_FAULT and not states.paused
+        if stepping and self._step_frames(1, t_s):
+            self._readings_now = self.solver.readings(self.x, self._u).tolist()
+
+        readings = self._readings(t_s, timed_out, hooks, hooked_names)
+        self._transmit(self._due_messages(index, frame.skipped_frames), readings, t_s, hooks, hooked_names)
+
+    def _receive(self, t_s: float, hooks: FrameHooks, hooked_names: frozenset[str]) -> list[can.Message]:
+        """RX: everything waiting, never blocking, stamped for the frame log; then what the
+        ``on_rx_frames`` hook makes of it."""
         received = self.link.receive()
-        if received and recorder is not None:
+        if received and self.recorder is not None:
             stamp = self._stamp()
             for message in received:
                 message.timestamp = stamp
             self._log_rx = received
-        frames = received
-        hooked_names = self._hooked
         if "on_rx_frames" in hooked_names:
             frames = self._call_hook("on_rx_frames", hooks.on_rx_frames, t_s, received)
-            if frames is None:
-                frames = received
+            if frames is not None:
+                return frames
+        return received
 
-        # Decode: the newest valid value of each command wins.
+    def _decode(self, frames: list[can.Message], index: int, t_s: float, hooks: FrameHooks) -> None:
+        """Decode: the newest valid value of each command wins; supervised messages, bench commands
+        and fault triggers are told to the state machine and the hooks."""
         codec = self.codec
         values = codec.received
         held = self._held_inputs
         rx_accepted = self.link.rx_accepted
         rx_actions = self._rx_actions
+        states = self.states
         supervisor = states.supervisor
         for message in frames:
             name = codec.decode(message)
@@ -317,13 +364,11 @@ class FramePipeline:
                     float(values["fault_value"]),
                 )
 
-        # Supervision and the state this frame reports.
-        timed_out = supervisor.check(index)
-        states.update_state(timed_out, t_s)
-        safe = timed_out or self.link.bus_down
-
-        # Commands of the step: the held commands, the safe values while timed out, the hooks.
+    def _set_inputs(self, t_s: float, safe: bool, hooks: FrameHooks, hooked_names: frozenset[str]) -> None:
+        """The step's inputs: the held commands, the safe values while ``safe``, the
+        ``on_commands`` hook, the model's limits; then the parameters of the ``on_params`` hook."""
         u = self._u
+        held = self._held_inputs
         if "on_commands" in hooked_names:
             commands = dict(zip(self.model.input_names, held, strict=True))
             if safe:
@@ -358,24 +403,12 @@ class FramePipeline:
                 self.solver.set_params(params)
                 self._applied_params = params
 
-        if recorder is not None:
-            # Formatted and written after the deadline-critical part (housekeeping).
-            self._log_row = (
-                t_s,
-                *u.tolist(),
-                *self._readings_now,
-                states.state,
-                int(timed_out),
-                self._active_fault_bits(),
-                self._overrun_count(),
-            )
-
-        # Step.
-        stepping = states.state != PLANT_STATE_FAULT and not states.paused
-        if stepping and self._step_frames(1, t_s):
-            self._readings_now = self.solver.readings(self.x, u).tolist()
-
-        # Readings, then TX.
+    def _readings(
+        self, t_s: float, timed_out: bool, hooks: FrameHooks, hooked_names: frozenset[str]
+    ) -> dict[str, float]:
+        """The frame's readings: the model's outputs and the status, through the ``on_readings``
+        hook; a non-finite one puts the plant in Fault. Kept as ``last_readings``."""
+        states = self.states
         readings = dict(zip(self.model.output_names, self._readings_now, strict=True))
         readings["plant_state"] = states.state
         readings["rx_timeout"] = int(timed_out)
@@ -396,8 +429,19 @@ class FramePipeline:
                     readings["plant_state"] = states.state
                     break
         self.last_readings = readings
+        return readings
 
-        due = self._due_messages(index, frame.skipped_frames)
+    def _transmit(
+        self,
+        due: tuple[str, ...],
+        readings: dict[str, float],
+        t_s: float,
+        hooks: FrameHooks,
+        hooked_names: frozenset[str],
+    ) -> None:
+        """TX: the messages ``due`` encoded from ``readings`` (in Fault only the status), through
+        the ``on_tx_frames`` hook, handed to the bus link."""
+        states = self.states
         if states.state == PLANT_STATE_FAULT:
             due = tuple(name for name in due if name in self._status_messages)
             if due:
@@ -413,8 +457,9 @@ class FramePipeline:
             if tx_hooked:
                 self._call_hook("on_tx_frames", hooks.on_tx_frames, t_s, [])
             return
+        recorder = self.recorder
         stamp = self._stamp() if recorder is not None else t_s
-        encoded = codec.encode(readings, due, stamp)
+        encoded = self.codec.encode(readings, due, stamp)
         to_send = encoded
         if tx_hooked:
             to_send = self._call_hook("on_tx_frames", hooks.on_tx_frames, t_s, encoded)
