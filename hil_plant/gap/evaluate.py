@@ -52,8 +52,9 @@ from hil_plant.models.effects import calibrated, delayed
 from hil_plant.solver.simulate import Solver, compiled_for, forward_jacobian, steady_state
 
 OUTPUT_KINDS = ("delay", "gain", "bias")
-# samples a run's first state is estimated from: a line through them, read at the first, has about
-# half the noise of one sample and lags a start in a transient by less than a millisecond
+# samples a run's first state is estimated from: a line through them, read at the first, has less
+# noise than one sample (0.6 of its variance) and follows a start in a transient, which their mean
+# would lag by two samples
 START_SAMPLES = 5
 # a whole run's integrators (the piston's position) are set where the data has them this often: run
 # open loop for seconds, a position carries every speed error before it, and one slip of a
@@ -275,8 +276,8 @@ class Evaluator:
         """As ``start_pins``, at ``sample`` and for the measured states a steady state holds (an
         integrator: the piston's position, the shaft's angle) only. A warm-up settles the others
         from any start; these keep whatever they start with, so a window started from the
-        reference trajectory would carry the config model's drift (half a millimetre after 8 s of
-        a cylinder's load steps) into every candidate's comparison. A state that follows one of
+        reference trajectory would carry the config model's drift (every speed error integrated
+        since the run's start) into every candidate's comparison. A state that follows one of
         them (the position filter of the rig's PID) moves with it by as much, keeping its lag."""
         run = self.runs[r]
         wanted = []

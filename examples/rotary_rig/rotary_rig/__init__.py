@@ -54,8 +54,8 @@ RIG = Rig(
     signal_map=SIGNAL_MAP,
     dbc=str(HERE / "rotary_rig.dbc"),
     # A PI on the angle: the valve must stay a little open to feed the vane's leakage while the
-    # spring is held, which a P alone leaves as an error of about 0.4 degrees at 20 degrees.
-    # From rest, 0 -> 20 degrees: 90 % in 0.028 s, within 2 % in 0.036 s, 0.7 % overshoot.
+    # spring is held, which a P alone leaves as a steady angle error growing with the spring's
+    # torque.
     reference_loop=ControlLoopSpec(
         plant="rotary",
         command_name="valve_cmd_pct",

@@ -90,10 +90,10 @@ RIG = Rig(
             NominalParam("viscous_Ns_m", "N s/m", 0.5, 2.0),
             NominalParam("relief_crack_Pa", "Pa", 0.9, 1.1),
             # the oil's stiffness in the chambers (its hoses, the air it holds, its temperature) is
-            # known to a few percent at best: 3 % off leaves about 0.6 % on the rod-side pressure
+            # known to a few percent at best, and that shows in the rod-side pressure
             NominalParam("bulk_modulus_Pa", "Pa", 0.8, 1.25),
             # a bore and rod within their tolerances: the areas' ratio sets the chamber pressures
-            # in steady motion, 0.3 % off leaves about 0.5 % on the bore-side pressure
+            # in steady motion, so a fraction of a percent off shows in the bore-side pressure
             NominalParam("A1_m2", "m^2", 0.98, 1.02),
             NominalParam("A2_m2", "m^2", 0.98, 1.02),
         ),
