@@ -22,6 +22,8 @@ import numpy as np
 import pytest
 from test_packaging import _build_tool_missing, _env, _run, offline_wheel, venv_with_wheel
 
+from hil_plant.gap.effects import EFFECT_IDS, OUTPUT_EFFECTS
+
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "rotary_rig"
 
@@ -141,4 +143,12 @@ def test_simulate_run_accept_and_diagnose_the_installed_rig(venv: Venv, tmp_path
     # diagnose: the simulated log is the model itself, so no gap
     diagnosis = tmp_path / "diagnosis"
     venv.ok("diagnose", "rotary", "--measured", run_csv, "--quiet", "--report", diagnosis, cwd=tmp_path)
-    assert json.loads((diagnosis / "diagnosis.json").read_text())["verdict"] == "no_gap"
+    found = json.loads((diagnosis / "diagnosis.json").read_text())
+    assert found["verdict"] == "no_gap"
+    # the effects of the library it does not attach are listed though the rig names only some, with
+    # the reason it gives (rotary_rig/gap.py: through hil_plant.gap.plants.library_plant)
+    not_applicable = found["not_applicable"]
+    assert not_applicable["piston_ripple"] == "a vane actuator, no pistons"
+    assert not_applicable["bulk_modulus"] == "not attached to this rig"
+    library = {effect_id for effect_id in EFFECT_IDS if effect_id not in OUTPUT_EFFECTS}
+    assert set(not_applicable) == library - {"valve_dynamics"}
