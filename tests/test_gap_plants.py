@@ -135,3 +135,23 @@ def test_the_generic_gap_code_names_no_rig_s_signals(module: str) -> None:
         signals.update(model.input_names, model.output_names)
     named = _string_literals(ROOT / "hil_plant" / "gap" / module) & (signals | set(RIGS))
     assert not named, f"hil_plant/gap/{module} names {sorted(named)}: declare them in the rig's package"
+
+
+@pytest.mark.parametrize(
+    "library", ["hil_plant.rigs.mts_press.gap:no_such_set_up", "no_such_rig_package.gap:library"]
+)
+def test_a_set_up_that_cannot_be_loaded_is_a_config_error_naming_the_rig(
+    library: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import hil_plant.gap.plants as plants
+
+    press = get_rig("mts_press")
+    assert press.diagnosis is not None
+    broken = dataclasses.replace(
+        press, name="broken_press", diagnosis=dataclasses.replace(press.diagnosis, library=library)
+    )
+    monkeypatch.setattr(plants, "get_rig", lambda name: broken)
+    with pytest.raises(
+        ConfigError, match=f"rig broken_press: diagnosis: its set-up {library} cannot be loaded"
+    ):
+        plants.gap_plant("broken_press")

@@ -268,7 +268,8 @@ _cache: dict[str, GapPlant] = {}
 
 
 def gap_plant(name: str) -> GapPlant:
-    """The gap description of rig ``name`` (its ``Rig.diagnosis``); KeyError when the rig has none."""
+    """The gap description of rig ``name``: what its ``Rig.diagnosis.library`` returns, built once.
+    KeyError when the rig declares no diagnosis, ConfigError when its set-up cannot be imported."""
     if name in _cache:
         return _cache[name]
     rig = get_rig(name)
