@@ -80,8 +80,8 @@ class GapPlant:
     # the longest solver step of the fits: a log sampled slower is integrated in as many sub-steps
     # per sample as keep each within it, its inputs the means of the samples either side of each
     # interval (``hil_plant.gap.evaluate``). The fits are checked at a 1 kHz log's one step; a
-    # step as long as a slow log's sample carries an integration error of the stiff oil columns
-    # that the diagnosis would take for a missing effect, or diverges
+    # step as long as a slow log's sample adds an integration error that the diagnosis would take
+    # for a missing effect, or makes the fits diverge
     fit_step_s: float = 1.0e-3
     warmup_s: float = 0.4  # a fit window starts this long before its first compared sample
     # seconds of fit windows (the cost of a fit scales with it). Every fit moves all the drift
