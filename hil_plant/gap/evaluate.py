@@ -48,13 +48,14 @@ from hil_plant.effects.sensor_bias_gain import calibrated
 from hil_plant.effects.sensor_delay import delayed
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.metrics import signal_range
-from hil_plant.gap.plants import GapPlant
+from hil_plant.gap.plants import RUN_TIME, GapPlant
 from hil_plant.models.base import FloatArray, ModelParams
 from hil_plant.solver.simulate import Solver, compiled_for, forward_jacobian, steady_state
 
 OUTPUT_KINDS = ("delay", "gain", "bias")
-# samples a run's first state is estimated from: a line through them, read at the first, has about
-# half the noise of one sample and lags a start in a transient by less than a millisecond
+# samples a run's first state is estimated from: a line through them, read at the first, has less
+# noise than one sample (0.6 of its variance) and follows a start in a transient, which their mean
+# would lag by two samples
 START_SAMPLES = 5
 # a whole run's integrators (the piston's position) are set where the data has them this often: run
 # open loop for seconds, a position carries every speed error before it, and one slip of a
@@ -195,18 +196,21 @@ class Evaluator:
         )
 
     def _input_matrix(self, run: MeasuredRun) -> FloatArray:
+        """The model's inputs at each sample of ``run``: each as logged, else fed from the run as
+        the plant declares (``GapPlant.reference_inputs``: a reading, or the time since the first
+        sample), else at its default."""
+        references = dict(self.plant.reference_inputs)
         columns = []
-        for name in self.model.input_names:
+        for name, default in zip(self.model.input_names, self.model.input_defaults, strict=True):
+            source = references.get(name)
             if name in run.inputs:
                 columns.append(run.inputs[name])
-            elif name == "ref_angle_rad":
-                columns.append(run.readings.get("angle_rad", np.zeros(run.n)))
-            elif name == "ref_speed_rad_s":
-                columns.append(run.readings.get("speed_rad_s", np.zeros(run.n)))
-            elif name == "ref_time_s":
+            elif source == RUN_TIME:
                 columns.append(run.time_s - run.time_s[0])
+            elif source is not None and source in run.readings:
+                columns.append(run.readings[source])
             else:
-                columns.append(np.full(run.n, self.model.input_defaults[self.model.input_names.index(name)]))
+                columns.append(np.full(run.n, default))
         matrix = np.ascontiguousarray(np.column_stack(columns), dtype=np.float64)
         if self.substeps_for(run.dt_s) > 1 and run.n > 1:
             # a slow log's sample is held over its interval as the mean of the samples either side:
@@ -273,8 +277,8 @@ class Evaluator:
         """As ``start_pins``, at ``sample`` and for the measured states a steady state holds (an
         integrator: the piston's position, the shaft's angle) only. A warm-up settles the others
         from any start; these keep whatever they start with, so a window started from the
-        reference trajectory would carry the config model's drift (half a millimetre after 8 s of
-        a cylinder's load steps) into every candidate's comparison. A state that follows one of
+        reference trajectory would carry the config model's drift (every speed error integrated
+        since the run's start) into every candidate's comparison. A state that follows one of
         them (the position filter of the rig's PID) moves with it by as much, keeping its lag."""
         run = self.runs[r]
         wanted = []
