@@ -71,17 +71,6 @@ def test_the_shipped_effects_keep_the_library_order_and_describe_themselves() ->
     assert describe("no_such_effect") == "no_such_effect"
 
 
-def test_the_effects_a_rig_does_not_carry_are_derived_with_its_reasons() -> None:
-    from hil_plant.gap.effects import not_carried
-
-    found = not_carried(["valve_dynamics"], {"piston_ripple": "a vane actuator, no pistons"})
-    assert list(found) == [
-        e for e in LIBRARY_ORDER if e not in ("valve_dynamics", "sensor_delay", "sensor_bias_gain")
-    ]
-    assert found["piston_ripple"] == "a vane actuator, no pistons"
-    assert found["bulk_modulus"] == "not carried by this rig"
-
-
 def test_an_unknown_effect_names_the_known_ones() -> None:
     with pytest.raises(
         ConfigError, match="unknown effect 'valve_lap'; known: valve_dead_band, friction_stiction"

@@ -18,7 +18,7 @@ inside it is reported as within tolerance and never as the cause of a gap.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -34,7 +34,6 @@ __all__ = [
     "PlantEffect",
     "describe",
     "fit_param",
-    "not_carried",
     "output_effect",
 ]
 
@@ -156,18 +155,6 @@ def output_effect(
         for declared in module.parameters(s, unit=canonical_signal(s).unit, span=spans[s], dt_s=dt_s)
     )
     return PlantEffect(effect_id, params, screen=module.SCREEN)
-
-
-def not_carried(
-    carried: Iterable[str], reasons: Mapping[str, str] | None = None, default: str = "not carried by this rig"
-) -> dict[str, str]:
-    """The plant effects of the library a rig does not carry, each with the reason its report gives
-    (``GapPlant.not_applicable``): ``reasons`` for those the rig explains (a vane actuator has no
-    pistons), ``default`` for the others. Derived from the registry, so a rig never lists them."""
-    have = set(carried)
-    readings = _output_effects()
-    given = dict(reasons or {})
-    return {i: given.get(i, default) for i in EFFECT_IDS if i not in have and i not in readings}
 
 
 def describe(effect_id: str) -> str:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hil_plant.errors import ConfigError
-from hil_plant.gap.effects import EFFECT_IDS, OUTPUT_EFFECTS, FitParam, PlantEffect
+from hil_plant.gap.effects import EFFECT_IDS, OUTPUT_EFFECTS, FitParam, PlantEffect, fit_param
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
 from hil_plant.models.compose import Attachment, ComposedModel
 from hil_plant.rigs import get_rig
@@ -142,23 +142,7 @@ def plant_effects(attachments: Sequence[Attachment]) -> dict[str, PlantEffect]:
     library's order (``hil_plant.gap.effects.EFFECT_IDS``)."""
     found = {}
     for attachment in sorted(attachments, key=lambda a: EFFECT_IDS.index(a.effect_id)):
-        params = tuple(
-            FitParam(
-                param.name,
-                param.unit,
-                param.null,
-                param.low if param.fit_low is None else param.fit_low,
-                param.high if param.fit_high is None else param.fit_high,
-                probes=param.probes,
-                start=param.start,
-                log=param.log,
-                magnitude=param.magnitude,
-                tolerance=param.tolerance,
-                only_with=param.only_with,
-            )
-            for param in attachment.params
-            if param.fitted
-        )
+        params = tuple(fit_param(param) for param in attachment.params if param.fitted)
         found[attachment.effect_id] = PlantEffect(
             attachment.effect_id, params, screen=attachment.screen, alternatives=attachment.alternatives
         )
