@@ -29,7 +29,9 @@ from hil_plant.shipped import shipped_dir
 from hil_plant.suggest import closest, hint
 from hil_plant.yaml_io import Section, as_number, load_yaml
 
-TOP_LEVEL_KEYS = frozenset({"plant", "description", "params", "solver", "initial", "bus"})
+TOP_LEVEL_KEYS = frozenset({"plant", "base", "description", "params", "solver", "initial", "effects", "bus"})
+#: the sections a config's ``base`` contributes key by key (its own keys override the base's)
+MERGED_SECTIONS = ("params", "solver", "initial", "bus")
 #: The keys of the ``bus`` section. hil_plant.runtime.settings reads their values (it needs the bus
 #: layer and the DBC); their names are checked here, at load, so that every command that reads a
 #: config (``simulate`` too, which never opens a bus) rejects a misspelt one the same way.
@@ -166,10 +168,58 @@ def parse_inputs(model: PlantModel, data: Any, file: str, path: str) -> dict[str
     return values
 
 
+def _with_base(data: Any, file: str) -> Any:
+    """A config's data on top of its ``base`` (a config file, relative to this one's folder): the
+    base is read and checked as a config of its own first, so that its errors name it; then this
+    file's ``params``, ``solver``, ``initial`` and ``bus`` override the base's key by key and its
+    other keys replace the base's. A bench variant of a rig's config is its differences alone."""
+    if not isinstance(data, dict) or "base" not in data:
+        return data
+    base = data["base"]
+    if not isinstance(base, str) or not base:
+        raise ConfigError(file, f"base: must be the path of a plant config, got {base!r}")
+    base_path = Path(file).parent / base
+    if base_path.resolve() == Path(file).resolve():
+        raise ConfigError(file, "base: a config cannot be its own base")
+    load_config(base_path)  # the base's own errors, in its own words
+    merged = dict(_with_base(load_yaml(base_path), str(base_path)))
+    for key, value in data.items():
+        if key == "base":
+            continue
+        if key in MERGED_SECTIONS and isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+    return merged
+
+
+def _attach_config_effects(config: PlantConfig, root: Section) -> PlantConfig:
+    """The rig elements and effects the config's ``effects`` section switches on, each with its
+    parameters: ``{cross_port_relief: {gap_port_relief_crack_Pa: 1.2e7, ...}}``."""
+    raw = root.data.get("effects")
+    if raw is None:
+        return config
+    if not isinstance(raw, dict):
+        raise root.error("effects", f"must be a mapping of effect id -> its parameters, got {raw!r}")
+    where = f"{config.path}: effects"
+    config.check_effects(list(raw), where)
+    config = config.with_effects(list(raw), where)
+    for effect_id, values in raw.items():
+        section = root.section("effects").section(effect_id)
+        declared = next(a for a in rig_effects(config.rig, where).ATTACHMENTS if a.effect_id == effect_id)
+        section.check_keys({p.name for p in declared.params})
+        if values:
+            params = build_params(
+                config.model, dict(values), config.path, f"effects.{effect_id}", config.params
+            )
+            config = dataclasses.replace(config, params=params)
+    return config
+
+
 def load_config(path: str | Path) -> PlantConfig:
     """Read and validate a plant config file."""
     file = str(path)
-    root = Section(load_yaml(path), file)
+    root = Section(_with_base(load_yaml(path), file), file)
     root.check_keys(TOP_LEVEL_KEYS, required={"plant"})
     plant_name = root.string("plant", choices=rig_names())
     try:
@@ -199,7 +249,7 @@ def load_config(path: str | Path) -> PlantConfig:
     description = root.data.get("description", "")
     if not isinstance(description, str):
         raise root.error("description", "must be a string")
-    return PlantConfig(file, rig, params, solver, initial, bus, description)
+    return _attach_config_effects(PlantConfig(file, rig, params, solver, initial, bus, description), root)
 
 
 def config_dir() -> Path:

@@ -39,6 +39,7 @@ LIBRARY_ORDER = (
     "leakage_change",
     "drive_current_noise",
     "load_friction",
+    "cross_port_relief",
 )
 
 

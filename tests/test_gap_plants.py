@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hil_plant.effects import get_effect
 from hil_plant.errors import ConfigError
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.effects import EFFECT_IDS, OUTPUT_EFFECTS
@@ -22,7 +23,8 @@ from hil_plant.rigs.hst.equations import HstParams
 from hil_plant.rigs.mts_press.effects import library as press_library
 
 ROOT = Path(__file__).resolve().parent.parent
-PLANT_EFFECTS = [effect_id for effect_id in EFFECT_IDS if effect_id not in OUTPUT_EFFECTS]
+#: the suspects of the library a rig may lack: neither a readings effect nor a rig element
+PLANT_EFFECTS = [e for e in EFFECT_IDS if e not in OUTPUT_EFFECTS and get_effect(e).suspect]
 
 
 @pytest.mark.parametrize("name", sorted(RIGS))

@@ -24,20 +24,18 @@
 #   after saturation          valve at its 15 mA limit for 1 s (68 of 85 rad/s); when the load
 #                             goes back the speed surges by 17.7 rad/s before the PI takes it
 #                             back (the valve is still wide open): within 2 % after 0.22 s
-# The plan-wide pressure limit is a supply-side limit: it watches p_motor_in_bar and p_pump_bar,
-# which stay below the 100 bar supply (peak 96 bar), and the report's row says it does not watch
-# p_motor_out_bar. The motor outlet is the return side only while the motor is driven: when the
-# controller brakes, the spool passes through its closed centre (critically lapped, 100 Hz) while
-# the shaft still turns, the motor pumps into the closed outlet port at about Kpm Dm w = 130 bar
-# per ms and the return side becomes the pressure side until the reversed spool vents it to
-# supply. Watching every pressure at 99 bar, the reference fails on 17 frames: 417 bar at
-# t = 6.011 s (the square wave's 80 -> 40 edge), 154 bar at t = 2.009 s (the 70 -> 50 step). That is
-# the model's physics, with no cross-port relief valve (the paper models none): a rig without port
-# reliefs sees such peaks in its return lines under this controller. The outlet is limited only
-# where the setpoint is smooth (the ramp).
+# The plan runs on the bench config (configs/hst_bench.yaml): the paper's rig with the cross-port
+# relief valves a real drive carries, set at 120 bar. Every pressure is watched over the whole run:
+# the supply side (p_motor_in_bar, p_pump_bar) below the 100 bar supply (peak 96 bar), and the motor
+# outlet below 140 bar, the reliefs' setting with their override at full flow. The outlet is the
+# return side only while the motor is driven: when the controller brakes, the spool passes through
+# its closed centre (critically lapped, 100 Hz) while the shaft still turns, and the motor pumps its
+# outlet volume up at about Kpm Dm w = 130 bar per ms until the reliefs open (peak 126 bar with the
+# reference PI). On the paper's config, without reliefs, the same controller pumps it to 417 bar on
+# the square wave's 80 -> 40 edge: the model's physics, with nothing to cap it.
 name: hst_speed
 description: Dasgupta 2006 situations under closed-loop speed control (Rpl steps, square wave, ramp)
-config: hst
+config: ../hst_bench.yaml
 signal: speed_rad_s
 initial:
   setpoint: 50.0                 # rad/s
@@ -45,6 +43,7 @@ initial:
 settle_s: 1.0
 criteria:                        # over every step together
   pressure_limit_bar: {max: 99.0, signals: [p_motor_in_bar, p_pump_bar]}
+  peak_pressure_bar: {max: 140.0, signals: [p_motor_out_bar]}
   no_rx_timeout: true
 steps:
   - name: speed step 50 -> 70 rad/s

@@ -35,6 +35,7 @@ effect id (module)         sites                               factory
                                                                ``attach_conductances``
 ``drive_current_noise``    drive_command                       ``attach``
 ``load_friction``          load_reaction, effect_states        ``attach``
+``cross_port_relief``      port_relief                         ``attach`` (a rig element)
 =========================  ==================================  ============================
 """
 
@@ -78,6 +79,7 @@ EFFECTS: dict[str, tuple[str, str]] = {
         "leakage_change",
         "drive_current_noise",
         "load_friction",
+        "cross_port_relief",
     )
 }
 

@@ -33,12 +33,16 @@ class Effect:
     those of its own quantities through its sites, the attachment the effect's own), checked when a
     model is composed. ``acts_on``: ``"plant"`` (forms at sites), or ``"readings"`` (applied to the
     recorded readings after the simulation, by the diagnosis: a sensor's delay, gain and offset).
+    ``suspect``: whether the diagnosis may blame it (``Attachment.candidate`` of its attachments).
     """
 
     id: str
     description: str
     roles: tuple[str, ...] = ()
     acts_on: str = "plant"
+    # False for a rig element a config switches on (a drive's cross-port reliefs): composed like
+    # any effect, never a suspect of the diagnosis, nor listed where a rig lacks it
+    suspect: bool = True
 
     def __post_init__(self) -> None:
         if self.acts_on not in ("plant", "readings"):
@@ -47,6 +51,7 @@ class Effect:
     def attachment(self, *, forms: Mapping[str, Callable[..., Any]], **declared: Any) -> Attachment:
         """This effect's forms at a rig's sites with its declarations (``Attachment``'s fields):
         what an effect's ``attach(...)`` returns, its roles those of this declaration."""
+        declared.setdefault("candidate", self.suspect)
         return Attachment(effect_id=self.id, roles=self.roles, forms=forms, **declared)
 
 

@@ -30,6 +30,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from hil_plant.effects import get_effect
 from hil_plant.errors import ConfigError
 from hil_plant.gap.effects import EFFECT_IDS, OUTPUT_EFFECTS, FitParam, PlantEffect, fit_param
 from hil_plant.models.base import FloatArray, ModelParams, PlantModel
@@ -142,6 +143,8 @@ def plant_effects(attachments: Sequence[Attachment]) -> dict[str, PlantEffect]:
     library's order (``hil_plant.gap.effects.EFFECT_IDS``)."""
     found = {}
     for attachment in sorted(attachments, key=lambda a: EFFECT_IDS.index(a.effect_id)):
+        if not attachment.candidate:
+            continue  # a rig element (Attachment.candidate): part of the model, not a suspect
         params = tuple(fit_param(param) for param in attachment.params if param.fitted)
         found[attachment.effect_id] = PlantEffect(
             attachment.effect_id, params, screen=attachment.screen, alternatives=attachment.alternatives
@@ -159,7 +162,8 @@ def not_applicable(rig: str, attached: Sequence[str], reasons: Mapping[str, str]
     with ``NOT_ATTACHED``. A reason for an effect the rig attaches, or for one the library does not
     have, is a ConfigError.
     """
-    plant_ids = [effect_id for effect_id in EFFECT_IDS if effect_id not in OUTPUT_EFFECTS]
+    # rig elements (``Effect.suspect`` False) are no missing effect a rig could lack
+    plant_ids = [e for e in EFFECT_IDS if e not in OUTPUT_EFFECTS and get_effect(e).suspect]
     where = f"rig {rig}: diagnosis"
     for effect_id in reasons:
         if effect_id not in plant_ids:

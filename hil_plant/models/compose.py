@@ -251,6 +251,9 @@ class Attachment:
     screen: str = "grid"
     # the magnitudes are alternative mechanisms, fitted one at a time (hil_plant.gap.effects)
     alternatives: bool = False
+    # False for a rig element a config switches on (a drive's cross-port reliefs): composed into
+    # the rig's models like any effect, never screened or fitted as a missing one
+    candidate: bool = True
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from hil_plant.effects import (
     bulk_modulus,
+    cross_port_relief,
     drive_current_noise,
     friction_stiction,
     leakage_change,
@@ -142,6 +143,12 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         frequency=Span(null=0.0, low=0.0, high=500.0, fit=(0.5, 450.0), start=50.0),
         # the ripple's phase drives the spool through wn^2
         driven_state="spool_rate_mA_s",
+    ),
+    # a rig element, not a suspect: the reliefs across the motor's ports a bench config switches
+    # on (configs/hst_bench.yaml); off (no gain) they are the paper's motor
+    cross_port_relief.attach(
+        crack=Span(null=1.2e7, low=1.0e5, high=1.0e8),
+        gain=Span(null=0.0, low=0.0, high=1.0e-7),
     ),
 )
 

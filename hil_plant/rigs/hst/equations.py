@@ -195,6 +195,12 @@ def _leakage(p_in_Pa: float, p_out_Pa: float, p: FloatArray) -> tuple[float, flo
     return motor_leakages(p_in_Pa, p_out_Pa, p[_RLKG], p[_RIPL])
 
 
+def _port_relief(p_in_Pa: float, p_out_Pa: float, p: FloatArray) -> float:
+    """site port_relief: flow from the motor's inlet to its outlet through relief valves across its
+    ports, m^3/s (none in the paper: its motor has no reliefs)."""
+    return 0.0
+
+
 def _displacement(displacement_m3_rad: float, x: FloatArray, u: FloatArray, p: FloatArray) -> float:
     """site displacement: the motor's displacement at the shaft's angle, m^3/rad."""
     return displacement_m3_rad
@@ -242,6 +248,7 @@ site_valve_opening = _valve_opening
 site_valve_port_pressures = _valve_port_pressures
 site_supply_pressure = _supply_pressure
 site_leakage = _leakage
+site_port_relief = _port_relief
 site_displacement = _displacement
 site_port_stiffness = _port_stiffness
 site_port_flows = _port_flows
@@ -287,6 +294,8 @@ def hst_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: FloatArray
     p_in, p_out, omega, p_pump = x[2], x[3], x[4], x[6]
     q_in, q_out = valve_port_flows(x, p)
     leak_in, leak_out, leak_cross = site_leakage(p_in, p_out, p)
+    # a relief across the ports passes beside the cross-port leakage (0.0 on the bare rig)
+    leak_cross = leak_cross + site_port_relief(p_in, p_out, p)
     displacement = site_displacement(p[_DM], x, u, p)
     displacement_flow = displacement * omega
     k_in = site_port_stiffness(p[_KPM], p_in, p)
@@ -338,6 +347,7 @@ SITES = (
     ),
     Site("supply_pressure", _supply_pressure),
     Site("leakage", _leakage, params={"R_EXTERNAL": "Rlkg_Nsm5", "R_CROSS": "Ripl_Nsm5"}),
+    Site("port_relief", _port_relief),
     Site("displacement", _displacement, states={"ANGLE_STATE": "angle_rad"}),
     Site("port_stiffness", _port_stiffness),
     Site(
