@@ -78,7 +78,8 @@ def test_the_report_is_written(with_force: Diagnosis, tmp_path: Path) -> None:
     assert "load_friction" in markdown
     # the answer first, then one table per signal
     assert markdown.startswith(
-        "# Sim-to-real gap diagnosis: mts_press\n\n**Verdict: explained.** **load_friction**"
+        "# Sim-to-real gap diagnosis: mts_press\n\n**Verdict: explained.**\n\n"
+        "- the explanation: load_friction"
     )
     assert "### position_mm\n" in markdown and "### force_N\n" in markdown
     # the re-fit makes the displacement worse on held-out data here (1.61 -> 1.88 % at the

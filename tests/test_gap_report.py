@@ -32,9 +32,16 @@ def _pct(value: float) -> str:
 
 def test_the_report_leads_with_the_verdict_and_what_remains_above_the_noise_floor(tmp_path: Path) -> None:
     markdown = _report(tiny_diagnosis(), tmp_path)
-    title, verdict, remaining = markdown.split("\n\n")[:3]
+    title, verdict, story, heading, remaining = markdown.split("\n\n")[:5]
     assert title == "# Sim-to-real gap diagnosis: mts_press"
-    assert verdict.startswith("**Verdict: explained.** **load_friction** (")
+    assert verdict == "**Verdict: explained.**"
+    # one story, in the words the terminal prints: the explanation, its size, what it closes
+    told = story.splitlines()
+    assert told[0].startswith("- the explanation: load_friction (")
+    assert any(
+        line.startswith("- closes ") and "of the held-out gap above the noise floor" in line for line in told
+    )
+    assert heading == "What remains above the noise floor (held-out):"
     lines = remaining.splitlines()
     assert len(lines) == 2
     for line, s in zip(lines, ("position_mm", "force_N"), strict=True):
@@ -129,12 +136,36 @@ def test_every_gap_printed_is_named_nrmse(tmp_path: Path) -> None:
         "verdict": "explained",
         "gap_before": GAP_BEFORE,
         "gap_nominal_refit": GAP_REFIT,
-        "ranking": [{"effect": "load_friction", "gap_after": GAP_EFFECT, "shrink_pct": 65.4}],
+        "ranking": [
+            {
+                "effect": "load_friction",
+                "gap_after": GAP_EFFECT,
+                "shrink_pct": 65.4,
+                "closed_excess_pct": 66.3,
+            }
+        ],
         "indistinguishable": [],
     }
     lines = _summary(data)
-    assert lines[1] == "  position_mm: gap 1.61 % NRMSE, after nominal re-fit 1.88 % NRMSE"
-    assert lines[3] == "  1. load_friction: position_mm 1.86 % NRMSE, force_N 6.68 % NRMSE (shrink 65.4 %)"
+    assert lines[0] == "  position_mm: gap 1.61 % NRMSE, after nominal re-fit 1.88 % NRMSE"
+    assert lines[2] == (
+        "  1. load_friction: position_mm 1.86 % NRMSE, force_N 6.68 % NRMSE (closes 66.3 % of the excess "
+        "above the noise floor)"
+    )
+
+
+def test_the_terminal_and_the_report_tell_one_story_in_the_same_numbers(tmp_path: Path) -> None:
+    from hil_plant.gap.story import story_lines, tell
+
+    diagnosis = tiny_diagnosis()
+    told = story_lines(tell(diagnosis))
+    markdown = _report(diagnosis, tmp_path)
+    verdict, story = markdown.split("\n\n")[1:3]
+    assert verdict == f"**{told[0][0].upper()}{told[0][1:]}.**"
+    assert story.splitlines() == [f"- {line}" for line in told[1:]]
+    # the figure the report leads with is the explanation's, the one the ranking table gives it
+    best = next(e for e in diagnosis.ranking if e.qualifies)
+    assert f"closes {best.closed_excess_pct:.1f} % of the held-out gap above the noise floor" in story
 
 
 def test_readings_not_compared_are_listed_under_the_verdict(tmp_path: Path) -> None:
@@ -185,13 +216,15 @@ def test_a_partial_explanation_names_where_the_remainder_lives_and_the_refit_say
     ]
     diagnosis.refit_held_out = {"config": GAP_BEFORE, "refit": GAP_REFIT, "baseline": GAP_REFIT}
     markdown = _report(diagnosis, tmp_path)
-    head = markdown.split("\n\n")[1]
-    assert head.startswith("**Verdict: partly explained.** **load_friction**")
+    verdict, head = markdown.split("\n\n")[1:3]
+    assert verdict == "**Verdict: partly explained.**"
+    assert head.startswith("- the explanation: load_friction")
     assert "closes 92.0 % of the held-out gap above the noise floor where it acts" in head
-    assert "no library effect explains it: force_N in dynamic" in head
+    assert "where no library effect explains it: force_N in dynamic" in head
     assert (
         "- force_N in dynamic (38.0 % of the held-out time): 4.80 % NRMSE above the noise floor "
-        "(baseline 5.00 % NRMSE), 90 % of what is left: no library effect explains it" in markdown
+        "(baseline 5.00 % NRMSE), 90 % of what is left: load_friction does not act here, and no other "
+        "library effect explains it" in markdown
     )
     assert "## The model-form floor" in markdown
     assert "| force_N | dynamic | 38.0 % | 5.00 % | 4.80 % | 90 % | no |" in markdown
@@ -206,6 +239,13 @@ def test_a_partial_explanation_names_where_the_remainder_lives_and_the_refit_say
     assert data["ranking"][0]["partly"] and data["ranking"][0]["acts_in"] == [["force_N", "reversal"]]
     lines = _summary(data)
     assert "  nominal re-fit refused for stiffness_N_m: it grew the held-out error beyond the noise" in lines
-    assert "  floor: force_N in dynamic: 4.80 % NRMSE above the noise (no effect explains it)" in lines
+    # the terminal tells the floor as the story's remainder, in the report's numbers
+    from hil_plant.gap.story import story_lines, tell
+
+    told = story_lines(tell(diagnosis))
+    assert (
+        "leaves: force_N in dynamic: 4.80 % NRMSE above the noise floor, where it does not act "
+        "(baseline 5.00 % NRMSE)" in told
+    )
     # every gap printed says NRMSE
     assert "position_mm 1.61 % NRMSE -> 1.88 % NRMSE -> 1.88 % NRMSE" in markdown

@@ -115,8 +115,9 @@ def test_the_diagnosis_report_leads_with_its_verdict_in_a_browser(tmp_path: Path
     write_report(diagnosis, tmp_path / "diag")
     seen = render(tmp_path / "diag" / "report.html", tmp_path)
     assert seen["first"][0][0] == "H1"
-    assert seen["first"][1][0] == "P" and seen["first"][1][2].startswith("Verdict: explained.")
-    assert seen["first"][2][0] == "UL" and "above it" in seen["first"][2][2]
+    assert seen["first"][1][0] == "P" and seen["first"][1][2] == "Verdict: explained."
+    # the one story the terminal tells too: the explanation, its size, what it closes and leaves
+    assert seen["first"][2][0] == "UL" and seen["first"][2][2].startswith("the explanation: load_friction")
     signal_headings = [text for tag, _, text in seen["headings"] if tag == "H3"]
     assert signal_headings[: len(diagnosis.signals)] == diagnosis.signals
     assert len(seen["images"]) >= 3  # where, traces, spectrum, ranking: embedded, so nothing to fetch

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 from test_packaging import _build_tool_missing, _env, _run, offline_wheel, venv_with_wheel
 
+from hil_plant.effects import get_effect
 from hil_plant.gap.effects import EFFECT_IDS, OUTPUT_EFFECTS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -174,5 +175,6 @@ def test_simulate_run_accept_and_diagnose_the_installed_rig(venv: Venv, tmp_path
     not_applicable = found["not_applicable"]
     assert not_applicable["piston_ripple"] == "a vane actuator, no pistons"
     assert not_applicable["bulk_modulus"] == "not attached to this rig"
-    library = {effect_id for effect_id in EFFECT_IDS if effect_id not in OUTPUT_EFFECTS}
+    # the suspects of the library: neither a readings effect nor a rig element (cross_port_relief)
+    library = {e for e in EFFECT_IDS if e not in OUTPUT_EFFECTS and get_effect(e).suspect}
     assert set(not_applicable) == library - {"valve_dynamics"}

@@ -32,9 +32,9 @@ import numpy as np
 
 from hil_plant.gap.effects import describe
 from hil_plant.gap.metrics import excess, signal_range
-from hil_plant.gap.rank import Entry
 from hil_plant.gap.regimes import PARTITION_ORDER, REGIMES
 from hil_plant.gap.result import Diagnosis
+from hil_plant.gap.story import TOLERANCE, best_entry, story_lines, tell
 
 
 def _pct(value: float | None) -> str:
@@ -50,25 +50,24 @@ def _nrmse(value: float | None) -> str:
     return text if text == "-" else f"{text} NRMSE"
 
 
-def best_entry(diagnosis: Diagnosis) -> Entry | None:
-    """The explanation (the best entry that qualifies, else partly qualifies), else the best-ranked
-    candidate, else None."""
-    return next(
-        (e for e in diagnosis.ranking if e.qualifies),
-        next((e for e in diagnosis.ranking if e.partly), diagnosis.ranking[0] if diagnosis.ranking else None),
-    )
-
-
 def floor_lines(diagnosis: Diagnosis) -> list[str]:
     """The model-form floor in words: per signal and regime, the gap left above the model-form
     tolerance, and whether the explanation acts there (``Diagnosis.model_floor``)."""
     lines = []
+    best = best_entry(diagnosis)
+    named = best is not None and (best.qualifies or best.partly)
     for c in diagnosis.model_floor:
-        where = (
-            "the explanation acts here but leaves this"
-            if c["explanation_acts"]
-            else "no library effect explains it"
+        made_worse = (
+            math.isfinite(c["excess_baseline"]) and c["excess_left"] > c["excess_baseline"] + TOLERANCE
         )
+        if made_worse and best is not None:
+            where = f"{best.name} makes it worse here, and no library effect explains it"
+        elif c["explanation_acts"]:
+            where = f"{best.name if best is not None else 'the explanation'} acts here but leaves this"
+        elif named and best is not None:
+            where = f"{best.name} does not act here, and no other library effect explains it"
+        else:
+            where = "no library effect explains it"
         lines.append(
             f"{c['signal']} in {c['regime']} ({100 * c['time_share']:.1f} % of the held-out time): "
             f"{_nrmse(c['excess_left'])} above the noise floor (baseline {_nrmse(c['excess_baseline'])}), "
@@ -170,6 +169,13 @@ def refit_worse_lines(diagnosis: Diagnosis) -> dict[str, str]:
                 )
             else:
                 text += f"{fit_text}: the fit did not find a better point for it."
+        floor = diagnosis.floors.get(s, math.nan)
+        if diagnosis.refit_kept != "none" and held_after - held_before <= floor:
+            text += (
+                f" It is kept all the same: {s} grows by {_nrmse(held_after - held_before)}, within its "
+                f"noise floor of {_nrmse(floor)} (a re-fitted value is refused only where it grows a "
+                "signal's held-out error beyond its noise floor)."
+            )
         found[s] = text
     return found
 
@@ -286,44 +292,25 @@ def _ranking_figure(diagnosis: Diagnosis, folder: Path, plt: Any, paths: dict[st
 
 
 def verdict_lines(diagnosis: Diagnosis) -> list[str]:
-    """The answer, first: the verdict in words and what remains above the noise floor per signal."""
-    best = best_entry(diagnosis)
-    if diagnosis.verdict == "explained" and best is not None:
-        head = (
-            f"**Verdict: explained.** **{best.name}** ({'; '.join(describe(x) for x in best.effects)}) "
-            f"closes {best.closed_excess_pct:.1f} % of the held-out gap above the noise floor "
-            f"({best.shrink_pct:.1f} % of the whole held-out gap, combined NRMSE). "
-            f"What remains above the noise floor with it (held-out):"
-        )
-    elif diagnosis.verdict == "partly_explained" and best is not None:
-        elsewhere = [c for c in diagnosis.model_floor if not c["explanation_acts"]]
-        named = ", ".join(f"{c['signal']} in {c['regime']}" for c in elsewhere[:3]) or "-"
-        head = (
-            f"**Verdict: partly explained.** **{best.name}** "
-            f"({'; '.join(describe(x) for x in best.effects)}) closes "
-            f"{best.closed_where_acts_pct:.1f} % of the held-out gap above the noise floor where it "
-            f"acts ({best.closed_excess_pct:.1f} % of all of it); a remainder lives elsewhere, where "
-            f"no library effect explains it: {named}. What remains above the noise floor with it "
-            "(held-out):"
-        )
-    elif diagnosis.verdict == "no_gap":
-        head = (
-            "**Verdict: no gap.** No signal's held-out gap after the nominal re-fit stands above its "
-            "noise floor by more than the model-form tolerance (0.6 % NRMSE): the model is as good as "
-            "this data can tell. What remains above the noise floor after the re-fit (held-out):"
-        )
-    else:
-        head = (
-            "**Verdict: unexplained.** There is a gap, but no effect of the library (alone or in "
-            "pairs) closes enough of it on held-out data: the cause is probably outside the library. "
-            + (
-                f"The best candidate, {best.name}, closes {best.closed_excess_pct:.1f} % of the part "
-                "above the noise floor. What remains above the noise floor with it (held-out):"
-                if best is not None
-                else "What remains above the noise floor after the nominal re-fit (held-out):"
-            )
-        )
-    lines = [head, "", *(f"- {line}" for line in remaining_lines(diagnosis)), ""]
+    """The answer, first, as the terminal tells it (``hil_plant.gap.story``): the verdict, the
+    explanation with its size, what it closes, what it leaves where and where it makes things
+    worse; then what remains above the noise floor per signal, and where the remainder lives."""
+    told = story_lines(tell(diagnosis))
+    verdict, *rest = told
+    lines = [f"**{verdict[0].upper()}{verdict[1:]}.**", ""]
+    lines += [f"- {line}" for line in rest]
+    if diagnosis.verdict == "no_gap":
+        lines += [
+            "- no signal's held-out gap after the nominal re-fit stands above its noise floor by more "
+            "than the model-form tolerance (0.6 % NRMSE): the model is as good as this data can tell"
+        ]
+    elif diagnosis.verdict == "unexplained":
+        lines += [
+            "- no effect of the library (alone or in pairs) closes enough of the gap on held-out data: "
+            "the cause is probably outside the library"
+        ]
+    lines += ["", "What remains above the noise floor (held-out):", ""]
+    lines += [*(f"- {line}" for line in remaining_lines(diagnosis)), ""]
     if diagnosis.model_floor:
         lines += [
             "Where the remainder lives (held-out, by signal and regime, above the model-form "
@@ -535,21 +522,30 @@ def _which_effect_lines(diagnosis: Diagnosis, figures: dict[str, Path]) -> list[
 
 
 def _shrink_lines(diagnosis: Diagnosis, figures: dict[str, Path]) -> list[str]:
-    """How far the best entry shrinks the gap, per signal and regime."""
+    """How far the explanation shrinks the gap, per signal and regime: the same entry and the same
+    regimes (each sample in one) as the verdict and the model-form floor."""
     lines: list[str] = []
     lines += ["", "## How far the gap shrinks (held-out, per regime)", ""]
-    if diagnosis.ranking:
-        best = diagnosis.ranking[0]
+    best = best_entry(diagnosis)
+    baseline = diagnosis.nominal_held_out
+    if best is not None and baseline is not None:
         lines += [
-            f"Best: **{best.name}**",
+            f"With **{best.name}**, each held-out sample in one regime (as in the model-form floor); "
+            "the excess over the noise floor, NRMSE on the signal's whole range:",
             "",
-            "| signal | regime | nominal re-fit, NRMSE | with the effect, NRMSE |",
-            "|---|---|---|---|",
+            "| signal | regime | share of time | nominal re-fit | with the effect | |",
+            "|---|---|---|---|---|---|",
         ]
         for s in diagnosis.signals:
-            for regime, value in best.held_out.by_regime[s].items():
-                before = diagnosis.nominal_held_out.by_regime[s].get(regime, math.nan)
-                lines.append(f"| {s} | {regime} | {_pct(before)} | {_pct(value)} |")
+            for regime, value in best.held_out.cell_excess.get(s, {}).items():
+                before = baseline.cell_excess.get(s, {}).get(regime, math.nan)
+                share = best.held_out.time_share.get(regime, 0.0)
+                change = (
+                    "worse" if value > before + TOLERANCE else "better" if value < before - TOLERANCE else ""
+                )
+                lines.append(
+                    f"| {s} | {regime} | {100 * share:.1f} % | {_pct(before)} | {_pct(value)} | {change} |"
+                )
     if "traces" in figures:
         lines += ["", f"![traces]({figures['traces'].name})"]
     return lines

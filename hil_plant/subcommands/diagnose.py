@@ -86,24 +86,42 @@ def _run(args: argparse.Namespace) -> int:
         from hil_plant.gap.report import write_report
 
         write_report(diagnosis, args.report)
+    from hil_plant.gap.story import best_entry, story_lines, tell
+
     data = diagnosis.to_json()
-    best = data["ranking"][0] if data["ranking"] else None
+    # the explanation the report tells (the entry that qualifies), not merely the first ranked
+    explanation = best_entry(diagnosis) if diagnosis.verdict != "no_gap" else None
+    story = tell(diagnosis)
     summary = {
         "verdict": data["verdict"],
-        "effect": best["effect"] if best else None,
+        "effect": explanation.name if explanation is not None else None,
         "gap_before": data["gap_before"],
-        "gap_after": best["gap_after"] if best else None,
-        "shrink_pct": best["shrink_pct"] if best else None,
+        "gap_after": dict(explanation.held_out.per_signal) if explanation is not None else None,
+        "shrink_pct": explanation.shrink_pct if explanation is not None else None,
+        "closed_excess_pct": explanation.closed_excess_pct if explanation is not None else None,
+        "sizes": [
+            {
+                "name": z.name,
+                "value": z.value,
+                "ci": [z.low, z.high],
+                "unit": z.unit,
+                "identified": z.identified,
+            }
+            for z in story.sizes
+        ],
         "wall_s": round(wall_s, 2),
         "report": args.report,
     }
     where = [f"  report: {args.report}"] if args.report else []
-    report(args, summary, lambda _: [*_summary(data), f"  wall: {wall_s:.1f} s", *where])
+    told = story_lines(story)
+    lines = [told[0], *(f"  {line}" for line in told[1:]), *_summary(data)]
+    report(args, summary, lambda _: [*lines, f"  wall: {wall_s:.1f} s", *where])
     return 0
 
 
 def _summary(data: dict[str, Any]) -> list[str]:
-    lines = [f"verdict: {data['verdict']}"]
+    """The gap signal by signal, the re-fit's refusals and the ranking, after the story."""
+    lines = []
     for s, v in data["gap_before"].items():
         refit = data["gap_nominal_refit"].get(s)
         lines.append(
@@ -114,15 +132,12 @@ def _summary(data: dict[str, Any]) -> list[str]:
         lines.append(
             f"  nominal re-fit refused for {', '.join(refused)}: it grew the held-out error beyond the noise"
         )
-    for item in data.get("model_form_floor", [])[:3]:
-        where = "the explanation leaves it" if item["explanation_acts"] else "no effect explains it"
-        lines.append(
-            f"  floor: {item['signal']} in {item['regime']}: {100 * (item['excess_left'] or 0):.2f} % NRMSE "
-            f"above the noise ({where})"
-        )
     for i, entry in enumerate(data["ranking"][:3], 1):
         gaps = ", ".join(f"{s} {100 * (v or 0):.2f} % NRMSE" for s, v in entry["gap_after"].items())
-        lines.append(f"  {i}. {entry['effect']}: {gaps} (shrink {entry['shrink_pct']:.1f} %)")
+        lines.append(
+            f"  {i}. {entry['effect']}: {gaps} (closes {entry['closed_excess_pct']:.1f} % of the excess "
+            "above the noise floor)"
+        )
     if data["indistinguishable"]:
         lines.append("  indistinguishable: " + "; ".join(" / ".join(p) for p in data["indistinguishable"]))
     return lines
