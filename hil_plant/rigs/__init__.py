@@ -23,10 +23,10 @@ rig            what
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, replace
-from importlib import metadata
+from dataclasses import replace
 
 from hil_plant.errors import ConfigError
+from hil_plant.registry import Entry, read_entry_points
 from hil_plant.rigs.spec import Rig
 
 __all__ = ["ENTRY_POINT_GROUP", "RIGS", "RigEntry", "get_rig", "refresh", "rig_entries", "rig_names"]
@@ -41,15 +41,8 @@ RIGS: dict[str, tuple[str, str]] = {
 }
 
 
-@dataclass(frozen=True)
-class RigEntry:
-    """Where a rig is declared: its module and attribute, and the distribution it comes from."""
-
-    name: str
-    module: str
-    attribute: str
-    origin: str  # "hil_plant", or the distribution that registered it
-    shadowed_by: str | None = None  # set when a shipped rig of the same name wins
+#: Where a rig is declared: its module and attribute, and the distribution it comes from
+RigEntry = Entry
 
 
 _entries: dict[str, RigEntry] | None = None
@@ -59,19 +52,10 @@ _loaded: dict[str, Rig] = {}
 
 def _discover() -> dict[str, RigEntry]:
     global _entries
-    if _entries is not None:
-        return _entries
-    found = {name: RigEntry(name, module, attr, "hil_plant") for name, (module, attr) in RIGS.items()}
-    for point in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        module, _, attribute = point.value.partition(":")
-        dist = point.dist.name if point.dist is not None else "unknown distribution"
-        entry = RigEntry(point.name, module.strip(), attribute.strip() or "RIG", dist)
-        if point.name in found:
-            _shadowed.append(replace(entry, shadowed_by=found[point.name].origin))
-            continue
-        found[point.name] = entry
-    _entries = found
-    return found
+    if _entries is None:
+        _entries, shadowed = read_entry_points(ENTRY_POINT_GROUP, RIGS, "RIG")
+        _shadowed[:] = shadowed
+    return _entries
 
 
 def refresh() -> None:
