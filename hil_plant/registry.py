@@ -3,8 +3,9 @@
 As python-can's ``can.interfaces`` reads the group ``can.interface``: hil_plant's own rows map a name
 to a module and an attribute as strings (imported only when asked for), and each installed
 distribution's entry points of the group add rows. A package cannot take a shipped name: the
-shipped row is kept and the package's is reported as shadowed. ``hil_plant.rigs`` (group ``hil_plant.rigs``) and ``hil_plant.effects`` (group
-``hil_plant.effects``) reads its table through :func:`read_entry_points`.
+shipped row is kept and the package's is reported as shadowed. ``hil_plant.rigs`` (group
+``hil_plant.rigs``) and ``hil_plant.effects`` (group ``hil_plant.effects``) read their tables through
+:func:`read_entry_points`.
 """
 
 from __future__ import annotations
