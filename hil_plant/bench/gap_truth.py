@@ -2,7 +2,7 @@
 a formulation other than the diagnosis library's, integrated by another method at a finer step.
 
 It must not be the library run backwards, or the benchmark would only test that a fit can invert its
-own model. What differs (library form in ``hil_plant.models.effects`` / ``hil_plant.effects``):
+own model. What differs (library form in its module of ``hil_plant.effects``):
 
 ===================== ================================================ ===============================
 effect                truth                                            library

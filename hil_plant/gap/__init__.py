@@ -6,7 +6,8 @@ held-out data and the fit windows of ``windows``), ``refit`` (the nominal re-fit
 ``baseline``), ``localise``, ``screening`` (the library scored by ``screen``), ``fits`` and
 ``pairs`` (fitted by ``fit``, fanned out to processes or Dask by ``fanout``), ``conclusion`` (the
 ranking and verdict of ``rank``); the result is ``result.Diagnosis``, written as JSON by
-``serialise`` and as a report by ``report``. The effect library is ``hil_plant.gap.effects`` (ids,
-parameters) with its physical forms in ``hil_plant.models.effects``; the blind benchmark is
+``serialise`` and as a report by ``report``, its one story by ``story``. The effects are modules of
+``hil_plant.effects`` (physics, forms, declarations), seen by the diagnosis through
+``hil_plant.gap.effects`` (their ids and fit parameters); the blind benchmark is
 ``hil_plant.bench.gap_cases``.
 """
