@@ -75,7 +75,12 @@ def test_every_library_id_is_documented() -> None:
     from hil_plant.gap.effects import DESCRIPTIONS
 
     assert set(DESCRIPTIONS) == set(EFFECT_IDS)
-    assert len(EFFECT_IDS) == 13
+    assert all(len(DESCRIPTIONS[effect_id]) > 20 for effect_id in EFFECT_IDS)
+    # hil_plant's own: thirteen suspects and one rig element (the hst's cross-port reliefs)
+    from hil_plant.effects import get_effect, shipped_ids
+
+    assert len(shipped_ids()) == 14
+    assert [e for e in shipped_ids() if not get_effect(e).suspect] == ["cross_port_relief"]
 
 
 def test_null_effects_give_the_nominal_hst_exactly(nominal_hst: np.ndarray) -> None:
