@@ -37,8 +37,8 @@ RANDOM_SCRIPT = [
 
 
 def logged_run(folder: Path, seed: int) -> tuple[bytes, bytes, list[dict[str, object]]]:
-    config = plant_config()
-    hooks = parse_fault_script({"seed": seed, "faults": RANDOM_SCRIPT}, config, "random.yaml")
+    hooks = parse_fault_script({"seed": seed, "faults": RANDOM_SCRIPT}, plant_config(), "random.yaml")
+    config = hooks.config  # the rig with the effects the script acts through (its leak)
     recorder = RunRecorder(folder, csv_header(config.model), channel="vcan0")
     with VirtualRig(config, hooks=hooks, recorder=recorder, initial_state=initial_state()) as rig:
         rig.run(0.4)

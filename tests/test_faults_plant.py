@@ -36,19 +36,54 @@ def only_changed(params: ModelParams | None, base: ModelParams, name: str) -> fl
 
 
 @pytest.mark.parametrize(
-    ("plant", "entry", "expected"),
+    ("plant", "entry", "effect_param", "expected"),
     [
-        ("hst", {"kind": "leakage", "target": "Ripl_Nsm5", "leakage_factor": 4.0}, 3.2e12 / 4.0),
+        (
+            "hst",
+            {"kind": "leakage", "target": "Ripl_Nsm5", "leakage_factor": 4.0},
+            "gap_cross_leak_factor",
+            4.0,
+        ),
         (
             "hst",
             {"kind": "leakage", "target": "Rlkg_Nsm5", "added_conductance_m3_s_Pa": 1.0e-12},
-            1.0 / (1 / 1.5e12 + 1e-12),
+            "gap_external_leak_factor",
+            1.0 + 1.0e-12 * 1.5e12,  # 1 / R + g, as a factor on 1 / R
         ),
         (
             "cylinder",
             {"kind": "leakage", "target": "K1_m3_s_Pa", "added_conductance_m3_s_Pa": 2.0e-12},
+            "gap_cross_leak_m3_s_Pa",
             2.0e-12,
         ),
+        (
+            "cylinder",
+            {"kind": "leakage", "target": "valve_null_leak_m3_s_Pa", "leakage_factor": 3.0},
+            "gap_null_leak_factor",
+            3.0,
+        ),
+    ],
+)
+def test_a_leakage_fault_is_the_rigs_leakage_effect_its_constant_untouched(
+    plant: str, entry: dict[str, Any], effect_param: str, expected: float
+) -> None:
+    # one form of the physics: the fault attaches the library's leakage_change and moves its
+    # factor (or added conductance), the same law the gap diagnosis fits; the rig's own constant
+    # stays as the config has it
+    hooks = injector({**entry, **WINDOW}, plant=plant)
+    assert hooks.config.effects == ("leakage_change",)
+    base = hooks.config.params
+    result = drive(hooks, 60, plant=plant)
+    assert all(frame.params is base for frame in result[:20])
+    for frame in result[20:40]:
+        assert only_changed(frame.params, base, effect_param) == pytest.approx(expected, rel=1e-12)
+        assert value_of(frame.params, entry["target"]) == getattr(plant_config(plant).params, entry["target"])
+    assert all(frame.params is base for frame in result[40:])
+
+
+@pytest.mark.parametrize(
+    ("plant", "entry", "expected"),
+    [
         ("hst", {"kind": "supply_drop", "target": "Psupl_Pa", "factor": 0.5}, 50.0e5),
         ("hst", {"kind": "supply_drop", "target": "Psupl_Pa", "offset": -20.0e5}, 80.0e5),
         ("cylinder", {"kind": "supply_drop", "target": "pump_flow_m3_s", "factor": 0.5}, 0.5 * 3.8 / 60000.0),
@@ -98,7 +133,13 @@ def test_leakage_ramps_linearly_in_conductance() -> None:
     result = run(
         {"kind": "leakage", "target": "Ripl_Nsm5", "leakage_factor": 11.0, "at_s": 0.01, "ramp_s": 0.01}
     )
-    conductance = np.array([1.0 / value_of(frame.params, "Ripl_Nsm5") for frame in result[10:25]])
+    # the leakage effect's factor on the rig's 1 / Ripl: the cross-port conductance the form sees
+    conductance = np.array(
+        [
+            value_of(frame.params, "gap_cross_leak_factor") / value_of(frame.params, "Ripl_Nsm5")
+            for frame in result[10:25]
+        ]
+    )
     g0 = 1.0 / 3.2e12
     expected = g0 * (1.0 + 10.0 * np.minimum(np.arange(15) / 10.0, 1.0))
     np.testing.assert_allclose(conductance, expected, rtol=1e-12)
@@ -170,7 +211,8 @@ def test_relief_drift_without_a_limit_stops_at_the_physical_bound() -> None:
 def test_in_the_loop_a_leak_slows_the_motor_without_a_restart_and_goes_away_at_its_end() -> None:
     entry = {"kind": "leakage", "target": "Rlkg_Nsm5", "leakage_factor": 50.0, "at_s": 0.2, "duration_s": 0.4}
     clean = run_loop(None, 1.0, controller=False)
-    faulted = run_loop(injector(entry), 1.0, controller=False)
+    hooks = injector(entry)
+    faulted = run_loop(hooks, 1.0, controller=False)
     speed_clean = np.array(clean.column("readings_in", "speed_rad_s"))
     speed = np.array(faulted.column("readings_in", "speed_rad_s"))
     # The same state up to the fault (the readings sent in frame k are the state at k + 1).
@@ -179,10 +221,15 @@ def test_in_the_loop_a_leak_slows_the_motor_without_a_restart_and_goes_away_at_i
     assert speed[599] < speed_clean[599] - 5.0  # external leak: less flow through the motor
     assert abs(speed[-1] - speed_clean[-1]) < 0.5  # back once the leak is gone
     loop = faulted.rig.loop
-    assert loop.solver.params is plant_config().params
+    # the loop runs the rig with the leakage effect attached (the fault's form), at the config's
+    # values outside the fault, its external factor at 50 inside, the rig's Rlkg untouched
+    assert loop.solver.params is hooks.config.params
     applied = [frame.params for frame in faulted.frames]
-    assert all(params is plant_config().params for params in applied[:200] + applied[600:])
-    assert all(value_of(params, "Rlkg_Nsm5") == pytest.approx(1.5e12 / 50.0) for params in applied[200:600])
+    assert all(params is hooks.config.params for params in applied[:200] + applied[600:])
+    assert all(
+        value_of(params, "gap_external_leak_factor") == pytest.approx(50.0) for params in applied[200:600]
+    )
+    assert all(value_of(params, "Rlkg_Nsm5") == 1.5e12 for params in applied[200:600])
 
 
 def test_a_bench_reset_restores_the_config_and_the_fault_applies_again_at_once() -> None:

@@ -15,7 +15,7 @@ from hil_plant.effects.spec import Effect
 from hil_plant.models.base import FloatArray
 from hil_plant.models.compose import Attachment, Span, param
 
-__all__ = ["EFFECT", "attach", "attach_conductances"]
+__all__ = ["ACTS_ON", "EFFECT", "attach", "attach_conductances"]
 
 EFFECT = Effect(
     id="leakage_change",
@@ -29,6 +29,16 @@ EFFECT = Effect(
         "LEAK_CROSS_ADDED",
     ),
 )
+
+#: What each parameter does to the rig quantity its site binds under a role: a factor on that
+#: quantity's leakage conductance (a resistance's 1 / R), or a conductance added to it. A ``leakage``
+#: fault on that quantity is this effect (``hil_plant.faults.plant.Leakage``).
+ACTS_ON: dict[str, tuple[str, str]] = {
+    "LEAK_CROSS_FACTOR": ("R_CROSS", "factor"),
+    "LEAK_EXTERNAL_FACTOR": ("R_EXTERNAL", "factor"),
+    "LEAK_NULL_FACTOR": ("G_NULL", "factor"),
+    "LEAK_CROSS_ADDED": ("K_CROSS", "added"),
+}
 
 LEAK_CROSS_FACTOR = 0  # bound by hil_plant.models.compose
 LEAK_EXTERNAL_FACTOR = 0

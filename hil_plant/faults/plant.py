@@ -44,12 +44,14 @@ dead_band     on the rig's dead band parameter       the same lap law at the sam
               ``DB_WIDTH``, ``gap_dead_band_mA``)    on top of the config's own dead band. On a command
                                                      it stays an actuator fault: a dead band of the drive
                                                      ahead of the spool's dynamics, not the lap's
-leakage       the rig's leak constant (1 / R or a    leakage_change scales the same flows, but a rig
-              conductance), linear in conductance    declares no link from its leak constants to that
-                                                     effect's factors (which factor scales Ripl_Nsm5, or
-                                                     the cylinder's K1); a user's rig lists leak
-                                                     constants without carrying the effect. The
-                                                     constant it moves is the one the effect scales
+leakage       on a leak constant a site of the rig   the same flows of the same law: ``gap_cross_leak_
+              binds (hst Ripl, Rlkg; cylinder K1,    factor`` / ``gap_external_leak_factor`` on 1 / R,
+              the valve's null leakage): the effect  ``gap_null_leak_factor`` on the null leakage,
+              ``leakage_change``                     ``gap_cross_leak_m3_s_Pa`` added to K1, linear in
+                                                     conductance from where earlier entries left them
+                                                     (``leakage_change.ACTS_ON``); the rig's constant
+                                                     stays as configured. On a rig without the effect
+                                                     (a package's), the constant itself moves
 air_in_oil    the rig's stiffness constant           bulk_modulus carries another law, a stiffness that
                                                      falls with pressure as the air compresses; its
                                                      pressure-free ratio scales every port of the rig at
@@ -73,6 +75,7 @@ import math
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, ClassVar
 
+from hil_plant.config import rig_effects
 from hil_plant.faults.base import (
     HOOK_COMMANDS,
     HOOK_PARAMS,
@@ -215,7 +218,13 @@ class LoadChange(ParamChange):
 
 
 class Leakage(PlantKind):
-    """More leakage: a resistance falls or a conductance rises, ramped linearly in conductance."""
+    """More leakage: a resistance falls or a conductance rises, ramped linearly in conductance.
+
+    On a rig that carries the library's ``leakage_change`` effect at the site that binds the target
+    (``hil_plant.effects.leakage_change.ACTS_ON``: the hst's Ripl and Rlkg, the cylinder's K1 and
+    valve null leakage), the fault is that effect: its factor on the target's conductance (or the
+    conductance it adds) moves from its current value, and the rig's own constant stays as the
+    config has it. On a rig without it (a package's rig), the fault moves the constant itself."""
 
     NAME = "leakage"
     SUMMARY = "internal or external leakage increase"
@@ -224,6 +233,38 @@ class Leakage(PlantKind):
         "added_conductance_m3_s_Pa": Param(low=0.0, high=1.0, help="leakage conductance added"),
     }
     ONE_OF: ClassVar[tuple[str, ...]] = ("leakage_factor", "added_conductance_m3_s_Pa")
+    #: the effect a leakage of a bound quantity is
+    EFFECT_ID: ClassVar[str] = "leakage_change"
+
+    @classmethod
+    def alias_of(cls, target_name: Any, config: PlantConfig) -> tuple[str, str] | None:
+        """(the effect parameter's role, ``factor`` or ``added``) that a leakage of the rig's
+        constant ``target_name`` is on this rig, or None where the rig does not carry the effect
+        at a site that binds it."""
+        from hil_plant.effects.leakage_change import ACTS_ON
+
+        rig = config.rig
+        if rig.effects is None or not isinstance(target_name, str):
+            return None
+        module = rig_effects(rig, config.path)
+        attachment = next((a for a in module.ATTACHMENTS if a.effect_id == cls.EFFECT_ID), None)
+        if attachment is None:
+            return None
+        composed = module.library()
+        fields = composed.model.params_type.field_names()
+        if target_name not in fields:
+            return None
+        declared = {param.role for param in attachment.params}
+        for role, (site_role, how) in ACTS_ON.items():
+            if role in declared and composed.index.get(site_role) == fields.index(target_name):
+                return role, how
+        return None
+
+    @classmethod
+    def effects_for(cls, data: Mapping[str, Any], config: PlantConfig) -> tuple[str, ...]:
+        target = data.get("target")
+        listed = target in config.rig.fault_targets.get(cls.NAME, ())
+        return (cls.EFFECT_ID,) if listed and cls.alias_of(target, config) is not None else ()
 
     def __init__(
         self, target: Target, values: dict[str, float], entry: EntrySection, ctx: BuildContext
@@ -239,6 +280,14 @@ class Leakage(PlantKind):
                 "leakage_factor",
                 f"{self.name} is 0 in this config: a factor adds no leakage (give added_conductance_m3_s_Pa)",
             )
+        self.conductance = 1.0 / nominal if self.is_resistance else nominal
+        self.alias = self.alias_of(self.name, ctx.config) if self.EFFECT_ID in ctx.config.effects else None
+        if self.alias is not None and self.alias[1] == "factor" and self.conductance == 0.0:
+            self.alias = None  # a conductance added to none is no factor: the constant itself moves
+        self.effect_param = ""
+        if self.alias is not None:
+            params = ctx.attachment(self.EFFECT_ID).params
+            self.effect_param = next(param.name for param in params if param.role == self.alias[0])
 
     def modified(self, nominal: float, frame: FaultFrame) -> float:
         conductance = 1.0 / nominal if self.is_resistance else nominal
@@ -248,6 +297,25 @@ class Leakage(PlantKind):
             faulted = conductance + self.values["added_conductance_m3_s_Pa"]
         conductance = interpolate(conductance, faulted, frame.level)
         return 1.0 / conductance if self.is_resistance else conductance
+
+    def apply_params(self, values: dict[str, Any], base: ModelParams, frame: FaultFrame) -> None:
+        if self.alias is None:
+            super().apply_params(values, base, frame)
+            return
+        # the effect's factor on the config's conductance (or the conductance it adds), from where
+        # earlier entries left it, to where this one takes the leakage
+        current = current_value(values, base, self.effect_param)
+        if self.alias[1] == "factor":
+            if self.mode == "leakage_factor":
+                full = current * self.values["leakage_factor"]
+            else:
+                full = current + self.values["added_conductance_m3_s_Pa"] / self.conductance
+        elif self.mode == "leakage_factor":
+            full = current + self.conductance * (self.values["leakage_factor"] - 1.0)
+        else:
+            full = current + self.values["added_conductance_m3_s_Pa"]
+        values[self.effect_param] = interpolate(current, full, frame.level)
+        self.affected += 1
 
 
 class ReliefDrift(PlantKind):

@@ -377,7 +377,12 @@ SITES = (
     Site("spool_rate", _spool_rate),
     Site("valve_opening", _valve_opening),
     Site("supply_pressure", _supply_pressure),
-    Site("leakage_conductances", _leakage_conductances),
+    # the rig quantities the leakage effect acts on (hil_plant.effects.leakage_change.ACTS_ON)
+    Site(
+        "leakage_conductances",
+        _leakage_conductances,
+        params={"G_NULL": "valve_null_leak_m3_s_Pa", "K_CROSS": "K1_m3_s_Pa"},
+    ),
     Site("port_stiffness", _port_stiffness, params={"BULK_OIL": "bulk_modulus_Pa"}),
     Site("pump_flow", _pump_flow),
     Site("supply_stiffness", _supply_stiffness, params={"P_SET": "relief_crack_Pa"}),
