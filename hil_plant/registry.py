@@ -10,11 +10,17 @@ shipped row is kept and the package's is reported as shadowed. ``hil_plant.rigs`
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import importlib
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from importlib import metadata
+from typing import Generic, TypeVar
 
-__all__ = ["Entry", "read_entry_points"]
+from hil_plant.errors import ConfigError
+
+__all__ = ["Entry", "Registry", "read_entry_points"]
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -47,3 +53,78 @@ def read_entry_points(
         registered[point.name] = entry
     found.update(sorted(registered.items()))
     return found, shadowed
+
+
+class Registry(Generic[T]):
+    """One table of declarations of type ``kind`` (a ``Rig``, an ``Effect``): the rows found once
+    (:func:`read_entry_points`), each declaration imported on first use, checked and kept.
+
+    ``noun`` names a declaration in errors (``rig hst: ...``); ``name_of`` reads the name a
+    declaration gives itself and ``name_word`` says what it is (``name``, ``id``), which must be
+    the one it is registered under; ``adapt`` may amend a loaded declaration with its row (a
+    rig's origin) before it is kept.
+    """
+
+    def __init__(
+        self,
+        group: str,
+        shipped: Mapping[str, tuple[str, str]],
+        default_attribute: str,
+        kind: type[T],
+        noun: str,
+        name_of: Callable[[T], str],
+        name_word: str,
+        adapt: Callable[[T, Entry], T] | None = None,
+    ) -> None:
+        self.group = group
+        self.shipped = shipped
+        self.default_attribute = default_attribute
+        self.kind = kind
+        self.noun = noun
+        self.name_of = name_of
+        self.name_word = name_word
+        self.adapt = adapt
+        self._entries: dict[str, Entry] | None = None
+        self._shadowed: list[Entry] = []
+        self._loaded: dict[str, T] = {}
+
+    def entries(self) -> dict[str, Entry]:
+        """The rows found: the shipped ones in their order, then the registered ones by name."""
+        if self._entries is None:
+            self._entries, self._shadowed = read_entry_points(
+                self.group, self.shipped, self.default_attribute
+            )
+        return self._entries
+
+    def shadowed(self) -> list[Entry]:
+        """The registered rows a shipped row of the same name shadows."""
+        self.entries()
+        return list(self._shadowed)
+
+    def refresh(self) -> None:
+        """Forget what was found and loaded: the next call looks at the entry points again (after a
+        package was installed into the running interpreter's environment)."""
+        self._entries = None
+        self._shadowed = []
+        self._loaded.clear()
+
+    def load(self, name: str, entry: Entry) -> T:
+        """The declaration of row ``entry`` (registered under ``name``), imported and checked once;
+        a ConfigError says what failed."""
+        if name in self._loaded:
+            return self._loaded[name]
+        where = f"{self.noun} {name}"
+        source = f"{entry.module}:{entry.attribute}"
+        try:
+            found = getattr(importlib.import_module(entry.module), entry.attribute)
+        except (ImportError, AttributeError) as err:
+            raise ConfigError(where, f"{source} (from {entry.origin}) cannot be loaded: {err}") from None
+        if not isinstance(found, self.kind):
+            kind = f"{self.kind.__module__}.{self.kind.__qualname__}"
+            raise ConfigError(where, f"{source} is a {type(found).__name__}, not a {kind}")
+        if self.name_of(found) != name:
+            raise ConfigError(where, f"{source} declares the {self.name_word} {self.name_of(found)!r}")
+        if self.adapt is not None:
+            found = self.adapt(found, entry)
+        self._loaded[name] = found
+        return found

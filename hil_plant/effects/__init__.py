@@ -46,7 +46,7 @@ import types
 
 from hil_plant.effects.spec import Effect
 from hil_plant.errors import ConfigError
-from hil_plant.registry import Entry, read_entry_points
+from hil_plant.registry import Entry, Registry
 
 __all__ = [
     "EFFECTS",
@@ -87,38 +87,26 @@ EFFECTS: dict[str, tuple[str, str]] = {
 #: Where an effect is declared (``name`` its id): module, attribute, the distribution it comes from
 EffectEntry = Entry
 
-_entries: dict[str, Entry] | None = None
-_shadowed: list[Entry] = []
-_loaded: dict[str, Effect] = {}
-
-
-def _discover() -> dict[str, Entry]:
-    global _entries
-    if _entries is None:
-        _entries, shadowed = read_entry_points(ENTRY_POINT_GROUP, EFFECTS, "EFFECT")
-        _shadowed[:] = shadowed
-    return _entries
+_REGISTRY: Registry[Effect] = Registry(
+    ENTRY_POINT_GROUP, EFFECTS, "EFFECT", Effect, "effect", lambda effect: effect.id, "id"
+)
 
 
 def refresh() -> None:
     """Forget what was found and loaded: the next call looks at the entry points again (after a
     package was installed into the running interpreter's environment)."""
-    global _entries
-    _entries = None
-    _shadowed.clear()
-    _loaded.clear()
+    _REGISTRY.refresh()
 
 
 def effect_entries() -> tuple[list[Entry], list[Entry]]:
     """(the effects found, shipped first in the table's order, then the registered ones by id; the
     entry points shadowed by a shipped effect of the same id)."""
-    found = _discover()
-    return list(found.values()), list(_shadowed)
+    return list(_REGISTRY.entries().values()), _REGISTRY.shadowed()
 
 
 def effect_ids() -> tuple[str, ...]:
     """The ids of every effect found, in the order of :func:`effect_entries`."""
-    return tuple(_discover())
+    return tuple(_REGISTRY.entries())
 
 
 def shipped_ids() -> tuple[str, ...]:
@@ -129,34 +117,14 @@ def shipped_ids() -> tuple[str, ...]:
 
 def get_effect(effect_id: str) -> Effect:
     """The effect registered under ``effect_id``; a ConfigError names the known ids or what failed."""
-    if effect_id in _loaded:
-        return _loaded[effect_id]
-    found = _discover()
+    found = _REGISTRY.entries()
     entry = found.get(effect_id)
     if entry is None:
         raise ConfigError("effect", f"unknown effect {effect_id!r}; known: {', '.join(found)}")
-    try:
-        effect = getattr(importlib.import_module(entry.module), entry.attribute)
-    except (ImportError, AttributeError) as err:
-        raise ConfigError(
-            f"effect {effect_id}",
-            f"{entry.module}:{entry.attribute} (from {entry.origin}) cannot be loaded: {err}",
-        ) from None
-    if not isinstance(effect, Effect):
-        raise ConfigError(
-            f"effect {effect_id}",
-            f"{entry.module}:{entry.attribute} is a {type(effect).__name__}, "
-            "not a hil_plant.effects.spec.Effect",
-        )
-    if effect.id != effect_id:
-        raise ConfigError(
-            f"effect {effect_id}", f"{entry.module}:{entry.attribute} declares the id {effect.id!r}"
-        )
-    _loaded[effect_id] = effect
-    return effect
+    return _REGISTRY.load(effect_id, entry)
 
 
 def effect_module(effect_id: str) -> types.ModuleType:
     """The module that is the effect ``effect_id`` (its forms, factories and physics)."""
     get_effect(effect_id)
-    return importlib.import_module(_discover()[effect_id].module)
+    return importlib.import_module(_REGISTRY.entries()[effect_id].module)

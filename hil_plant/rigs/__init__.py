@@ -22,11 +22,10 @@ rig            what
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import replace
 
 from hil_plant.errors import ConfigError
-from hil_plant.registry import Entry, read_entry_points
+from hil_plant.registry import Entry, Registry
 from hil_plant.rigs.spec import Rig
 
 __all__ = ["ENTRY_POINT_GROUP", "RIGS", "RigEntry", "get_rig", "refresh", "rig_entries", "rig_names"]
@@ -45,61 +44,37 @@ RIGS: dict[str, tuple[str, str]] = {
 RigEntry = Entry
 
 
-_entries: dict[str, RigEntry] | None = None
-_shadowed: list[RigEntry] = []
-_loaded: dict[str, Rig] = {}
+def _with_origin(rig: Rig, entry: Entry) -> Rig:
+    """A rig as ``hil-plant rigs`` tells it: with the distribution that registered it."""
+    return rig if rig.origin == entry.origin else replace(rig, origin=entry.origin)
 
 
-def _discover() -> dict[str, RigEntry]:
-    global _entries
-    if _entries is None:
-        _entries, shadowed = read_entry_points(ENTRY_POINT_GROUP, RIGS, "RIG")
-        _shadowed[:] = shadowed
-    return _entries
+_REGISTRY: Registry[Rig] = Registry(
+    ENTRY_POINT_GROUP, RIGS, "RIG", Rig, "rig", lambda rig: rig.name, "name", _with_origin
+)
 
 
 def refresh() -> None:
     """Forget what was found and loaded: the next call looks at the entry points again (after a
     package was installed into the running interpreter's environment)."""
-    global _entries
-    _entries = None
-    _shadowed.clear()
-    _loaded.clear()
+    _REGISTRY.refresh()
 
 
 def rig_entries() -> tuple[list[RigEntry], list[RigEntry]]:
     """(the rigs found, in name order; the entry points shadowed by a rig of the same name)."""
-    found = _discover()
-    return [found[name] for name in sorted(found)], list(_shadowed)
+    found = _REGISTRY.entries()
+    return [found[name] for name in sorted(found)], _REGISTRY.shadowed()
 
 
 def rig_names() -> tuple[str, ...]:
     """The names of every rig found (shipped and registered), sorted."""
-    return tuple(sorted(_discover()))
+    return tuple(sorted(_REGISTRY.entries()))
 
 
 def get_rig(name: str) -> Rig:
     """The rig registered under ``name``; a ConfigError names the known rigs or what failed."""
-    if name in _loaded:
-        return _loaded[name]
-    found = _discover()
+    found = _REGISTRY.entries()
     entry = found.get(name)
     if entry is None:
         raise ConfigError("plant", f"unknown rig {name!r}; known: {', '.join(sorted(found))}")
-    try:
-        rig = getattr(importlib.import_module(entry.module), entry.attribute)
-    except (ImportError, AttributeError) as err:
-        raise ConfigError(
-            f"rig {name}", f"{entry.module}:{entry.attribute} (from {entry.origin}) cannot be loaded: {err}"
-        ) from None
-    if not isinstance(rig, Rig):
-        raise ConfigError(
-            f"rig {name}",
-            f"{entry.module}:{entry.attribute} is a {type(rig).__name__}, not a hil_plant.rigs.spec.Rig",
-        )
-    if rig.name != name:
-        raise ConfigError(f"rig {name}", f"{entry.module}:{entry.attribute} declares the name {rig.name!r}")
-    if rig.origin != entry.origin:
-        rig = replace(rig, origin=entry.origin)
-    _loaded[name] = rig
-    return rig
+    return _REGISTRY.load(name, entry)
