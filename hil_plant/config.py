@@ -202,7 +202,6 @@ def _attach_config_effects(config: PlantConfig, root: Section) -> PlantConfig:
     if not isinstance(raw, dict):
         raise root.error("effects", f"must be a mapping of effect id -> its parameters, got {raw!r}")
     where = f"{config.path}: effects"
-    config.check_effects(list(raw), where)
     config = config.with_effects(list(raw), where)
     for effect_id, values in raw.items():
         section = root.section("effects").section(effect_id)
