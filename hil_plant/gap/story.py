@@ -185,6 +185,13 @@ def story_lines(story: Story, most: int = 3) -> list[str]:
             if acts
             else "where it does not act"
         )
+        if not story.qualifies:
+            # with no explanation the model-form floor is the baseline's own: nothing was left by it
+            lines.append(
+                f"remains: {signal} in {regime}: {100 * after:.2f} % NRMSE above the noise floor after "
+                "the nominal re-fit"
+            )
+            continue
         lines.append(
             f"leaves: {signal} in {regime}: {100 * after:.2f} % NRMSE above the noise floor, {where} "
             f"(baseline {100 * before:.2f} % NRMSE)"
