@@ -9,6 +9,7 @@ about 10 min when the machine is shared with other work; ``HIL_SOAK_S=600`` runs
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import os
 from pathlib import Path
 from types import ModuleType
@@ -46,3 +47,9 @@ def test_simulated_soak(tmp_path: Path) -> None:
     for key in ("timing", "bus", "supervision", "problems", "final", "plant_time_s", "frames"):
         assert key in result["summary_keys"]
     assert (tmp_path / "summary.json").exists()
+    # one window per 5 min of plant time, the last one partial, and every frame in one of them
+    windows = result["windows"]
+    assert len(windows) == -(-round(SOAK_S) // 300)
+    assert sum(w["frames"] for w in windows) == result["frames"]
+    assert windows[0]["from_s"] == 0.0 and windows[-1]["to_s"] == pytest.approx(SOAK_S)
+    assert all(a["to_s"] == b["from_s"] for a, b in itertools.pairwise(windows))

@@ -9,11 +9,13 @@ point (polling, with a time-out), then signals it:
   written and agrees with both files (frames_logged, rows).
 - SIGKILL: nothing runs on the way out, so the files hold what the last periodic flush wrote
   (every 0.5 s): everything up to the last complete line reads back, and at least what had been
-  seen flushed before the kill is there.
+  seen flushed before the kill is there. summary.json is the one the run rewrote last (every
+  second, ``"complete": false``): at most a second's frames behind the logs, never ahead of them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -122,7 +124,8 @@ def test_sigkill_leaves_logs_readable_to_the_last_flush(seed: int, tmp_path: Pat
     proc.communicate(timeout=STOP_TIMEOUT_S)
     assert proc.returncode == -signal.SIGKILL
     assert csv_path.stat().st_size >= seen
-    assert not (log_dir / "summary.json").exists()
+    summary = json.loads((log_dir / "summary.json").read_text(encoding="utf-8"))
+    assert summary["complete"] is False
 
     lines = _complete_lines(csv_path)
     rows = list(csv.reader(lines))
@@ -132,3 +135,36 @@ def test_sigkill_leaves_logs_readable_to_the_last_flush(seed: int, tmp_path: Pat
     assert times == sorted(times)
     frames = _read_frames(_complete_lines(log_dir / "frames.log"), tmp_path)
     assert frames
+    # the summary was written right after a flush: the files hold every frame and row it counts,
+    # and at most a second's more (the hst loop at 1 kHz: a second is 1000 rows)
+    rate_hz = summary["rate_hz"]
+    assert summary["log"]["rows"] <= len(rows) - 1 <= summary["log"]["rows"] + rate_hz * 1.5
+    assert summary["frames"] == summary["log"]["rows"]
+    assert summary["log"]["frames_logged"] <= len(frames)
+    assert len(frames) - summary["log"]["frames_logged"] <= 3 * rate_hz * 1.5  # rx + tx, a few ids
+    assert times[-1] - summary["frame_time_s"] <= 1.5
+
+
+def test_sigkill_three_seconds_in_leaves_a_summary_at_most_a_second_old(tmp_path: Path) -> None:
+    log_dir = tmp_path / "log"
+    proc = _start(log_dir)
+    summary_path = log_dir / "summary.json"
+    deadline = time.monotonic() + START_TIMEOUT_S
+    summary: dict[str, object] = {}
+    # poll the summary the run rewrites until it says 3 s of frames have run
+    while time.monotonic() < deadline and float(summary.get("frame_time_s", 0.0)) < 3.0:  # type: ignore[arg-type]
+        if proc.poll() is not None:
+            raise AssertionError(f"hil-plant run ended early: {proc.communicate()[1].decode()[-2000:]}")
+        # not written yet, or whole: a rename never leaves half a file, so json never fails here
+        with contextlib.suppress(FileNotFoundError):
+            summary = json.loads(summary_path.read_text(encoding="utf-8"))
+        time.sleep(0.01)  # a poll interval, not a wait for time to pass
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=STOP_TIMEOUT_S)
+    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    assert summary["complete"] is False
+    rows = list(csv.reader(_complete_lines(log_dir / "signals.csv")))[1:]
+    last_row_s = float(rows[-1][0])
+    # the last summary is at most a second (and its flush) older than the last row on disk
+    assert 0.0 <= last_row_s - summary["frame_time_s"] <= 1.5
+    assert summary["frames"] == summary["log"]["rows"] <= len(rows)

@@ -180,3 +180,22 @@ def test_scheduler_stats_as_dict_is_json_in_microseconds() -> None:
     }
     assert "\n" not in stats.summary()
     assert "2000 Hz" in stats.summary()
+
+
+def test_a_window_since_a_snapshot_holds_only_the_later_durations() -> None:
+    histogram = DurationHistogram()
+    for value_ns in (1_000, 2_000, 3_000, 500_000):
+        histogram.record_ns(value_ns)
+    snapshot = histogram.copy()
+    for value_ns in (10_000, 20_000, 30_000):
+        histogram.record_ns(value_ns)
+    window = histogram.since(snapshot)
+    assert window.count == 3
+    assert window.total_ns == 60_000
+    # the window's figures come from its own bins: the earlier 500 us outlier is not in it
+    assert 9_000 <= window.min_ns <= 10_000
+    assert 30_000 <= window.max_ns <= 31_000
+    assert window.percentile_ns(50.0) == pytest.approx(20_000, rel=0.02)
+    # the snapshot did not move with the histogram it was taken of
+    assert snapshot.count == 4 and snapshot.max_ns == 500_000
+    assert histogram.since(histogram.copy()).count == 0

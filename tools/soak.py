@@ -5,8 +5,11 @@ A peer samples the process's resident memory from ``/proc/self/statm`` every ``-
 plant time. At the end the figures: plant time against wall time (drift), RSS after warm-up and at
 the end (growth), frames lost between the nodes (controller sent vs plant received, plant sent vs
 controller received; frames still queued on the bus when the run ended count as in flight, not
-lost), and the loop's lateness statistics.
+lost), and the loop's lateness statistics, for the whole run and per window of ``--window-s`` of
+plant time (default 5 min: p50, p99 and max lateness, overruns and skipped frames in each), so a
+slow leak or a growing tail shows as a trend, not hidden in one percentile of the hour.
 
+    .venv/bin/python tools/soak.py --real-time 3600          # an hour in real time
     .venv/bin/python tools/soak.py --duration 600            # 10 min real time
     .venv/bin/python tools/soak.py --duration 3600 --simulated-time
 
@@ -29,6 +32,7 @@ from hil_plant.controllers import ReferenceController
 from hil_plant.runtime.clock import Clock, SimulatedClock, WallClock
 from hil_plant.runtime.loop import PlantLoop, csv_header
 from hil_plant.runtime.recorder import RunRecorder
+from hil_plant.runtime.stats import DurationHistogram, SchedulerStats
 
 PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
 #: Plant time after which the memory counts as warmed up (caches, histograms, first log buffers).
@@ -60,12 +64,54 @@ class RssSampler:
         return warm[0], warm[-1]
 
 
+class WindowSampler:
+    """A loop peer that closes a window of the scheduler's figures every ``every_s`` of plant time:
+    lateness percentiles, overruns and skipped frames since the window's start."""
+
+    def __init__(self, every_s: float) -> None:
+        self.every_s = every_s
+        self.stats: SchedulerStats | None = None  # the loop's, set once the loop exists
+        self.windows: list[dict[str, Any]] = []
+        self._start_s = 0.0
+        self._lateness = DurationHistogram()
+        self._overruns = 0
+        self._skipped = 0
+
+    def __call__(self, t_s: float) -> None:
+        if self.stats is not None and t_s >= self._start_s + self.every_s:
+            self.close(t_s)
+
+    def close(self, t_s: float) -> None:
+        """End the window running at plant time ``t_s`` (also the last, partial one)."""
+        stats = self.stats
+        if stats is None or t_s <= self._start_s:
+            return
+        window = stats.lateness.since(self._lateness)
+        self.windows.append(
+            {
+                "from_s": round(self._start_s, 3),
+                "to_s": round(t_s, 3),
+                "frames": window.count,
+                "lateness_p50_us": round(window.percentile_us(50.0), 1),
+                "lateness_p99_us": round(window.percentile_us(99.0), 1),
+                "lateness_max_us": round(window.max_ns / 1e3, 1),
+                "overruns": stats.overruns - self._overruns,
+                "skipped_frames": stats.skipped_frames - self._skipped,
+            }
+        )
+        self._start_s = t_s
+        self._lateness = stats.lateness.copy()
+        self._overruns = stats.overruns
+        self._skipped = stats.skipped_frames
+
+
 def soak(
     duration_s: float,
     simulated_time: bool = False,
     log_dir: str | None = None,
     rss_every_s: float = 1.0,
     warm_up_s: float = WARM_UP_S,
+    window_s: float = 300.0,
 ) -> dict[str, Any]:
     """Run the soak; the figures (module docstring)."""
     config = load_config(resolve_config("hst"))
@@ -74,13 +120,16 @@ def soak(
     controller_bus = VirtualBus(channel=channel)
     controller = ReferenceController(config.model.name, controller_bus)
     sampler = RssSampler(rss_every_s)
+    windows = WindowSampler(window_s)
     clock: Clock = SimulatedClock() if simulated_time else WallClock()
     recorder = RunRecorder(log_dir, csv_header(config.model), channel="vcan0") if log_dir else None
-    loop = PlantLoop(config, plant_bus, clock, peers=[controller, sampler], recorder=recorder)
+    loop = PlantLoop(config, plant_bus, clock, peers=[controller, sampler, windows], recorder=recorder)
+    windows.stats = loop.scheduler.stats
     wall_began = time.monotonic()
     try:
         loop.run(duration_s=duration_s)
         wall_s = time.monotonic() - wall_began
+        windows.close(loop.pipeline.next_index * loop.period_s)
         summary = loop.close()
         # Commands the controller sent in the last frame are still queued for the plant.
         in_flight_to_plant = 0
@@ -126,6 +175,7 @@ def soak(
         "compute_us": timing["compute_us"],
         "overruns": timing["overruns"],
         "skipped_frames": timing["skipped_frames"],
+        "windows": windows.windows,
         "lost_frames": timing["lost_frames"],
         "state": summary["state"],
         "internal_errors": summary["problems"]["internal_errors"],
@@ -137,10 +187,27 @@ def soak(
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=600.0, help="plant seconds (default 600)")
+    parser.add_argument(
+        "--real-time", type=float, metavar="S", help="S plant seconds in real time (the same as --duration S)"
+    )
     parser.add_argument("--simulated-time", action="store_true")
     parser.add_argument("--log", metavar="DIR")
+    parser.add_argument(
+        "--window-s", type=float, default=300.0, help="plant seconds of each lateness window (default 300)"
+    )
     args = parser.parse_args(argv)
-    result = soak(args.duration, args.simulated_time, args.log)
+    if args.real_time is not None and args.simulated_time:
+        parser.error("--real-time and --simulated-time exclude each other")
+    duration_s = args.real_time if args.real_time is not None else args.duration
+    if duration_s <= 0 or args.window_s <= 0:
+        parser.error("--duration, --real-time and --window-s must be positive")
+    result = soak(duration_s, args.simulated_time, args.log, window_s=args.window_s)
+    for window in result["windows"]:
+        sys.stderr.write(
+            "  {from_s:7.0f}-{to_s:7.0f} s  frames {frames:8d}  late p50 {lateness_p50_us:7.1f} us  "
+            "p99 {lateness_p99_us:7.1f} us  max {lateness_max_us:8.1f} us  overruns {overruns:5d}  "
+            "skipped {skipped_frames:5d}\n".format(**window)
+        )
     sys.stdout.write(json.dumps(result) + "\n")
     return 0 if result["frames_lost"] == 0 and result["internal_errors"] == 0 else 1
 

@@ -405,7 +405,7 @@ class PlantLoop:
         recorder = self.recorder
         if recorder is not None:
             self.pipeline.flush_frame_log(recorder)
-            recorder.tick()
+            recorder.tick(self.summary)
         if self.status_line is not None:
             self._status_frames += 1
             self.status_line.tick(self._status_text_fn)
@@ -496,7 +496,7 @@ class PlantLoop:
         if self.status_line is not None:
             self.status_line.close()
         self.link.close()
-        summary = self.summary()
+        summary = {**self.summary(), "complete": True}
         if self.recorder is not None:
             recorder = self.recorder
             self.pipeline.flush_frame_log(recorder)

@@ -15,7 +15,11 @@
     readings at ``time_s`` (before the step, the layout of ``hil-plant simulate``: replaying the
     commands through ``simulate`` gives the readings back), then the status columns.
 ``DIR/summary.json``
-    The run's summary, the same JSON ``hil-plant run`` prints last.
+    The run's summary, the same JSON ``hil-plant run`` prints last, with ``"complete": true``.
+    While the run goes on it is rewritten every ``summary_interval_s`` of wall time (1 s) with
+    ``"complete": false``, right after the logs are flushed and each time whole (a rename), so a
+    run killed with SIGKILL or by a power cut leaves a summary at most that old whose frame counts
+    are those of the flushed frames.log and signals.csv.
 
 The loop calls ``frames()`` and ``row()`` after a frame's deadline-critical part, and the files are
 flushed at least every ``flush_interval_s`` of wall time and at ``close()``, so an interrupted run
@@ -28,7 +32,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -62,6 +66,7 @@ class RunRecorder:
         flush_interval_s: float = 0.5,
         frame_format: str = "candump",
         frames_path: str | Path | None = None,
+        summary_interval_s: float = 1.0,
     ) -> None:
         self.folder = Path(folder) if folder is not None else None
         if frames_path is not None:
@@ -90,6 +95,9 @@ class RunRecorder:
         self.frame_format = frame_format
         self.flush_interval_s = flush_interval_s
         self._next_flush_s = time.monotonic() + flush_interval_s
+        self.summary_interval_s = summary_interval_s
+        self._next_summary_s = time.monotonic() + summary_interval_s
+        self.summaries_written = 0
         self.rows = 0
         self.frames_logged = 0
         self.errors = 0
@@ -120,12 +128,27 @@ class RunRecorder:
         except (OSError, ValueError, TypeError) as err:
             self._fail(err)
 
-    def tick(self) -> None:
-        """Flush when ``flush_interval_s`` of wall time has passed since the last flush."""
+    def tick(self, summary: Callable[[], dict[str, Any]] | None = None) -> None:
+        """Flush when ``flush_interval_s`` of wall time has passed since the last flush; every
+        ``summary_interval_s``, flush and write ``summary()`` as the run's summary so far."""
         now_s = time.monotonic()
-        if now_s >= self._next_flush_s:
+        if summary is not None and self.folder is not None and now_s >= self._next_summary_s:
+            self._next_summary_s = now_s + self.summary_interval_s
+            self._next_flush_s = now_s + self.flush_interval_s
+            self.flush()  # first: the summary then counts no frame the files do not hold
+            if self._open:
+                self._write_summary({**summary(), "complete": False})
+        elif now_s >= self._next_flush_s:
             self._next_flush_s = now_s + self.flush_interval_s
             self.flush()
+
+    def _write_summary(self, summary: dict[str, Any]) -> None:
+        try:
+            write_json_atomic(self.folder / SUMMARY_JSON, summary)  # type: ignore[operator]
+            self.summaries_written += 1
+        except (OSError, TypeError, ValueError) as err:
+            self.errors += 1
+            self.last_error = f"{type(err).__name__}: {err}"
 
     def flush(self) -> None:
         if not self._open:
@@ -149,11 +172,7 @@ class RunRecorder:
                 self._fail(err)
         self._open = False
         if summary is not None and self.folder is not None:
-            try:
-                write_json_atomic(self.folder / SUMMARY_JSON, summary)
-            except (OSError, TypeError, ValueError) as err:
-                self.errors += 1
-                self.last_error = f"{type(err).__name__}: {err}"
+            self._write_summary(summary)
 
     def as_dict(self) -> dict[str, Any]:
         return {

@@ -150,6 +150,37 @@ class DurationHistogram:
             summary["negative_count"] = self.negative_count
         return summary
 
+    def copy(self) -> DurationHistogram:
+        """A snapshot of the counts so far (``since`` of a later state gives a window's figures)."""
+        snapshot = DurationHistogram()
+        snapshot._counts = array("q", self._counts)
+        snapshot.count = self.count
+        snapshot.total_ns = self.total_ns
+        snapshot.min_ns = self.min_ns
+        snapshot.max_ns = self.max_ns
+        snapshot.negative_count = self.negative_count
+        return snapshot
+
+    def since(self, earlier: DurationHistogram) -> DurationHistogram:
+        """The durations recorded after the snapshot ``earlier`` of this histogram: a window.
+
+        The window's min and max are its outermost non-empty bins' bounds (the samples themselves
+        are not kept), so its percentiles are those of the bins, as everywhere else."""
+        window = DurationHistogram()
+        counts = np.frombuffer(self._counts, dtype=np.int64) - np.frombuffer(earlier._counts, dtype=np.int64)
+        window._counts = array("q", counts.tobytes())
+        window.count = self.count - earlier.count
+        window.total_ns = self.total_ns - earlier.total_ns
+        window.negative_count = self.negative_count - earlier.negative_count
+        filled = np.flatnonzero(counts)
+        if filled.size:
+            low_ns, _ = _bin_lower_and_width_ns(int(filled[0]))
+            high_ns, high_width_ns = _bin_lower_and_width_ns(int(filled[-1]))
+            window.min_ns = max(low_ns, self.min_ns)
+            top_ns = high_ns + high_width_ns - 1
+            window.max_ns = self.max_ns if filled[-1] == _LAST_BIN else min(top_ns, self.max_ns)
+        return window
+
     @staticmethod
     def memory_bytes() -> int:
         """Bytes held by the bin table: a constant, whatever the number of samples."""
