@@ -1,6 +1,6 @@
 """Fuzzing the plant's receive path (hypothesis): arbitrary frames through the real PlantLoop in
 simulated time never make it raise, each lands in exactly one codec counter, and the plant state
-stays finite. ``tools/fuzz_rx.py`` runs the same check with 100,000 frames."""
+stays finite. ``hil-plant bench fuzz`` runs the same check with a million frames, replayably."""
 
 from __future__ import annotations
 
@@ -112,3 +112,34 @@ def test_any_frames_are_counted_once_and_never_break_the_plant(
     assert summary["problems"]["hook_errors"] == {}
     assert summary["state"] != "Fault"
     assert np.all(np.isfinite(loop.x))
+
+
+def test_bench_fuzz_counts_every_frame_once_in_one_of_four_classes() -> None:
+    from hil_plant.bench.fuzz import CLASSES, fuzz
+
+    result = fuzz(4000, seed=7)
+    assert result["counted_once"] and result["finite"] and result["internal_errors"] == 0
+    assert sum(result["classes"].values()) == 4000 == result["loop_rx_frames"]
+    # every mutation of an authentic frame is made, and E2E catches its kind of each
+    assert {"bit_flip", "crc_replaced", "counter_skip", "replayed"} <= set(result["kinds"])
+    counters = result["counters"]
+    assert counters["bad_crc"] > 0 and counters["stale_counter"] > 0 and counters["counter_jump"] > 0
+    assert result["classes"]["rejected_e2e"] == sum(counters[f] for f in CLASSES["rejected_e2e"])
+    assert result["classes"]["accepted"] > 0 and result["classes"]["ignored"] > 0
+
+
+def test_a_replayed_frame_is_the_runs_own_and_lands_in_one_counter() -> None:
+    from hil_plant.bench.fuzz import FrameFuzzer, _candump, fuzz
+
+    config = load_config(resolve_config("hst"))
+    with can.Bus(interface="virtual", channel="fuzz_replay") as bus:
+        loop = PlantLoop(config, bus, SimulatedClock())
+        fuzzer = FrameFuzzer(loop.settings.signal_map, loop.codec.rx_message_names, 5)
+        frames = [_candump(m) for m in fuzzer.frames(400)]
+        again = FrameFuzzer(loop.settings.signal_map, loop.codec.rx_message_names, 5)
+        assert [_candump(m) for m in again.frames(120)] == frames[:120]  # whatever the count
+        loop.close()
+    for index in (0, 49, 50, 377):
+        replayed = fuzz(1, seed=5, replay=index)["replayed"]
+        assert replayed["frame"] == frames[index]
+        assert len(replayed["counted_as"]) == 1

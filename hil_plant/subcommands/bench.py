@@ -17,6 +17,7 @@ solver hil_plant.bench.solver    the solver's cost per frame and accuracy
 gap    hil_plant.bench.gap       the blind sim-to-real gap benchmark
 campaign-overhead                the campaign engine's cost per point (hil_plant.bench.campaign_overhead)
 startup hil_plant.bench.startup  ``hil-plant --help`` against the parser with every command imported
+fuzz   hil_plant.bench.fuzz      generated frames through the plant's receive path, each counted once
 ====== ========================= =====================================================================
 """
 
@@ -84,6 +85,15 @@ def _overhead_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler instead")
 
 
+def _fuzz_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--frames", type=int, default=100_000, help="frames to send (default 100000)")
+    parser.add_argument("--plant", default="hst", help="the plant whose receive path is fuzzed (default hst)")
+    parser.add_argument("--seed", type=int, default=1, help="seed of the frames (default 1)")
+    parser.add_argument(
+        "--replay", type=int, metavar="K", help="rebuild the run up to frame K and say what became of frame K"
+    )
+
+
 def _startup_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=7, help="interpreters started per figure (default 7)")
 
@@ -115,6 +125,13 @@ BENCHMARKS: dict[str, Benchmark] = {
         "run_startup_bench",
         "hil-plant --help from a fresh interpreter, against the parser with every command imported",
         _startup_arguments,
+        timed=False,
+    ),
+    "fuzz": Benchmark(
+        "hil_plant.bench.fuzz",
+        "run_fuzz_bench",
+        "generated and mutated frames through the plant's receive path, each counted exactly once",
+        _fuzz_arguments,
         timed=False,
     ),
     "campaign-overhead": Benchmark(
