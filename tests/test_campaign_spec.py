@@ -234,6 +234,32 @@ def test_the_folder_of_one_spec_refuses_another(tmp_path: Path) -> None:
         CampaignStore(tmp_path / "other", first)
 
 
+def test_a_point_cut_short_by_a_crash_is_not_finished_and_runs_again(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    spec = load_spec(_write(tmp_path, _mc_spec(seed=1), "a.yaml"))
+    store = CampaignStore(tmp_path / "out", spec)
+    first, second, third = _records()
+    store.write_point(first, {})
+    real_write_bytes = Path.write_bytes
+
+    def crash_mid_write(path: Path, data: bytes) -> int:  # the process dies half-way through
+        real_write_bytes(path, data[: len(data) // 2])
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_bytes", crash_mid_write)
+    with pytest.raises(OSError):
+        store.write_point(second, {})
+    monkeypatch.undo()
+    # a point's JSON that a crash (or a file system that lost its tail) left cut short
+    text = json.dumps(third)
+    (store.points_dir / f"{third['id']}.json").write_text(text[: len(text) // 2], encoding="utf-8")
+    resumed = CampaignStore(tmp_path / "out", spec).finished()
+    assert list(resumed) == [first["id"]]  # the other two are run again on resume
+    assert resumed[first["id"]]["outputs"] == first["outputs"]
+    assert not (store.points_dir / f"{second['id']}.json").exists()
+
+
 def _records() -> list[dict[str, Any]]:
     return [
         {

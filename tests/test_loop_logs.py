@@ -5,9 +5,12 @@ cannot be written is counted and never stops the loop."""
 from __future__ import annotations
 
 import csv
+import errno
 import json
+import os
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import can
 import numpy as np
@@ -120,6 +123,58 @@ def test_a_log_that_cannot_be_written_is_counted_and_the_loop_runs_on(tmp_path: 
     log = summary["log"]
     assert isinstance(log, dict)
     assert log["errors"] >= 1 and log["last_error"]
+
+
+class FullDisk:
+    """A file whose ``fail_at``-th write fails as a full disk does (ENOSPC); else the file itself."""
+
+    def __init__(self, handle: Any, fail_at: int) -> None:
+        self.handle = handle
+        self.fail_at = fail_at
+        self.writes = 0
+
+    def write(self, text: str) -> int:
+        self.writes += 1
+        if self.writes >= self.fail_at:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return int(self.handle.write(text))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.handle, name)
+
+
+@pytest.mark.parametrize("fail_at", [1, 37, 120])
+def test_a_disk_that_fills_mid_run_stops_the_log_once_and_keeps_what_was_written(
+    tmp_path: Path, fail_at: int
+) -> None:
+    config, x0 = plant("hst")
+    said: list[str] = []
+    recorder = RunRecorder(
+        tmp_path, csv_header(config.model), channel="vcan0", flush_interval_s=0.0, on_error=said.append
+    )
+    assert recorder._csv is not None
+    recorder._csv = FullDisk(recorder._csv, fail_at)  # type: ignore[assignment]
+    with VirtualRig(config, recorder=recorder, initial_state=x0) as rig:
+        rig.send_bench("PlantControl", {"bench_command": 1}, at_s=0.01)
+        rig.run(0.3)
+        summary = rig.close()
+    # the plant ran every frame and stayed where its commands put it
+    assert summary["frames"] == 300
+    assert summary["state"] == "Running"
+    assert summary["problems"]["internal_errors"] == 0
+    # said once, as it happened, and counted
+    assert len(said) == 1 and "No space left on device" in said[0] and "recording stopped" in said[0]
+    log = summary["log"]
+    assert log["errors"] == 1 and log["rows"] == fail_at - 1
+    # every row written before the disk filled is on disk, whole, and reads back
+    with open(tmp_path / SIGNALS_CSV, encoding="utf-8", newline="") as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0] == list(csv_header(config.model))
+    assert len(rows) - 1 == fail_at - 1
+    assert all(len(row) == len(rows[0]) for row in rows[1:])
+    assert [float(row[0]) for row in rows[1:]] == pytest.approx([k * 1e-3 for k in range(fail_at - 1)])
+    with can.LogReader(tmp_path / FRAMES_LOG) as reader:
+        assert len(list(reader)) == log["frames_logged"]
 
 
 def test_log_folder_that_cannot_be_created_is_an_input_error(tmp_path: Path) -> None:

@@ -23,8 +23,9 @@
 
 The loop calls ``frames()`` and ``row()`` after a frame's deadline-critical part, and the files are
 flushed at least every ``flush_interval_s`` of wall time and at ``close()``, so an interrupted run
-loses at most that much. A write error (disk full) stops the recording, is counted, and never
-stops the loop.
+loses at most that much. A write error (a full disk: ENOSPC; a folder that became unwritable)
+stops the recording, is counted, is said once through ``on_error`` as it happens, and never stops
+the loop; what was flushed before it stays on disk, readable.
 """
 
 from __future__ import annotations
@@ -67,7 +68,9 @@ class RunRecorder:
         frame_format: str = "candump",
         frames_path: str | Path | None = None,
         summary_interval_s: float = 1.0,
+        on_error: Callable[[str], None] | None = None,
     ) -> None:
+        self.on_error = on_error
         self.folder = Path(folder) if folder is not None else None
         if frames_path is not None:
             frame_format = frame_log_format(frames_path)
@@ -107,6 +110,8 @@ class RunRecorder:
     def _fail(self, err: Exception) -> None:
         self.errors += 1
         self.last_error = f"{type(err).__name__}: {err}"
+        if self._open and self.on_error is not None:
+            self.on_error(f"log: recording stopped: {self.last_error}; the plant runs on")
         self._open = False
 
     def frames(self, frames: Iterable[can.Message]) -> None:

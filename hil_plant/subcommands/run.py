@@ -214,14 +214,6 @@ def run_command(args: argparse.Namespace) -> int:
 
     clock: Clock = SimulatedClock() if args.simulated_time else WallClock()
     log_kwargs = frame_log_kwargs(args)
-    recorder = (
-        RunRecorder(args.log, csv_header(config.model), channel=str(channel), **log_kwargs)
-        if args.log or args.frames
-        else None
-    )
-    realtime = apply_realtime(RealtimeRequest()) if args.realtime else None
-    if realtime is not None:
-        sys.stderr.write(realtime.summary() + "\n")
     buses: list[can.BusABC] = []
     status_line = StatusLine(sys.stderr)
 
@@ -229,6 +221,15 @@ def run_command(args: argparse.Namespace) -> int:
         # One line of its own, also when the live status line is being rewritten in place.
         sys.stderr.write(("\r\x1b[K" if status_line.enabled else "") + f"warning: {line}\n")
         sys.stderr.flush()
+
+    recorder = (
+        RunRecorder(args.log, csv_header(config.model), channel=str(channel), on_error=notify, **log_kwargs)
+        if args.log or args.frames
+        else None
+    )
+    realtime = apply_realtime(RealtimeRequest()) if args.realtime else None
+    if realtime is not None:
+        sys.stderr.write(realtime.summary() + "\n")
 
     def say(line: str) -> None:
         sys.stderr.write(line + "\n")
