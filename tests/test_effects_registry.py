@@ -169,11 +169,13 @@ def test_a_form_reading_a_rig_quantity_the_rig_does_not_bind_is_refused() -> Non
     from hil_plant.rigs.mts_press.equations import TEMPLATE as PRESS
 
     # the press's equations have no site leakage, so no R_CROSS; a site it does have, carrying a
-    # form that reads the hst's resistances, is refused for the role it cannot bind
+    # form that reads the hst's resistances (and its orifice transition), is refused for a role it
+    # cannot bind
     worn = Span(null=1.0, low=0.0, high=10.0)
-    leak = leakage_change.attach(cross_factor=worn, external_factor=worn)
+    law = Span(null=1.0, low=0.5, high=1.0)
+    leak = leakage_change.attach(cross_factor=worn, external_factor=worn, exponent=law, reference_Pa=worn)
     moved = dataclasses.replace(leak, forms={"spool_lag": leak.forms["leakage"]})
-    with pytest.raises(CompositionError, match=r"rig mts_press: .* reads the role 'R_CROSS'"):
+    with pytest.raises(CompositionError, match=r"rig mts_press: .* reads the role '(DP_LAM|R_CROSS)'"):
         compose(PRESS, (moved,))
 
 

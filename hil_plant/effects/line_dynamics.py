@@ -10,6 +10,26 @@ L = LINE_INERTANCE, R = LINE_RESISTANCE; p_A, q_a, p_B, q_b the states LINE_PA, 
 LINE_QB it adds; K the port stiffness at each volume's pressure (the rig's site port_stiffness,
 from PORT_STIFFNESS). The valve then meters against the valve-side pressures. The option changes the
 structure, so it is switched on by L > 0 (null: L = 0, the lines' states frozen).
+
+How a real rig's lines differ from this form, and what covers it:
+
+- *Where it acts*: between the valve and each of the motor's ports, both lines alike (one L, one
+  R). Lines of different lengths are left out: the ports' own volumes and the line's resonance are
+  seen through the two port pressures together, and over a log one L (its resonance's frequency)
+  is what they tell apart.
+- *Its law*: the inertance L = rho l / A is the magnitude (fitted). Its resistance is laminar, R q,
+  a constant of the form (not fitted): a turbulent part R_t q |q| (the fittings and bends) is left
+  out, as it is a loss in series with the metering edge, which in the steady flow of a log is the
+  supply line's (``supply_pressure_droop``, whose line carries R_l q + R q |q|) and the valve's
+  gain's; what is left of it, the resonance's damping, a 12-16 s log at 1 kHz shows in the few
+  cycles after each step, too few to fit a law apart from the damping a laminar R already gives.
+- *Symmetry*: the same in either direction (a line has no preferred one).
+- *Dynamics of its own*: the line's inertia and the valve-side volumes, a pair of states per
+  line; the frequency-dependent friction of a transmission line (its higher modes) is left out:
+  above the first mode it is beyond the spool's bandwidth.
+- *What it depends on*: the flow and the pressures; the oil's stiffness at the valve side follows
+  the rig's port_stiffness site (so air in the oil acts there too); temperature (viscosity in R)
+  is left out with R.
 """
 
 from __future__ import annotations

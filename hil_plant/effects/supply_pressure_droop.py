@@ -3,8 +3,10 @@ fitted apart where a rig carries more than one (held-out data picks one):
 
     flow droop:       p_S,eff = p_S - k_d q_S,   q_S = K x g(p_S,eff - p_port)   solved for q_S
                       (a pressure-compensated pump's droop, ``drooped_supply_pressure``)
-    line resistance:  p_S,eff = p_S - R q_S |q_S|                 (``line_loss_supply_pressure``)
-                      a long or narrow supply line, turbulent: in series with the metering edge
+    line resistance:  p_S,eff = p_S - R_l q_S - R q_S |q_S|
+                      (``laminar_line_loss_supply_pressure``; ``line_loss_supply_pressure`` at R_l = 0)
+                      a long or narrow supply line, its length laminar, its fittings turbulent: in
+                      series with the metering edge
     accumulator:      p_S,eff = p_S - s,   s' = k(p) (q_S - q_pump min(s / b, 1))
                       k(p) = k_S (p_abs / p_S,abs)^(1 + 1/n)       (``accumulator_sag_rate``)
                       a gas-charged volume: the pressure falls with the volume drawn (the gas law,
@@ -13,7 +15,8 @@ fitted apart where a rig carries more than one (held-out data picks one):
                       volume (large k_S) it is the pump-limited supply, a pump of limited flow
                       feeding a relieved volume
 
-k_d = SUPPLY_DROOP (Pa s/m^3), R = SUPPLY_LINE_LOSS (Pa s^2/m^6), k_S = SUPPLY_ACCUMULATOR (Pa/m^3,
+k_d = SUPPLY_DROOP (Pa s/m^3), R = SUPPLY_LINE_LOSS (Pa s^2/m^6), R_l = SUPPLY_LINE_LAMINAR (Pa s/m^3,
+a shape of the line form), k_S = SUPPLY_ACCUMULATOR (Pa/m^3,
 n p_S,abs over the gas volume at the set pressure), q_pump = SUPPLY_PUMP_FLOW, n =
 SUPPLY_GAS_EXPONENT, b = SUPPLY_COMPENSATOR_BAND; s = SUPPLY_SAG, a state the accumulator adds; K x
 the valve's conductance at its opening, p_port the port the supply feeds, q_S the flow the valve
@@ -39,7 +42,32 @@ The cylinder's line carries a laminar loss R_l (Pa s/m^3) beside the turbulent o
 line form (it acts with R > 0 only): a hose's length loses in proportion to the flow, its fittings
 with its square, and a turbulent loss alone, fitted to a hose that has both, is twice too steep at
 a fast move's flow and too weak at a slow one's. A line that is laminar alone is R_l with R at a
-trace.
+trace. The hst's line carries the same laminar part (its supply line form above).
+
+How a real rig's supply differs from a fixed pressure, and what covers it:
+
+- *How the sag scales with the flow drawn*: linear (a pressure-compensated pump's droop, k_d q),
+  quadratic (a line's fittings, R q |q|), or between them (a hose's length, R_l q, beside its
+  fittings): the droop member, and the line member with its laminar shape R_l, which together
+  span a sag from linear to quadratic in the flow; a single exponent in place of the two would be
+  one law where a line has both parts at once.
+- *Dynamics of its own*: an accumulator (a gas volume, its polytropic exponent a constant), which
+  the pump refills at its flow (the hst, a shape) or which sits on the pumped node beside the oil
+  (the cylinder); a compensator's own response time is left out: it is tens of milliseconds, and
+  over a log shows as the accumulator's sag or the droop.
+- *The pump*: on the cylinder, whose supply pressure is a state fed by its pump, a pump that gives
+  a share of its flow, or whose slip grows with the pressure (C_s p); on the hst the supply is a
+  set pressure, and a pump-limited supply is the accumulator member with a small gas volume, its
+  pump's flow fitted. Slip growing with pressure on the hst is left out: its supply stays within
+  the compensator's band of the set pressure except while the accumulator sags, so C_s p is
+  nearly a constant there, a lower pump flow, which the fitted pump flow already covers.
+- *Where it acts*: between the supply and the valve's P port (the hst's Psupl, the cylinder's
+  ps read at the pump's gauge); a loss in the return line (the tank port's back pressure) is left
+  out: the rig's return is at tank pressure, and a back pressure shows as the supply's (the
+  metering edge sees the difference of the two).
+- *Symmetry*: the sag follows the flow drawn, which is one way (the supply feeds the valve).
+- *What it depends on*: the flow drawn, the sag's state, the supply pressure; temperature is
+  left out (the line's laminar part scales with viscosity, held over a log).
 """
 
 from __future__ import annotations
@@ -200,11 +228,14 @@ valve_supply_flow: Any = None  # the rig's helper, bound by hil_plant.models.com
 def supply_pressure(
     p_supply_Pa: float, conductance: float, p_fed_Pa: float, dp_lam_Pa: float, x: FloatArray, p: FloatArray
 ) -> float:
-    """Form at site supply_pressure: the accumulator's sag, then the line's loss, then the droop."""
+    """Form at site supply_pressure: the accumulator's sag, then the line's loss (laminar and
+    turbulent), then the droop."""
     if p[SUPPLY_ACCUMULATOR] > 0.0:
         p_supply_Pa = p_supply_Pa - x[SUPPLY_SAG]
     if p[SUPPLY_LINE_LOSS] > 0.0:
-        p_supply_Pa = line_loss_supply_pressure(conductance, p_supply_Pa, p_fed_Pa, p[SUPPLY_LINE_LOSS])
+        p_supply_Pa = laminar_line_loss_supply_pressure(
+            conductance, p_supply_Pa, p_fed_Pa, p[SUPPLY_LINE_LAMINAR], p[SUPPLY_LINE_LOSS]
+        )
     if p[SUPPLY_DROOP] > 0.0:
         return drooped_supply_pressure(conductance, p_supply_Pa, p_fed_Pa, p[SUPPLY_DROOP], dp_lam_Pa)
     return p_supply_Pa
@@ -311,6 +342,18 @@ def _line_loss(span: Span) -> EffectParam:
     return param(role="SUPPLY_LINE_LOSS", name="gap_supply_line_loss_Pa_s2_m6", unit="Pa s^2/m^6", span=span)
 
 
+def _line_laminar(span: Span, loss: EffectParam) -> EffectParam:
+    """R_l, the line's laminar loss: a shape of the line form alone (it acts with R > 0 only)."""
+    return param(
+        role="SUPPLY_LINE_LAMINAR",
+        name="gap_supply_line_laminar_Pa_s_m3",
+        unit="Pa s/m^3",
+        span=span,
+        magnitude=False,
+        only_with=loss.name,
+    )
+
+
 def _gas_exponent(span: Span) -> EffectParam:
     """n, the accumulator gas's polytropic exponent: a constant of the form on every rig."""
     return param(
@@ -322,6 +365,7 @@ def attach(
     *,
     droop: Span,
     line_loss: Span,
+    line_laminar: Span,
     accumulator: Span,
     pump_flow: Span,
     gas_exponent: Span,
@@ -332,17 +376,20 @@ def attach(
 ) -> Attachment:
     """A supply at a set pressure (the rig's P_SUPPLY) that sags, at the sites supply_pressure and
     effect_states, in three families fitted apart: the flow droop k_d, the line's loss R, and an
-    accumulator of stiffness k_S refilled by its pump (``pump_flow``, a shape; the gas exponent and
+    accumulator of stiffness k_S refilled by its pump (``pump_flow``, a shape; the line's laminar
+    part R_l a shape of the line form alone; the gas exponent and
     the compensator's band are constants). The sag sets the pressure the valve meters from into
     ``fed_states`` (the ports, or the lines' valve-side volumes), which with ``metering_states``
     (the spool) set the flow that drains it. A window starts with the accumulator settled on what
     the valve draws (the rig's helper ``valve_supply_flow``)."""
     sag = "supply_sag_Pa"
+    loss = _line_loss(line_loss)
     return EFFECT.attachment(
         forms={"supply_pressure": supply_pressure, "effect_states": effect_states},
         params=(
             param(role="SUPPLY_DROOP", name="gap_supply_droop_Pa_s_m3", unit="Pa s/m^3", span=droop),
-            _line_loss(line_loss),
+            loss,
+            _line_laminar(line_laminar, loss),
             param(
                 role="SUPPLY_ACCUMULATOR",
                 name="gap_supply_accumulator_Pa_m3",
@@ -398,14 +445,7 @@ def attach_pumped(
             param(role="PUMP_FLOW_RATIO", name="gap_pump_flow_ratio", unit="1", span=flow_ratio),
             param(role="PUMP_SLIP", name="gap_pump_slip_m3_s_Pa", unit="m^3/(s Pa)", span=slip),
             loss,
-            param(
-                role="SUPPLY_LINE_LAMINAR",
-                name="gap_supply_line_laminar_Pa_s_m3",
-                unit="Pa s/m^3",
-                span=line_laminar,
-                magnitude=False,
-                only_with=loss.name,
-            ),
+            _line_laminar(line_laminar, loss),
             param(role="ACCUMULATOR_GAS", name="gap_accumulator_gas_m3", unit="m^3", span=accumulator_gas),
             _gas_exponent(gas_exponent),
         ),

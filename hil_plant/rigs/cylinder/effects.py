@@ -114,6 +114,10 @@ ATTACHMENTS: tuple[Attachment, ...] = (
             null=0.0, low=0.0, high=1e-8, fit=(0.0, 1e-9), probes=(2e-12, 2e-11), tolerance=1e-13
         ),
         null_factor=Span(null=1.0, low=0.0, high=1e4, fit=(0.0, 1000.0), probes=(10.0,), tolerance=0.5),
+        # the piston seal's clearance from laminar (1) to an orifice's (0.5), matched at half the
+        # relief setting
+        exponent=Span(null=1.0, low=0.5, high=1.0, start=1.0),
+        reference_Pa=Span(null=30.0e5, low=1.0e5, high=1.0e8),
     ),
 )
 

@@ -42,7 +42,8 @@ Sites where effects attach (``hil_plant.models.compose``; the effects in
 ``hil_plant.rigs.cylinder.effects``), each written below as its identity, the paper's term:
 drive_command (the valve command), spool_lag (tau), spool_rate (xs', as eq. 8 gives it),
 valve_opening (the spool opening), supply_pressure (the pressure the valve's P port sees: ps),
-leakage_conductances (the null leakage and K1), port_stiffness (beta), pump_flow (Qs),
+leakage_conductances (the null leakage and K1), cross_leakage (K1 (p1 - p2), the flow past the
+piston), port_stiffness (beta), pump_flow (Qs),
 supply_stiffness (eps_eff/Vs, the supply node's stiffness over its volume),
 friction_excess and load_reaction (forces beyond Coulomb and viscous) and effect_states (the
 derivatives of states effects add).
@@ -256,6 +257,11 @@ def _leakage_conductances(
     return g_null_m3_s_Pa, k_cross_m3_s_Pa
 
 
+def _cross_leakage(k_cross_m3_s_Pa: float, p_a_Pa: float, p_b_Pa: float, p: FloatArray) -> float:
+    """site cross_leakage: the flow past the piston from side A to side B, m^3/s (laminar, eq. 5)."""
+    return k_cross_m3_s_Pa * (p_a_Pa - p_b_Pa)
+
+
 def _port_stiffness(stiffness_Pa: float, p_gauge_Pa: float, p: FloatArray) -> float:
     """site port_stiffness: the oil's bulk modulus at a pressure, Pa."""
     return stiffness_Pa
@@ -294,6 +300,7 @@ site_spool_rate = _spool_rate
 site_valve_opening = _valve_opening
 site_supply_pressure = _supply_pressure
 site_leakage_conductances = _leakage_conductances
+site_cross_leakage = _cross_leakage
 site_port_stiffness = _port_stiffness
 site_pump_flow = _pump_flow
 site_supply_stiffness = _supply_stiffness
@@ -332,7 +339,7 @@ def cylinder_derivative(x: FloatArray, u: FloatArray, p: FloatArray, dxdt: Float
     q_from_supply = supply_flow(opening, coefficient, p_port, p1, p2, p[_DPLAM]) + g_leak * (
         2.0 * p_port - p1 - p2
     )
-    cross_leak = k_cross * (p1 - p2)
+    cross_leak = site_cross_leakage(k_cross, p1, p2, p)
     vol_1, vol_2 = chamber_volumes(y, p[_V01], p[_V02], p[_A1], p[_A2], p[_STROKE])
     beta_1 = site_port_stiffness(p[_BETA], p1, p)
     beta_2 = site_port_stiffness(p[_BETA], p2, p)
@@ -383,6 +390,7 @@ SITES = (
         _leakage_conductances,
         params={"G_NULL": "valve_null_leak_m3_s_Pa", "K_CROSS": "K1_m3_s_Pa"},
     ),
+    Site("cross_leakage", _cross_leakage, params={"DP_LAM": "orifice_dp_lam_Pa"}),
     Site("port_stiffness", _port_stiffness, params={"BULK_OIL": "bulk_modulus_Pa"}),
     Site("pump_flow", _pump_flow),
     Site("supply_stiffness", _supply_stiffness, params={"P_SET": "relief_crack_Pa"}),

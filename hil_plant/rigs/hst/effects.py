@@ -107,6 +107,9 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         # linear law passes: about the load's drop at mid speed (0.4 bar .. 100 bar)
         orifice=Span(null=0.0, low=0.0, high=1.0, probes=(0.5, 1.0), tolerance=0.03),
         orifice_match=Span(null=5.0e5, low=1.0e3, high=1.0e8, fit=(4.0e4, 1.0e7), start=5.0e5, log=True),
+        # the throttle's flow exponent, from a sharp edge's 1/2 up towards the laminar 1 (at 1 the
+        # throttle is the linear law, so its fit stops short of it)
+        orifice_exponent=Span(null=0.5, low=0.5, high=1.0, fit=(0.5, 0.85), start=0.5),
     ),
     bulk_modulus.attach(oil_bulk_modulus=Span(null=1.5e9, low=1e8, high=1e10)),
     valve_dynamics.attach_second_order(
@@ -121,6 +124,9 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         droop=Span(null=0.0, low=0.0, high=1e13, fit=(0.0, 5e11), probes=(1e10, 4e10), tolerance=1e9),
         # a supply line's turbulent loss: 1e14 Pa s^2/m^6 costs 10 bar at 6 l/min
         line_loss=supply_pressure_droop.line_loss(probes=(3e13, 1.5e14), tolerance=1e13),
+        # the line's laminar loss, a shape of the line: 5e9 Pa s/m^3 is 5 bar at 6 l/min, and the
+        # fit's range reaches 60 bar there; it starts at none, the line the screen probed
+        line_laminar=Span(null=0.0, low=0.0, high=1e13, fit=(0.0, 6e10), tolerance=2e8),
         # an accumulator's stiffness n p / V at the set pressure: 1.5e10 Pa/m^3 is a 1 l gas
         # volume at 100 bar, 1.5e11 a 0.1 l one (towards a pump-limited supply)
         accumulator=Span(
@@ -134,7 +140,13 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         metering_states=("spool_mA",),
         fed_states=("Pmi_Pa", "Pmo_Pa", "p_valve_a_Pa", "p_valve_b_Pa"),
     ),
-    leakage_change.attach(cross_factor=_WORN, external_factor=_WORN),
+    leakage_change.attach(
+        cross_factor=_WORN,
+        external_factor=_WORN,
+        # the motor's clearances from laminar (1) to an orifice's (0.5), matched at half the supply
+        exponent=Span(null=1.0, low=0.5, high=1.0, start=1.0),
+        reference_Pa=Span(null=50.0e5, low=1.0e5, high=1.0e8),
+    ),
     drive_current_noise.attach(
         command="current",
         unit="mA",
