@@ -164,7 +164,7 @@ def test_the_cylinder_piston_s_leak_follows_its_exponent_and_doubles_for_four_ti
     nominal = CylinderParams()
     u = np.asarray(model.input_defaults, dtype=float)
     flows = []
-    for p2 in (40e5, 10e5):  # drops of 5 and 20 bar across the piston
+    for p2 in (40e5, 25e5):  # drops of 5 and 20 bar across the piston
         x = np.zeros(model.n_states)
         x[[1, 3, 4, 5]] = [0.1, 45e5, p2, 57e5]
         changes: dict[str, Any] = {"gap_leak_flow_exponent": 0.5}
@@ -174,7 +174,7 @@ def test_the_cylinder_piston_s_leak_follows_its_exponent_and_doubles_for_four_ti
         flows.append((off[3] - on[3]) * volume_1 / nominal.bulk_modulus_Pa)
     # (rel 1e-3: the oil's compliance near cavitation, as for the hst's paths)
     assert flows[1] == pytest.approx(2.0 * flows[0], rel=1e-3)  # turbulent: four times the drop, twice
-    assert flows[1] == pytest.approx(2e-11 * 30e5 * np.sqrt(35e5 / 30e5), rel=1e-3)
+    assert flows[1] == pytest.approx(2e-11 * 30e5 * np.sqrt(20e5 / 30e5), rel=1e-3)
 
 
 # ------------------------------------------------------------------------------------------------
