@@ -190,19 +190,17 @@ def test_the_hst_supply_line_loses_r_l_q_plus_r_q_squared_of_the_flow_the_valve_
     u = np.tile(np.asarray(model.input_defaults, dtype=float), (n, 1))
     u[:, 0] = 8.0
     names = model.output_names
-    for values in ({"gap_supply_line_loss_Pa_s2_m6": loss, "gap_supply_line_laminar_Pa_s_m3": laminar},):
-        params = dataclasses.replace(model.params_type(), **values)
-        out = _trajectory(model, params, u, HST.n_states, 2)[-1]
-        q = out[names.index("flow_in_lpm")] / 6e4
-        opening = out[names.index("spool_pos_mA")]
-        p_port = (
-            out[names.index("p_motor_in_bar")] * 1e5 + (q / (opening * nominal.kf_m3_s_per_mA_sqrtPa)) ** 2
-        )
-        assert nominal.Psupl_Pa - p_port == pytest.approx(laminar * q + loss * q * q, rel=1e-3)
-        assert laminar * q > loss * q * q  # the laminar part shows on its own at this flow
+    values = {"gap_supply_line_loss_Pa_s2_m6": loss, "gap_supply_line_laminar_Pa_s_m3": laminar}
+    params = dataclasses.replace(model.params_type(), **values)
+    out = _trajectory(model, params, u, HST.n_states, 2)[-1]
+    q = out[names.index("flow_in_lpm")] / 6e4
+    opening = out[names.index("spool_pos_mA")]
+    p_port = out[names.index("p_motor_in_bar")] * 1e5 + (q / (opening * nominal.kf_m3_s_per_mA_sqrtPa)) ** 2
+    assert nominal.Psupl_Pa - p_port == pytest.approx(laminar * q + loss * q * q, rel=1e-3)
+    assert laminar * q > loss * q * q  # the laminar part shows on its own at this flow
     # the laminar part is a shape of the line: without the line it does nothing, bit for bit
     bare = _trajectory(model, model.params_type(), u, HST.n_states, 2)
-    alone = dataclasses.replace(model.params_type(), gap_supply_line_laminar_Pa_s_m3=laminar)
+    alone = dataclasses.replace(model.params_type(), **{"gap_supply_line_laminar_Pa_s_m3": laminar})
     np.testing.assert_array_equal(_trajectory(model, alone, u, HST.n_states, 2), bare)
 
 
@@ -247,7 +245,7 @@ def _hst_run(values: dict[str, float], n: int, seed: int) -> MeasuredRun:
     plant = gap_plant("hst")
     model = plant.model
     rng = np.random.default_rng(seed)
-    t = np.arange(n) * DT
+    t = np.arange(n, dtype=np.float64) * DT
     u = np.tile(np.asarray(model.input_defaults, dtype=float), (n, 1))
     current = np.zeros(n)
     k = 0
