@@ -12,8 +12,9 @@ cylinder case a 12 s and an 8 s one (``gap_cases_cylinder``): the case set is de
 they are not options. Options of ``hil-plant bench gap``::
 
     --family F     the case family (``gap_cases.FAMILIES``: hst, hst_starts, hst_model_form,
-                   cylinder, hst_forms, cylinder_forms), or all of them (default); each is
-                   scored on its own too
+                   cylinder, hst_forms, cylinder_forms, and hst_laws, cylinder_laws: each effect
+                   in laws the library was not written in, their parameters drawn per case), or
+                   all of them (default); each is scored on its own too
     --cases N      run every k-th case of the family so that about N are run (default: all)
     --seed K       seed of the case set (default 0)
     --workers W    cases run at once, processes (default 2)

@@ -39,11 +39,14 @@ from typing import Any
 
 import numpy as np
 
+from hil_plant.bench.gap_cases_cylinder import HELD_OUT_RUN_S as CYLINDER_HELD_OUT_RUN_S
 from hil_plant.bench.gap_cases_cylinder import cylinder_case_runs, cylinder_recovery
 from hil_plant.bench.gap_truth import (
+    STARTS,
     TABLE_STEP_S,
     SensorModel,
     TruthParams,
+    law_generator,
     log_signals,
     readings_of,
     simulate_truth,
@@ -77,8 +80,9 @@ def _kinematic_fundamental() -> float:
 class Hidden:
     effect_id: str
     level: float
-    # the physical family the truth makes the effect in ("": its form in ``STRONG``; else a key of
-    # ``FORMS``): the library must name the effect however the rig shows it
+    # the physical family or law the truth makes the effect in ("": its form in ``STRONG``; else a
+    # key of ``FORMS`` or ``LAWS``, of ``CYLINDER_FORMS`` or ``CYLINDER_LAWS`` on the cylinder): the
+    # library must name the effect however the rig shows it
     form: str = ""
 
 
@@ -168,6 +172,210 @@ FORMS: dict[tuple[str, str], Strength] = {
 }
 
 
+Law = Callable[[float, np.random.Generator, TruthParams, SensorModel], tuple[TruthParams, SensorModel]]
+
+
+def _u(rng: np.random.Generator, low: float, high: float) -> float:
+    return float(rng.uniform(low, high))
+
+
+def _sign(rng: np.random.Generator) -> float:
+    return 1.0 if rng.uniform() < 0.5 else -1.0
+
+
+def _inverse(value: float, level: float) -> float:
+    """A parameter whose effect vanishes as it grows (a corner power, a corner pressure): value /
+    level, and 0 (the truth's "none") at level 0, the limit it tends to."""
+    return value / level if level > 0.0 else 0.0
+
+
+def _asymmetric_lap(
+    level: float, rng: np.random.Generator, p: TruthParams, s: SensorModel
+) -> tuple[TruthParams, SensorModel]:
+    heavy = level * _u(rng, 1.5, 2.5)
+    light = heavy * _u(rng, 0.0, 0.4)
+    if rng.uniform() < 0.5:
+        return _r(p, overlap_mA=heavy, lap_negative_mA=light), s
+    return _r(p, overlap_mA=light, lap_negative_mA=heavy), s
+
+
+def _asymmetric_stiction(
+    level: float, rng: np.random.Generator, p: TruthParams, s: SensorModel
+) -> tuple[TruthParams, SensorModel]:
+    heavy = level * _u(rng, 4.5, 7.0)
+    light = heavy * _u(rng, 0.0, 0.4)
+    forward, reverse = (heavy, light) if rng.uniform() < 0.5 else (light, heavy)
+    speed = _u(rng, 1.0, 3.0)
+    return _r(
+        p, stribeck_excess_Nm=forward, stribeck_excess_reverse_Nm=reverse, stribeck_speed_rad_s=speed
+    ), s
+
+
+def _hose_wall(
+    level: float, rng: np.random.Generator, p: TruthParams, s: SensorModel
+) -> tuple[TruthParams, SensorModel]:
+    # the hoses' compliance at 50 bar 0.7..1.8 times the port volume's own (1 / (Kpm hose_ratio))
+    stiffening = _u(rng, 30.0e5, 80.0e5)
+    at_50_bar = level * _u(rng, 0.7, 1.8) / (p.Kpm * p.hose_ratio)
+    return _r(
+        p, hose_compliance_m3_Pa=at_50_bar * (1.0 + 50.0e5 / stiffening), hose_stiffening_Pa=stiffening
+    ), s
+
+
+def _filter_bypass(
+    level: float, rng: np.random.Generator, p: TruthParams, s: SensorModel
+) -> tuple[TruthParams, SensorModel]:
+    # the element loses 6..15 bar at 2e-4 m^3/s (level 1); the bypass cracks at half to 0.9 of that
+    resistance = level * _u(rng, 6.0e5, 15.0e5) / 2.0e-4
+    return _r(p, filter_R_Pa_s_m3=resistance, filter_bypass_Pa=_u(rng, 0.5, 0.9) * resistance * 2.0e-4), s
+
+
+def _speed_scale(
+    level: float, rng: np.random.Generator, p: TruthParams, s: SensorModel
+) -> tuple[TruthParams, SensorModel]:
+    gain = 1.0 + _sign(rng) * level * _u(rng, 0.03, 0.06)
+    bias = _sign(rng) * level * _u(rng, 0.5, 1.5)
+    return p, _r(s, gain={"speed_rad_s": gain}, bias={"speed_rad_s": bias})
+
+
+#: The effects of ``TRUTH_EFFECTS`` in further laws (the ``hst_laws`` family; ``gap_truth``'s third
+#: table), each drawing its own parameters within physical ranges from the case's ``law_generator``:
+#: (effect id, law) -> (level, draws, rig, sensors) -> (rig, sensors). A level scales the law's size,
+#: the draws its shape; at level 0 each is the bare rig.
+LAWS: dict[tuple[str, str], Law] = {
+    ("valve_dead_band", "asymmetric_lap"): _asymmetric_lap,
+    ("valve_dead_band", "soft_lap"): lambda level, rng, p, s: (
+        _r(p, soft_lap_mA=level * _u(rng, 2.5, 4.5)),
+        s,
+    ),
+    ("friction_stiction", "stribeck_exponent"): lambda level, rng, p, s: (
+        _r(
+            p,
+            stribeck_excess_Nm=level * _u(rng, 4.0, 6.0),
+            stribeck_speed_rad_s=_u(rng, 1.0, 3.0),
+            stribeck_exponent=_u(rng, 0.4, 0.75),
+        ),
+        s,
+    ),
+    ("friction_stiction", "asymmetric"): _asymmetric_stiction,
+    ("load_valve_nonlinear", "power_law"): lambda level, rng, p, s: (
+        _r(p, load_exponent=1.0 - level * _u(rng, 0.2, 0.45), load_match_Pa=_u(rng, 5.0e5, 20.0e5)),
+        s,
+    ),
+    ("load_valve_nonlinear", "flow_force"): lambda level, rng, p, s: (
+        _r(
+            p,
+            load_flow_force_Pa=_inverse(_u(rng, 10.0e5, 30.0e5), level),
+            load_match_Pa=_u(rng, 5.0e5, 20.0e5),
+        ),
+        s,
+    ),
+    ("piston_ripple", "worn_piston"): lambda level, rng, p, s: (
+        _r(p, worn_piston=level * _u(rng, 0.3, 0.7), ripple_phase_rad=_u(rng, 0.0, 2.0 * math.pi)),
+        s,
+    ),
+    ("piston_ripple", "pump_unit"): lambda level, rng, p, s: (
+        _r(
+            p,
+            pump_ripple_scale=level * _u(rng, 3.0, 6.0),
+            pump_pistons=float(rng.choice([5, 7])),
+            ripple_phase_rad=_u(rng, 0.0, 2.0 * math.pi),
+        ),
+        s,
+    ),
+    ("bulk_modulus", "inlet_air"): lambda level, rng, p, s: (
+        _r(p, air_inlet_fraction=level * _u(rng, 0.03, 0.06), air_exponent=_u(rng, 1.0, 1.4)),
+        s,
+    ),
+    ("bulk_modulus", "hose_wall"): _hose_wall,
+    ("line_dynamics", "inlet_line"): lambda level, rng, p, s: (
+        _r(p, line_inertance=level * _u(rng, 4.0e8, 8.0e8), line_return_ratio=_u(rng, 0.03, 0.15)),
+        s,
+    ),
+    # a short line's small laminar loss, its turbulent loss 2..5 bar at 2e-4 m^3/s
+    ("line_dynamics", "turbulent"): lambda level, rng, p, s: (
+        _r(
+            p,
+            line_inertance=level * _u(rng, 3.0e8, 6.0e8),
+            line_resistance=1.0e8,
+            line_turbulent_Pa_s2_m6=_u(rng, 2.0e5, 5.0e5) / 2.0e-4**2,
+        ),
+        s,
+    ),
+    ("valve_dynamics", "first_order"): lambda level, rng, p, s: (
+        _r(p, spool_tau_s=level * _u(rng, 6.0e-3, 12.0e-3)),
+        s,
+    ),
+    ("valve_dynamics", "hysteresis"): lambda level, rng, p, s: (
+        _r(p, hysteresis_mA=level * _u(rng, 0.8, 1.6), hysteresis_tau_s=_u(rng, 1.0e-3, 3.0e-3)),
+        s,
+    ),
+    ("sensor_delay", "lag"): lambda level, rng, p, s: (
+        p,
+        _r(
+            s,
+            lag_s={
+                "speed_rad_s": level * _u(rng, 4.0e-3, 10.0e-3),
+                "flow_in_lpm": level * _u(rng, 3.0e-3, 8.0e-3),
+            },
+        ),
+    ),
+    ("sensor_delay", "pressure_delay"): lambda level, rng, p, s: (
+        p,
+        _r(
+            s,
+            delay_samples={
+                "p_motor_out_bar": round(level * _u(rng, 40.0, 100.0)),
+                "p_pump_bar": round(level * _u(rng, 40.0, 100.0)),
+            },
+        ),
+    ),
+    ("sensor_bias_gain", "speed_scale"): _speed_scale,
+    ("sensor_bias_gain", "saturating"): lambda level, rng, p, s: (
+        p,
+        _r(
+            s,
+            saturation={"p_motor_in_bar": level * _u(rng, 1.0 / 250.0, 1.0 / 120.0)},
+            bias={"p_motor_in_bar": level * _u(rng, 0.5, 1.5)},
+        ),
+    ),
+    ("supply_pressure_droop", "power_limited"): lambda level, rng, p, s: (
+        _r(p, pump_power_W=_inverse(_u(rng, 900.0, 1200.0), level)),
+        s,
+    ),
+    ("supply_pressure_droop", "filter_bypass"): _filter_bypass,
+    ("leakage_change", "turbulent_port_a"): lambda level, rng, p, s: (
+        _r(p, port_a_leak_m3_s=level * _u(rng, 3.0, 6.0) * p.leak_match_Pa / p.Rlkg),
+        s,
+    ),
+    ("leakage_change", "case_drain_power"): lambda level, rng, p, s: (
+        _r(
+            p,
+            drain_leak_m3_s=level * _u(rng, 2.0, 5.0) * p.leak_match_Pa / p.Rlkg,
+            drain_exponent=_u(rng, 0.55, 0.85),
+        ),
+        s,
+    ),
+    ("drive_current_noise", "chopper"): lambda level, rng, p, s: (
+        _r(p, chopper_mA=level * _u(rng, 0.4, 0.8), chopper_hz=_u(rng, 60.0, 140.0)),
+        s,
+    ),
+    ("drive_current_noise", "proportional"): lambda level, rng, p, s: (
+        _r(p, ripple_fraction=level * _u(rng, 0.06, 0.12), ripple_hz=float(rng.choice([50.0, 60.0]))),
+        s,
+    ),
+    ("load_friction", "maxwell_slip"): lambda level, rng, p, s: (
+        _r(p, slip_yield_Nm=level * _u(rng, 2.5, 4.5), slip_angle_rad=_u(rng, 0.03, 0.12)),
+        s,
+    ),
+    # the yield torque 2.5..4.5 N m at 30 bar above the back pressure
+    ("load_friction", "pressure_loaded"): lambda level, rng, p, s: (
+        _r(p, load_yield_per_Pa=level * _u(rng, 2.5, 4.5) / 30.0e5, load_yield_angle_rad=_u(rng, 0.04, 0.15)),
+        s,
+    ),
+}
+
+
 # (library parameter, truth value) of the parameter both formulations share
 def _recovery(effect_id: str, p: TruthParams) -> tuple[str, float] | None:
     table: dict[str, Callable[[TruthParams], tuple[str, float]]] = {
@@ -249,11 +457,26 @@ def blind_set() -> list[Case]:
 #: The case families of the benchmark, each scored on its own: the hst rig settled at its first
 #: inputs (the set above), the hst rig logged from the drive enable or mid-motion, the same with a
 #: model-form difference of the truth in one regime and an effect in another, the cylinder rig, the
-#: hst rig with effects in their other physical families (``FORMS``), and the cylinder rig with its
-#: own (``gap_cases_cylinder.CYLINDER_FORMS``).
-FAMILIES = ("hst", "hst_starts", "hst_model_form", "cylinder", "hst_forms", "cylinder_forms")
+#: hst rig with effects in their other physical families (``FORMS``), the cylinder rig with its
+#: own (``gap_cases_cylinder.CYLINDER_FORMS``), and each rig with every effect in further laws, their
+#: parameters drawn per case (``LAWS``, ``gap_cases_cylinder.CYLINDER_LAWS``).
+FAMILIES = (
+    "hst",
+    "hst_starts",
+    "hst_model_form",
+    "cylinder",
+    "hst_forms",
+    "cylinder_forms",
+    "hst_laws",
+    "cylinder_laws",
+)
 #: The families whose cases come from the cylinder truth (``gap_cases_cylinder``).
-CYLINDER_FAMILIES = ("cylinder", "cylinder_forms")
+CYLINDER_FAMILIES = ("cylinder", "cylinder_forms", "cylinder_laws")
+#: The families whose truth is in laws the library was not written in (``LAWS``, ``CYLINDER_LAWS``),
+#: reported apart from those that share the library's laws.
+LAW_FAMILIES = ("hst_laws", "cylinder_laws")
+#: The range a law case's level is drawn from: most draws above the detectability threshold.
+LAW_LEVELS = (0.6, 1.0)
 
 
 def start_cases(seed: int = 0) -> list[Case]:
@@ -323,6 +546,48 @@ def cylinder_form_cases(seed: int = 0) -> list[Case]:
     return _form_cases(CYLINDER_FORMS, (0.5, 0.7, 0.85, 1.0), "cyl_", seed + 2400, "cylinder_forms")
 
 
+def _law_cases(
+    laws: Iterable[tuple[str, str]],
+    clean: int,
+    prefix: str,
+    first_seed: int,
+    family: str,
+    starts: Sequence[str],
+    seed: int,
+) -> list[Case]:
+    """``clean`` clean rigs (their starts in turn), then each (effect id, law) once at a level drawn
+    in ``LAW_LEVELS`` (two decimals, as the name says it), its start drawn from ``starts``; named
+    ``<prefix><effect>~<law>@<level>``. The levels and starts are drawn from the family's seed."""
+    rng = np.random.default_rng([seed, 39])
+    cases = [
+        Case(f"{prefix}laws_none_{k}", (), first_seed + k, starts[k % len(starts)], family)
+        for k in range(clean)
+    ]
+    for i, (effect_id, law) in enumerate(laws):
+        level = round(float(rng.uniform(*LAW_LEVELS)), 2)
+        start = str(rng.choice(starts))
+        hidden = (Hidden(effect_id, level, law),)
+        name = f"{prefix}{effect_id}~{law}@{level:g}"
+        cases.append(Case(name, hidden, first_seed + 100 + 10 * i, start, family))
+    return cases
+
+
+def law_cases(seed: int = 0) -> list[Case]:
+    """The hst rig with each effect in each of its further laws (``LAWS``), parameters drawn per case,
+    and five clean rigs; settled, from rest and mid-motion starts."""
+    return _law_cases(LAWS, 5, "", seed + 3000, "hst_laws", STARTS, seed)
+
+
+def cylinder_law_cases(seed: int = 0) -> list[Case]:
+    """The cylinder rig with each effect in each of its further laws (``CYLINDER_LAWS``), and four
+    clean rigs; each case's seed draws its start and excitations (``gap_cases_cylinder``)."""
+    from hil_plant.bench.gap_cases_cylinder import CYLINDER_LAWS, draw
+
+    cases = _law_cases(CYLINDER_LAWS, 4, "cyl_", seed + 4000, "cylinder_laws", ("settled",), seed)
+    # the cylinder's seed draws its start: the case says which
+    return [dataclasses.replace(c, start=draw(c.seed).start) for c in cases]
+
+
 def family_cases(family: str, seed: int = 0) -> list[Case]:
     """The cases of one family (``FAMILIES``), or of every family (``all``)."""
     makers = {
@@ -332,6 +597,8 @@ def family_cases(family: str, seed: int = 0) -> list[Case]:
         "cylinder": cylinder_cases,
         "hst_forms": form_cases,
         "cylinder_forms": cylinder_form_cases,
+        "hst_laws": law_cases,
+        "cylinder_laws": cylinder_law_cases,
     }
     if family == "all":
         return [case for name in FAMILIES for case in makers[name](seed)]
@@ -464,7 +731,11 @@ def case_rig(case: Case) -> tuple[TruthParams, SensorModel]:
     """The truth rig and transducers of a case: perturbed, its hidden effects applied."""
     rig = _perturbed(case.seed)
     sensors = SensorModel()
-    for hidden in case.hidden:
+    for index, hidden in enumerate(case.hidden):
+        if (hidden.effect_id, hidden.form) in LAWS:
+            law = LAWS[hidden.effect_id, hidden.form]
+            rig, sensors = law(hidden.level, law_generator(case.seed, index), rig, sensors)
+            continue
         strength = FORMS[hidden.effect_id, hidden.form] if hidden.form else STRONG[hidden.effect_id]
         rig, sensors = strength(hidden.level, rig, sensors)
     return rig, sensors
@@ -534,6 +805,45 @@ def case_data(case: Case, fit_s: float = 16.0, held_s: float = 10.0) -> CaseData
     if case.family in CYLINDER_FAMILIES:
         return _cylinder_data(case)  # its run lengths are the family's own
     return _hst_data(case, fit_s, held_s)
+
+
+#: The readings the diagnosis compares, by plant (the hst's angle is not compared: ``rigs.hst.gap``).
+_COMPARED = {"hst": tuple(s for s in LOGGED if s != "angle_rad")}
+
+
+def hidden_effect_size(case: Case, held_s: float | None = None) -> float:
+    """A case's effect size from the truth alone, as ``run_case`` scores it without a diagnosis: the
+    held-out NRMSE (max over the compared readings, over each reading's range) between the rig with
+    and without its hidden effects, noise-free (``held_s``: the held-out run's length, by default
+    the benchmark's: 9.6 s on the hst, the cylinder family's own)."""
+    if case.family in CYLINDER_FAMILIES:
+        hidden = tuple((h.effect_id, h.level, h.form) for h in case.hidden)
+        held = CYLINDER_HELD_OUT_RUN_S if held_s is None else held_s
+        # the held-out run alone is compared: the fit run is drawn apart, and kept short
+        _, with_effects = cylinder_case_runs(
+            case.name, hidden, case.seed, noisy=False, fit_s=0.2, held_s=held
+        )
+        _, without = cylinder_case_runs(
+            case.name, hidden, case.seed, noisy=False, effects=False, fit_s=0.2, held_s=held
+        )
+        a, b = with_effects.readings, without.readings
+        signals: Sequence[str] = tuple(a)
+    else:
+        held_s = 9.6 if held_s is None else held_s
+        rig, sensors = case_rig(case)
+        excitation = _controller_output(_held_excitation(held_s, case.seed))
+        runs = [
+            log_signals(
+                readings_of(simulate_truth(r, *excitation, held_s, case.seed + 1, start=case.start), r),
+                s,
+                case.seed + 1,
+                noisy=False,
+            )
+            for r, s in ((rig, sensors), (_perturbed(case.seed), SensorModel()))
+        ]
+        a, b = runs
+        signals = _COMPARED["hst"]
+    return max(nrmse(a[s], b[s], signal_range(b[s], s)) for s in signals)
 
 
 def run_case(

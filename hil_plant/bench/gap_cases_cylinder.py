@@ -16,11 +16,12 @@ an effect in another physical family than the default one (``CYLINDER_FORMS``).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 
 import numpy as np
 
-from hil_plant.bench.gap_truth import SensorModel, log_signals
+from hil_plant.bench.gap_truth import SensorModel, law_generator, log_signals
 from hil_plant.bench.gap_truth_cylinder import (
     STARTS,
     TRANSDUCERS,
@@ -94,6 +95,178 @@ CYLINDER_FORMS: dict[tuple[str, str], CylinderStrength] = {
 }
 
 
+CylinderLaw = Callable[
+    [float, np.random.Generator, CylinderTruthParams, SensorModel], tuple[CylinderTruthParams, SensorModel]
+]
+
+
+def _u(rng: np.random.Generator, low: float, high: float) -> float:
+    return float(rng.uniform(low, high))
+
+
+def _sign(rng: np.random.Generator) -> float:
+    return 1.0 if rng.uniform() < 0.5 else -1.0
+
+
+def _asymmetric_lap(
+    level: float, rng: np.random.Generator, p: CylinderTruthParams, s: SensorModel
+) -> tuple[CylinderTruthParams, SensorModel]:
+    heavy = level * _u(rng, 0.012, 0.02)
+    light = heavy * _u(rng, 0.0, 0.4)
+    if rng.uniform() < 0.5:
+        return _r(p, overlap=heavy, lap_negative=light), s
+    return _r(p, overlap=light, lap_negative=heavy), s
+
+
+def _asymmetric_stiction(
+    level: float, rng: np.random.Generator, p: CylinderTruthParams, s: SensorModel
+) -> tuple[CylinderTruthParams, SensorModel]:
+    heavy = level * _u(rng, 50.0, 90.0)
+    light = heavy * _u(rng, 0.0, 0.4)
+    extending, retracting = (heavy, light) if rng.uniform() < 0.5 else (light, heavy)
+    return (
+        _r(
+            p,
+            stribeck_excess_N=extending,
+            stribeck_excess_reverse_N=retracting,
+            stribeck_speed_m_s=_u(rng, 0.005, 0.02),
+        ),
+        s,
+    )
+
+
+def _hose_wall(
+    level: float, rng: np.random.Generator, p: CylinderTruthParams, s: SensorModel
+) -> tuple[CylinderTruthParams, SensorModel]:
+    # the hoses' compliance at 30 bar 0.7..1.8 times that of the bore side's oil at mid-stroke
+    stiffening = _u(rng, 20.0e5, 60.0e5)
+    oil = (p.V01 + 0.5 * p.A1 * p.stroke) / p.beta
+    at_30_bar = level * _u(rng, 0.7, 1.8) * oil
+    return _r(
+        p, hose_compliance_m3_Pa=at_30_bar * (1.0 + 30.0e5 / stiffening), hose_stiffening_Pa=stiffening
+    ), s
+
+
+def _relief_override(
+    level: float, rng: np.random.Generator, p: CylinderTruthParams, s: SensorModel
+) -> tuple[CylinderTruthParams, SensorModel]:
+    # a soft relief spring: the same pressure at the pump's full flow, 8..18 bar less with none over it
+    extra = level * _u(rng, 8.0e5, 18.0e5)
+    return _r(p, crack=p.crack - extra, override=p.override + extra), s
+
+
+def _pressure_loaded(
+    level: float, rng: np.random.Generator, p: CylinderTruthParams, s: SensorModel
+) -> tuple[CylinderTruthParams, SensorModel]:
+    # the yield force 40..80 N where the two chambers' pressures add to 40 bar
+    per_Pa = level * _u(rng, 40.0, 80.0) / 40.0e5
+    return _r(p, load_yield_per_Pa=per_Pa, load_yield_travel_m=_u(rng, 1.0e-4, 5.0e-4)), s
+
+
+def _position_scale(
+    level: float, rng: np.random.Generator, p: CylinderTruthParams, s: SensorModel
+) -> tuple[CylinderTruthParams, SensorModel]:
+    gain = 1.0 + _sign(rng) * level * _u(rng, 0.02, 0.05)
+    bias = _sign(rng) * level * _u(rng, 0.3, 1.0)
+    return p, _r(s, gain={"position_mm": gain}, bias={"position_mm": bias})
+
+
+#: The effects of ``CYLINDER_STRONG`` in further laws (the ``cylinder_laws`` family;
+#: ``gap_truth_cylinder``'s second table), each drawing its own parameters within physical ranges
+#: from the case's ``law_generator``. A level scales the law's size; at level 0 each is the bare rig.
+CYLINDER_LAWS: dict[tuple[str, str], CylinderLaw] = {
+    ("valve_dead_band", "asymmetric_lap"): _asymmetric_lap,
+    ("valve_dead_band", "soft_lap"): lambda level, rng, p, s: (
+        _r(p, soft_lap=level * _u(rng, 0.02, 0.04)),
+        s,
+    ),
+    ("friction_stiction", "stribeck_exponent"): lambda level, rng, p, s: (
+        _r(
+            p,
+            stribeck_excess_N=level * _u(rng, 40.0, 80.0),
+            stribeck_speed_m_s=_u(rng, 0.005, 0.02),
+            stribeck_exponent=_u(rng, 0.4, 0.75),
+        ),
+        s,
+    ),
+    ("friction_stiction", "asymmetric"): _asymmetric_stiction,
+    ("bulk_modulus", "rod_side_air"): lambda level, rng, p, s: (
+        _r(p, air_rod_fraction=level * _u(rng, 0.04, 0.08), air_exponent=_u(rng, 1.0, 1.4)),
+        s,
+    ),
+    ("bulk_modulus", "hose_wall"): _hose_wall,
+    # a pilot stage of 15..30 Hz at level 1 (faster at lower levels, none at 0), damping 0.25..0.5
+    ("valve_dynamics", "second_order"): lambda level, rng, p, s: (
+        _r(
+            p,
+            spool_wn_rad_s=2.0 * math.pi * _u(rng, 15.0, 30.0) / level if level > 0.0 else 0.0,
+            spool_zeta=_u(rng, 0.25, 0.5),
+        ),
+        s,
+    ),
+    ("valve_dynamics", "hysteresis"): lambda level, rng, p, s: (
+        _r(p, hysteresis_pct=level * _u(rng, 0.5, 1.0), hysteresis_tau_s=_u(rng, 1.0e-3, 3.0e-3)),
+        s,
+    ),
+    ("leakage_change", "turbulent_port_a"): lambda level, rng, p, s: (
+        _r(p, port_a_leak_m3_s=level * _u(rng, 1.5e-5, 3.0e-5)),
+        s,
+    ),
+    ("leakage_change", "power_seal"): lambda level, rng, p, s: (
+        _r(p, seal_power_m3_s=level * _u(rng, 1.5e-5, 3.0e-5), seal_exponent=_u(rng, 0.55, 0.85)),
+        s,
+    ),
+    # the corner power 35..55 % of what the pump delivers at its relief setting (level 1)
+    ("supply_pressure_droop", "power_limited"): lambda level, rng, p, s: (
+        _r(p, pump_power_W=_u(rng, 0.35, 0.55) * p.Qs * p.crack / level if level > 0.0 else 0.0),
+        s,
+    ),
+    ("supply_pressure_droop", "relief_override"): _relief_override,
+    ("load_friction", "maxwell_slip"): lambda level, rng, p, s: (
+        _r(p, slip_yield_N=level * _u(rng, 40.0, 80.0), slip_travel_m=_u(rng, 1.0e-4, 5.0e-4)),
+        s,
+    ),
+    ("load_friction", "pressure_loaded"): _pressure_loaded,
+    ("drive_current_noise", "chopper"): lambda level, rng, p, s: (
+        _r(p, chopper_pct=level * _u(rng, 0.4, 0.8), chopper_hz=_u(rng, 60.0, 140.0)),
+        s,
+    ),
+    ("drive_current_noise", "proportional"): lambda level, rng, p, s: (
+        _r(p, ripple_fraction=level * _u(rng, 0.15, 0.3), ripple_hz=float(rng.choice([50.0, 60.0]))),
+        s,
+    ),
+    ("sensor_delay", "lag"): lambda level, rng, p, s: (
+        p,
+        _r(
+            s,
+            lag_s={
+                "velocity_mm_s": level * _u(rng, 4.0e-3, 10.0e-3),
+                "p_b_bar": level * _u(rng, 2.0e-3, 6.0e-3),
+            },
+        ),
+    ),
+    ("sensor_delay", "position_delay"): lambda level, rng, p, s: (
+        p,
+        _r(
+            s,
+            delay_samples={
+                "position_mm": round(level * _u(rng, 40.0, 100.0)),
+                "p_b_bar": round(level * _u(rng, 40.0, 100.0)),
+            },
+        ),
+    ),
+    ("sensor_bias_gain", "saturating"): lambda level, rng, p, s: (
+        p,
+        _r(
+            s,
+            saturation={"p_b_bar": level * _u(rng, 1.0 / 120.0, 1.0 / 60.0)},
+            bias={"p_b_bar": level * _u(rng, 0.3, 1.0)},
+        ),
+    ),
+    ("sensor_bias_gain", "position_scale"): _position_scale,
+}
+
+
 @dataclasses.dataclass(frozen=True)
 class CylinderDraw:
     """What a case's seed draws: the perturbed rig, the runs' excitation kinds and the start."""
@@ -164,7 +337,11 @@ def cylinder_case_runs(
     drawn = draw(seed)
     rig, sensors = drawn.rig, SensorModel()
     if effects:
-        for effect_id, level, form in hidden:
+        for index, (effect_id, level, form) in enumerate(hidden):
+            if (effect_id, form) in CYLINDER_LAWS:
+                law = CYLINDER_LAWS[effect_id, form]
+                rig, sensors = law(level, law_generator(seed, index), rig, sensors)
+                continue
             strength = CYLINDER_FORMS[effect_id, form] if form else CYLINDER_STRONG[effect_id]
             rig, sensors = strength(level, rig, sensors)
     fit = _logged(

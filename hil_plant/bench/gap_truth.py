@@ -52,6 +52,70 @@ bulk_modulus          isothermal air (n = 1) with the Merritt mixing   isotherma
 friction_stiction     a static map: exponential Stribeck decay         Gaussian Stribeck decay
 ~static               (T_c + T_x exp(-|w|/w_s)) tanh(w/0.02)
 
+Further laws of every effect (``gap_cases.LAWS``; the ``hst_laws`` case family), each its parameters
+drawn at random per case within the ranges given (at level 1; a case's level, 0.6..1, scales the
+size, not the shape), each differing from the library's form and from the two tables above:
+
+===================================== ========================================== =====================
+effect ~ law                          truth (ranges)                             differs in
+===================================== ========================================== =====================
+valve_dead_band ~ asymmetric_lap      overlap 1.5..2.5 mA on one side (drawn),   symmetry
+                                      0..0.4 of it on the other
+valve_dead_band ~ soft_lap            rounded metering edges: opening x^2/(2 w)  shape: no flat band
+                                      below w = 2.5..4.5 mA, x - w/2 above
+friction_stiction ~ stribeck_exponent T_x exp(-(|w|/w_s)^d), d = 0.4..0.75,      scaling (exponent)
+                                      T_x = 4..6 N m, w_s = 1..3 rad/s
+friction_stiction ~ asymmetric        T_x 4.5..7 N m in one direction, 0..0.4 of symmetry
+                                      it in the other, exponential decay
+load_valve_nonlinear ~ power_law      Q = G dp ((dp^2 + p_l^2)/(p_m^2 + p_l^2))  scaling (exponent)
+                                      ^((n-1)/2), n = 0.55..0.8, p_m = 5..20 bar
+load_valve_nonlinear ~ flow_force     flow forces close the valve: G dp (1 +     shape: falling gain
+                                      p_m/p_f)/(1 + |dp|/p_f), p_f = 10..30 bar
+piston_ripple ~ worn_piston           one piston 30..70 % short of its stroke:   once per rev, not 18
+                                      -a (pi/9) sin(theta + phi)_+
+piston_ripple ~ pump_unit             the loading pump's kinematic ripple, 5 or  where: the pump
+                                      7 pistons, 3..6 x its size
+bulk_modulus ~ inlet_air              free air 3..6 % in the motor inlet port    where: one port
+                                      alone, polytropic n = 1..1.4
+bulk_modulus ~ hose_wall              hose wall compliance in series, C_h / (1   dependence on p
+                                      + p/p_h), 0.7..1.8 x the port's oil at 50
+                                      bar, p_h = 30..80 bar
+line_dynamics ~ inlet_line            inertance 4..8e8 kg/m^4 in the inlet line, where: one line
+                                      the return line 0.03..0.15 of it
+line_dynamics ~ turbulent             3..6e8 kg/m^4, loss turbulent, 2..5 bar at scaling of the loss
+                                      2e-4 m^3/s, small laminar part
+valve_dynamics ~ first_order          a single-stage spool: first-order lag      dynamics' order
+                                      tau = 6..12 ms, no second-order stage
+valve_dynamics ~ hysteresis           torque-motor hysteresis 0.8..1.6 mA wide,  memory, not bandwidth
+                                      lag 1..3 ms outside the band
+sensor_delay ~ lag                    first-order lags: speed 4..10 ms, flow     dynamics: a lag
+                                      3..8 ms
+sensor_delay ~ pressure_delay         delays of 4..10 ms on p_motor_out and      where: other
+                                      p_pump                                     transducers
+sensor_bias_gain ~ speed_scale        speed transducer gain 1 +- 3..6 %, offset  where: the speed
+                                      +-0.5..1.5 rad/s
+sensor_bias_gain ~ saturating         p_motor_in: tanh(c p)/c, c = 1/250..1/120  shape: a non-
+                                      per bar, offset 0.5..1.5 bar               linearity
+supply_pressure_droop ~ power_limited a power-controlled pump, corner 0.9..1.2   scaling: q = P/p
+                                      kW (/ level), relieved at the set pressure
+supply_pressure_droop ~ filter_bypass a pressure filter: laminar 6..15 bar at    shape: laminar, then
+                                      2e-4 m^3/s, its bypass cracking at 0.5..0.9 capped by a bypass
+                                      of that
+leakage_change ~ turbulent_port_a     a turbulent leak from the inlet port to    where and scaling
+                                      the case, 3..6 x the case leak at 50 bar
+leakage_change ~ case_drain_power     both ports' case leaks grow by a flow of   where and exponent
+                                      exponent 0.55..0.85, 2..5 x at 50 bar
+drive_current_noise ~ chopper         a triangle ripple 0.4..0.8 mA at 60..140   shape, frequency
+                                      Hz (a switching driver)
+drive_current_noise ~ proportional    a ripple of 6..12 % of the current at 50   amplitude follows
+                                      or 60 Hz                                   the drive
+load_friction ~ maxwell_slip          three elasto-plastic elements (shares      three elements, sharp
+                                      0.5/0.3/0.2, yield angles 0.3/1/3 x        knee
+                                      0.03..0.12 rad), 2.5..4.5 N m in all
+load_friction ~ pressure_loaded       Bouc-Wen n = 2 whose yield torque is the   dependence on p
+                                      pump line's pressure x 2.5..4.5 N m/30 bar
+===================================== ========================================== =====================
+
 The nominal part is also written independently (Dasgupta 2006 eqs. 3.1-3.8): a different orifice
 regularisation (dp / (dp^2 + d^2)^(1/4)), a different low-pressure stiffness law, Coulomb friction
 as tanh over 0.02 rad/s. Integration: classical explicit Runge-Kutta 4 at 5 us (200 steps per 1 ms
@@ -75,7 +139,7 @@ from hil_plant.models.base import FloatArray
 
 FINE_STEP_S = 5.0e-6
 TABLE_STEP_S = 1.0e-4  # inputs and sensor dynamics at 10 kHz
-N_STATES = 20
+N_STATES = 23
 PISTONS = 9
 
 
@@ -164,6 +228,70 @@ class TruthParams:
     # friction_stiction ~ static: breakaway excess of an exponential Stribeck map (0: none)
     stribeck_excess_Nm: float = 0.0
     stribeck_speed_rad_s: float = 2.0
+    # ---- the laws of the ``hst_laws`` family (``gap_cases.LAWS``; the third table above), each off
+    # at its default
+    # valve_dead_band ~ asymmetric_lap: the overlap of the negative side (< 0: that of the positive
+    # side); ~ soft_lap: the width of a rounded metering edge, mA (0: a sharp edge)
+    lap_negative_mA: float = -1.0
+    soft_lap_mA: float = 0.0
+    # friction_stiction ~ stribeck_exponent, ~ asymmetric: the static map's decay exponent, and its
+    # breakaway excess in reverse rotation (< 0: the forward one)
+    stribeck_exponent: float = 1.0
+    stribeck_excess_reverse_Nm: float = -1.0
+    # load_valve_nonlinear ~ power_law: the flow's exponent in the drop (1: linear); ~ flow_force:
+    # the drop at which flow forces halve the opening (0: none); both pass what the linear law
+    # passes at load_match_Pa
+    load_exponent: float = 1.0
+    load_flow_force_Pa: float = 0.0
+    load_match_Pa: float = 10.0e5
+    # piston_ripple ~ worn_piston: the share of its stroke one of the motor's pistons fails to
+    # deliver; ~ pump_unit: the loading pump's kinematic ripple (its piston count), relative
+    worn_piston: float = 0.0
+    pump_ripple_scale: float = 0.0
+    pump_pistons: float = 7.0
+    # bulk_modulus ~ inlet_air: free air in the motor's inlet port alone; ~ hose_wall: the motor
+    # ports' hoses, their wall compliance at zero gauge pressure (m^3/Pa) and the pressure at which
+    # it halves as the braid takes the load
+    air_inlet_fraction: float = 0.0
+    hose_compliance_m3_Pa: float = 0.0
+    hose_stiffening_Pa: float = 50.0e5
+    # line_dynamics ~ inlet_line: the return line's inertance and resistance relative to the inlet
+    # line's; ~ turbulent: a turbulent loss in each line segment, Pa s^2/m^6 (0: laminar alone)
+    line_return_ratio: float = 1.0
+    line_turbulent_Pa_s2_m6: float = 0.0
+    # valve_dynamics ~ first_order: a single-stage spool, a first-order lag in place of the second-
+    # order spool (0: second order); ~ hysteresis: the torque motor's magnetic hysteresis, its full
+    # width (mA) and the armature's lag outside it
+    spool_tau_s: float = 0.0
+    hysteresis_mA: float = 0.0
+    hysteresis_tau_s: float = 2.0e-3
+    # supply_pressure_droop ~ power_limited: a power-controlled pump, its corner power (0: none) and
+    # its largest flow, relieved at the set pressure; ~ filter_bypass: a pressure filter, its laminar
+    # resistance (0: none), its bypass valve's cracking drop and the volume at the valve's P port
+    pump_power_W: float = 0.0
+    pump_max_flow_m3_s: float = 3.0e-4
+    filter_R_Pa_s_m3: float = 0.0
+    filter_bypass_Pa: float = 5.0e5
+    filter_volume_K_Pa_m3: float = 1.0e13
+    # leakage_change ~ turbulent_port_a: a turbulent leak from the motor's inlet port to its case;
+    # ~ case_drain_power: both ports' case leaks grown by a flow of exponent drain_exponent; each the
+    # flow added at leak_match_Pa (0: none)
+    port_a_leak_m3_s: float = 0.0
+    drain_leak_m3_s: float = 0.0
+    drain_exponent: float = 0.7
+    leak_match_Pa: float = 50.0e5
+    # drive_current_noise ~ chopper: a triangle ripple of a switching driver, mA and Hz;
+    # ~ proportional: a ripple proportional to the current (a share of it) at its frequency
+    chopper_mA: float = 0.0
+    chopper_hz: float = 90.0
+    ripple_fraction: float = 0.0
+    ripple_hz: float = 60.0
+    # load_friction ~ maxwell_slip: three elasto-plastic elements (``SLIP_SHARES``), their total
+    # yield torque (0: none) and the middle one's yield angle; ~ pressure_loaded: a yield torque
+    # growing with the pump line's pressure above the back pressure, N m/Pa
+    slip_yield_Nm: float = 0.0
+    slip_angle_rad: float = 0.05
+    load_yield_per_Pa: float = 0.0
 
 
 def _array(p: TruthParams) -> FloatArray:
@@ -228,8 +356,47 @@ _F = {f.name: i for i, f in enumerate(dataclasses.fields(TruthParams))}
     AIRN,
     SEXC,
     SSPD,
+    LAPN,
+    SOFT,
+    SEXP,
+    SREV,
+    LOADN,
+    LOADFF,
+    LOADM,
+    WORN,
+    PRIP,
+    PPIST,
+    AIRIN,
+    HOSEC,
+    HOSEP,
+    LRET,
+    LINET,
+    SPTAU,
+    HYST,
+    HYSTT,
+    PPOW,
+    PMAXQ,
+    FILTR,
+    FILTBY,
+    FILTK,
+    PORTA,
+    DRAIN,
+    DRAINN,
+    LEAKM,
+    CHOP,
+    CHOPHZ,
+    RIPF,
+    RIPHZ,
+    SLIP,
+    SLIPX,
+    LOADP,
 ) = range(len(_F))
-assert len(_F) == 56
+assert len(_F) == 90
+#: the Maxwell-slip load's elements (``maxwell_slip``): (share of the yield torque, yield angle
+#: relative to the middle element's)
+SLIP_SHARES = np.array([0.5, 0.3, 0.2])
+SLIP_ANGLES = np.array([0.3, 1.0, 3.0])
+SLIP_STATES = (20, 21, 22)
 
 
 @njit(cache=True)
@@ -261,15 +428,108 @@ def _opening(x: float, overlap: float, clearance: float) -> float:
 
 
 @njit(cache=True)
-def _kinematic_ripple(theta: float, phase: float) -> float:
-    """Relative displacement of a 9-piston unit: the active pistons' velocities, mean 1."""
+def _lapped_opening(x: float, overlap: float, overlap_reverse: float, clearance: float, soft: float) -> float:
+    """The port opening of a spool whose lands may lap each side otherwise (``overlap_reverse`` on
+    the negative side; < 0: ``overlap``), their metering edges rounded over ``soft`` of travel (the
+    opening grows as travel^2 / (2 soft) there, then as travel - soft / 2; 0: sharp edges)."""
+    if overlap_reverse >= 0.0 and x < 0.0:
+        overlap = overlap_reverse
+    opening = _opening(x, overlap, clearance)
+    if soft > 0.0:
+        travel = abs(opening)
+        rounded = travel * travel / (2.0 * soft) if travel < soft else travel - 0.5 * soft
+        opening = math.copysign(rounded, opening)
+    return opening
+
+
+@njit(cache=True)
+def _stribeck_excess(
+    speed: float, excess: float, excess_reverse: float, speed_s: float, exponent: float
+) -> float:
+    """The breakaway excess of a static friction map at ``speed``: excess exp(-(|w| / w_s)^delta),
+    the reverse direction's own excess where ``excess_reverse`` >= 0."""
+    if excess_reverse >= 0.0 and speed < 0.0:
+        excess = excess_reverse
+    if exponent == 1.0:
+        return excess * math.exp(-abs(speed) / speed_s)
+    return excess * math.exp(-((abs(speed) / speed_s) ** exponent))
+
+
+@njit(cache=True)
+def _power_flow(dp: float, conductance: float, match: float, exponent: float, laminar: float) -> float:
+    """A flow of exponent ``exponent`` in the drop (1 laminar, 0.5 turbulent), laminar below about
+    ``laminar``: Q = G dp ((dp^2 + p_l^2) / (p_m^2 + p_l^2))^((n - 1) / 2), so Q = G p_m at p_m."""
+    shape = (dp * dp + laminar * laminar) / (match * match + laminar * laminar)
+    return conductance * dp * shape ** (0.5 * (exponent - 1.0))
+
+
+@njit(cache=True)
+def _with_hose(stiffness: float, p: float, compliance: float, stiffening: float) -> float:
+    """A volume's stiffness (Pa/m^3) with a hose's wall compliance in series: C_h / (1 + p / p_h),
+    the braid taking the load as the pressure rises (0: no hose)."""
+    if compliance <= 0.0:
+        return stiffness
+    return 1.0 / (1.0 / stiffness + compliance / (1.0 + max(p, 0.0) / stiffening))
+
+
+@njit(cache=True)
+def _hysteresis_rate(command: float, follower: float, half_width: float, tau: float) -> float:
+    """d/dt of an armature with magnetic hysteresis: it follows the command with a lag ``tau`` once
+    the command leaves a band of +-``half_width`` around it, and holds inside the band."""
+    error = command - follower
+    if error > half_width:
+        return (error - half_width) / tau
+    if error < -half_width:
+        return (error + half_width) / tau
+    return 0.0
+
+
+@njit(cache=True)
+def _slip_rate(speed: float, z: float, travel: float) -> float:
+    """d/dt of one elasto-plastic (Maxwell-slip) element, z in -1..1: a spring of yield travel
+    ``travel`` while it loads, sliding as |z| reaches 1 (a sharp knee, z^8), unloading elastically."""
+    if speed * z > 0.0:
+        return speed / travel * (1.0 - z**8)
+    return speed / travel
+
+
+@njit(cache=True)
+def _drive_ripple(
+    t: float, drive: float, chopper: float, chopper_hz: float, share: float, hz: float
+) -> float:
+    """A switching driver's triangle ripple of amplitude ``chopper`` and a ripple of ``share`` of the
+    drive itself (a supply ripple the driver passes on in proportion), added to the drive signal."""
+    ripple = 0.0
+    if chopper > 0.0:
+        ripple += chopper * 2.0 / math.pi * math.asin(math.sin(2.0 * math.pi * chopper_hz * t))
+    if share > 0.0:
+        ripple += share * drive * math.sin(2.0 * math.pi * hz * t + 0.4)
+    return ripple
+
+
+@njit(cache=True)
+def _power_limited_flow(p_gauge: float, power_W: float, q_max: float) -> float:
+    """A power-controlled pump's delivery: its largest flow until p q reaches its corner power, then
+    q = P / p (the corner rounded: a 4-norm of the two limits)."""
+    return 1.0 / ((1.0 / q_max) ** 4 + (max(p_gauge, 0.0) / power_W) ** 4) ** 0.25
+
+
+@njit(cache=True)
+def _kinematic_ripple_of(theta: float, phase: float, pistons: int) -> float:
+    """Relative displacement of a unit of ``pistons`` pistons: the active pistons' velocities, mean 1."""
     total = 0.0
-    for i in range(PISTONS):
-        s = math.sin(theta + phase + 2.0 * math.pi * i / PISTONS)
+    for i in range(pistons):
+        s = math.sin(theta + phase + 2.0 * math.pi * i / pistons)
         if s > 0.0:
             total += s
-    # mean of sum of positive half-sines over 9 pistons: 9 / pi
-    return total / (PISTONS / math.pi)
+    # mean of the sum of positive half-sines over n pistons: n / pi
+    return total / (pistons / math.pi)
+
+
+@njit(cache=True)
+def _kinematic_ripple(theta: float, phase: float) -> float:
+    """Relative displacement of the motor's 9-piston unit, mean 1."""
+    return _kinematic_ripple_of(theta, phase, PISTONS)
 
 
 @njit(cache=True)
@@ -296,7 +556,24 @@ def _interp(table: FloatArray, t: float) -> float:
 @njit(cache=True)
 def _supply_state(p: FloatArray) -> bool:
     """Whether the supply pressure at the valve is a state (x[10]) of a supply form."""
-    return p[DROOP] > 0.0 or p[SLR] > 0.0 or p[PLIM] > 0.0
+    return p[DROOP] > 0.0 or p[SLR] > 0.0 or p[PLIM] > 0.0 or p[PPOW] > 0.0 or p[FILTR] > 0.0
+
+
+@njit(cache=True)
+def _valve_opening(spool: float, p: FloatArray) -> float:
+    """The valve's port opening at a spool position, mA equivalent (its laps and its travel stop)."""
+    opening = _lapped_opening(spool, p[OVL], p[LAPN], p[CLR], p[SOFT])
+    if p[STOP] > 0.0:
+        opening = max(-p[STOP], min(p[STOP], opening))
+    return opening
+
+
+@njit(cache=True)
+def _segment_loss(q: float, laminar: float, turbulent: float) -> float:
+    """The pressure loss of a line segment at flow q: laminar, plus a turbulent part where set."""
+    if turbulent > 0.0:
+        return laminar * q + turbulent * q * abs(q)
+    return laminar * q
 
 
 @njit(cache=True)
@@ -328,31 +605,39 @@ def truth_derivative(
     if p[MAINS] > 0.0:
         w = 2.0 * math.pi * p[MAINSHZ] * t
         i_cmd += p[MAINS] * (math.sin(w) + 0.35 * math.sin(2.0 * w + 0.7))
+    if p[CHOP] > 0.0 or p[RIPF] > 0.0:
+        i_cmd += _drive_ripple(t, i_cmd, p[CHOP], p[CHOPHZ], p[RIPF], p[RIPHZ])
     i_cmd = max(-p[RATED], min(p[RATED], i_cmd))
     if p[PILOT] > 0.0:
         dx[0] = (i_cmd - x[0]) / p[PILOT]
+        drive = x[0]
+    elif p[HYST] > 0.0:
+        dx[0] = _hysteresis_rate(i_cmd, x[0], 0.5 * p[HYST], p[HYSTT])
         drive = x[0]
     else:
         dx[0] = 0.0
         drive = i_cmd
     spool, rate = x[1], x[2]
-    dx[1] = rate
-    accel = p[WN] * p[WN] * (drive - spool) - 2.0 * p[ZETA] * p[WN] * rate
-    if p[SLEW] > 0.0:
-        # a rate-limited spool: the flow-force and pilot-flow limit of a two-stage valve
-        limit = p[SLEW]
-        if (rate >= limit and accel > 0.0) or (rate <= -limit and accel < 0.0):
-            accel = 0.0
-    dx[2] = accel
+    if p[SPTAU] > 0.0:
+        # a single-stage valve: the spool lags the drive, no second-order dynamics of its own
+        dx[1] = (drive - spool) / p[SPTAU]
+        dx[2] = 0.0
+    else:
+        dx[1] = rate
+        accel = p[WN] * p[WN] * (drive - spool) - 2.0 * p[ZETA] * p[WN] * rate
+        if p[SLEW] > 0.0:
+            # a rate-limited spool: the flow-force and pilot-flow limit of a two-stage valve
+            limit = p[SLEW]
+            if (rate >= limit and accel > 0.0) or (rate <= -limit and accel < 0.0):
+                accel = 0.0
+        dx[2] = accel
 
     p_in, p_out, omega, theta, p_pump = x[3], x[4], x[5], x[6], x[7]
     lines = p[LINEL] > 0.0
     p_sup = x[10] if _supply_state(p) else p[PSUP]
     p_va = x[14] if lines else p_in
     p_vb = x[18] if lines else p_out
-    opening = _opening(spool, p[OVL], p[CLR])
-    if p[STOP] > 0.0:
-        opening = max(-p[STOP], min(p[STOP], opening))
+    opening = _valve_opening(spool, p)
     gain = p[KF] * abs(opening)
     if opening >= 0.0:
         q_in = gain * _g(p_sup - p_va)
@@ -371,33 +656,54 @@ def truth_derivative(
     ripple = 1.0
     if p[RIP] > 0.0:
         ripple = 1.0 + p[RIP] * (_kinematic_ripple(theta, p[RIPPH]) - 1.0)
+    if p[WORN] > 0.0:
+        # one piston short of its stroke: its share of the displacement, once per revolution
+        ripple -= p[WORN] * max(math.sin(theta + p[RIPPH]), 0.0) * math.pi / PISTONS
     disp = p[DM] * ripple
+    pump_disp = p[DP]
+    if p[PRIP] > 0.0:
+        pump_ripple = _kinematic_ripple_of(theta, p[RIPPH] + 1.0, int(p[PPIST]))
+        pump_disp = p[DP] * (1.0 + p[PRIP] * (pump_ripple - 1.0))
     leak_in = _leak(p_in, p[RLKG], p[LEAKF], p[LEAKT])
     leak_out = _leak(p_out, p[RLKG], p[LEAKF], p[LEAKT])
     leak_x = _leak(p_in - p_out, p[RIPL], p[LEAKF], p[LEAKT])
+    if p[PORTA] > 0.0:
+        leak_in += _power_flow(p_in, p[PORTA] / p[LEAKM], p[LEAKM], 0.5, 1.0e5)
+    if p[DRAIN] > 0.0:
+        leak_in += _power_flow(p_in, p[DRAIN] / p[LEAKM], p[LEAKM], p[DRAINN], 1.0e5)
+        leak_out += _power_flow(p_out, p[DRAIN] / p[LEAKM], p[LEAKM], p[DRAINN], 1.0e5)
     k_port = p[KPM] * p[HOSE]
+    air_in = p[AIRIN] if p[AIRIN] > 0.0 else p[AIR]
     if lines:
         # each port volume in three: valve side, mid-line, motor side; two inertances between
         k3 = 3.0 * k_port
         half_l = 0.5 * p[LINEL]
         half_r = 0.5 * p[LINER]
+        half_t = 0.5 * p[LINET]
+        half_lb = half_l * p[LRET]
+        half_rb = half_r * p[LRET]
+        half_tb = half_t * p[LRET]
         qa1, qa2, pam = x[11], x[12], x[13]
         qb1, qb2, pbm = x[15], x[16], x[17]
+        stiff_in = _with_hose(_stiffness(k3, p_in, air_in, p[AIRN]), p_in, p[HOSEC], p[HOSEP])
+        stiff_out = _with_hose(_stiffness(k3, p_out, p[AIR], p[AIRN]), p_out, p[HOSEC], p[HOSEP])
         dx[14] = _stiffness(k3, p_va, p[AIR], p[AIRN]) * (q_in - qa1)
-        dx[11] = (p_va - pam - half_r * qa1) / half_l
+        dx[11] = (p_va - pam - _segment_loss(qa1, half_r, half_t)) / half_l
         dx[13] = _stiffness(k3, pam, p[AIR], p[AIRN]) * (qa1 - qa2)
-        dx[12] = (pam - p_in - half_r * qa2) / half_l
-        dx[3] = _stiffness(k3, p_in, p[AIR], p[AIRN]) * (qa2 - leak_in - leak_x - disp * omega)
-        dx[4] = _stiffness(k3, p_out, p[AIR], p[AIRN]) * (leak_x + disp * omega - leak_out - qb1)
-        dx[15] = (p_out - pbm - half_r * qb1) / half_l
+        dx[12] = (pam - p_in - _segment_loss(qa2, half_r, half_t)) / half_l
+        dx[3] = stiff_in * (qa2 - leak_in - leak_x - disp * omega)
+        dx[4] = stiff_out * (leak_x + disp * omega - leak_out - qb1)
+        dx[15] = (p_out - pbm - _segment_loss(qb1, half_rb, half_tb)) / half_lb
         dx[17] = _stiffness(k3, pbm, p[AIR], p[AIRN]) * (qb1 - qb2)
-        dx[16] = (pbm - p_vb - half_r * qb2) / half_l
+        dx[16] = (pbm - p_vb - _segment_loss(qb2, half_rb, half_tb)) / half_lb
         dx[18] = _stiffness(k3, p_vb, p[AIR], p[AIRN]) * (qb2 - q_out)
     else:
         for k in range(11, 19):
             dx[k] = 0.0
-        dx[3] = _stiffness(k_port, p_in, p[AIR], p[AIRN]) * (q_in - leak_in - leak_x - disp * omega)
-        dx[4] = _stiffness(k_port, p_out, p[AIR], p[AIRN]) * (leak_x + disp * omega - leak_out - q_out)
+        stiff_in = _with_hose(_stiffness(k_port, p_in, air_in, p[AIRN]), p_in, p[HOSEC], p[HOSEP])
+        stiff_out = _with_hose(_stiffness(k_port, p_out, p[AIR], p[AIRN]), p_out, p[HOSEC], p[HOSEP])
+        dx[3] = stiff_in * (q_in - leak_in - leak_x - disp * omega)
+        dx[4] = stiff_out * (leak_x + disp * omega - leak_out - q_out)
 
     if p[LUG] > 0.0:
         z = x[8]
@@ -408,19 +714,30 @@ def truth_derivative(
     else:
         dx[8] = 0.0
         coulomb = p[TST]
-        if p[SEXC] > 0.0:
-            coulomb += p[SEXC] * math.exp(-abs(omega) / p[SSPD])
+        if p[SEXC] > 0.0 or p[SREV] > 0.0:
+            coulomb += _stribeck_excess(omega, p[SEXC], p[SREV], p[SSPD], p[SEXP])
         friction = coulomb * math.tanh(omega / 0.02) + p[RL] * omega
     load_torque = 0.0
-    if p[LOADY] > 0.0:
+    if p[LOADY] > 0.0 or p[LOADP] > 0.0:
         zl = x[9]
         # Bouc-Wen n = 2: z' = (w / x_y)(1 - (beta sign(w z) + gamma) z^2), beta = 0.25, gamma = 0.75
         sign = 1.0 if omega * zl >= 0.0 else -1.0
         dx[9] = omega / p[LOADX] * (1.0 - (0.25 * sign + 0.75) * zl * zl)
-        load_torque = p[LOADY] * zl
+        yield_Nm = p[LOADY]
+        if p[LOADP] > 0.0:
+            # a seal or brake whose normal force is the line pressure
+            yield_Nm += p[LOADP] * max(p_pump - p[PBP], 0.0)
+        load_torque = yield_Nm * zl
     else:
         dx[9] = 0.0
-    torque = (p_in - p_out) * disp - friction - (p_pump - p[PBP]) * p[DP] - load_torque
+    for k in range(3):
+        dx[SLIP_STATES[k]] = 0.0
+    if p[SLIP] > 0.0:
+        for k in range(3):
+            z_k = x[SLIP_STATES[k]]
+            dx[SLIP_STATES[k]] = _slip_rate(omega, z_k, p[SLIPX] * SLIP_ANGLES[k])
+            load_torque += p[SLIP] * SLIP_SHARES[k] * z_k
+    torque = (p_in - p_out) * disp - friction - (p_pump - p[PBP]) * pump_disp - load_torque
     dx[5] = torque / p[J]
     dx[6] = omega
     dp_load = p_pump - p[PBP]
@@ -431,9 +748,13 @@ def truth_derivative(
         q_load *= math.sqrt((p[OMATCH] + p[OTRANS]) / (abs(dp_load) + p[OTRANS]))
     if p[CRACK] > 0.0:
         q_load = _poppet_flow(dp_load, rpl_value(rpl, t), p[CRACK], p[OMATCH])
+    if p[LOADN] != 1.0:
+        q_load = _power_flow(dp_load, 1.0 / rpl_value(rpl, t), p[LOADM], p[LOADN], 0.5e5)
+    if p[LOADFF] > 0.0:
+        q_load *= (1.0 + p[LOADM] / p[LOADFF]) / (1.0 + abs(dp_load) / p[LOADFF])
     if p[MAKEUP] > 0.0 and p_pump < p[MAKEUP]:
         q_load -= (p[MAKEUP] - p_pump) / p[MAKEUPR]
-    dx[7] = _stiffness(p[KPP] * p[HOSE], p_pump, p[AIR], p[AIRN]) * (p[DP] * omega - q_load)
+    dx[7] = _stiffness(p[KPP] * p[HOSE], p_pump, p[AIR], p[AIRN]) * (pump_disp * omega - q_load)
     dx[19] = 0.0
     if p[DROOP] > 0.0:
         # compensator: full pump flow up to the set pressure, none at set + droop
@@ -448,6 +769,16 @@ def truth_derivative(
         # the pump's whole flow goes to the valve, or over the relief valve once at its setting
         q_relief = max(p_sup - p[PSUP], 0.0) / p[RELR]
         dx[10] = p[PVK] * (p[PLIM] - q_supply - q_relief)
+    elif p[PPOW] > 0.0:
+        # the pump gives what its power allows at the supply pressure, the rest over the relief
+        q_relief = max(p_sup - p[PSUP], 0.0) / p[RELR]
+        dx[10] = p[PVK] * (_power_limited_flow(p_sup, p[PPOW], p[PMAXQ]) - q_supply - q_relief)
+    elif p[FILTR] > 0.0:
+        # a filter between an ideal source and the valve's P port: laminar through the element,
+        # and a bypass valve opening above its cracking drop at a twentieth of its resistance
+        drop = p[PSUP] - p_sup
+        bypass = math.copysign(max(abs(drop) - p[FILTBY], 0.0), drop)
+        dx[10] = p[FILTK] * (drop / p[FILTR] + bypass / (0.05 * p[FILTR]) - q_supply)
     else:
         dx[10] = 0.0
 
@@ -515,6 +846,12 @@ def initial_state(p: TruthParams, current0: float) -> FloatArray:
     x[13] = x[14] = 0.5 * p.Psup
     x[17] = x[18] = 0.5 * p.Psup
     return x
+
+
+def law_generator(case_seed: int, index: int) -> np.random.Generator:
+    """The random draws of a case's ``index``-th hidden effect in a law of the ``*_laws`` families:
+    a stream of its own, apart from the case's perturbation, excitation and noise streams."""
+    return np.random.default_rng([case_seed, 39, index])
 
 
 @dataclass
@@ -609,6 +946,8 @@ class SensorModel:
     gain: dict[str, float] = dataclasses.field(default_factory=dict)
     bias: dict[str, float] = dataclasses.field(default_factory=dict)
     quadratic: dict[str, float] = dataclasses.field(default_factory=dict)  # fraction of range^-1
+    # a transducer's soft saturation y = tanh(c y) / c, c per signal (its unit^-1; none where absent)
+    saturation: dict[str, float] = dataclasses.field(default_factory=dict)
 
 
 TRANSDUCERS = {
@@ -624,11 +963,10 @@ TRANSDUCERS = {
 def readings_of(states: FloatArray, params: TruthParams) -> dict[str, FloatArray]:
     """The physical signals at 10 kHz (before the sensors)."""
     p = params
-    opening = np.array([_opening(float(x), p.overlap_mA, p.clearance_mA) for x in states[:, 1]])
-    if p.spool_stop_mA > 0.0:
-        opening = np.clip(opening, -p.spool_stop_mA, p.spool_stop_mA)
+    p_array = _array(p)
+    opening = np.array([_valve_opening(float(x), p_array) for x in states[:, 1]])
     lines = p.line_inertance > 0.0
-    p_sup = states[:, 10] if _supply_state(_array(p)) else np.full(states.shape[0], p.Psup)
+    p_sup = states[:, 10] if _supply_state(p_array) else np.full(states.shape[0], p.Psup)
     p_va = states[:, 14] if lines else states[:, 3]
     g = np.vectorize(_g)
     q_in = np.where(
@@ -674,6 +1012,9 @@ def log_signals(
             values = np.concatenate([np.full(delay, values[0]), values[:-delay]])
         values = values[::decimate]
         span = float(np.ptp(values)) or 1.0
+        curvature = sensors.saturation.get(name, 0.0)
+        if curvature > 0.0:
+            values = np.tanh(curvature * values) / curvature
         values = sensors.gain.get(name, 1.0) * values + sensors.bias.get(name, 0.0)
         quad = sensors.quadratic.get(name, 0.0)
         if quad:
@@ -713,9 +1054,33 @@ def reference_check(params: TruthParams, duration_s: float = 0.2) -> dict[str, A
 
     t_eval = np.arange(n_out) * TABLE_STEP_S
     # typical magnitudes of the states (pilot, spool, rate, pressures, speed, angle, friction
-    # states, supply, line flows and pressures, the supply hose's flow)
+    # states, supply, line flows and pressures, the supply hose's flow, the Maxwell-slip elements)
     scale = np.array(
-        [1, 1, 1e3, 1e6, 1e6, 10, 1, 1e6, 1, 1, 1e6, 1e-5, 1e-5, 1e6, 1e6, 1e-5, 1e-5, 1e6, 1e6, 1e-5]
+        [
+            1,
+            1,
+            1e3,
+            1e6,
+            1e6,
+            10,
+            1,
+            1e6,
+            1,
+            1,
+            1e6,
+            1e-5,
+            1e-5,
+            1e6,
+            1e6,
+            1e-5,
+            1e-5,
+            1e6,
+            1e6,
+            1e-5,
+            1,
+            1,
+            1,
+        ]
     )
     sol = solve_ivp(
         rhs, (0.0, t_eval[-1]), x_start, method="Radau", t_eval=t_eval, rtol=1e-8, atol=1e-8 * scale

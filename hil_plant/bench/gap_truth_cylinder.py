@@ -32,6 +32,52 @@ sensor_delay          whole-sample buffering and a first-order lag     pure frac
 sensor_bias_gain      offset, gain and a quadratic non-linearity       offset and gain
 ===================== ================================================ ===============================
 
+Further laws of every effect (``gap_cases_cylinder.CYLINDER_LAWS``; the ``cylinder_laws`` family), each
+its parameters drawn at random per case within the ranges given (at level 1; a case's level scales
+the size), each differing from the library's form and from the table above:
+
+======================================== ========================================== =====================
+effect ~ law                             truth (ranges)                             differs in
+======================================== ========================================== =====================
+valve_dead_band ~ asymmetric_lap         overlap 1.2..2 % on one side, 0..0.4 of it symmetry
+                                         on the other
+valve_dead_band ~ soft_lap               rounded edges over w = 2..4 % of travel    shape: no flat band
+friction_stiction ~ stribeck_exponent    F_x exp(-(|v|/v_s)^d), d = 0.4..0.75,      scaling, no state
+                                         40..80 N, v_s = 5..20 mm/s
+friction_stiction ~ asymmetric           50..90 N one way, 0..0.4 of it the other,  symmetry
+                                         exponential decay
+bulk_modulus ~ rod_side_air              free air 4..8 % in the rod side alone,     where: one chamber
+                                         polytropic n = 1..1.4
+bulk_modulus ~ hose_wall                 hose wall compliance C_h / (1 + p/p_h),    dependence on p
+                                         0.7..1.8 x the bore side's oil at 30 bar
+valve_dynamics ~ second_order            an underdamped pilot stage (15..30 Hz /    order, resonance
+                                         level, zeta 0.25..0.5) before the spool
+valve_dynamics ~ hysteresis              pilot hysteresis 0.5..1 % wide, lag 1..3   memory
+                                         ms outside the band
+leakage_change ~ turbulent_port_a        turbulent bore side to tank leak, 1.5..3   where and scaling
+                                         e-5 m^3/s at 30 bar
+leakage_change ~ power_seal              piston seal leak of exponent 0.55..0.85,   scaling (exponent)
+                                         1.5..3e-5 m^3/s at 30 bar
+supply_pressure_droop ~ power_limited    a power-controlled pump, corner 35..55 %   scaling: q = P/p
+                                         of its delivery at the relief setting
+supply_pressure_droop ~ relief_override  a soft relief spring: override + 8..18     the relief's law,
+                                         bar, the full-flow pressure kept           linear in its flow
+load_friction ~ maxwell_slip             three elasto-plastic elements, 40..80 N,   three elements
+                                         middle yield travel 0.1..0.5 mm
+load_friction ~ pressure_loaded          Bouc-Wen n = 2, yield force 40..80 N at 40 dependence on p
+                                         bar of chamber pressures (their sum)
+drive_current_noise ~ chopper            triangle ripple 0.4..0.8 % at 60..140 Hz   shape, frequency
+drive_current_noise ~ proportional       a ripple of 15..30 % of the command at 50  amplitude follows
+                                         or 60 Hz                                   the drive
+sensor_delay ~ lag                       first-order lags: velocity 4..10 ms, p_b   dynamics: a lag
+                                         2..6 ms
+sensor_delay ~ position_delay            delays of 4..10 ms on position and p_b     where
+sensor_bias_gain ~ saturating            p_b: tanh(c p)/c, c = 1/120..1/60 per bar, shape
+                                         offset 0.3..1 bar
+sensor_bias_gain ~ position_scale        position gain 1 +- 2..5 %, offset +-0.3..1 where: the position
+                                         mm
+======================================== ========================================== =====================
+
 The nominal part is written independently (Hancu 2005 eqs. 5-13): the orifice regularised as
 dp / (dp^2 + d^2)^(1/4) with d = 0.3 bar (the library: a laminar blend below 0.1 bar), the relief
 valve a smoothed ramp of its own, the Coulomb friction v / sqrt(v^2 + v_r^2) (the library: tanh),
@@ -40,7 +86,8 @@ at 10 kHz, interpolated linearly; the load mass is a constant of the run.
 
 States (index: name, unit): 0 pilot command (%), 1 spool (fraction), 2 position (m), 3 velocity
 (m/s), 4 p1 and 5 p2 (bore and rod side, Pa gauge), 6 supply pressure (Pa), 7 the LuGre bristle
-deflection (m), 8 the load's Bouc-Wen state (-1..1).
+deflection (m), 8 the load's Bouc-Wen state (-1..1), 9 the second-order pilot's speed (%/s), 10-12
+the Maxwell-slip elements (-1..1).
 """
 
 from __future__ import annotations
@@ -52,11 +99,27 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from hil_plant.bench.gap_truth import TABLE_STEP_S, _g, _interp, _opening, _stiffness
+from hil_plant.bench.gap_truth import (
+    SLIP_ANGLES,
+    SLIP_SHARES,
+    TABLE_STEP_S,
+    _drive_ripple,
+    _g,
+    _hysteresis_rate,
+    _interp,
+    _lapped_opening,
+    _power_flow,
+    _power_limited_flow,
+    _slip_rate,
+    _stiffness,
+    _stribeck_excess,
+    _with_hose,
+)
 from hil_plant.models.base import FloatArray
 
 FINE_STEP_S = 5.0e-6
-N_STATES = 9
+N_STATES = 13
+SLIP_STATES = (10, 11, 12)
 #: the readings the cylinder rig logs, and what its transducers add: (noise sigma, quantisation step)
 TRANSDUCERS = {
     "spool_pos_pct": (0.05, 0.01),
@@ -122,6 +185,53 @@ class CylinderTruthParams:
     # isothermal (V = V_0 p_0 / p), the bladder empty below its precharge p_0
     accumulator_gas_m3: float = 0.0
     accumulator_precharge_Pa: float = 30.0e5
+    # ---- the laws of the ``cylinder_laws`` family (``gap_cases_cylinder.CYLINDER_LAWS``; the second
+    # table above), each off at its default
+    # valve_dead_band ~ asymmetric_lap, ~ soft_lap: the negative side's overlap (< 0: the positive
+    # side's), the width of rounded metering edges (fractions of the travel; 0: sharp)
+    lap_negative: float = -1.0
+    soft_lap: float = 0.0
+    # friction_stiction ~ stribeck_exponent, ~ asymmetric: a static map's breakaway excess (0: none),
+    # its Stribeck speed and decay exponent, and its excess retracting (< 0: the extending one)
+    stribeck_excess_N: float = 0.0
+    stribeck_speed_m_s: float = 0.01
+    stribeck_exponent: float = 1.0
+    stribeck_excess_reverse_N: float = -1.0
+    # bulk_modulus ~ rod_side_air: free air in the rod-side chamber alone, and its polytropic
+    # exponent; ~ hose_wall: the chambers' hoses' wall compliance at zero gauge pressure (m^3/Pa) and
+    # the pressure at which it halves
+    air_rod_fraction: float = 0.0
+    air_exponent: float = 1.4
+    hose_compliance_m3_Pa: float = 0.0
+    hose_stiffening_Pa: float = 30.0e5
+    # valve_dynamics ~ second_order: an underdamped pilot stage before the first-order spool (its
+    # natural frequency, rad/s; 0: none) and damping; ~ hysteresis: the pilot's magnetic
+    # hysteresis, its full width (%) and lag outside it
+    spool_wn_rad_s: float = 0.0
+    spool_zeta: float = 0.5
+    hysteresis_pct: float = 0.0
+    hysteresis_tau_s: float = 2.0e-3
+    # leakage_change ~ turbulent_port_a: a turbulent leak from the bore side to tank; ~ power_seal:
+    # a piston seal's leak of exponent seal_exponent; each the flow at leak_match_Pa (0: none)
+    port_a_leak_m3_s: float = 0.0
+    seal_power_m3_s: float = 0.0
+    seal_exponent: float = 0.7
+    leak_match_Pa: float = 30.0e5
+    # supply_pressure_droop ~ power_limited: a power-controlled pump's corner power (0: none)
+    # (~ relief_override changes the relief valve's own crack and override)
+    pump_power_W: float = 0.0
+    # drive_current_noise ~ chopper, ~ proportional: a triangle ripple (%, Hz), a ripple of a share
+    # of the command (its frequency)
+    chopper_pct: float = 0.0
+    chopper_hz: float = 90.0
+    ripple_fraction: float = 0.0
+    ripple_hz: float = 60.0
+    # load_friction ~ maxwell_slip: three elasto-plastic elements, their total yield force (0: none)
+    # and the middle one's yield travel; ~ pressure_loaded: a seal's yield force growing with the
+    # chambers' pressures, N/Pa
+    slip_yield_N: float = 0.0
+    slip_travel_m: float = 3.0e-4
+    load_yield_per_Pa: float = 0.0
 
 
 def _array(p: CylinderTruthParams) -> FloatArray:
@@ -168,8 +278,34 @@ _F = {f.name: i for i, f in enumerate(dataclasses.fields(CylinderTruthParams))}
     LINET,
     ACCV,
     ACCP,
+    LAPN,
+    SOFT,
+    SEXC,
+    SSPD,
+    SEXP,
+    SREV,
+    AIRB,
+    AIRN,
+    HOSEC,
+    HOSEP,
+    SPWN,
+    SPZETA,
+    HYST,
+    HYSTT,
+    PORTA,
+    SEALP,
+    SEALN,
+    LEAKM,
+    PPOW,
+    CHOP,
+    CHOPHZ,
+    RIPF,
+    RIPHZ,
+    SLIP,
+    SLIPX,
+    LOADP,
 ) = range(len(_F))
-assert len(_F) == 38
+assert len(_F) == 64
 
 
 @njit(cache=True)
@@ -208,9 +344,20 @@ def cylinder_truth_derivative(
     if p[MAINS] > 0.0:
         w = 2.0 * math.pi * p[MAINSHZ] * t
         u += p[MAINS] * (math.sin(w) + 0.3 * math.sin(2.0 * w + 1.1))
+    if p[CHOP] > 0.0 or p[RIPF] > 0.0:
+        u += _drive_ripple(t, u, p[CHOP], p[CHOPHZ], p[RIPF], p[RIPHZ])
     u = max(-100.0, min(100.0, u))
+    dx[9] = 0.0
     if p[PILOT] > 0.0:
         dx[0] = (u - x[0]) / p[PILOT]
+        drive = x[0]
+    elif p[HYST] > 0.0:
+        dx[0] = _hysteresis_rate(u, x[0], 0.5 * p[HYST], p[HYSTT])
+        drive = x[0]
+    elif p[SPWN] > 0.0:
+        # an underdamped pilot stage (second order: x[0] its position, x[9] its speed) drives the spool
+        dx[0] = x[9]
+        dx[9] = p[SPWN] * p[SPWN] * (u - x[0]) - 2.0 * p[SPZETA] * p[SPWN] * x[9]
         drive = x[0]
     else:
         dx[0] = 0.0
@@ -222,7 +369,7 @@ def cylinder_truth_derivative(
 
     spool = max(-1.0, min(1.0, x[1]))
     y, v, p1, p2, p_pump = x[2], x[3], x[4], x[5], x[6]
-    opening = _opening(spool, p[OVL], p[CLR])
+    opening = _lapped_opening(spool, p[OVL], p[LAPN], p[CLR], p[SOFT])
     kv = p[QN] / math.sqrt(p[DPN])
     p_port = _line_port_pressure(p_pump, kv * abs(opening), p1 if opening >= 0.0 else p2, p[LINEL], p[LINET])
     if opening >= 0.0:
@@ -248,12 +395,22 @@ def cylinder_truth_derivative(
     if p[SEAL] > 0.0:
         dp = p1 - p2
         seal = p[SEAL] * dp * (1.0 + abs(dp) / p[SEALT])
+    if p[SEALP] > 0.0:
+        seal += _power_flow(p1 - p2, p[SEALP] / p[LEAKM], p[LEAKM], p[SEALN], 1.0e5)
+    out_a = seal
+    if p[PORTA] > 0.0:
+        out_a = seal + _power_flow(p1, p[PORTA] / p[LEAKM], p[LEAKM], 0.5, 1.0e5)
     vol_1 = p[V01] + p[A1] * min(max(y, 0.0), p[STROKE])
     vol_2 = p[V02] + p[A2] * (p[STROKE] - min(max(y, 0.0), p[STROKE]))
-    dx[4] = _stiffness(p[BETA], p1, p[AIR]) / vol_1 * (q_a + leak_a - p[A1] * v - seal)
+    air_2 = p[AIRB] if p[AIRB] > 0.0 else p[AIR]
+    stiff_1 = _with_hose(_stiffness(p[BETA], p1, p[AIR], p[AIRN]) / vol_1, p1, p[HOSEC], p[HOSEP])
+    stiff_2 = _with_hose(_stiffness(p[BETA], p2, air_2, p[AIRN]) / vol_2, p2, p[HOSEC], p[HOSEP])
+    dx[4] = stiff_1 * (q_a + leak_a - p[A1] * v - out_a)
     # q_b counts flow out of B for a positive opening; a negative opening feeds B (q_b < 0)
-    dx[5] = _stiffness(p[BETA], p2, p[AIR]) / vol_2 * (-q_b + leak_b + p[A2] * v + seal)
+    dx[5] = stiff_2 * (-q_b + leak_b + p[A2] * v + seal)
     pump = p[QS] * (1.0 - p[WEAR] * max(p_pump, 0.0) / p[CRACK])
+    if p[PPOW] > 0.0:
+        pump = _power_limited_flow(p_pump, p[PPOW], pump)
     node = _stiffness(p[BETA], p_pump, p[AIR]) / p[VS]
     if p[ACCV] > 0.0 and p_pump > p[ACCP]:
         # the gas's compliance -dV/dp = V_0 p_0 / p^2 (absolute) beside the oil's
@@ -270,14 +427,28 @@ def cylinder_truth_derivative(
     else:
         dx[7] = 0.0
         friction = p[FC] * v / math.sqrt(v * v + p[VREG] * p[VREG]) + p[VISC] * v
+        if p[SEXC] > 0.0 or p[SREV] > 0.0:
+            excess = _stribeck_excess(v, p[SEXC], p[SREV], p[SSPD], p[SEXP])
+            friction += excess * v / math.sqrt(v * v + p[VREG] * p[VREG])
     load = 0.0
-    if p[LOADY] > 0.0:
+    if p[LOADY] > 0.0 or p[LOADP] > 0.0:
         zl = x[8]
         sign = 1.0 if v * zl >= 0.0 else -1.0
         dx[8] = v / p[LOADX] * (1.0 - (0.25 * sign + 0.75) * zl * zl)
-        load = p[LOADY] * zl
+        yield_N = p[LOADY]
+        if p[LOADP] > 0.0:
+            # a seal whose contact force grows with the pressures it seals
+            yield_N += p[LOADP] * (max(p1, 0.0) + max(p2, 0.0))
+        load = yield_N * zl
     else:
         dx[8] = 0.0
+    for k in range(3):
+        dx[SLIP_STATES[k]] = 0.0
+    if p[SLIP] > 0.0:
+        for k in range(3):
+            z_k = x[SLIP_STATES[k]]
+            dx[SLIP_STATES[k]] = _slip_rate(v, z_k, p[SLIPX] * SLIP_ANGLES[k])
+            load += p[SLIP] * SLIP_SHARES[k] * z_k
     stop = 0.0
     if y < 0.0:
         stop = -1.0e8 * y - 5.0e4 * v

@@ -52,8 +52,9 @@ def _gap_arguments(parser: argparse.ArgumentParser) -> None:
         default="all",
         help="the case family: hst (the rig settled), hst_starts (from rest or mid-motion), "
         "hst_model_form (a model-form difference beside an effect), cylinder, hst_forms (effects "
-        "in their other physical families), cylinder_forms (the same on the cylinder); default all, "
-        "each scored on its own too",
+        "in their other physical families), cylinder_forms (the same on the cylinder), hst_laws and "
+        "cylinder_laws (each effect in further laws, drawn per case); default all, each scored on its "
+        "own too",
     )
     parser.add_argument(
         "--cases", type=int, help="run about this many of the default cases, spread evenly (default: all)"
