@@ -574,8 +574,8 @@ def _law_cases(
 
 def law_cases(seed: int = 0) -> list[Case]:
     """The hst rig with each effect in each of its further laws (``LAWS``), parameters drawn per case,
-    and five clean rigs; settled, from rest and mid-motion starts."""
-    return _law_cases(LAWS, 5, "", seed + 3000, "hst_laws", STARTS, seed)
+    and six clean rigs; settled, from rest and mid-motion starts."""
+    return _law_cases(LAWS, 6, "", seed + 3000, "hst_laws", STARTS, seed)
 
 
 def cylinder_law_cases(seed: int = 0) -> list[Case]:
