@@ -214,9 +214,10 @@ def _asymmetric_stiction(
 def _hose_wall(
     level: float, rng: np.random.Generator, p: TruthParams, s: SensorModel
 ) -> tuple[TruthParams, SensorModel]:
-    # the hoses' compliance at 50 bar 0.7..1.8 times the port volume's own (1 / (Kpm hose_ratio))
+    # the hoses' compliance at 50 bar 3..8 times the port volume's own oil's (1 / (Kpm hose_ratio)):
+    # a rubber hose's effective bulk modulus is a few hundred MPa, the oil's 1.5 GPa
     stiffening = _u(rng, 30.0e5, 80.0e5)
-    at_50_bar = level * _u(rng, 0.7, 1.8) / (p.Kpm * p.hose_ratio)
+    at_50_bar = level * _u(rng, 3.0, 8.0) / (p.Kpm * p.hose_ratio)
     return _r(
         p, hose_compliance_m3_Pa=at_50_bar * (1.0 + 50.0e5 / stiffening), hose_stiffening_Pa=stiffening
     ), s

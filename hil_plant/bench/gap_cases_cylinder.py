@@ -228,7 +228,7 @@ CYLINDER_LAWS: dict[tuple[str, str], CylinderLaw] = {
     ),
     ("load_friction", "pressure_loaded"): _pressure_loaded,
     ("drive_current_noise", "chopper"): lambda level, rng, p, s: (
-        _r(p, chopper_pct=level * _u(rng, 0.4, 0.8), chopper_hz=_u(rng, 60.0, 140.0)),
+        _r(p, chopper_pct=level * _u(rng, 2.0, 3.5), chopper_hz=_u(rng, 30.0, 80.0)),
         s,
     ),
     ("drive_current_noise", "proportional"): lambda level, rng, p, s: (

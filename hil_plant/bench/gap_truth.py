@@ -78,8 +78,8 @@ piston_ripple ~ pump_unit             the loading pump's kinematic ripple, 5 or 
 bulk_modulus ~ inlet_air              free air 3..6 % in the motor inlet port    where: one port
                                       alone, polytropic n = 1..1.4
 bulk_modulus ~ hose_wall              hose wall compliance in series, C_h / (1   dependence on p
-                                      + p/p_h), 0.7..1.8 x the port's oil at 50
-                                      bar, p_h = 30..80 bar
+                                      + p/p_h), 3..8 x the port's oil at 50 bar,
+                                      p_h = 30..80 bar
 line_dynamics ~ inlet_line            inertance 4..8e8 kg/m^4 in the inlet line, where: one line
                                       the return line 0.03..0.15 of it
 line_dynamics ~ turbulent             3..6e8 kg/m^4, loss turbulent, 2..5 bar at scaling of the loss

@@ -66,7 +66,8 @@ load_friction ~ maxwell_slip             three elasto-plastic elements, 40..80 N
                                          middle yield travel 0.1..0.5 mm
 load_friction ~ pressure_loaded          Bouc-Wen n = 2, yield force 40..80 N at 40 dependence on p
                                          bar of chamber pressures (their sum)
-drive_current_noise ~ chopper            triangle ripple 0.4..0.8 % at 60..140 Hz   shape, frequency
+drive_current_noise ~ chopper            triangle (dither) ripple 2..3.5 % at 30..80 shape, frequency
+                                         Hz
 drive_current_noise ~ proportional       a ripple of 15..30 % of the command at 50  amplitude follows
                                          or 60 Hz                                   the drive
 sensor_delay ~ lag                       first-order lags: velocity 4..10 ms, p_b   dynamics: a lag
