@@ -167,6 +167,60 @@ class MeasuredRun:
         )
 
 
+#: a logged input's change between two samples is a jump, not a smooth slope, where it is more than
+#: this many times the larger of the changes either side of it (``interval_inputs``)
+JUMP_RATIO = 3.0
+
+
+def interval_inputs(samples: FloatArray, readings: FloatArray) -> FloatArray:
+    """Each sample interval's inputs of a log sampled slower than the model is integrated: rows =
+    samples, columns = inputs (``samples``) and readings scaled to their ranges (``readings``); row k
+    drives the interval from sample k to k + 1.
+
+    A smooth input (a sweep, a ramp, a controller's output between its setpoint's steps) is the
+    mean of the samples either side of the interval: held from the sample that shows it, a sweep
+    would reach the model half a sample late. A jump (a change more than ``JUMP_RATIO`` times the
+    changes either side of it: a command step, a load valve switched) came at a time within the
+    interval that the inputs do not say, and the readings do: a step at the sample that first shows
+    it (a bench whose command steps at the ticks of the clock that logs it) has the readings there
+    still on their way before it, one within the interval has them bent off that way already. The
+    share of the interval after the step is the readings' bend at that sample over their bends
+    there and at the next one (``_share_after_jump``). Spread over the whole interval, a step at the
+    sample acted half a sample early: on the hst's pressures, which follow a step of the valve
+    within that half sample, one sample 70 bar off the log at every step of a 200 Hz log."""
+    found = np.array(samples, dtype=np.float64, copy=True)
+    if found.shape[0] < 2:
+        return found
+    change = np.abs(np.diff(samples, axis=0))
+    before = np.vstack([np.zeros((1, change.shape[1])), change[:-1]])
+    after = np.vstack([change[1:], np.zeros((1, change.shape[1]))])
+    jump = change > JUMP_RATIO * np.maximum(before, after)
+    share = np.full(change.shape[0], 0.5)
+    for k in np.nonzero(np.any(jump, axis=1))[0]:
+        share[k] = _share_after_jump(readings, int(k))
+    found[:-1] = np.where(
+        jump, samples[:-1] + share[:, None] * (samples[1:] - samples[:-1]), 0.5 * (samples[:-1] + samples[1:])
+    )
+    return found
+
+
+def _share_after_jump(readings: FloatArray, k: int) -> float:
+    """The share of interval k (samples k to k + 1) after an input's jump in it: the readings' bend
+    off their line at sample k + 1 (y[k+1] - 2 y[k] + y[k-1], summed over the readings in absolute
+    value) over that bend and the next one at k + 2. Nothing bent before the next sample: the jump
+    came at it (0); bent there already and on a line after: early in the interval (towards 1).
+    Half where the run's ends or the readings leave it open."""
+    if k < 1 or k + 2 >= readings.shape[0]:
+        return 0.5
+    stretch = readings[k - 1 : k + 3]
+    bends = np.abs(stretch[2:] - 2.0 * stretch[1:-1] + stretch[:-2])
+    bends = bends[:, np.all(np.isfinite(bends), axis=0)]
+    at, next_ = float(np.sum(bends[0])), float(np.sum(bends[1]))
+    if not at + next_ > 0.0:
+        return 0.5
+    return at / (at + next_)
+
+
 def _open_text(path: Path) -> io.TextIOBase:
     if path.suffix == ".gz":
         return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8")

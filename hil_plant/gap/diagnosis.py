@@ -167,7 +167,8 @@ def _notes(plant: GapPlant, runs: Sequence[MeasuredRun], evaluator: Evaluator) -
         notes.append(
             f"logged every {slowest * 1e3:g} ms, slower than the fits' {plant.fit_step_s * 1e3:g} ms"
             f" step: integrated in {substeps} sub-steps per sample, each"
-            " interval driven by the mean of the inputs either side; where within a sample a command"
-            " stepped is not known, and the transients after steps may carry a gap of that alone"
+            " interval driven by the mean of the inputs either side, and a command's step placed"
+            " within its sample where the readings' response puts it; the transients after steps"
+            " may carry a gap of that estimate alone"
         )
     return notes

@@ -24,7 +24,8 @@ readings have been?". :class:`Evaluator` answers it on one compiled plant (the a
 
 A log sampled slower than the fits' step (``GapPlant.fit_step_s``, 1 ms) is integrated in as many
 sub-steps per sample as keep each within it, and each sample interval's inputs are the mean of the
-samples either side of it (``Evaluator.substeps_for``, ``_input_matrix``).
+samples either side of it where an input is smooth, and where it jumps the share of the interval
+after the jump that the readings' response shows (``Evaluator.substeps_for``, ``data.interval_inputs``).
 
 Output effects (``sensor_delay``, ``sensor_bias_gain``) are applied to the simulated readings after
 the simulation; their parameters are named ``delay:<signal>`` (s), ``gain:<signal>`` (1) and
@@ -46,7 +47,7 @@ import numpy as np
 
 from hil_plant.effects.sensor_bias_gain import calibrated
 from hil_plant.effects.sensor_delay import delayed
-from hil_plant.gap.data import MeasuredRun
+from hil_plant.gap.data import MeasuredRun, interval_inputs
 from hil_plant.gap.metrics import signal_range
 from hil_plant.gap.plants import RUN_TIME, GapPlant
 from hil_plant.models.base import FloatArray, ModelParams
@@ -212,12 +213,12 @@ class Evaluator:
             else:
                 columns.append(np.full(run.n, default))
         matrix = np.ascontiguousarray(np.column_stack(columns), dtype=np.float64)
-        if self.substeps_for(run.dt_s) > 1 and run.n > 1:
-            # a slow log's sample is held over its interval as the mean of the samples either side:
-            # a command step the log shows at one sample came, on average, half a sample before it,
-            # and held from that sample on it would reach the model that late (2.5 ms at 200 Hz,
-            # longer than the servo valve's own lag; at 1 kHz 0.5 ms, and a sample is held as is)
-            matrix[:-1] = 0.5 * (matrix[:-1] + matrix[1:])
+        if self.substeps_for(run.dt_s) > 1:
+            # a slow log's interval is driven by the mean of the samples either side where an input
+            # is smooth, and where it jumps from the time within it that the readings' response
+            # gives (``data.interval_inputs``); at 1 kHz a sample is held as is
+            scaled = [run.readings[s] / signal_range(run.readings[s], s) for s in self.signals]
+            return interval_inputs(matrix, np.column_stack(scaled) if scaled else np.zeros((run.n, 0)))
         return matrix
 
     def _start_plan(self, run: MeasuredRun, allowed: Sequence[str] | None) -> _StartPlan:
