@@ -337,3 +337,53 @@ def test_a_shaft_logged_still_starts_with_its_bristles_holding_the_net_torque() 
     assert x0[names.index("bristle_torque_Nm")] == pytest.approx(held_Nm, abs=0.05)
     model = evaluator.run_readings(0, bristles)
     assert float(np.max(np.abs(model["speed_rad_s"]))) < 0.01
+
+
+#: the load's hysteretic friction (load_friction, Bouc-Wen): a 10 N m yield after 0.05 rad
+LOAD_YIELD = {"gap_load_yield_Nm": 10.0, "gap_load_yield_angle_rad": 0.05}
+
+
+def test_a_shaft_logged_still_starts_with_its_load_holding_the_net_torque() -> None:
+    # the hst's motor stopped by a 0.1 mA current after a 5 mA run, its load's yield holding the
+    # valve's small torque: the Bouc-Wen state z is balanced so that the load holds the net torque
+    # (|z| <= 1), as the bristles are. Its own rate says nothing of it at rest (z' = 0 at w = 0),
+    # and left at zero the shaft would turn in its first milliseconds where the log has it still
+    signals = ["p_motor_in_bar", "p_motor_out_bar", "p_pump_bar", "speed_rad_s", "flow_in_lpm"]
+    total, n = 4000, 400
+    current = np.full(total, 0.1)
+    current[:500] = 5.0
+    inputs = {"valve_current_mA": current, "load_resistance_Nsm5": np.full(total, 5e9)}
+    plant = gap_plant("hst")
+    blank = MeasuredRun("blank", _time_s(total), inputs, {s: np.zeros(total) for s in signals})
+    generator = Evaluator(plant, HstParams(), [blank], signals, start_readings=[])
+    states, readings = generator.simulate_run(0, generator.param_array(LOAD_YIELD))
+    names, outputs = plant.model.state_names, plant.model.output_names
+    held_z = states[-n, names.index("load_z")]
+    assert 0.05 < abs(held_z) < 0.9 and abs(states[-n, names.index("omega_rad_s")]) < 2e-3
+    logged = {s: readings[-n:, outputs.index(s)].copy() for s in signals}
+    run = MeasuredRun("still", _time_s(n), {k: v[-n:] for k, v in inputs.items()}, logged)
+    evaluator = Evaluator(plant, HstParams(), [run], signals)
+    x0 = evaluator.initial_state(0, evaluator.param_array(LOAD_YIELD))
+    assert x0[names.index("load_z")] == pytest.approx(held_z, abs=0.02)
+    model = evaluator.run_readings(0, LOAD_YIELD)
+    assert float(np.max(np.abs(model["speed_rad_s"] - run.readings["speed_rad_s"]))) < 0.05
+    # the form off: z carries nothing
+    assert evaluator.initial_state(0, evaluator.base)[names.index("load_z")] == 0.0
+
+
+def test_a_shaft_logged_turning_starts_with_its_load_sliding() -> None:
+    # turning at a constant 5 mA: the load slides, z at its sliding value sign(w) = 1, not balanced
+    # to whatever holds the measured speed's rate at zero
+    signals = ["p_motor_in_bar", "p_motor_out_bar", "p_pump_bar", "speed_rad_s", "flow_in_lpm"]
+    n = 300
+    inputs = {"valve_current_mA": np.full(n, 5.0), "load_resistance_Nsm5": np.full(n, 5e9)}
+    plant = gap_plant("hst")
+    blank = MeasuredRun("blank", _time_s(n), inputs, {s: np.zeros(n) for s in signals})
+    settled = Evaluator(plant, HstParams(), [blank], signals, start_readings=[]).run_readings(0, LOAD_YIELD)
+    run = MeasuredRun("turning", _time_s(n), inputs, {s: np.array(v) for s, v in settled.items()})
+    evaluator = Evaluator(plant, HstParams(), [run], signals)
+    x0 = evaluator.initial_state(0, evaluator.param_array(LOAD_YIELD))
+    assert run.readings["speed_rad_s"][0] > 10.0
+    assert x0[plant.model.state_names.index("load_z")] == 1.0
+    model = evaluator.run_readings(0, LOAD_YIELD)
+    assert float(np.max(np.abs(model["speed_rad_s"] - run.readings["speed_rad_s"]))) < 0.05

@@ -199,11 +199,13 @@ class Balance:
     ``limit(x, p, index)`` of zero (the most it carries before the drive slides). The state's own
     equation cannot say it there: at rest the bristles' rate is zero whatever their force, and a
     guess a newton off sets a drive that the log shows creeping at breakaway moving in its first
-    second."""
+    second. ``sliding(x, p, index)``, where given: the state's value while the drive slides (a
+    hysteresis state at its sliding value), nan where it does not, and the state is balanced."""
 
     state: str  # the effect state's role
     steadied: str  # the role of the rig state whose rate it zeroes
     limit: Callable[[FloatArray, FloatArray, Mapping[str, int]], float]
+    sliding: Callable[[FloatArray, FloatArray, Mapping[str, int]], float] | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -578,6 +580,10 @@ def _balancer(
         dxdt = np.empty(x.size)
         for balance in balances:
             held, steadied = bindings[balance.state], bindings[balance.steadied]
+            slides = math.nan if balance.sliding is None else float(balance.sliding(x, p, bindings))
+            if math.isfinite(slides):
+                x[held] = slides
+                continue
             bound = abs(float(balance.limit(x, p, bindings)))
             step = scales[held]
             # the steadied state's rate is affine in a force it carries: one secant step finds the
