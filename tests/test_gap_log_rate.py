@@ -17,7 +17,7 @@ import pytest
 from cylinder_log import cylinder_inputs
 from gap_quick import QUICK
 
-from hil_plant.bench.gap_cases import case_data, family_cases
+from hil_plant.bench.gap_cases import Case, case_data, family_cases
 from hil_plant.gap.data import MeasuredRun, interval_inputs
 from hil_plant.gap.diagnosis import diagnose
 from hil_plant.gap.evaluate import Evaluator
@@ -156,3 +156,17 @@ def test_the_hst_model_logged_at_200_hz_follows_its_valve_steps_as_at_1_khz() ->
     spread = evaluator.run_readings(0, {})
     spread_error = nrmse(logged.readings["p_motor_in_bar"], spread["p_motor_in_bar"], name="p_motor_in_bar")
     assert spread_error > 5.0 * errors["p_motor_in_bar"], (spread_error, errors)
+
+
+def test_a_clean_hst_logged_at_500_hz_has_no_gap() -> None:
+    # the benchmark's hst (its truth simulator, its noise, its valve stepped at the log's ticks),
+    # every other sample kept. Each step spread over the interval before it, the re-fit left 0.8 %
+    # on the motor's pressures and sensor_delay ranked first
+    case = Case("none", (), 0)
+    data = case_data(case, fit_s=8.0, held_s=4.8)
+    runs = [_decimated(run, 2) for run in data.runs]
+    diagnosis = diagnose(gap_plant("hst"), data.config, runs, QUICK)
+    assert diagnosis.verdict == "no_gap", (
+        [r.effects for r in diagnosis.ranking],
+        diagnosis.gap_nominal_refit,
+    )
