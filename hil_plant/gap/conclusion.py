@@ -1,7 +1,8 @@
 """The diagnosis's last stage: every fit ranked on held-out data, the verdict, and what it leaves.
 
 The fits are ordered and the verdict given by ``rank``; where there is a gap, the entries the data
-cannot tell apart are named, and the model-form floor is found: per signal and regime, the held-out
+cannot tell apart are named, where nothing explains it the most likely effect is (``rank.most_likely``),
+and the model-form floor is found: per signal and regime, the held-out
 gap the explanation leaves (or the baseline, with none) above ``Options.no_gap_excess``. The report's
 held-out traces are simulated here too: measured, config model, baseline, and the best entry.
 """
@@ -16,7 +17,16 @@ from typing import Any
 from hil_plant.gap.data import MeasuredRun
 from hil_plant.gap.evaluate import Evaluator, Segment
 from hil_plant.gap.options import Options
-from hil_plant.gap.rank import Entry, HeldOut, indistinguishable, ranking_order, remainder, verdict
+from hil_plant.gap.rank import (
+    Entry,
+    HeldOut,
+    Likely,
+    indistinguishable,
+    most_likely,
+    ranking_order,
+    remainder,
+    verdict,
+)
 from hil_plant.gap.refit import Refit
 from hil_plant.gap.regimes import BoolArray
 from hil_plant.gap.start import Start
@@ -32,6 +42,7 @@ class Conclusion:
     indistinguishable: list[list[str]]
     model_floor: list[dict[str, Any]]  # ``model_floor``
     traces: dict[str, Any]  # ``held_out_traces``
+    likely: Likely | None = None  # ``rank.most_likely``
 
 
 def conclude(start: Start, refit: Refit, entries: Sequence[Entry], options: Options) -> Conclusion:
@@ -40,15 +51,17 @@ def conclude(start: Start, refit: Refit, entries: Sequence[Entry], options: Opti
     ranking = ranking_order(entries)
     result = verdict(ranking, held, start.floors, options.no_gap_excess)
     gap = result != "no_gap"
+    pairs = indistinguishable(ranking, held) if gap else []
     return Conclusion(
         ranking=ranking,
         verdict=result,
-        indistinguishable=indistinguishable(ranking, held) if gap else [],
+        indistinguishable=pairs,
         model_floor=model_floor(ranking, held, options.no_gap_excess) if gap else [],
         traces=held_out_traces(
             start.evaluator, start.runs, start.held_segments, start.nominal_readings, refit.values, ranking,
             start.regimes,
         ),
+        likely=most_likely(ranking, result, pairs, held, options.min_closed_excess),
     )  # fmt: skip
 
 

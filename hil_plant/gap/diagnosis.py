@@ -146,6 +146,7 @@ def _result(
         screen=candidates,
         ranking=conclusion.ranking,
         verdict=conclusion.verdict,
+        likely=conclusion.likely,
         model_floor=conclusion.model_floor,
         indistinguishable=conclusion.indistinguishable,
         not_applicable=dict(plant.not_applicable),

@@ -30,9 +30,24 @@ least ``min_closed`` (as a combined NRMSE) and, on one signal at least, more tha
 energy it closes, and most of what it leaves above ``no_gap_excess`` lives
 in cells where it does not act: the remainder is elsewhere, and is named (``remainder_cells``).
 
+An entry has a *size* (``Entry.sized``) when at least one of its magnitudes is held away from its
+null by the data: its fitted value is not the null, and its 95 % interval does not hold the null
+(``holds_null``). An entry without one explains nothing, whatever it closes: what it closes is its
+nominal parameters' re-fit, fitted beside it. It cannot qualify, partly qualify or be the most
+likely effect, and it ranks after every entry with a size.
+
 Verdict: ``no_gap`` when every signal's held-out excess after the nominal re-fit is below
 ``no_gap_excess``; ``explained`` when the best entry qualifies; ``partly_explained`` when none
 qualifies but one partly qualifies; ``unexplained`` otherwise.
+
+Most likely (``most_likely``): where the verdict is ``unexplained``, the entry ranked first is named
+as the most likely effect, in a form the library does not have, when it closes much of the gap:
+at least ``LIKELY_SHARE`` of the excess held-out gap and ``min_closed`` of it in absolute terms,
+with a size beyond its tolerance, and at least ``LIKELY_LEAD_PCT`` points more than any other
+entry (the others, those without a size among them, show what the nominal parameters re-fitted
+beside any effect close), and the data can tell it from each of them (``indistinguishable``).
+What it leaves is its own: the share of the excess it does not close, and the cells
+(signal, regime) where that remainder stands above ``no_gap_excess``.
 """
 
 from __future__ import annotations
@@ -52,6 +67,16 @@ from hil_plant.models.base import FloatArray
 
 ACTS_SHARE = 0.25
 VERDICTS = ("no_gap", "explained", "partly_explained", "unexplained")
+#: The share of the excess held-out gap the first entry must close to be named the most likely
+#: effect (``most_likely``): half is an explanation (``Options.explained_share``); a quarter is
+#: what a real effect in another law than the library's still closes where the library's form of
+#: it is right in kind (its sign, its regime, its signals) and wrong in shape, and more than the
+#: nominal parameters re-fitted beside a wrong effect close (a few percent to a fifth)
+LIKELY_SHARE = 0.25
+#: Points of the excess held-out gap by which the most likely effect must close more than any other
+#: entry: an effect that leads the next by less is one of several the data leave open, as a pair
+#: must beat its better single by ``Options.pair_margin_pct``, the same ten points
+LIKELY_LEAD_PCT = 10.0
 
 
 @dataclass
@@ -129,6 +154,8 @@ class Entry:
     worse_elsewhere: float = field(default=0.0, metadata=json_field(omit=True))  # added where it does not
     # its fit stopped on the evaluation budget, still descending
     fit_budget_spent: bool = field(default=False, metadata=json_field(omit=True))
+    # a magnitude held away from its null by the data (module docstring; set by ``finish``)
+    sized: bool = field(default=True, metadata=json_field(key="size_beyond_null"))
 
     @property
     def name(self) -> str:
@@ -191,6 +218,37 @@ def within_tolerance(values: Mapping[str, float], params: Sequence[FitParam]) ->
     return all(abs(values.get(p.name, p.null) - p.null) <= p.tolerance for p in magnitudes)
 
 
+def holds_null(low: float, high: float, null: float, search: tuple[float, float]) -> bool:
+    """True when the interval ``[low, high]`` of a magnitude holds its null, or reaches the end of
+    the range the fit searches (``search``) that lies towards a null outside it (an inertance
+    searched from 1e6 kg/m^4 up, whose null is 0): the data would take the effect away as readily
+    as keep it. False where the interval is not finite: it says nothing either way."""
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return False
+    lowest, highest = search
+    if null < lowest:
+        return low <= lowest
+    if null > highest:
+        return high >= highest
+    return low <= null <= high
+
+
+def has_size(
+    values: Mapping[str, float], ci: Mapping[str, tuple[float, float]], params: Sequence[FitParam]
+) -> bool:
+    """True when at least one magnitude of the effect is held away from its null: its fitted value
+    is not the null and its 95 % interval does not hold it (``holds_null``). An effect without
+    magnitudes has none to hold away (``within_tolerance`` keeps such an effect from explaining)."""
+    for p in params:
+        if not p.magnitude or p.name not in values:
+            continue
+        value = values[p.name]
+        low, high = ci.get(p.name, (math.nan, math.nan))
+        if value != p.null and not holds_null(low, high, p.null, (p.low, p.high)):
+            return True
+    return not any(p.magnitude for p in params)
+
+
 def remainder(held: HeldOut, no_gap_excess: float) -> list[tuple[str, str]]:
     """The cells whose excess is above ``no_gap_excess``, largest energy first."""
     energy = held.energy()
@@ -241,9 +299,11 @@ def finish(
         for s, v in entry.held_out.per_signal.items()
     }
     entry.within_tolerance = within_tolerance(entry.params, params)
+    entry.sized = has_size(entry.params, entry.ci, params)
     closed = nominal.excess - entry.held_out.excess
     entry.qualifies = (
         not entry.within_tolerance
+        and entry.sized
         and entry.closed_excess_pct >= 100.0 * explained_share
         and closed >= min_closed
     )
@@ -256,6 +316,7 @@ def finish(
     entry.partly = (
         not entry.qualifies
         and not entry.within_tolerance
+        and entry.sized
         and entry.closed_where_acts_pct >= 100.0 * explained_share
         and entry.closed_where_acts >= min_closed
         and entry.closed_where_acts_signal > no_gap_excess
@@ -312,7 +373,8 @@ def verdict(
 
 def ranking_order(entries: Sequence[Entry]) -> list[Entry]:
     """Entries that qualify first, by held-out gap; then those that partly qualify, by what they
-    close where they act; then the rest, by held-out gap, single effects before pairs.
+    close where they act; then the rest with a size beyond their null, then those without (they
+    explain nothing: module docstring), each by held-out gap, single effects before pairs.
 
     A pair that neither qualifies nor partly qualifies has not earned its place (``judge_pair``:
     a transducer's gain and offset beside an effect soak up a little of what any model leaves, so
@@ -324,7 +386,7 @@ def ranking_order(entries: Sequence[Entry]) -> list[Entry]:
             return (0, 0, e.held_out.gap)
         if e.partly:
             return (1, 0, -e.closed_where_acts)
-        return (2, 0 if len(e.effects) == 1 else 1, e.held_out.gap)
+        return (2 if e.sized else 3, 0 if len(e.effects) == 1 else 1, e.held_out.gap)
 
     return sorted(entries, key=key)
 
@@ -366,4 +428,83 @@ def calibration_pair_earns(
         f"a calibration pair must beat the best single effect ({single.name}) clearly on "
         f"{', '.join(touched)}: it leaves {100 * with_pair:.2f} % against {100 * with_single:.2f} % "
         f"NRMSE above the noise there; {single.name} stands"
+    )
+
+
+@dataclass
+class LeftCell:
+    """One cell (signal, regime) where the most likely effect leaves the gap above ``no_gap_excess``."""
+
+    signal: str
+    regime: str
+    excess: float  # NRMSE above the noise floor it leaves there, on the signal's whole span
+    share_of_left: float  # of the energy (time share times excess squared) it leaves in such cells
+
+
+@dataclass
+class Likely:
+    """The most likely effect, in a form the library does not have (module docstring): figures of its
+    own entry, held-out."""
+
+    effect: str
+    closes_pct: float  # of the excess held-out gap (``Entry.closed_excess_pct``)
+    leaves_pct: float  # the rest of it
+    leaves: list[LeftCell]  # where the rest stands above ``no_gap_excess``, largest first
+    next_effect: str | None  # the other effect that closes most
+    lead_pct: float  # points of the excess it closes beyond that one
+
+
+def closes_much(entry: Entry) -> bool:
+    """Whether an entry that does not explain the gap closes much of it: at least ``LIKELY_SHARE``
+    of the excess held-out gap, with a size beyond its null and its tolerance."""
+    return (
+        not (entry.qualifies or entry.partly or entry.within_tolerance)
+        and entry.sized
+        and entry.closed_excess_pct >= 100.0 * LIKELY_SHARE
+    )
+
+
+def strongest_rival(ranking: Sequence[Entry]) -> Entry | None:
+    """The single effect other than the first-ranked entry's that closes the most of the excess
+    held-out gap, with or without a size (what the nominal parameters re-fitted beside an effect
+    close counts against the first entry's lead too)."""
+    if not ranking:
+        return None
+    first = ranking[0]
+    rivals = [e for e in ranking[1:] if len(e.effects) == 1 and e.effects != first.effects]
+    return max(rivals, key=lambda e: e.closed_excess_pct, default=None)
+
+
+def most_likely(
+    ranking: Sequence[Entry],
+    result: str,
+    pairs: Sequence[Sequence[str]],
+    nominal: HeldOut,
+    min_closed: float,
+) -> Likely | None:
+    """The most likely effect where nothing explains the gap, or None (module docstring); ``ranking``
+    in ``ranking_order``, ``pairs`` what ``indistinguishable`` found."""
+    if result != "unexplained" or not ranking:
+        return None
+    first = ranking[0]
+    closed = nominal.excess - first.held_out.excess
+    if not closes_much(first) or closed < min_closed:
+        return None
+    rival = strongest_rival(ranking)
+    lead = first.closed_excess_pct - (rival.closed_excess_pct if rival is not None else 0.0)
+    if lead < LIKELY_LEAD_PCT or any(first.name in pair for pair in pairs):
+        return None
+    energy = first.held_out.energy()
+    total = sum(energy[c] for c in first.remainder_cells) or 1.0
+    leaves = [
+        LeftCell(s, r, first.held_out.cell_excess[s][r], energy[(s, r)] / total)
+        for s, r in first.remainder_cells
+    ]
+    return Likely(
+        first.name,
+        first.closed_excess_pct,
+        100.0 - first.closed_excess_pct,
+        leaves,
+        rival.name if rival is not None else None,
+        lead,
     )

@@ -304,11 +304,6 @@ def verdict_lines(diagnosis: Diagnosis) -> list[str]:
             "- no signal's held-out gap after the nominal re-fit stands above its noise floor by more "
             "than the model-form tolerance (0.6 % NRMSE): the model is as good as this data can tell"
         ]
-    elif diagnosis.verdict == "unexplained":
-        lines += [
-            "- no effect of the library (alone or in pairs) closes enough of the gap on held-out data: "
-            "the cause is probably outside the library"
-        ]
     lines += ["", "What remains above the noise floor (held-out):", ""]
     lines += [*(f"- {line}" for line in remaining_lines(diagnosis)), ""]
     if diagnosis.model_floor:
@@ -336,6 +331,10 @@ def signal_table(diagnosis: Diagnosis, signal: str) -> list[str]:
             if best.qualifies
             else " (explains its part)"
             if best.partly
+            else " (most likely, in a form the library does not have)"
+            if diagnosis.likely is not None and diagnosis.likely.effect == best.name
+            else " (no size beyond its null: the nominal re-fit beside it)"
+            if not best.sized
             else " (best candidate, does not qualify)"
         )
         rows.append((label, best.held_out.per_signal[signal]))
@@ -498,10 +497,16 @@ def _which_effect_lines(diagnosis: Diagnosis, figures: dict[str, Path]) -> list[
         lines += [header, "|" + "---|" * (5 + len(diagnosis.signals))]
         for i, e in enumerate(diagnosis.ranking, 1):
             per = " | ".join(_pct(e.held_out.per_signal[s]) for s in diagnosis.signals)
-            lines.append(
-                f"| {i} | {e.name} | {per} | {e.shrink_pct:.1f} % | {e.closed_excess_pct:.1f} % "
-                f"| {'yes' if e.qualifies else 'partly' if e.partly else 'no'} |"
-            )
+            standing = "yes" if e.qualifies else "partly" if e.partly else "no" if e.sized else "no size"
+            closed = f"{e.shrink_pct:.1f} % | {e.closed_excess_pct:.1f} %"
+            lines.append(f"| {i} | {e.name} | {per} | {closed} | {standing} |")
+        if any(not e.sized for e in diagnosis.ranking):
+            lines += [
+                "",
+                "No size: no magnitude of the effect stands beyond its null (its fitted value is the null, "
+                "or its 95 % interval holds it): what its entry closes is the nominal parameters' re-fit "
+                "beside it, and it ranks after every entry with a size.",
+            ]
         if "ranking" in figures:
             lines += ["", f"![ranking]({figures['ranking'].name})"]
         lines += ["", "Parameters with 95 % intervals:", ""]

@@ -11,7 +11,7 @@ from typing import Any
 
 from hil_plant.gap.baseline import Move
 from hil_plant.gap.localise import SignalLocation
-from hil_plant.gap.rank import Entry, HeldOut
+from hil_plant.gap.rank import Entry, HeldOut, Likely
 from hil_plant.gap.screen import Candidate
 from hil_plant.gap.serialise import derived, json_field, to_json
 
@@ -87,6 +87,9 @@ class Diagnosis:
     screen: list[Candidate]
     ranking: list[Entry]
     verdict: str
+    # where nothing explains the gap, the effect most likely behind it, in a form the library does
+    # not have: what it closes and what it leaves where (``rank.most_likely``); else None
+    likely: Likely | None = None
     # the model-form floor: per signal and regime of the exclusive partition, the held-out excess
     # left above ``no_gap_excess`` by the explanation (or the baseline when there is none), and
     # whether the explanation acts there (``conclusion.model_floor``)

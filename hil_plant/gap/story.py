@@ -14,6 +14,13 @@ sentences can disagree:
   (``Diagnosis.model_floor``: its excess stays above the model-form tolerance), and *makes one
   worse* where its excess there grows by more than that tolerance over the baseline's (the nominal
   re-fit's).
+
+Where nothing explains the gap, the story tells one of four things (``hil_plant.gap.rank``): the
+most likely effect, in a form the library does not have, with what its own entry closes and leaves
+where (``Diagnosis.likely``); no one effect standing out, where the first closes much of the gap
+but not clearly more than another; the re-fit of the nominal parameters, where the first entry has
+no size beyond its null (what it closes is the re-fit's: the effect adds nothing); or that nothing
+the library knows fits.
 """
 
 from __future__ import annotations
@@ -22,11 +29,12 @@ import math
 from dataclasses import dataclass, field
 
 from hil_plant.gap.effects import FitParam, describe
+from hil_plant.gap.metrics import combined_gap, excess
 from hil_plant.gap.options import Options
-from hil_plant.gap.rank import Entry
+from hil_plant.gap.rank import LIKELY_LEAD_PCT, Entry, Likely, closes_much, holds_null, strongest_rival
 from hil_plant.gap.result import Diagnosis
 
-__all__ = ["TOLERANCE", "Size", "Story", "best_entry", "story_lines", "tell"]
+__all__ = ["TOLERANCE", "Size", "Story", "best_entry", "likely_line", "story_lines", "tell"]
 
 #: the model-form tolerance of the verdict, NRMSE above the noise floor (``Options.no_gap_excess``)
 TOLERANCE = Options().no_gap_excess
@@ -62,7 +70,7 @@ class Size:
         if not (math.isfinite(self.low) and math.isfinite(self.high)):
             return False
         if self.magnitude:
-            return not self.low <= self.null <= self.high
+            return not holds_null(self.low, self.high, self.null, self.search)
         low, high = self.search
         return not (self.low <= low * (1 + 1e-6) + 1e-300 and self.high >= high * (1 - 1e-6))
 
@@ -88,6 +96,13 @@ class Story:
     closed_where_acts_pct: float | None = None  # of the excess in the cells where it acts
     left: tuple[tuple[str, str, float, float, bool], ...] = ()  # signal, regime, before, after, acts
     worse: tuple[tuple[str, str, float, float], ...] = field(default=())  # signal, regime, before, after
+    sized: bool = True  # a magnitude held away from its null (``Entry.sized``)
+    likely: Likely | None = None  # the most likely effect (``Diagnosis.likely``)
+    # where the first closes much but not clearly more than another: that one and what it closes
+    rival: tuple[str, float] | None = None
+    # where the entry has no size: what the nominal re-fit (the baseline's, and the entry's nominal
+    # parameters fitted beside it) closes of the config model's held-out gap above the noise floor
+    refit_closes_pct: float | None = None
 
 
 def _sizes(diagnosis: Diagnosis, entry: Entry) -> tuple[Size, ...]:
@@ -144,8 +159,43 @@ def tell(diagnosis: Diagnosis, tolerance: float = TOLERANCE) -> Story:
         entry.closed_where_acts_pct,
         tuple(left),
         tuple(worse),
+        sized=entry.sized,
+        likely=diagnosis.likely,
+        rival=_rival(diagnosis, entry),
+        refit_closes_pct=None if entry.sized else _refit_closes_pct(diagnosis, entry),
     )
 
+
+def _rival(diagnosis: Diagnosis, entry: Entry) -> tuple[str, float] | None:
+    """Where the first entry closes much of the gap but is not the most likely effect for want of a
+    lead (``rank.most_likely``), the other effect that closes most, and what it closes."""
+    if diagnosis.verdict != "unexplained" or diagnosis.likely is not None or not diagnosis.ranking:
+        return None
+    if entry is not diagnosis.ranking[0] or not closes_much(entry):
+        return None
+    rival = strongest_rival(diagnosis.ranking)
+    if rival is None:
+        return None
+    tied = any(entry.name in pair and rival.name in pair for pair in diagnosis.indistinguishable)
+    if entry.closed_excess_pct - rival.closed_excess_pct >= LIKELY_LEAD_PCT and not tied:
+        return None  # it was too small in absolute terms instead: nothing fits
+    return rival.name, rival.closed_excess_pct
+
+
+def _refit_closes_pct(diagnosis: Diagnosis, entry: Entry) -> float | None:
+    """What the nominal parameters re-fitted (the baseline's, then the entry's beside its effect at
+    its null) close of the config model's held-out gap above the noise floor, percent."""
+    floors = diagnosis.floors
+    config = combined_gap({s: excess(v, floors.get(s, 0.0)) for s, v in diagnosis.gap_before.items()})
+    if not config > 0.0:
+        return None
+    return 100.0 * (config - entry.held_out.excess) / config
+
+
+NOTHING_FITS = (
+    "nothing the library knows fits: no effect of the library, alone or in pairs, with a size beyond its "
+    "null closes a meaningful share of the held-out gap: the cause is probably outside the library"
+)
 
 _VERDICTS = {
     "explained": "explained",
@@ -160,11 +210,24 @@ def story_lines(story: Story, most: int = 3) -> list[str]:
     explanation, its size, what it closes, what it leaves where, and where it makes things worse."""
     lines = [f"verdict: {_VERDICTS.get(story.verdict, story.verdict)}"]
     if story.effect is None:
-        return lines
+        return lines + ([NOTHING_FITS] if story.verdict == "unexplained" else [])
+    if story.likely is not None:
+        lines.append(likely_line(story.likely, most))
     role = "the explanation" if story.qualifies else "the best candidate, not an explanation"
     lines.append(f"{role}: {story.effect} ({story.description})")
     lines += [f"size: {size.text()}" for size in story.sizes]
-    if story.verdict == "partly_explained" and story.closed_where_acts_pct is not None:
+    if not story.sized:
+        refit = story.refit_closes_pct
+        closes = f"closes {refit:.1f} %" if refit is not None and refit > 0.0 else "closes none"
+        lines.append(
+            f"the re-fit of the nominal parameters {closes} of the config model's held-out gap above the "
+            f"noise floor; {story.effect} adds nothing: no size of it stands beyond its null (its fitted "
+            f"value is the null, or its 95 % interval holds it), so the {story.closed_excess_pct:.1f} % its "
+            "fit closes beyond the baseline is its nominal parameters' re-fit"
+        )
+    elif story.likely is not None:
+        pass  # what it closes and leaves is the likely line's
+    elif story.verdict == "partly_explained" and story.closed_where_acts_pct is not None:
         elsewhere = [f"{c[0]} in {c[1]}" for c in story.left if not c[4]][:most]
         lines.append(
             f"closes {story.closed_where_acts_pct:.1f} % of the held-out gap above the noise floor where "
@@ -201,4 +264,29 @@ def story_lines(story: Story, most: int = 3) -> list[str]:
             f"makes worse: {signal} in {regime}: {100 * before:.2f} % -> {100 * after:.2f} % NRMSE above the "
             "noise floor"
         )
+    if story.verdict == "unexplained" and story.likely is None:
+        if story.rival is not None:
+            name, closed = story.rival
+            lines.append(
+                f"no one effect of the library stands out: {story.effect} closes "
+                f"{story.closed_excess_pct:.1f} % of the held-out gap above the noise floor, and {name} "
+                f"{closed:.1f} %, less than {LIKELY_LEAD_PCT:.0f} points apart or not told apart by the data"
+            )
+        else:
+            lines.append(NOTHING_FITS)
     return lines
+
+
+def likely_line(likely: Likely, most: int = 3) -> str:
+    """``most likely <effect>, in a form the library does not have: it closes N %, and leaves M % in
+    <cells>``, the figures its own entry's (``rank.most_likely``)."""
+    cells = ", ".join(
+        f"{c.signal} in {c.regime} ({100 * c.excess:.2f} % NRMSE above the noise floor)"
+        for c in likely.leaves[:most]
+    )
+    where = f"in {cells}" if cells else "below the model-form tolerance in every signal and regime"
+    return (
+        f"most likely {likely.effect}, in a form the library does not have: it closes "
+        f"{likely.closes_pct:.1f} % of the held-out gap above the noise floor, and leaves "
+        f"{likely.leaves_pct:.1f} % {where}"
+    )

@@ -109,6 +109,7 @@ def _run(args: argparse.Namespace) -> int:
             }
             for z in story.sizes
         ],
+        "likely": data["likely"],
         "wall_s": round(wall_s, 2),
         "report": args.report,
     }
@@ -134,9 +135,10 @@ def _summary(data: dict[str, Any]) -> list[str]:
         )
     for i, entry in enumerate(data["ranking"][:3], 1):
         gaps = ", ".join(f"{s} {100 * (v or 0):.2f} % NRMSE" for s, v in entry["gap_after"].items())
+        null = "" if entry.get("size_beyond_null", True) else "; no size beyond its null: the nominal re-fit's"
         lines.append(
             f"  {i}. {entry['effect']}: {gaps} (closes {entry['closed_excess_pct']:.1f} % of the excess "
-            "above the noise floor)"
+            f"above the noise floor{null})"
         )
     if data["indistinguishable"]:
         lines.append("  indistinguishable: " + "; ".join(" / ".join(p) for p in data["indistinguishable"]))
