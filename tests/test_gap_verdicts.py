@@ -23,7 +23,20 @@ from hil_plant.gap.metrics import (
     nrmse,
     signal_range,
 )
-from hil_plant.gap.rank import Entry, HeldOut, calibration_pair_earns, finish, ranking_order, verdict
+from hil_plant.gap.rank import (
+    LIKELY_LEAD_PCT,
+    LIKELY_SHARE,
+    Entry,
+    HeldOut,
+    calibration_pair_earns,
+    finish,
+    has_size,
+    holds_null,
+    indistinguishable,
+    most_likely,
+    ranking_order,
+    verdict,
+)
 
 FLOORS = {"speed_rad_s": 0.001, "p_pump_bar": 0.001}
 
@@ -114,8 +127,14 @@ def _cells(cells: dict[str, float]) -> HeldOut:
 NOMINAL = _cells({"dynamic": 0.02, "reversal": 0.03, "steady": 0.001})
 
 
-def _finished(cells: dict[str, float], value: float = 1.0) -> Entry:
-    entry = _entry(("valve_dead_band",), _cells(cells), {"gap_x": value})
+def _finished(
+    cells: dict[str, float],
+    value: float = 1.0,
+    ci: tuple[float, float] = (math.nan, math.nan),
+    effects: tuple[str, ...] = ("valve_dead_band",),
+) -> Entry:
+    entry = _entry(effects, _cells(cells), {"gap_x": value})
+    entry.ci = {"gap_x": ci}
     finish(entry, NOMINAL, 0.5, MAGNITUDE, 0.0025, 0.006)
     return entry
 
@@ -167,6 +186,96 @@ def test_where_nothing_explains_the_gap_a_single_effect_leads_a_pair_that_did_no
         effects=("valve_dead_band", "sensor_bias_gain"),
     )
     assert ranking_order([single, pair, whole])[0] is whole
+
+
+# an effect at its null, and the most likely effect ---------------------------------------------
+
+
+def test_an_interval_holds_the_null_or_reaches_the_end_of_the_range_towards_it() -> None:
+    assert holds_null(-0.5, 2.5, 0.0, (0.0, 10.0)) and not holds_null(0.5, 2.5, 0.0, (0.0, 10.0))
+    # an inertance searched from 1e6 kg/m^4 up, its null (none) 0: the lowest value searched is the null
+    assert holds_null(1.0e6, 5.0e7, 0.0, (1.0e6, 1.0e10))
+    assert not holds_null(2.0e7, 5.0e7, 0.0, (1.0e6, 1.0e10))
+    assert not holds_null(math.nan, 2.5, 0.0, (0.0, 10.0))  # no interval: it says nothing
+    # a value at its null is no size, whatever its interval says
+    assert not has_size({"gap_x": 0.0}, {"gap_x": (math.nan, math.nan)}, MAGNITUDE)
+    assert has_size({"gap_x": 1.0}, {"gap_x": (math.nan, math.nan)}, MAGNITUDE)
+    assert not has_size({"gap_x": 1.0}, {"gap_x": (-0.2, 2.2)}, MAGNITUDE)
+    assert has_size({"gap_x": 1.0}, {"gap_x": (0.2, 1.8)}, MAGNITUDE)
+
+
+def test_an_effect_whose_interval_holds_its_null_explains_nothing_and_ranks_after_every_sized_one() -> None:
+    # the best held-out gap of all, closing the whole gap, with an interval that holds the null: what
+    # its entry closes is the nominal parameters re-fitted beside it
+    null = _finished(
+        {"dynamic": 0.002, "reversal": 0.002, "steady": 0.001}, ci=(-0.5, 2.5), effects=("bulk_modulus",)
+    )
+    cells = {"dynamic": 0.002, "reversal": 0.003, "steady": 0.001}
+    at_null = _finished(cells, value=0.0, ci=(0.0, 0.0), effects=("leakage_change",))
+    sized = _finished({"dynamic": 0.013, "reversal": 0.0195, "steady": 0.001}, ci=(0.5, 1.5))
+    for entry in (null, at_null):
+        assert entry.closed_excess_pct > 85.0 and not entry.sized
+        assert not (entry.qualifies or entry.partly)
+    assert sized.sized and not sized.within_tolerance
+    ranked = ranking_order([null, at_null, sized])
+    assert ranked[0] is sized and ranked[1:] == [null, at_null]
+    result = verdict(ranked, NOMINAL, {}, 0.006)
+    assert result == "unexplained"
+    # it is not the most likely effect, and the sized one does not lead what the re-fit beside it closes
+    assert most_likely(ranked, result, [], NOMINAL, 0.0025) is None
+    assert most_likely([null, sized], result, [], NOMINAL, 0.0025) is None
+    # alone, the sized one would be
+    assert most_likely([sized], result, [], NOMINAL, 0.0025) is not None
+    # with no size it is not an explanation either, however much it closes
+    whole = _finished({"dynamic": 0.002, "reversal": 0.002, "steady": 0.001}, ci=(0.5, 1.5))
+    assert whole.qualifies and ranking_order([null, whole])[0] is whole
+
+
+# closes about 35 % in both regimes: more than a quarter, less than half, where it acts
+LIKELY = {"dynamic": 0.013, "reversal": 0.0195, "steady": 0.001}
+
+
+def test_an_effect_that_closes_much_but_not_enough_is_the_most_likely_with_its_own_figures() -> None:
+    first = _finished(LIKELY, ci=(0.5, 1.5))
+    other = _finished(
+        {"dynamic": 0.018, "reversal": 0.027, "steady": 0.001}, ci=(0.5, 1.5), effects=("bulk_modulus",)
+    )
+    assert not (first.qualifies or first.partly)
+    assert 100 * LIKELY_SHARE <= first.closed_excess_pct < 50.0
+    assert first.closed_excess_pct - other.closed_excess_pct >= LIKELY_LEAD_PCT
+    ranked = ranking_order([other, first])
+    result = verdict(ranked, NOMINAL, {}, 0.006)
+    likely = most_likely(ranked, result, indistinguishable(ranked, NOMINAL), NOMINAL, 0.0025)
+    assert result == "unexplained" and likely is not None
+    assert likely.effect == "valve_dead_band" and likely.next_effect == "bulk_modulus"
+    assert likely.closes_pct == first.closed_excess_pct
+    assert likely.leaves_pct == pytest.approx(100.0 - first.closed_excess_pct)
+    assert [(c.signal, c.regime) for c in likely.leaves] == first.remainder_cells
+    assert [c.excess for c in likely.leaves] == [
+        first.held_out.cell_excess["speed_rad_s"][r] for r in ("dynamic", "reversal")
+    ]
+    assert sum(c.share_of_left for c in likely.leaves) == pytest.approx(1.0)
+
+
+def test_no_most_likely_effect_where_it_closes_little_ties_with_another_or_is_within_tolerance() -> None:
+    first = _finished(LIKELY, ci=(0.5, 1.5))
+    close = _finished(
+        {"dynamic": 0.0135, "reversal": 0.02, "steady": 0.001}, ci=(0.5, 1.5), effects=("bulk_modulus",)
+    )
+    assert first.closed_excess_pct - close.closed_excess_pct < LIKELY_LEAD_PCT
+    assert most_likely([first, close], "unexplained", [], NOMINAL, 0.0025) is None
+    # the data cannot tell the two apart
+    assert most_likely([first], "unexplained", [["valve_dead_band", "bulk_modulus"]], NOMINAL, 0.0025) is None
+    little = _finished({"dynamic": 0.017, "reversal": 0.026, "steady": 0.001}, ci=(0.5, 1.5))
+    assert little.closed_excess_pct < 100 * LIKELY_SHARE
+    assert most_likely([little], "unexplained", [], NOMINAL, 0.0025) is None
+    within = _finished(LIKELY, value=0.05, ci=(0.02, 0.08))
+    assert within.within_tolerance and most_likely([within], "unexplained", [], NOMINAL, 0.0025) is None
+    # too little in absolute terms
+    assert most_likely([first], "unexplained", [], NOMINAL, 1.0) is None
+    # the verdict decides: an explanation, or a partial one, is told as such
+    assert most_likely([first], "partly_explained", [], NOMINAL, 0.0025) is None
+    assert most_likely([first], "unexplained", [], NOMINAL, 0.0025) is not None
 
 
 # the span of a reading that barely moves --------------------------------------------------------

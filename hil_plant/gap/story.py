@@ -98,8 +98,9 @@ class Story:
     worse: tuple[tuple[str, str, float, float], ...] = field(default=())  # signal, regime, before, after
     sized: bool = True  # a magnitude held away from its null (``Entry.sized``)
     likely: Likely | None = None  # the most likely effect (``Diagnosis.likely``)
-    # where the first closes much but not clearly more than another: that one and what it closes
-    rival: tuple[str, float] | None = None
+    # where the first closes much but not clearly more than another: that one, what it closes, and
+    # whether it has a size (else what it closes is the nominal parameters re-fitted beside it)
+    rival: tuple[str, float, bool] | None = None
     # where the entry has no size: what the nominal re-fit (the baseline's, and the entry's nominal
     # parameters fitted beside it) closes of the config model's held-out gap above the noise floor
     refit_closes_pct: float | None = None
@@ -166,7 +167,7 @@ def tell(diagnosis: Diagnosis, tolerance: float = TOLERANCE) -> Story:
     )
 
 
-def _rival(diagnosis: Diagnosis, entry: Entry) -> tuple[str, float] | None:
+def _rival(diagnosis: Diagnosis, entry: Entry) -> tuple[str, float, bool] | None:
     """Where the first entry closes much of the gap but is not the most likely effect for want of a
     lead (``rank.most_likely``), the other effect that closes most, and what it closes."""
     if diagnosis.verdict != "unexplained" or diagnosis.likely is not None or not diagnosis.ranking:
@@ -179,7 +180,7 @@ def _rival(diagnosis: Diagnosis, entry: Entry) -> tuple[str, float] | None:
     tied = any(entry.name in pair and rival.name in pair for pair in diagnosis.indistinguishable)
     if entry.closed_excess_pct - rival.closed_excess_pct >= LIKELY_LEAD_PCT and not tied:
         return None  # it was too small in absolute terms instead: nothing fits
-    return rival.name, rival.closed_excess_pct
+    return rival.name, rival.closed_excess_pct, rival.sized
 
 
 def _refit_closes_pct(diagnosis: Diagnosis, entry: Entry) -> float | None:
@@ -266,11 +267,12 @@ def story_lines(story: Story, most: int = 3) -> list[str]:
         )
     if story.verdict == "unexplained" and story.likely is None:
         if story.rival is not None:
-            name, closed = story.rival
+            name, closed, sized = story.rival
+            other = name if sized else f"the nominal parameters re-fitted beside {name} (at its null)"
             lines.append(
                 f"no one effect of the library stands out: {story.effect} closes "
-                f"{story.closed_excess_pct:.1f} % of the held-out gap above the noise floor, and {name} "
-                f"{closed:.1f} %, less than {LIKELY_LEAD_PCT:.0f} points apart or not told apart by the data"
+                f"{story.closed_excess_pct:.1f} % of the held-out gap above the noise floor, and {other} "
+                f"{closed:.1f} %: less than {LIKELY_LEAD_PCT:.0f} points apart, or not told apart by the data"
             )
         else:
             lines.append(NOTHING_FITS)

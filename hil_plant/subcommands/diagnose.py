@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import argparse
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil_plant.subcommands.human import add_json_option, report
+
+if TYPE_CHECKING:
+    from hil_plant.gap.result import Diagnosis
 
 
 def add_subparser(subparsers: Any) -> None:
@@ -86,6 +89,16 @@ def _run(args: argparse.Namespace) -> int:
         from hil_plant.gap.report import write_report
 
         write_report(diagnosis, args.report)
+    summary, lines = told(diagnosis)
+    summary.update({"wall_s": round(wall_s, 2), "report": args.report})
+    where = [f"  report: {args.report}"] if args.report else []
+    report(args, summary, lambda _: [*lines, f"  wall: {wall_s:.1f} s", *where])
+    return 0
+
+
+def told(diagnosis: Diagnosis) -> tuple[dict[str, Any], list[str]]:
+    """What ``--json`` writes of a diagnosis and what the terminal prints, from one story
+    (``hil_plant.gap.story``) and one diagnosis.json: the same figures."""
     from hil_plant.gap.story import best_entry, story_lines, tell
 
     data = diagnosis.to_json()
@@ -110,14 +123,9 @@ def _run(args: argparse.Namespace) -> int:
             for z in story.sizes
         ],
         "likely": data["likely"],
-        "wall_s": round(wall_s, 2),
-        "report": args.report,
     }
-    where = [f"  report: {args.report}"] if args.report else []
-    told = story_lines(story)
-    lines = [told[0], *(f"  {line}" for line in told[1:]), *_summary(data)]
-    report(args, summary, lambda _: [*lines, f"  wall: {wall_s:.1f} s", *where])
-    return 0
+    lines = story_lines(story)
+    return summary, [lines[0], *(f"  {line}" for line in lines[1:]), *_summary(data)]
 
 
 def _summary(data: dict[str, Any]) -> list[str]:
@@ -135,7 +143,9 @@ def _summary(data: dict[str, Any]) -> list[str]:
         )
     for i, entry in enumerate(data["ranking"][:3], 1):
         gaps = ", ".join(f"{s} {100 * (v or 0):.2f} % NRMSE" for s, v in entry["gap_after"].items())
-        null = "" if entry.get("size_beyond_null", True) else "; no size beyond its null: the nominal re-fit's"
+        # a JSON written before sizes were judged reads as sized
+        sized = entry.get("size_beyond_null", True)
+        null = "" if sized else "; no size beyond its null: the nominal re-fit's"
         lines.append(
             f"  {i}. {entry['effect']}: {gaps} (closes {entry['closed_excess_pct']:.1f} % of the excess "
             f"above the noise floor{null})"
