@@ -15,13 +15,19 @@ import json
 import re
 from pathlib import Path
 
+import pytest
+from gap_quick import QUICK
 from gap_report_case import FLOORS, GAP_BEFORE, GAP_EFFECT, tiny_diagnosis
 
+from hil_plant.bench.gap_cases import Case, Hidden, case_runs
+from hil_plant.gap.diagnosis import diagnose
 from hil_plant.gap.metrics import combined_gap, excess
+from hil_plant.gap.plants import gap_plant
 from hil_plant.gap.rank import LeftCell, Likely
 from hil_plant.gap.report import write_report
 from hil_plant.gap.result import Diagnosis
 from hil_plant.gap.story import story_lines, tell
+from hil_plant.rigs.hst.equations import HstParams
 from hil_plant.subcommands.diagnose import told
 
 
@@ -125,3 +131,41 @@ def test_the_terminal_and_its_json_carry_the_same_figures() -> None:
     assert f"{summary['likely']['closes_pct']:.1f} %" == closes
     assert f"{summary['likely']['leaves_pct']:.1f} %" == leaves
     assert json.dumps(summary)  # plain JSON
+
+
+# end to end: a jammed spool's travel stop, outside the library --------------------------------
+
+# one candidate fitted per stage, as the other end-to-end tests (``gap_quick``); short logs
+STOP = Case("spool_travel_stop@1", (Hidden("spool_travel_stop", 1.0),), 21)
+
+
+@pytest.fixture(scope="module")
+def stopped() -> Diagnosis:
+    return diagnose(gap_plant("hst"), HstParams(), list(case_runs(STOP, 5.0, 3.0)), QUICK)
+
+
+def test_a_jammed_spool_is_not_said_to_be_any_effect_of_the_library(stopped: Diagnosis) -> None:
+    d = stopped
+    assert d.verdict == "unexplained"
+    lines = story_lines(tell(d))
+    if d.likely is None:
+        assert lines[-1].startswith("nothing the library knows fits: ")
+        assert not any("most likely" in line for line in lines)
+        return
+    # an effect that closes much of it is said, with its own entry's figures
+    first = d.ranking[0]
+    assert d.likely.effect == first.name and first.sized and not first.within_tolerance
+    assert d.likely.closes_pct == first.closed_excess_pct >= 25.0
+    assert [(c.signal, c.regime) for c in d.likely.leaves] == first.remainder_cells
+    assert lines[1].startswith(f"most likely {first.name}, in a form the library does not have")
+
+
+def test_the_terminal_and_diagnosis_json_agree_on_a_diagnosed_log(stopped: Diagnosis) -> None:
+    summary, lines = told(stopped)
+    data = stopped.to_json()
+    assert summary["verdict"] == data["verdict"] == stopped.verdict
+    assert summary["likely"] == data["likely"]
+    ranked = [line for line in lines if re.match(r"  [0-9]\. ", line)]
+    for line, entry in zip(ranked, data["ranking"], strict=False):
+        assert f"(closes {entry['closed_excess_pct']:.1f} % of the excess" in line
+        assert ("no size beyond its null" in line) is (not entry["size_beyond_null"])

@@ -197,6 +197,9 @@ def test_an_interval_holds_the_null_or_reaches_the_end_of_the_range_towards_it()
     assert holds_null(1.0e6, 5.0e7, 0.0, (1.0e6, 1.0e10))
     assert not holds_null(2.0e7, 5.0e7, 0.0, (1.0e6, 1.0e10))
     assert not holds_null(math.nan, 2.5, 0.0, (0.0, 10.0))  # no interval: it says nothing
+    # nor does one as wide as the range searched (a cost the parameter does not move at the optimum)
+    assert not holds_null(0.0, 10.0, 0.0, (0.0, 10.0))
+    assert has_size({"gap_x": 3.2}, {"gap_x": (0.0, 10.0)}, MAGNITUDE)
     # a value at its null is no size, whatever its interval says
     assert not has_size({"gap_x": 0.0}, {"gap_x": (math.nan, math.nan)}, MAGNITUDE)
     assert has_size({"gap_x": 1.0}, {"gap_x": (math.nan, math.nan)}, MAGNITUDE)

@@ -32,8 +32,9 @@ in cells where it does not act: the remainder is elsewhere, and is named (``rema
 
 An entry has a *size* (``Entry.sized``) when at least one of its magnitudes is held away from its
 null by the data: its fitted value is not the null, and its 95 % interval does not hold the null
-(``holds_null``). An entry without one explains nothing, whatever it closes: what it closes is its
-nominal parameters' re-fit, fitted beside it. It cannot qualify, partly qualify or be the most
+(``holds_null``; an interval as wide as the range searched says nothing, and the value decides).
+An entry without one explains nothing, whatever it closes: what it closes is its nominal
+parameters' re-fit, fitted beside it. It cannot qualify, partly qualify or be the most
 likely effect, and it ranks after every entry with a size.
 
 Verdict: ``no_gap`` when every signal's held-out excess after the nominal re-fit is below
@@ -218,12 +219,22 @@ def within_tolerance(values: Mapping[str, float], params: Sequence[FitParam]) ->
     return all(abs(values.get(p.name, p.null) - p.null) <= p.tolerance for p in magnitudes)
 
 
-def holds_null(low: float, high: float, null: float, search: tuple[float, float]) -> bool:
-    """True when the interval ``[low, high]`` of a magnitude holds its null, or reaches the end of
-    the range the fit searches (``search``) that lies towards a null outside it (an inertance
-    searched from 1e6 kg/m^4 up, whose null is 0): the data would take the effect away as readily
-    as keep it. False where the interval is not finite: it says nothing either way."""
+def informative(low: float, high: float, search: tuple[float, float]) -> bool:
+    """Whether an interval says anything: it is finite and narrower than the whole range the fit
+    searched (``search``). One that spans it is the linearised covariance of a cost the parameter
+    does not move at the optimum (a stick-slip fit's steps), not a measure of the data's doubt."""
     if not (math.isfinite(low) and math.isfinite(high)):
+        return False
+    lowest, highest = search
+    return not (low <= lowest * (1 + 1e-6) + 1e-300 and high >= highest * (1 - 1e-6))
+
+
+def holds_null(low: float, high: float, null: float, search: tuple[float, float]) -> bool:
+    """True when the interval ``[low, high]`` of a magnitude says something (``informative``) and
+    holds its null, or reaches the end of the range the fit searches (``search``) that lies towards
+    a null outside it (an inertance searched from 1e6 kg/m^4 up, whose null is 0): the data would
+    take the effect away as readily as keep it."""
+    if not informative(low, high, search):
         return False
     lowest, highest = search
     if null < lowest:
@@ -237,8 +248,9 @@ def has_size(
     values: Mapping[str, float], ci: Mapping[str, tuple[float, float]], params: Sequence[FitParam]
 ) -> bool:
     """True when at least one magnitude of the effect is held away from its null: its fitted value
-    is not the null and its 95 % interval does not hold it (``holds_null``). An effect without
-    magnitudes has none to hold away (``within_tolerance`` keeps such an effect from explaining)."""
+    is not the null and its 95 % interval does not hold it (``holds_null``; an interval that says
+    nothing leaves the value to decide). An effect without magnitudes has none to hold away
+    (``within_tolerance`` keeps such an effect from explaining)."""
     for p in params:
         if not p.magnitude or p.name not in values:
             continue

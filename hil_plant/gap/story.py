@@ -31,7 +31,15 @@ from dataclasses import dataclass, field
 from hil_plant.gap.effects import FitParam, describe
 from hil_plant.gap.metrics import combined_gap, excess
 from hil_plant.gap.options import Options
-from hil_plant.gap.rank import LIKELY_LEAD_PCT, Entry, Likely, closes_much, holds_null, strongest_rival
+from hil_plant.gap.rank import (
+    LIKELY_LEAD_PCT,
+    Entry,
+    Likely,
+    closes_much,
+    holds_null,
+    informative,
+    strongest_rival,
+)
 from hil_plant.gap.result import Diagnosis
 
 __all__ = ["TOLERANCE", "Size", "Story", "best_entry", "likely_line", "story_lines", "tell"]
@@ -64,15 +72,12 @@ class Size:
 
     @property
     def identified(self) -> bool:
-        """False where the interval is not finite, where a magnitude's reaches the effect's null
-        (the data would take the effect away as readily), or where a shape's spans the whole range
-        the fit searched (the data say nothing of it)."""
-        if not (math.isfinite(self.low) and math.isfinite(self.high)):
+        """False where the interval is not finite or spans the whole range the fit searched (the
+        data say nothing of it: ``rank.informative``), or where a magnitude's holds the effect's
+        null (the data would take the effect away as readily: ``rank.holds_null``)."""
+        if not informative(self.low, self.high, self.search):
             return False
-        if self.magnitude:
-            return not holds_null(self.low, self.high, self.null, self.search)
-        low, high = self.search
-        return not (self.low <= low * (1 + 1e-6) + 1e-300 and self.high >= high * (1 - 1e-6))
+        return not (self.magnitude and holds_null(self.low, self.high, self.null, self.search))
 
     def text(self) -> str:
         unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
