@@ -168,4 +168,19 @@ def test_the_terminal_and_diagnosis_json_agree_on_a_diagnosed_log(stopped: Diagn
     ranked = [line for line in lines if re.match(r"  [0-9]\. ", line)]
     for line, entry in zip(ranked, data["ranking"], strict=False):
         assert f"(closes {entry['closed_excess_pct']:.1f} % of the excess" in line
-        assert ("no size beyond its null" in line) is (not entry["size_beyond_null"])
+        named = entry["qualifies"] or entry["partly"]
+        assert ("no size beyond its null" in line) is (not entry["size_beyond_null"] and not named)
+
+
+def test_an_explanation_whose_interval_reaches_its_null_stands_on_the_held_out_data() -> None:
+    # the MR damper's load friction: its yield force's interval reaches zero beside its shapes, and
+    # the held-out force gap still shrinks by two thirds
+    diagnosis = tiny_diagnosis()
+    best = diagnosis.ranking[0]
+    best.ci = {"gap_load_yield_N": (0.0, 3248.8)}
+    best.sized = False
+    lines = story_lines(tell(diagnosis))
+    assert lines[0] == "verdict: explained" and lines[1].startswith("the explanation: load_friction")
+    assert "gap_load_yield_N = 1185 N, not identified" in " ".join(lines)
+    assert not any("adds nothing" in line or "nothing the library knows" in line for line in lines)
+    assert f"closes {best.closed_excess_pct:.1f} % of the held-out gap above the noise floor" in lines[3]

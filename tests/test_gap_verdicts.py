@@ -208,17 +208,16 @@ def test_an_interval_holds_the_null_or_reaches_the_end_of_the_range_towards_it()
 
 
 def test_an_effect_whose_interval_holds_its_null_explains_nothing_and_ranks_after_every_sized_one() -> None:
-    # the best held-out gap of all, closing the whole gap, with an interval that holds the null: what
-    # its entry closes is the nominal parameters re-fitted beside it
-    null = _finished(
-        {"dynamic": 0.002, "reversal": 0.002, "steady": 0.001}, ci=(-0.5, 2.5), effects=("bulk_modulus",)
-    )
-    cells = {"dynamic": 0.002, "reversal": 0.003, "steady": 0.001}
+    # a better held-out gap than the sized one, neither explaining, with an interval that holds the
+    # null (or a value at it): what its entry closes is the nominal parameters re-fitted beside it
+    cells = {"dynamic": 0.011, "reversal": 0.017, "steady": 0.001}
+    null = _finished(cells, ci=(-0.5, 2.5), effects=("bulk_modulus",))
     at_null = _finished(cells, value=0.0, ci=(0.0, 0.0), effects=("leakage_change",))
     sized = _finished({"dynamic": 0.013, "reversal": 0.0195, "steady": 0.001}, ci=(0.5, 1.5))
     for entry in (null, at_null):
-        assert entry.closed_excess_pct > 85.0 and not entry.sized
+        assert entry.closed_excess_pct > sized.closed_excess_pct and not entry.sized
         assert not (entry.qualifies or entry.partly)
+        assert entry.held_out.gap < sized.held_out.gap
     assert sized.sized and not sized.within_tolerance
     ranked = ranking_order([null, at_null, sized])
     assert ranked[0] is sized and ranked[1:] == [null, at_null]
@@ -229,9 +228,6 @@ def test_an_effect_whose_interval_holds_its_null_explains_nothing_and_ranks_afte
     assert most_likely([null, sized], result, [], NOMINAL, 0.0025) is None
     # alone, the sized one would be
     assert most_likely([sized], result, [], NOMINAL, 0.0025) is not None
-    # with no size it is not an explanation either, however much it closes
-    whole = _finished({"dynamic": 0.002, "reversal": 0.002, "steady": 0.001}, ci=(0.5, 1.5))
-    assert whole.qualifies and ranking_order([null, whole])[0] is whole
 
 
 # closes about 35 % in both regimes: more than a quarter, less than half, where it acts

@@ -33,9 +33,12 @@ in cells where it does not act: the remainder is elsewhere, and is named (``rema
 An entry has a *size* (``Entry.sized``) when at least one of its magnitudes is held away from its
 null by the data: its fitted value is not the null, and its 95 % interval does not hold the null
 (``holds_null``; an interval as wide as the range searched says nothing, and the value decides).
-An entry without one explains nothing, whatever it closes: what it closes is its nominal
-parameters' re-fit, fitted beside it. It cannot qualify, partly qualify or be the most
-likely effect, and it ranks after every entry with a size.
+Where it neither qualifies nor partly qualifies, an entry without one explains nothing: what it
+closes is its nominal parameters' re-fit, fitted beside it; it cannot be the most likely effect, and
+it ranks after every such entry with a size. It may still qualify or partly qualify: the held-out
+data judge that, and the linearised interval of a magnitude whose shapes trade off with it (a
+hysteresis's yield force beside its shape exponents) reaches the null where the held-out data show
+the effect plainly; the story then says its size is not identified.
 
 Verdict: ``no_gap`` when every signal's held-out excess after the nominal re-fit is below
 ``no_gap_excess``; ``explained`` when the best entry qualifies; ``partly_explained`` when none
@@ -315,7 +318,6 @@ def finish(
     closed = nominal.excess - entry.held_out.excess
     entry.qualifies = (
         not entry.within_tolerance
-        and entry.sized
         and entry.closed_excess_pct >= 100.0 * explained_share
         and closed >= min_closed
     )
@@ -328,7 +330,6 @@ def finish(
     entry.partly = (
         not entry.qualifies
         and not entry.within_tolerance
-        and entry.sized
         and entry.closed_where_acts_pct >= 100.0 * explained_share
         and entry.closed_where_acts >= min_closed
         and entry.closed_where_acts_signal > no_gap_excess

@@ -165,7 +165,8 @@ def tell(diagnosis: Diagnosis, tolerance: float = TOLERANCE) -> Story:
         entry.closed_where_acts_pct,
         tuple(left),
         tuple(worse),
-        sized=entry.sized,
+        # an explanation stands on the held-out data, its interval's reach aside (``rank``)
+        sized=entry.sized or entry.qualifies or entry.partly,
         likely=diagnosis.likely,
         rival=_rival(diagnosis, entry),
         refit_closes_pct=None if entry.sized else _refit_closes_pct(diagnosis, entry),

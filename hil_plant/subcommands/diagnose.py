@@ -143,8 +143,9 @@ def _summary(data: dict[str, Any]) -> list[str]:
         )
     for i, entry in enumerate(data["ranking"][:3], 1):
         gaps = ", ".join(f"{s} {100 * (v or 0):.2f} % NRMSE" for s, v in entry["gap_after"].items())
-        # a JSON written before sizes were judged reads as sized
-        sized = entry.get("size_beyond_null", True)
+        # a JSON written before sizes were judged reads as sized; an explanation stands on the
+        # held-out data, its interval's reach aside (``hil_plant.gap.rank``)
+        sized = entry.get("size_beyond_null", True) or entry.get("qualifies") or entry.get("partly")
         null = "" if sized else "; no size beyond its null: the nominal re-fit's"
         lines.append(
             f"  {i}. {entry['effect']}: {gaps} (closes {entry['closed_excess_pct']:.1f} % of the excess "
