@@ -3,10 +3,12 @@ the diagnosis fits apart (held-out data picks one).
 
 A static map (Stribeck), added to the rig's Coulomb and viscous friction::
 
-    T_s(w) = T_x exp(-(w / w_str)^2) tanh(w / w_reg)
+    T_s(w) = T_x exp(-|w / w_str|^delta) tanh(w / w_reg)
 
-T_x = STIC_EXCESS (breakaway above Coulomb), w_str = STIC_SPEED (Stribeck speed), w_reg the rig's
-Coulomb regularisation speed (V_REG). Null: T_x = 0.
+T_x = STIC_EXCESS (breakaway above Coulomb), w_str = STIC_SPEED (Stribeck speed), delta =
+STIC_SHAPE (the Stribeck curve's exponent: 2 Gaussian, 1 exponential, Armstrong-Helouvry 1991
+gives 0.5 .. 2 for lubricated contacts; a shape of the static map alone), w_reg the rig's Coulomb
+regularisation speed (V_REG). Null: T_x = 0 (delta = 2, the Gaussian curve).
 
 Bristle dynamics (LuGre, Canudas de Wit et al. 1995, eqs. 1-4), in place of the rig's Coulomb term
 T_c tanh(w / w_reg) (T_c = COULOMB, the rig's own parameter)::
@@ -28,6 +30,25 @@ On a rig whose bare equations carry no friction of their own (a press in displac
 loop was calibrated with the seals in it), the form at that site is the whole seal friction::
 
     T_seal(w) = T_c tanh(w / w_reg) + T_s(w)             T_c = SEAL_COULOMB; null T_c = T_x = 0
+
+(its Stribeck curve Gaussian, delta = 2: the press's seal friction is the MR damper's neighbour,
+and its one real case is fitted with the curve as it is).
+
+How a real drive's breakaway differs from the Gaussian static map, and what covers it:
+
+- the Stribeck curve's shape (how fast the friction falls from breakaway to Coulomb with speed):
+  its exponent delta, fitted with the static map within 0.5 .. 2.5 (physical 0.3 .. 3), started at
+  the Gaussian 2; the Stribeck speed w_str where it falls.
+- presliding (a stiffness and damping before gross sliding) and frictional lag (the friction
+  following the speed with a delay): the bristle form, a state of its own.
+- left out: a breakaway that differs per direction (a seal lipped one way, a rod side's seal
+  against a bore side's): on the cylinder's and the hst's logs a one-sided breakaway moves the
+  reversals on one side only, which a load force (the cylinder) or a cross-port leak (the hst)
+  offsets as well, so a per-direction shape fits noise; kept out of the fits.
+- left out: a breakaway that grows with dwell time at rest (rising static friction) or with the
+  pressure on the seals: a 12-16 s log holds a few dwells of similar length at one pressure
+  level, from which neither dependence can be told from the breakaway itself.
+- left out: temperature: a log is short against the oil's and seals' thermal time constants.
 """
 
 from __future__ import annotations
@@ -42,7 +63,16 @@ from hil_plant.effects.spec import Effect, Motion
 from hil_plant.models.base import FloatArray
 from hil_plant.models.compose import Attachment, Balance, EffectState, Span, param
 
-__all__ = ["EFFECT", "Bristles", "attach", "attach_seal", "lugre_level", "lugre_rate", "stribeck_excess"]
+__all__ = [
+    "EFFECT",
+    "STRIBECK_EXPONENT",
+    "Bristles",
+    "attach",
+    "attach_seal",
+    "lugre_level",
+    "lugre_rate",
+    "stribeck_excess",
+]
 
 EFFECT = Effect(
     id="friction_stiction",
@@ -50,6 +80,7 @@ EFFECT = Effect(
     roles=(
         "STIC_EXCESS",
         "STIC_SPEED",
+        "STIC_SHAPE",
         "V_REG",
         "LUGRE_EXCESS",
         "LUGRE_STIFFNESS",
@@ -63,12 +94,17 @@ EFFECT = Effect(
 
 
 @njit(cache=True)
-def stribeck_excess(speed: float, breakaway_excess: float, v_stribeck: float, v_reg: float) -> float:
-    """T_s(w): friction above the Coulomb level near zero speed (the static map)."""
+def stribeck_excess(
+    speed: float, breakaway_excess: float, v_stribeck: float, v_reg: float, exponent: float = 2.0
+) -> float:
+    """T_s(w): friction above the Coulomb level near zero speed (the static map), its Stribeck
+    curve exp(-|w / w_str|^delta) of the given exponent delta."""
     if breakaway_excess <= 0.0 or v_stribeck <= 0.0:
         return 0.0
     ratio = speed / v_stribeck
-    return breakaway_excess * math.exp(-ratio * ratio) * math.tanh(speed / v_reg)
+    # the Gaussian curve as a product: the bare form's arithmetic, bit for bit
+    decay = ratio * ratio if exponent == 2.0 else abs(ratio) ** exponent
+    return breakaway_excess * math.exp(-decay) * math.tanh(speed / v_reg)
 
 
 @njit(cache=True)
@@ -88,12 +124,13 @@ def lugre_rate(bristle_force: float, speed: float, level: float, stiffness: floa
 
 STIC_EXCESS = 0  # bound by hil_plant.models.compose
 STIC_SPEED = 0
+STIC_SHAPE = 0
 V_REG = 0
 
 
 def friction_excess(speed: float, x: FloatArray, p: FloatArray) -> float:
     """Form at site friction_excess."""
-    return stribeck_excess(speed, p[STIC_EXCESS], p[STIC_SPEED], p[V_REG])
+    return stribeck_excess(speed, p[STIC_EXCESS], p[STIC_SPEED], p[V_REG], p[STIC_SHAPE])
 
 
 LUGRE_EXCESS = 0  # bound by hil_plant.models.compose
@@ -106,7 +143,7 @@ SPEED_STATE = 0
 
 def bristle_friction_excess(speed: float, x: FloatArray, p: FloatArray) -> float:
     """Form at site friction_excess with the bristle form beside the static map."""
-    excess = stribeck_excess(speed, p[STIC_EXCESS], p[STIC_SPEED], p[V_REG])
+    excess = stribeck_excess(speed, p[STIC_EXCESS], p[STIC_SPEED], p[V_REG], p[STIC_SHAPE])
     if p[LUGRE_EXCESS] > 0.0:
         level = lugre_level(speed, p[COULOMB], p[LUGRE_EXCESS], p[STIC_SPEED])
         rate = lugre_rate(x[LUGRE_W], speed, level, p[LUGRE_STIFFNESS])
@@ -171,6 +208,11 @@ class Bristles:
     force_scale: float
 
 
+#: The Stribeck curve's exponent delta, the same on every drive: 2 (Gaussian) as the bare form has
+#: it; lubricated contacts show 0.5 .. 2 (Armstrong-Helouvry 1991), searched a little beyond.
+STRIBECK_EXPONENT = Span(null=2.0, low=0.3, high=3.0, fit=(0.5, 2.5), start=2.0, log=True)
+
+
 def attach(
     *,
     motion: Motion,
@@ -180,7 +222,8 @@ def attach(
     bristles: Bristles | None = None,
 ) -> Attachment:
     """Breakaway friction at the site friction_excess of a drive whose speed is ``speed_state``:
-    the static map, and with ``bristles`` the bristle form beside it (its force a state, fitted
+    the static map (its Stribeck curve's exponent a shape of its own, ``gap_stribeck_exponent``),
+    and with ``bristles`` the bristle form beside it (its force a state, fitted
     apart from the map: the same ``breakaway`` above Coulomb, carried by the bristles)."""
     excess = param(
         role="STIC_EXCESS", name=f"gap_stiction_excess_{motion.force_tag}", unit=motion.force, span=breakaway
@@ -192,8 +235,17 @@ def attach(
         span=stribeck_speed,
         magnitude=False,
     )
+    # the Stribeck curve's exponent shapes the static map alone: the bristles' level keeps its own
+    exponent = param(
+        role="STIC_SHAPE",
+        name="gap_stribeck_exponent",
+        unit="1",
+        span=STRIBECK_EXPONENT,
+        magnitude=False,
+        only_with=excess.name,
+    )
     if bristles is None:
-        return EFFECT.attachment(forms={"friction_excess": friction_excess}, params=(excess, speed))
+        return EFFECT.attachment(forms={"friction_excess": friction_excess}, params=(excess, speed, exponent))
     carried = param(
         role="LUGRE_EXCESS", name=f"gap_bristle_excess_{motion.force_tag}", unit=motion.force, span=breakaway
     )
@@ -218,7 +270,7 @@ def attach(
     force = f"bristle_{motion.force_word}_{motion.force_tag}"
     return EFFECT.attachment(
         forms={"friction_excess": bristle_friction_excess, "effect_states": bristle_states},
-        params=(excess, carried, speed, *shapes),
+        params=(excess, carried, speed, *shapes, exponent),
         states=(EffectState(role="LUGRE_W", name=force, scale=bristles.force_scale),),
         jacobian={speed_state: (force,), force: (speed_state, force)},
         prepare=prepare,

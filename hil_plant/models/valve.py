@@ -16,6 +16,11 @@ Dead band (Dasgupta 2006 sec. 5.3.5, vdb; off by default)::
 
     x_eff = sign(x) * max(|x| - x_db, 0)       the ports stay shut until the spool passes the lap
 
+Opening law (a metering edge whose port area is not linear in the spool's travel: a notched,
+progressive spool, gamma > 1, or a degressive one, gamma < 1; off by default, gamma = 1)::
+
+    x_eff = sign(x) x_full (|x| / x_full)^gamma           linear below |x| = 0.02 x_full
+
 Four-way critically lapped bridge (Dasgupta 2006 eqs. 3.1-3.2 and the crossed paths for x < 0;
 Hancu 2005 eqs. 10-11)::
 
@@ -36,13 +41,38 @@ from hil_plant.models.orifice import regularised_sqrt
 
 
 @njit(cache=False)
+def lap(x: float, width_positive: float, width_negative: float) -> float:
+    """Spool opening left after a lap of ``width_positive`` on the positive side of null and
+    ``width_negative`` on the negative one (unit of x): an asymmetrically ground spool."""
+    if x > width_positive:
+        return x - width_positive
+    if x < -width_negative:
+        return x + width_negative
+    return 0.0
+
+
+@njit(cache=False)
 def dead_band(x: float, width: float) -> float:
     """Spool opening left after a symmetric dead band of the given half-width (unit of x)."""
-    if x > width:
-        return x - width
-    if x < -width:
-        return x + width
-    return 0.0
+    return lap(x, width, width)
+
+
+#: below this fraction of the full opening the opening law is continued linearly: a power below 1
+#: has an infinite gain at null, which no real edge has (its radial clearance) and no solver steps
+OPENING_LAW_LINEAR_BELOW = 0.02
+
+
+@njit(cache=False)
+def opening_law(x: float, full: float, exponent: float) -> float:
+    """Spool opening through the power law x_full (|x| / x_full)^gamma (module docstring)."""
+    if full <= 0.0 or exponent == 1.0:
+        return x
+    ratio = abs(x) / full
+    if ratio < OPENING_LAW_LINEAR_BELOW:
+        shaped = ratio * OPENING_LAW_LINEAR_BELOW ** (exponent - 1.0)
+    else:
+        shaped = ratio**exponent
+    return full * shaped if x >= 0.0 else -full * shaped
 
 
 @njit(cache=False)

@@ -47,6 +47,8 @@ ATTACHMENTS: tuple[Attachment, ...] = (
         width=Span(null=0.0, low=0.0, high=0.5, fit=(0.0, 0.3), probes=(0.02, 0.06, 0.15), tolerance=0.003),
         unit="1",
         suffix="frac",
+        # the spool's opening is a fraction of its full travel
+        full_opening=Span(null=1.0, low=1.0, high=1.0),
     ),
     # the static map, or the seals' bristles (LuGre) in place of the rig's Coulomb term; a piston
     # logged settled or creeping has its seals holding the chambers' net force

@@ -339,7 +339,7 @@ def hst_outputs(x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray) -> N
 SITES = (
     Site("drive_command", _drive_command),
     Site("spool_dynamics", _spool_dynamics),
-    Site("valve_opening", _valve_opening),
+    Site("valve_opening", _valve_opening, params={"VALVE_FULL": "rated_current_mA"}),
     Site(
         "valve_port_pressures",
         _valve_port_pressures,
