@@ -9,6 +9,24 @@ polytropic up to adiabatic (n = 1.4: fast ones; the air's stiffness n p_abs at i
 x_air (p_atm / p_abs)^(1/n), so stiffer than isothermal air near atmospheric pressure and softer
 high up, where it has shrunk less). n is a constant of the form, not fitted: the air fraction is
 fitted under the law the rig's owner declares. Null: x_air = 0, r = 1 (n then acts on nothing).
+
+How a real rig's fluid stiffness differs from the oil's datasheet modulus, and what covers it:
+
+- free air in the oil (a stiffness that falls steeply at low pressure): x_air, under the air's law.
+- compliant hoses or a softer (or stiffer) oil column, pressure-independent: the ratio r.
+- the air's law, isothermal or polytropic: n, a constant of the form, not fitted. Its compliance
+  goes as p^-(1 + 1/n): from p^-2 to p^-1.71 between n = 1 and 1.4, which over the pressures one
+  12-16 s log spans trades off with x_air (a fitted n and x_air wander together along the fit's
+  valley), so the owner's declared law stands and x_air is fitted under it.
+- left out: a hose whose compliance falls with pressure (its wall stiffening as it swells): over a
+  log's pressure range that is some tens of per cent of its compliance, which r with x_air takes
+  (the air's term is a compliance falling with pressure too); the data cannot tell the two apart.
+- left out: air in one volume only (one chamber, one line): the site gives every volume it covers
+  the same x_air and r; the nominal re-fit's bulk modulus (the cylinder) takes a uniform stiffness
+  error, and a per-volume fraction would be a member of its own with its own magnitude.
+- left out: air that dissolves or comes out of solution with pressure (time constants of seconds
+  to minutes: a 12-16 s log holds a constant free-air content), and the oil's modulus falling with
+  temperature (slow against a log; the nominal re-fit's modulus takes a rig warmer than its config).
 """
 
 from __future__ import annotations

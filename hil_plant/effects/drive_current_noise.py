@@ -6,6 +6,20 @@ Dasgupta 2006 sec. 5.2, Fig. 6).
 a = DRIVE_SIN, b = DRIVE_COS (the drive signal's unit: mA of a coil current, % of a valve command),
 f = DRIVE_FREQ (Hz). Null: a = b = 0. The ripple is linear in a and b: the diagnosis screens it by
 superposing their changes.
+
+How a real drive signal's fluctuation differs from the form, and what covers it:
+
+- its frequency and phase: f (fitted, taken from the residual's spectral lines) and a, b.
+- where it acts: on the drive signal before the spool, so the spool's own dynamics filter it (a
+  ripple after the spool, in the flow, is ``piston_ripple``'s).
+- left out: a ripple in proportion to the drive signal (an amplifier whose supply ripples): on a
+  log whose command dwells away from zero it is an additive line of the mean command's size,
+  which a and b take; near zero it vanishes, and the logs hold too little of it to tell the two
+  apart.
+- left out: the line's harmonics (mains at 50 Hz with 100 and 150 Hz): one line per fit, the
+  strongest the residual shows; the others stay in the remainder the report names.
+- left out: broadband noise on the drive signal: random, not a deterministic effect a fit can
+  reproduce; it is part of the noise floor.
 """
 
 from __future__ import annotations

@@ -8,6 +8,24 @@ theta = REF_ANGLE + REF_SPEED (t - REF_TIME), t the clock state (a model's angle
 shaft's by the integral of any speed error). The relative amplitude sqrt(a^2 + b^2) is of order
 1/N^2 for a swash-plate unit (about 1-2 % for N = 9; Dasgupta 2006, "dynamics of the multi-piston
 machine"). Null: a = b = 0.
+
+How a real unit's ripple differs from the form, and what covers it:
+
+- its phase against the shaft (the valve plate's timing): a and b together (any phase of the line).
+- where it acts: the form scales the motor's displacement, so both its flow (D w) and its torque
+  (D dp) ripple. The loading pump on the same shaft ripples at the same order (if it has as many
+  pistons): its torque on the shaft is the same line, which a and b take; its flow into the pump's
+  plenum is left out (the form ripples the motor only), a line in the pump pressure alone that the
+  diagnosis would leave in the remainder it reports.
+- how it scales: in proportion to the speed (flow) and to the pressure difference (torque), as a
+  displacement ripple does; a compression ripple that grows with pressure beyond that (the
+  valve plate's pre-compression at the dead centres) is left out: at one load level it is the
+  same line of another amplitude, which a and b take.
+- the order: 2 N for an odd number N of pistons, N else, a constant of the rig (its unit's count).
+- left out: the line's harmonics (2 k, 3 k): each is a fraction of the first line's
+  amplitude (itself of order 1/N^2), below what a 12-16 s log at the logged shaft angle resolves
+  beside the first.
+- not dynamic: the ripple is kinematic, locked to the shaft angle.
 """
 
 from __future__ import annotations

@@ -7,6 +7,15 @@ It acts on the readings, not the plant: the diagnosis applies it after the simul
 readings. Each has a tolerance of 1 % (of the gain; of the signal's measured range): a
 transducer's usual accuracy, within which a calibration error is ordinary spread, not a missing
 effect. Null: g_s = 1, b_s = 0.
+
+How a real transducer's calibration differs from the form, and what covers it:
+
+- an offset and a gain per signal: b_s and g_s (one transducer at a time, as the screen tries them).
+- left out: a transducer's nonlinearity (a quadratic term): a pressure transducer's is about
+  0.1-0.5 % of its full scale, within the 1 % tolerance the gain and offset already have, so a
+  fitted curvature would explain nothing the diagnosis reports.
+- left out: hysteresis of the transducer and an offset drifting with temperature: of the same
+  size as its nonlinearity, or slow against a 12-16 s log (a drifted offset is the offset b_s).
 """
 
 from __future__ import annotations

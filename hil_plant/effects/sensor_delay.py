@@ -5,6 +5,16 @@
 It acts on the readings, not the plant: the diagnosis applies it after the simulation
 (``hil_plant.gap.evaluate``), so fitting it costs no simulation. One delay per compared signal,
 0..50 ms, probed at 2 ms; below a quarter of a sample it is no delay (its tolerance). Null: tau_s = 0.
+
+How a real reading's delay differs from the form, and what covers it:
+
+- a transport delay (a bus's latency, a logger's sample and hold): tau_s per signal.
+- left out: a first-order lag (a transducer's or an amplifier's filter) beside the delay: up to
+  its corner it shifts the phase as a delay of its time constant does (phase omega tau either way),
+  and the logs' steps and sweeps carry little above it; telling the two apart needs a filter in
+  the readings' evaluation (``hil_plant.gap.evaluate``) and a screen of its own, left for a case
+  whose readings show the lag's rounding.
+- left out: jitter in the delay: noise, not a deterministic effect.
 """
 
 from __future__ import annotations

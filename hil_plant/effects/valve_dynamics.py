@@ -10,6 +10,24 @@ can drive it, so 1/T_slew its top speed (fraction of full travel per second); xs
 spool's linear dynamics ask for. A valve's small-signal bandwidth (its time constant) and its
 large-signal response differ: a pilot stage that runs out of flow moves the spool at a bounded
 speed whatever the error, which shows on large fast commands only. Null: T_slew = 0 (no limit).
+
+How a real valve's spool dynamics differ from the class the rig assumes, and what covers it:
+
+- a faster or slower spool (bandwidth), or one damped otherwise: r_wn and r_zeta on a
+  second-order spool (the hst), r_tau on a first-order one (the cylinder).
+- a large-signal limit (the pilot stage's flow bounding the spool's speed): T_slew, fitted apart
+  from r_tau on the first-order spool.
+- left out: a slew limit that differs per direction (opening against closing): a pilot stage's
+  two sides are ground alike, and the logs' commands are steps of both signs of similar size, on
+  which one slew time and a per-direction one fit alike.
+- left out: a second-order spool on the first-order rig (a valve whose position loop rings): the
+  cylinder's equations carry no spool rate to add it to; its logged spool position would show it,
+  so it is the next member to add where a rig's spool reading rings after a step.
+- left out: a bandwidth that depends on the supply pressure or the flow forces on the spool, and
+  on the oil's temperature (the pilot's viscosity): on one log at one supply pressure these are a
+  constant r_wn or r_tau, which the ratios take.
+- the spool's threshold and lap are ``valve_dead_band``; a ripple in its drive signal is
+  ``drive_current_noise``.
 """
 
 from __future__ import annotations
