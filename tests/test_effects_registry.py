@@ -152,14 +152,17 @@ def test_a_misspelt_role_is_refused_with_the_role_the_effect_and_the_rig() -> No
         CompositionError, match=r"rig hst: effect valve_dead_band declares the role 'DB_WIDHT'"
     ):
         compose(HST_TEMPLATE, (_dead_band(params=(misspelt,)),))
-    # without its declared roles the form's placeholders are the roles: DB_WIDTH is bound to nothing
+    # without its declared roles the form's placeholders are the roles: its own (DB_EXPONENT,
+    # DB_SKEW, DB_WIDTH; the first named) are bound to nothing
     with pytest.raises(
         CompositionError,
-        match=r"effect valve_dead_band's form at site 'valve_opening' reads the role 'DB_WIDTH'",
+        match=r"effect valve_dead_band's form at site 'valve_opening' reads the role 'DB_EXPONENT'",
     ):
         compose(HST_TEMPLATE, (_dead_band(params=(misspelt,), roles=()),))
     # a form whose parameter is not declared at all
-    with pytest.raises(CompositionError, match=r"reads the role 'DB_WIDTH', which rig hst binds to nothing"):
+    with pytest.raises(
+        CompositionError, match=r"reads the role 'DB_EXPONENT', which rig hst binds to nothing"
+    ):
         compose(HST_TEMPLATE, (_dead_band(params=()),))
     assert isinstance(CompositionError("rig hst", "x"), ValueError | ConfigError)
 
