@@ -191,7 +191,10 @@ def test_the_screen_probes_each_form_with_its_own_shapes(rig_name: str) -> None:
     # each of the static map's points once more at each bristle stiffness
     assert len(bristle) == len(static) * len(stiffness) and len(stiffness) >= 3
     assert all(b / a <= 3.5 for a, b in itertools.pairwise(stiffness))
-    assert {p.name for p in effect.shapes_of(excess)} == {f"gap_stribeck_speed_{rig.speed_unit}"}
+    assert {p.name for p in effect.shapes_of(excess)} == {
+        f"gap_stribeck_speed_{rig.speed_unit}",
+        "gap_stribeck_exponent",
+    }
     assert set(names) <= {p.name for p in effect.params}
 
 
