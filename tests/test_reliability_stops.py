@@ -124,8 +124,6 @@ def test_sigkill_leaves_logs_readable_to_the_last_flush(seed: int, tmp_path: Pat
     proc.communicate(timeout=STOP_TIMEOUT_S)
     assert proc.returncode == -signal.SIGKILL
     assert csv_path.stat().st_size >= seen
-    summary = json.loads((log_dir / "summary.json").read_text(encoding="utf-8"))
-    assert summary["complete"] is False
 
     lines = _complete_lines(csv_path)
     rows = list(csv.reader(lines))
@@ -135,6 +133,14 @@ def test_sigkill_leaves_logs_readable_to_the_last_flush(seed: int, tmp_path: Pat
     assert times == sorted(times)
     frames = _read_frames(_complete_lines(log_dir / "frames.log"), tmp_path)
     assert frames
+    summary_path = log_dir / "summary.json"
+    if not summary_path.exists():
+        # the first is written a second of wall time after the logs open, and the plant's time
+        # never runs ahead of the wall clock: a run killed before then has no summary yet
+        assert times[-1] <= 1.5
+        return
+    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    assert summary["complete"] is False
     # the summary was written right after a flush: the files hold every frame and row it counts,
     # and at most a second's more (the hst loop at 1 kHz: a second is 1000 rows)
     rate_hz = summary["rate_hz"]
